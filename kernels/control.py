@@ -1,0 +1,117 @@
+"""Behaviour control (section 4.1, eq. 10-14): heading (turn / sharp turn) and altitude modes.
+
+Evaluated every substep inside the fused flight kernel, so that turning rates and the one-downstroke sharp turn
+are resolved at the model's 12 kHz, not at the video rate.
+"""
+
+import warp as wp
+
+from warpfly.modes import Mode
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.struct
+class SpeciesParams:
+    """One species, radians and CGS (packed from :class:`warpfly.species.Species`)."""
+
+    mass: float  # [g]
+    wing_area: float  # one wing [cm^2]
+    wing_length: float  # [cm]
+    k_p: float  # wing shape coefficient [-]
+    pitch_up: float  # [rad]
+    pitch_down: float  # [rad]
+    k_offset: float  # [-]
+    turn_rate: float  # [rad/s]
+    phi_max: float  # [rad]
+    flap_max_up: float  # [rad]
+    flap_max_down: float  # [rad]
+    flap_min_up: float  # [rad]
+    flap_min_down: float  # [rad]
+    feather_up: float  # [rad]
+    feather_down: float  # [rad]
+    freq_max: float  # [Hz]
+    freq_min: float  # [Hz]
+    can_glide: int
+    glide_upper: float  # [cm/s]
+    glide_lower: float  # [cm/s]
+    can_dive: int
+    psi_up: float  # [rad]
+    psi_down: float  # [rad]
+    psi_drop: float  # [rad]
+    downstroke_fraction: float  # [-]
+    feather_lead: float  # [periods]
+    pitch_lag: float  # [periods]
+    offset_rate: float  # slew rate of the offset angle [rad/s]
+
+
+@wp.func
+def target_angles(p: wp.vec3, yaw: float, target: wp.vec3):
+    """phi_h (signed horizontal angle from the heading to the target) and psi_v (elevation of the target) [rad]."""
+    d = target - p
+    hx = wp.cos(yaw)
+    hy = wp.sin(yaw)
+    phi_h = wp.atan2(hx * d[1] - hy * d[0], hx * d[0] + hy * d[1])
+    psi_v = wp.atan2(d[2], wp.sqrt(d[0] * d[0] + d[1] * d[1]))
+    return phi_h, psi_v
+
+
+@wp.func
+def altitude_mode(sp: SpeciesParams, psi_v: float, speed: float, mode_prev: int):
+    """Altitude mode for elevation psi_v [rad]; GLIDE with the upper/lower target speeds as hysteresis."""
+    mode = int(Mode.CRUISE)
+    if psi_v > sp.psi_up:
+        mode = int(Mode.CLIMB)
+    elif psi_v < sp.psi_down:
+        mode = int(Mode.DESCEND)
+        if sp.can_dive != 0 and psi_v < sp.psi_drop:
+            mode = int(Mode.DIVE)
+    if sp.can_glide != 0 and mode == int(Mode.CRUISE):
+        if mode_prev == int(Mode.GLIDE):
+            if speed >= sp.glide_lower:
+                mode = int(Mode.GLIDE)
+        elif speed > sp.glide_upper:
+            mode = int(Mode.GLIDE)
+    return mode
+
+
+@wp.func
+def mode_command(sp: SpeciesParams, mode: int, psi_v: float):
+    """Flapping command of a mode: (up, down, freq, offset, hold, hold_angle), eq. (10)-(14)."""
+    up = sp.flap_max_up
+    down = sp.flap_max_down
+    freq = sp.freq_max
+    offset = sp.k_offset * sp.psi_up  # (13) climb
+    hold = int(0)
+    hold_angle = float(0.0)
+    if mode == int(Mode.CRUISE) or mode == int(Mode.GLIDE):
+        s = (psi_v - sp.psi_down) / (sp.psi_up - sp.psi_down)
+        up = sp.flap_min_up + (sp.flap_max_up - sp.flap_min_up) * s  # (10)
+        down = sp.flap_min_down + (sp.flap_max_down - sp.flap_min_down) * s  # (10)
+        freq = sp.freq_min + (sp.freq_max - sp.freq_min) * s  # (11)
+        offset = sp.k_offset * psi_v  # (12)
+        if mode == int(Mode.GLIDE):
+            hold = 1
+            hold_angle = 0.0  # wings fixed horizontal
+    elif mode == int(Mode.DESCEND) or mode == int(Mode.DIVE):
+        up = sp.flap_min_up
+        down = sp.flap_min_down
+        freq = sp.freq_min
+        offset = sp.k_offset * sp.psi_down  # (14), also in dive
+        if mode == int(Mode.DIVE):
+            hold = 1
+            hold_angle = sp.flap_max_up  # wings raised to up_max and held
+    return up, down, freq, offset, hold, hold_angle
+
+
+@wp.func
+def turn_toward(yaw: float, phi_h: float, rate: float, dt: float):
+    """Yaw [rad] after turning towards the target by at most rate*dt."""
+    step = wp.clamp(phi_h, -rate * dt, rate * dt)
+    y = yaw + step
+    # keep yaw in (-pi, pi]
+    if y > 3.14159265358979:
+        y = y - 6.28318530717959
+    elif y <= -3.14159265358979:
+        y = y + 6.28318530717959
+    return y

@@ -1,0 +1,261 @@
+"""The fused flight substep kernel: section 3.2.3, eq. (6)-(9), with the controller of section 4.1.
+
+One thread per butterfly; each launch advances ``n_substeps`` explicit-Euler steps of dt = 1/12000 s with the
+whole state in registers, and writes it back once. Per substep:
+
+1. behaviour control (kernels/control.py): control points, turn / sharp turn, altitude mode, eq. (10)-(14);
+   butterflies without control points take amplitude, frequency, offset and yaw from the ``ctl_*`` inputs;
+2. wing kinematics at the beat phase (kernels/kinematics.py), body orientation prescribed:
+   yaw from the controller, pitch = offset + pitching function;
+3. lift and drag on the right and left wing at the representative point (kernels/aero.py, eq. 1-5);
+4. f = F_r + F_l + M g (7), then explicit Euler exactly as (8)(9):
+   v(t+dt) = v(t) + f(t)/M dt,  p(t+dt) = p(t) + v(t) dt;
+5. the beat phase advances by the current frequency and wraps; new amplitudes and frequency are latched at
+   half-stroke boundaries, so no angle ever jumps.
+
+Frames: world z up. Body frame x forward, y left, z up; R_body = R_z(yaw) R_y(-pitch) (pitch + = head up).
+A wing of side s (+1 left, -1 right) flapped by phi has span (0, s cos phi, sin phi); its upper-surface normal
+before feathering is n0 = (0, -s sin phi, cos phi); feathering beta (+ = leading edge up) about the leading edge
+gives the normal n = cos(beta) n0 - sin(beta) x and the flapping velocity of p is v_w = l k_p dphi/dt n0 (eq. 5).
+"""
+
+import warp as wp
+
+from warpfly.modes import Mode
+
+from .aero import wing_force
+from .control import SpeciesParams, altitude_mode, mode_command, target_angles, turn_toward
+from .kinematics import feathering, flapping, half_stroke_phase, pitching
+
+wp.set_module_options({"enable_backward": False})
+
+GRAVITY = wp.constant(980.0)  # [cm/s^2]
+MAX_SPEED = wp.constant(5000.0)  # [cm/s]: faster than this is numerical blow-up, not flight
+
+
+@wp.struct
+class SwarmState:
+    """What changes, one entry per butterfly (structure of arrays)."""
+
+    pos: wp.array(dtype=wp.vec3)  # centre of mass [cm]
+    vel: wp.array(dtype=wp.vec3)  # [cm/s]
+    phase: wp.array(dtype=float)  # beat phase tau in [0, 1), 0 = top of the stroke
+    stroke_from: wp.array(dtype=float)  # flapping angle at the start of the current half stroke [rad]
+    stroke_to: wp.array(dtype=float)  # flapping angle at its end [rad]
+    stroke_freq: wp.array(dtype=float)  # beat frequency of the current half stroke [Hz]
+    held: wp.array(dtype=int)  # 1: wings held still (phase frozen at a half-stroke boundary)
+    yaw: wp.array(dtype=float)  # heading [rad], 0 = +x, counter-clockwise seen from above
+    offset: wp.array(dtype=float)  # offset angle of the body pitch [rad]
+    mode: wp.array(dtype=int)  # warpfly.modes.Mode
+    sharp: wp.array(dtype=int)  # 1: sharp turn in progress (this downstroke)
+    cp_index: wp.array(dtype=int)  # index of the current control point in the butterfly's sequence
+    cp_passed: wp.array(dtype=int)  # control points reached so far
+    # outputs of the last substep (for trajectories and rendering)
+    flap: wp.array(dtype=float)  # flapping angle [rad]
+    feather: wp.array(dtype=float)  # feathering angle [rad]
+    pitch: wp.array(dtype=float)  # body pitch, offset + pitching [rad]
+    status: wp.array(dtype=int)  # 0 ok, 1 blown up (NaN or speed above MAX_SPEED)
+
+
+@wp.struct
+class SwarmControl:
+    """What steers: control-point sequences (CSR) and the manual inputs, one entry per butterfly."""
+
+    cp_points: wp.array(dtype=wp.vec4)  # all sequences back to back: centre [cm], radius [cm]
+    cp_start: wp.array(dtype=int)  # first point of butterfly i's sequence in cp_points
+    cp_count: wp.array(dtype=int)  # number of points (0: manual control)
+    cp_loop: wp.array(dtype=int)  # 1: after the last point, start again at the first
+    up: wp.array(dtype=float)  # manual: upper flapping angle [rad]
+    down: wp.array(dtype=float)  # manual: lower flapping angle [rad]
+    freq: wp.array(dtype=float)  # manual: beat frequency [Hz]
+    offset: wp.array(dtype=float)  # manual: offset angle [rad]
+    yaw: wp.array(dtype=float)  # manual: heading [rad]
+    hold: wp.array(dtype=int)  # manual: 1 = hold the wings still at hold_angle
+    hold_angle: wp.array(dtype=float)  # manual: [rad]
+
+
+@wp.func
+def body_to_world(fwd: wp.vec3, left: wp.vec3, up: wp.vec3, b: wp.vec3):
+    return fwd * b[0] + left * b[1] + up * b[2]
+
+
+@wp.kernel
+def advance(
+    # Model:
+    species: wp.array(dtype=SpeciesParams),
+    species_id: wp.array(dtype=int),
+    coeff_model: int,
+    table_cl: wp.array(dtype=float),
+    table_cd: wp.array(dtype=float),
+    dt: float,
+    n_substeps: int,
+    # Control in:
+    ctl: SwarmControl,
+    # State in/out:
+    state: SwarmState,
+    # Out:
+    blowup_count: wp.array(dtype=int),
+):
+    i = wp.tid()
+    if state.status[i] != 0:
+        return
+    sp = species[species_id[i]]
+    d = sp.downstroke_fraction
+    lp = sp.wing_length * sp.k_p  # distance of the representative point p from the root [cm]
+
+    p = state.pos[i]
+    v = state.vel[i]
+    tau = state.phase[i]
+    a0 = state.stroke_from[i]
+    a1 = state.stroke_to[i]
+    f_cur = state.stroke_freq[i]
+    held = state.held[i]
+    yaw = state.yaw[i]
+    offset = state.offset[i]
+    mode = state.mode[i]
+    sharp = state.sharp[i]
+    cp_i = state.cp_index[i]
+    passed = state.cp_passed[i]
+
+    n_cp = ctl.cp_count[i]
+    cp0 = ctl.cp_start[i]
+    loop = ctl.cp_loop[i]
+
+    phi = float(0.0)
+    beta = float(0.0)
+    theta = float(0.0)
+    phi_h = float(0.0)
+    blown = int(0)
+
+    for _k in range(n_substeps):
+        # ---- 1. behaviour control (section 4.1)
+        up = ctl.up[i]
+        down = ctl.down[i]
+        freq = ctl.freq[i]
+        offset_target = ctl.offset[i]
+        hold = ctl.hold[i]
+        hold_angle = ctl.hold_angle[i]
+        if n_cp > 0:
+            c = ctl.cp_points[cp0 + cp_i]
+            centre = wp.vec3(c[0], c[1], c[2])
+            if wp.length(p - centre) < c[3]:  # inside the control point's sphere: next one
+                passed += 1
+                if cp_i + 1 < n_cp:
+                    cp_i += 1
+                elif loop != 0:
+                    cp_i = 0
+                c = ctl.cp_points[cp0 + cp_i]
+                centre = wp.vec3(c[0], c[1], c[2])
+            psi_v = float(0.0)
+            phi_h, psi_v = target_angles(p, yaw, centre)
+            mode = altitude_mode(sp, psi_v, wp.length(v), mode)
+            up, down, freq, offset_target, hold, hold_angle = mode_command(sp, mode, psi_v)
+            rate = sp.turn_rate
+            if sharp != 0 and held == 0 and tau < d and f_cur > 0.0:
+                # sharp turn: face the target by the end of this downstroke (section 2, observation 2)
+                remaining = wp.max((d - tau) / f_cur, dt)
+                rate = wp.max(rate, wp.abs(phi_h) / remaining)
+            yaw = turn_toward(yaw, phi_h, rate, dt)
+        else:
+            mode = int(Mode.MANUAL)
+            yaw = ctl.yaw[i]
+        offset += wp.clamp(offset_target - offset, -sp.offset_rate * dt, sp.offset_rate * dt)
+
+        # ---- 2. wing and body kinematics (section 3.2.1)
+        u, d_half = half_stroke_phase(tau, d)
+        omega = float(0.0)
+        if held != 0:
+            phi = a1
+        else:
+            phi, omega = flapping(a0, a1, u, f_cur / d_half)
+        beta = feathering(tau, d, sp.feather_lead, sp.feather_up, sp.feather_down)
+        theta = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
+
+        cy = wp.cos(yaw)
+        sy = wp.sin(yaw)
+        ct = wp.cos(theta)
+        st = wp.sin(theta)
+        fwd = wp.vec3(ct * cy, ct * sy, st)
+        left = wp.vec3(-sy, cy, 0.0)
+        upv = wp.vec3(-st * cy, -st * sy, ct)
+
+        # ---- 3. forces on both wings (section 3.2.2)
+        cphi = wp.cos(phi)
+        sphi = wp.sin(phi)
+        cb = wp.cos(beta)
+        sb = wp.sin(beta)
+        f = wp.vec3(0.0, 0.0, -sp.mass * GRAVITY)  # f_g
+        for side in range(2):
+            s = 1.0 - 2.0 * float(side)  # +1 left, -1 right
+            n0 = wp.vec3(0.0, -s * sphi, cphi)
+            n_b = n0 * cb - wp.vec3(sb, 0.0, 0.0)
+            normal = body_to_world(fwd, left, upv, n_b)
+            v_wing = body_to_world(fwd, left, upv, n0 * (lp * omega))  # (5)
+            force, alpha = wing_force(v, v_wing, normal, sp.wing_area, coeff_model, table_cl, table_cd)
+            f += force  # (7)
+
+        # ---- 4. explicit Euler (8)(9)
+        p = p + v * dt  # (9) uses v(t)
+        v = v + f * (dt / sp.mass)  # (8)
+
+        # ---- 5. beat phase and half-stroke latching
+        if held != 0:
+            if hold == 0:  # release: start the next half stroke from the held angle
+                held = 0
+                a0 = a1
+                f_cur = freq
+                if tau < d:
+                    a1 = down
+                else:
+                    a1 = up
+        else:
+            tau_new = tau + f_cur * dt
+            boundary = int(0)
+            if tau < d and tau_new >= d:  # bottom: the upstroke begins
+                boundary = 1
+                tau_new = wp.max(tau_new, d)
+                a0 = a1
+                a1 = up
+                sharp = 0
+            elif tau_new >= 1.0:  # top: the next downstroke begins
+                boundary = 1
+                tau_new = tau_new - 1.0
+                if tau_new >= d:
+                    tau_new = 0.0
+                a0 = a1
+                a1 = down
+                sharp = int(wp.abs(phi_h) >= sp.phi_max and n_cp > 0)
+            if boundary != 0:
+                if hold != 0:
+                    a1 = hold_angle
+                    if a0 == hold_angle:  # arrived: freeze at this boundary
+                        held = 1
+                        a1 = a0
+                        tau_new = wp.where(tau_new < d, 0.0, d)
+                else:
+                    f_cur = freq
+            tau = tau_new
+
+        if not (wp.length(v) < MAX_SPEED):  # also catches NaN
+            blown = 1
+            break
+
+    state.pos[i] = p
+    state.vel[i] = v
+    state.phase[i] = tau
+    state.stroke_from[i] = a0
+    state.stroke_to[i] = a1
+    state.stroke_freq[i] = f_cur
+    state.held[i] = held
+    state.yaw[i] = yaw
+    state.offset[i] = offset
+    state.mode[i] = mode
+    state.sharp[i] = sharp
+    state.cp_index[i] = cp_i
+    state.cp_passed[i] = passed
+    state.flap[i] = phi
+    state.feather[i] = beta
+    state.pitch[i] = theta
+    if blown != 0:
+        state.status[i] = 1
+        wp.atomic_add(blowup_count, 0, 1)

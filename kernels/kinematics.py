@@ -1,0 +1,84 @@
+"""Wing and body motion (section 3.2.1): flapping, feathering and body pitching as functions of the beat phase.
+
+The paper's Fig. 9 curves are missing from our copy, so warpfly designs its own (MODEL.md section 2):
+
+Beat phase ``tau`` in [0, 1): 0 is the top of the stroke; the downstroke takes the first ``d`` of the period
+(``downstroke_fraction``), the upstroke the rest (gliders: d < 0.5, upstroke slower).
+
+Flapping (half-stroke easing).  Within a half stroke with local phase ``u`` in [0, 1]
+(``u = tau / d`` in the downstroke, ``(tau - d) / (1 - d)`` in the upstroke) the flapping angle moves from the
+half stroke's start angle ``a0`` to its end angle ``a1``::
+
+    phi(u)  = a0 + (a1 - a0) * (1 - cos(pi u)) / 2
+    dphi/dt = (a1 - a0) * pi/2 * sin(pi u) * f / d_half        (f: beat frequency, d_half: d or 1 - d)
+
+so the angular velocity is zero at both turnarounds (no force spikes), and since each half stroke starts where
+the last one ended, new amplitudes (applied at half-stroke boundaries) never make the angle jump.
+
+Feathering (rotation about the leading edge, + = leading edge up).  With the mid value
+``m = (up + down) / 2`` and half range ``h = (up - down) / 2``, and ``u'`` the local phase of
+``tau' = tau + feather_lead``::
+
+    beta = m - h * sin(pi u')   in the downstroke  (leading edge down, extreme at mid-stroke)
+    beta = m + h * sin(pi u')   in the upstroke    (leading edge up)
+
+i.e. feathering follows the flapping *velocity* (a quarter period ahead of the flapping angle, as measured on
+Idea leuconoe), shifted by ``feather_lead`` periods.
+
+Body pitching (around the offset angle).  With ``lo``/``hi`` the species' lower/upper pitching angles::
+
+    theta_pitch = lo + (hi - lo) * (1 - cos(2 pi (tau - pitch_lag))) / 2
+
+lowest at ``tau = pitch_lag``, highest half a period later.  All shape parameters are data
+(``[species.NAME.shape]`` in the presets), so calibration changes them without touching kernels.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+PI = wp.constant(3.14159265358979)
+
+
+@wp.func
+def wrap_phase(tau: float):
+    """Wraps a beat phase into [0, 1)."""
+    t = tau - wp.floor(tau)
+    if t >= 1.0:
+        t = 0.0
+    return t
+
+
+@wp.func
+def half_stroke_phase(tau: float, d: float):
+    """Local phase u in [0, 1] of the half stroke that ``tau`` lies in, and its share of the period."""
+    if tau < d:
+        return tau / d, d
+    return (tau - d) / (1.0 - d), 1.0 - d
+
+
+@wp.func
+def flapping(a0: float, a1: float, u: float, f_over_dhalf: float):
+    """Flapping angle and angular velocity [rad, rad/s] within a half stroke from a0 to a1 (see module doc)."""
+    c = wp.cos(PI * u)
+    s = wp.sin(PI * u)
+    phi = a0 + (a1 - a0) * 0.5 * (1.0 - c)
+    omega = (a1 - a0) * 0.5 * PI * s * f_over_dhalf
+    return phi, omega
+
+
+@wp.func
+def feathering(tau: float, d: float, lead: float, up: float, down: float):
+    """Feathering angle [rad], + = leading edge up (see module doc)."""
+    t = wrap_phase(tau + lead)
+    mid = 0.5 * (up + down)
+    half = 0.5 * (up - down)
+    if t < d:
+        return mid - half * wp.sin(PI * t / d)
+    return mid + half * wp.sin(PI * (t - d) / (1.0 - d))
+
+
+@wp.func
+def pitching(tau: float, lag: float, hi: float, lo: float):
+    """Body pitching about the offset angle [rad], + = head up (see module doc)."""
+    return lo + (hi - lo) * 0.5 * (1.0 - wp.cos(2.0 * PI * (tau - lag)))

@@ -1,0 +1,25 @@
+"""Test configuration: every device test runs on the CPU, and on CUDA when a CUDA device is present.
+
+Warp's kernel cache (its default folder in the user's cache directory) is shared by all tests of a run, so each
+kernel module compiles once per run; it is never inside the repository.
+"""
+
+import os
+
+import pytest
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+os.environ.setdefault("PYGLET_HEADLESS", "1")
+
+import warp as wp  # noqa: E402
+
+import warpfly.kernels  # noqa: E402,F401  (sets Warp's log level)
+
+wp.init()
+
+DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
+
+
+def pytest_generate_tests(metafunc):
+    if "device" in metafunc.fixturenames:
+        metafunc.parametrize("device", DEVICES)

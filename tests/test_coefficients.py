@@ -1,0 +1,79 @@
+"""Lift/drag characteristic functions: published check values, in NumPy and in the kernel."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warpfly.coefficients import PRESETS, get_coefficients
+from warpfly.errors import ConfigError
+from warpfly.kernels.aero import coefficients
+
+
+@wp.kernel
+def _eval(alpha: wp.array(dtype=float), model: int, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float),
+          cl: wp.array(dtype=float), cd: wp.array(dtype=float)):
+    i = wp.tid()
+    a, b = coefficients(alpha[i], model, tcl, tcd)
+    cl[i] = a
+    cd[i] = b
+
+
+def kernel_coefficients(model, alpha_deg, device):
+    a = wp.array(np.radians(alpha_deg).astype(np.float32), dtype=float, device=device)
+    cl = wp.zeros(len(alpha_deg), dtype=float, device=device)
+    cd = wp.zeros(len(alpha_deg), dtype=float, device=device)
+    tcl = wp.array(model.cl_table.astype(np.float32), dtype=float, device=device)
+    tcd = wp.array(model.cd_table.astype(np.float32), dtype=float, device=device)
+    wp.launch(_eval, len(alpha_deg), inputs=[a, int(model.kind), tcl, tcd, cl, cd], device=device)
+    return cl.numpy(), cd.numpy()
+
+
+def test_dickinson_check_values(device):
+    """Dickinson 1999 gives C_L(45)=1.805, C_D(0)=0.393, C_D(90)=3.461 (degrees, not radians, in the offsets)."""
+    m = PRESETS["dickinson1999"]
+    cl, cd = m(np.array([45.0, 0.0, 90.0]))
+    np.testing.assert_allclose([cl[0], cd[1], cd[2]], [1.805, 0.393, 3.461], atol=1.5e-3)
+    kcl, kcd = kernel_coefficients(m, np.array([45.0, 0.0, 90.0]), device)
+    np.testing.assert_allclose([kcl[0], kcd[1], kcd[2]], [1.805, 0.393, 3.461], atol=1.5e-3)
+
+
+def test_wang_check_values_and_symmetry(device):
+    """Wang-Birch-Dickinson 2004: C_L(45)=1.2, C_D(0)=0.4, C_D(90)=2.4; C_l odd, C_d even."""
+    m = PRESETS["wang2004"]
+    alpha = np.array([45.0, 0.0, 90.0, -45.0, -30.0, 30.0])
+    for cl, cd in (m(alpha), kernel_coefficients(m, alpha, device)):
+        np.testing.assert_allclose(cl[[0, 3]], [1.2, -1.2], atol=1e-5)
+        np.testing.assert_allclose(cd[[1, 2]], [0.4, 2.4], atol=1e-5)
+        np.testing.assert_allclose(cl[4], -cl[5], atol=1e-6)
+        np.testing.assert_allclose(cd[4], cd[5], atol=1e-6)
+
+
+def test_user_table_interpolates_in_kernel(device):
+    """A user table is interpolated linearly, the same in NumPy and in the kernel."""
+    m = get_coefficients({"alpha_deg": [0, 45, 90], "cl": [0.0, 1.5, 0.0], "cd": [0.1, 1.0, 2.0]})
+    alpha = np.array([0.0, 22.5, 45.0, 67.5, 90.0, -22.5])
+    cl, cd = kernel_coefficients(m, alpha, device)
+    np.testing.assert_allclose(cl, [0.0, 0.75, 1.5, 0.75, 0.0, -0.75], atol=1e-5)
+    np.testing.assert_allclose(cd, [0.1, 0.55, 1.0, 1.5, 2.0, 0.55], atol=1e-5)
+    np.testing.assert_allclose(m(alpha)[0], cl, atol=1e-5)
+
+
+@pytest.mark.parametrize(
+    "table, text",
+    [
+        ({"alpha_deg": [0, 90], "cl": [0, 1, 2], "cd": [0, 1]}, "as many entries"),
+        ({"alpha_deg": [10, 90], "cl": [0, 1], "cd": [0, 1]}, "from 0 to 90"),
+        ({"alpha_deg": [0, 90], "cl": [0, 1], "cd": [-1, 1]}, "cannot be negative"),
+        ({"alpha_deg": [0, 90], "cl": [0, 1]}, "missing field"),
+        ({"alpha_deg": [0, 90], "cl": [0, 1], "cd": [0, 1], "cm": [0, 0]}, "unknown field"),
+    ],
+)
+def test_bad_tables_are_rejected(table, text):
+    """Malformed user tables give an error naming what is wrong."""
+    with pytest.raises(ConfigError, match=text):
+        get_coefficients(table)
+
+
+def test_unknown_preset():
+    with pytest.raises(ConfigError, match="unknown coefficient preset 'nope'"):
+        get_coefficients("nope")

@@ -1,0 +1,209 @@
+"""The fused flight kernel against the float64 reference, and the physics checks of section 3."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+
+from warpfly import reference as ref
+from warpfly.coefficients import get_coefficients
+from warpfly.kernels.aero import wing_force
+from warpfly.modes import Mode
+from warpfly.species import PRESETS
+from warpfly.swarm import DT, Swarm
+
+SPECIES = list(PRESETS.values())
+
+
+def random_manual_case(species, n, seed):
+    """Random valid states and manual inputs for n butterflies of one species."""
+    rng = np.random.default_rng(seed)
+    sp = species
+    pos = rng.uniform(-100, 100, (n, 3))
+    vel = rng.uniform(-150, 150, (n, 3))
+    yaw = rng.uniform(-180, 180, n)
+    phase = rng.uniform(0, 1, n)
+    up = rng.uniform(sp.flap_min_up_deg, sp.flap_max_up_deg, n)
+    down = rng.uniform(sp.flap_max_down_deg, sp.flap_min_down_deg, n)
+    freq = rng.uniform(sp.freq_min_hz, sp.freq_max_hz, n)
+    offset = rng.uniform(-20, 20, n)
+    return pos, vel, yaw, phase, up, down, freq, offset
+
+
+def reference_for(swarm: Swarm, ctl_deg: dict):
+    """The reference's state and control built from a swarm's initial state."""
+    s = swarm.state
+    P = ref.RefParams.from_species(swarm.species, swarm.species_id_np)
+    st = ref.RefState(
+        pos=s.pos.numpy().astype(np.float64), vel=s.vel.numpy().astype(np.float64),
+        phase=s.phase.numpy().astype(np.float64), a0=s.stroke_from.numpy().astype(np.float64),
+        a1=s.stroke_to.numpy().astype(np.float64), freq=s.stroke_freq.numpy().astype(np.float64),
+        held=s.held.numpy().copy(), yaw=s.yaw.numpy().astype(np.float64), offset=s.offset.numpy().astype(np.float64),
+    )
+    c = swarm.control
+    ctl = {k: getattr(c, k).numpy().astype(np.float64) for k in ("up", "down", "freq", "offset", "yaw", "hold_angle")}
+    ctl["hold"] = c.hold.numpy().copy()
+    return P, st, ctl
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_kernel_matches_float64_reference(device, name):
+    """1200 fused substeps (0.1 s, more than one beat) from random valid states agree with the float64 reference.
+
+    Tolerance: explicit Euler adds a small increment to v and p every substep, and float32 rounds each sum by
+    up to half an ulp, i.e. 2^-24 |v| relative; over n substeps these roundings add up to at most
+    n * 2^-24 * max|v| (and likewise for p). We allow twice that bound (for the rounding of the forces
+    themselves): 0.03 cm/s for |v| ~ 200 cm/s over 1200 steps. A modelling difference (a wrong sign, angle or
+    equation) shows up as a difference of order the flapping force, ~100 cm/s per beat: far above it.
+    """
+    sp = PRESETS[name]
+    n = 64
+    pos, vel, yaw, phase, up, down, freq, offset = random_manual_case(sp, n, seed=7)
+    swarm = Swarm([sp], np.zeros(n, int), pos, vel=vel, yaw_deg=yaw, phase=phase, device=device)
+    swarm.set_manual(up_deg=up, down_deg=down, freq_hz=freq, offset_deg=offset, yaw_deg=yaw)
+    P, st, ctl = reference_for(swarm, {})
+    steps = 1200
+    for _ in range(6):
+        swarm.advance(steps // 6)
+    out = ref.run(P, st, ctl, n=steps)
+    s = swarm.state
+    eps = 2.0**-24
+    tol_v = 2 * steps * eps * np.abs(out.vel).max()
+    tol_p = 2 * steps * eps * (np.abs(out.pos).max() + np.abs(out.vel).max() * steps * DT)
+    np.testing.assert_allclose(s.vel.numpy(), out.vel, atol=tol_v, rtol=0)
+    np.testing.assert_allclose(s.pos.numpy(), out.pos, atol=tol_p, rtol=0)
+    np.testing.assert_allclose(s.phase.numpy(), out.phase, atol=2 * steps * eps)  # phase < 1: same bound
+    # the run really flapped: the velocity changed by far more than the tolerance
+    assert np.abs(out.vel - vel).max() > 10.0
+
+
+def test_free_fall_with_wings_held_is_exact_euler(device):
+    """With zero aerodynamic coefficients and wings held, the kernel is exactly explicit Euler (8)(9) in gravity."""
+    zero = {"alpha_deg": [0, 90], "cl": [0, 0], "cd": [0, 0]}
+    n = 4
+    swarm = Swarm(SPECIES, np.arange(n), np.zeros((n, 3)), coefficients=zero, device=device)
+    swarm.set_manual(hold=1, hold_angle_deg=0.0)
+    steps = 1200
+    swarm.advance(steps)
+    # Euler (8)(9) in exact arithmetic: v_k = -g k dt, z_k = z0 - g dt^2 k (k - 1) / 2 (p uses v(t), not v(t+dt))
+    g = 980.0
+    vz = swarm.state.vel.numpy()[:, 2]
+    z = swarm.state.pos.numpy()[:, 2]
+    # ... and the same recursion in float32 as the kernel does it: equal to rounding (a few ulps)
+    v32, z32 = np.float32(0.0), np.float32(0.0)
+    for sp in SPECIES[:1]:
+        dv = np.float32(-sp.mass_g * g) * (np.float32(DT) / np.float32(sp.mass_g))
+        for _ in range(steps):
+            z32 = z32 + v32 * np.float32(DT)
+            v32 = v32 + dv
+    np.testing.assert_allclose(vz, v32, rtol=1e-6)
+    np.testing.assert_allclose(z, z32, rtol=1e-6)
+    eps = 2.0**-24
+    np.testing.assert_allclose(vz, -g * steps * DT, atol=steps * eps * 98.0)
+    z_exact = -g * DT**2 * steps * (steps - 1) / 2
+    tol_z = steps * eps * 5.0  # |z| <= 4.9 cm
+    np.testing.assert_allclose(z, z_exact, atol=tol_z)
+    # it is (9) with v(t): v(t+dt) (semi-implicit Euler) would put z lower by g dt^2 k = 8.2e-3 cm >> tol_z
+    assert g * DT**2 * steps > 10 * tol_z
+
+
+@wp.kernel
+def _force(vb: wp.array(dtype=wp.vec3), vw: wp.array(dtype=wp.vec3), nrm: wp.array(dtype=wp.vec3),
+           area: float, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float), out: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    f, a = wing_force(vb[i], vw[i], nrm[i], area, 0, tcl, tcd)
+    out[i] = f
+
+
+def eval_force(vb, vw, nrm, device, area=10.0):
+    m = get_coefficients()
+    arr = lambda x: wp.array(np.asarray(x, np.float32), dtype=wp.vec3, device=device)  # noqa: E731
+    out = wp.zeros(len(vb), dtype=wp.vec3, device=device)
+    tcl = wp.array(m.cl_table.astype(np.float32), dtype=float, device=device)
+    tcd = wp.array(m.cd_table.astype(np.float32), dtype=float, device=device)
+    wp.launch(_force, len(vb), inputs=[arr(vb), arr(vw), arr(nrm), area, tcl, tcd, out], device=device)
+    return out.numpy()
+
+
+def test_reversing_flapping_velocity_reverses_its_force(device):
+    """In still air (v = 0), F(-v_w) = -F(v_w): lift (C_l odd) and drag (along v_r) both flip."""
+    rng = np.random.default_rng(1)
+    vw = rng.normal(0, 200, (32, 3))
+    nrm = rng.normal(0, 1, (32, 3))
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    f1 = eval_force(np.zeros((32, 3)), vw, nrm, device)
+    f2 = eval_force(np.zeros((32, 3)), -vw, nrm, device)
+    np.testing.assert_allclose(f1, -f2, atol=1e-3 * np.abs(f1).max())
+    assert np.abs(f1).max() > 1.0
+
+
+def test_lift_and_drag_directions_and_units(device):
+    """Air from below a horizontal wing at 100 cm/s: drag along the flow, magnitude 1/2 rho v^2 S C_d [dyn]."""
+    f = eval_force([[0, 0, -100.0]], [[0, 0, 0]], [[0, 0, 1.0]], device, area=10.0)[0]
+    cd90 = get_coefficients()(90.0)[1]
+    assert f[0] == pytest.approx(0, abs=1e-4) and f[1] == pytest.approx(0, abs=1e-4)
+    assert f[2] == pytest.approx(0.5 * 1.2e-3 * 100.0**2 * 10.0 * cd90, rel=1e-5)  # 207.7 dyn upwards
+    # flow along a wing pitched up by 20 deg: positive angle of attack gives lift upwards, drag backwards
+    a = math.radians(20)
+    f = eval_force([[100.0, 0, 0]], [[0, 0, 0]], [[-math.sin(a), 0, math.cos(a)]], device)[0]
+    assert f[2] > 0 and f[0] < 0
+
+
+def test_symmetric_wings_feel_no_sideways_force(device):
+    """Flying straight along the heading, the left and right forces cancel sideways: no drift off course."""
+    n = 8
+    yaw = np.linspace(-170, 170, n)
+    swarm = Swarm(SPECIES, np.arange(n) % 4, np.zeros((n, 3)), yaw_deg=yaw, phase=np.linspace(0, 0.9, n), device=device)
+    for _ in range(10):
+        swarm.advance(120)
+    v = swarm.state.vel.numpy()
+    heading = np.column_stack([np.cos(np.radians(yaw)), np.sin(np.radians(yaw))])
+    sideways = v[:, 0] * -heading[:, 1] + v[:, 1] * heading[:, 0]
+    assert np.abs(sideways).max() < 1e-2 * np.abs(v).max()
+    assert np.abs(v).max() > 50
+
+
+def test_mixed_swarm_of_1000_flies_one_second_without_nan(device):
+    """1000 butterflies of all four species advance 1 simulated second (12000 substeps) without NaN."""
+    n = 1000
+    rng = np.random.default_rng(3)
+    swarm = Swarm(SPECIES, rng.integers(0, 4, n), rng.uniform(-500, 500, (n, 3)),
+                  yaw_deg=rng.uniform(-180, 180, n), phase=rng.uniform(0, 1, n), device=device)
+    for _ in range(10):
+        swarm.advance(1200)
+    assert swarm.steps == 12000 and swarm.time == 1.0
+    assert np.all(np.isfinite(swarm.state.pos.numpy()))
+    assert np.all((swarm.state.phase.numpy() >= 0) & (swarm.state.phase.numpy() < 1))
+    assert np.all(swarm.state.mode.numpy() == int(Mode.MANUAL))
+
+
+def test_phase_stays_wrapped_and_time_is_integer_steps(device):
+    """Over many beats the phase stays in [0, 1) and time comes from an integer step count."""
+    swarm = Swarm(SPECIES[:1], [0], [[0, 0, 0]], device=device)
+    swarm.set_manual(freq_hz=15.0)
+    swarm.advance(12000 * 3)
+    assert 0 <= swarm.state.phase.numpy()[0] < 1
+    assert swarm.steps == 36000 and swarm.time == 3.0
+
+
+def test_same_seed_same_trajectory_on_cpu():
+    """Determinism: the same setup gives bit-identical trajectories on the CPU."""
+    def run():
+        rng = np.random.default_rng(5)
+        n = 16
+        sw = Swarm(SPECIES, rng.integers(0, 4, n), rng.uniform(-50, 50, (n, 3)), yaw_deg=rng.uniform(-180, 180, n),
+                   phase=rng.uniform(0, 1, n), device="cpu")
+        sw.advance(2400)
+        return sw.state.pos.numpy()
+
+    np.testing.assert_array_equal(run(), run())
+
+
+def test_blow_up_is_detected_and_reported(device):
+    """A runaway speed stops the run with an error naming the species, instead of rendering garbage."""
+    from warpfly.errors import SimulationError
+
+    swarm = Swarm(SPECIES[:1], [0], [[0, 0, 0]], vel=[[6000.0, 0, 0]], device=device)
+    with pytest.raises(SimulationError, match="blow-up.*Ageha"):
+        swarm.advance(10)

@@ -1,0 +1,93 @@
+"""The ``warpfly`` command line."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .errors import WarpflyError
+
+
+class _Group(click.Group):
+    """Prints user errors (bad scene, bad option, blow-up) as one clear message, never a traceback."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except WarpflyError as err:
+            click.echo(f"warpfly: error: {err}", err=True)
+            sys.exit(2)
+
+
+def parse_mix(text: str) -> list[tuple[str, int]]:
+    """'ageha:10,monshiro:5' -> [('ageha', 10), ('monshiro', 5)]; a bare name means 1."""
+    from .errors import ConfigError
+
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        name, _, count = part.partition(":")
+        try:
+            k = int(count) if count else 1
+        except ValueError:
+            raise ConfigError(f"--species {text!r}: count {count!r} of {name!r} is not a whole number") from None
+        if k < 1:
+            raise ConfigError(f"--species {text!r}: count of {name!r} must be at least 1, got {k}")
+        out.append((name.strip(), k))
+    if not out:
+        raise ConfigError(f"--species {text!r}: name at least one species")
+    return out
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="warpfly")
+def main():
+    """warpfly: butterfly swarms by the flight model of Anzai et al. (IPSJ 2000), on NVIDIA Warp."""
+
+
+@main.command()
+@click.option("--species", "mix", default="ageha:1,monshiro:1,ruri_tateha:1,ichimonji_seseri:1", show_default=True,
+              help="species mix, NAME[:COUNT],... (Table 2 presets: ageha, monshiro, ruri_tateha, ichimonji_seseri)")
+@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True, help="simulated time [s]")
+@click.option("--fps", type=click.FloatRange(min=1, max=12000), default=60.0, show_default=True, help="recorded frames per second")
+@click.option("--seed", type=int, default=0, show_default=True, help="random seed of the initial placement")
+@click.option("--coefficients", default="dickinson1999", show_default=True, help="lift/drag preset")
+@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
+@click.option("--out", "out", default="trajectory.npz", show_default=True, help="output .npz file")
+@click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
+def simulate(mix, seconds, fps, seed, coefficients, device, out, quiet):
+    """Simulate butterflies in level manual flight and write their trajectory (positions, velocities, wing
+    angles, modes per frame) to an .npz file."""
+    import numpy as np
+    from tqdm import tqdm
+
+    from .io import check_output_path
+    from .species import get_species
+    from .swarm import Swarm
+    from .trajectory import Recorder, save_npz, simulate as run
+
+    out_path = check_output_path(out, (".npz",), "--out")
+    pairs = parse_mix(mix)
+    species = [get_species(name) for name, _ in pairs]
+    sid = np.concatenate([np.full(k, i) for i, (_, k) in enumerate(pairs)])
+    rng = np.random.default_rng(seed)
+    n = sid.size
+    pos = np.column_stack([rng.uniform(-50, 50, n), rng.uniform(-50, 50, n), rng.uniform(80, 120, n)])
+    swarm = Swarm(species, sid, pos, yaw_deg=rng.uniform(-180, 180, n), phase=rng.uniform(0, 1, n),
+                  coefficients=coefficients, device=device)
+    frames = max(1, round(seconds * fps))
+    bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
+    rec = run(swarm, seconds, fps, Recorder(), progress=bar.update)
+    bar.close()
+    meta = {"species": [name for name, _ in pairs], "species_id": sid.tolist(), "seed": seed, "dt": swarm.dt,
+            "fps": fps, "device": swarm.device, "coefficients": swarm.coefficients.name}
+    save_npz(out_path, rec, meta)
+    if not quiet:
+        click.echo(f"wrote {out_path}: {n} butterflies, {len(rec.time)} frames, {swarm.time:.3f} s simulated")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,106 @@
+"""Lift and drag characteristic functions C_l(alpha), C_d(alpha) (the paper's Fig. 5; MODEL.md section 3).
+
+Presets live in ``warpfly/presets/coefficients.toml``; a user table (alpha in degrees over 0..90, C_l, C_d) is
+validated and resampled onto the kernels' 1-degree grid. Python-side evaluation (NumPy, float64) is here too,
+for the reference model, tests and plots.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+from .errors import ConfigError
+from .modes import Coefficients
+
+GRID_DEG = np.arange(91, dtype=np.float64)  # the kernels' table grid: 0, 1, ..., 90 degrees
+
+
+@dataclass(frozen=True)
+class CoefficientModel:
+    """A characteristic-function model: analytic (Dickinson 1999, Wang 2004) or a table on GRID_DEG."""
+
+    name: str
+    kind: Coefficients
+    cl_table: np.ndarray  # C_l on GRID_DEG (also filled for analytic models, for plots)
+    cd_table: np.ndarray
+    description: str = ""
+
+    def __call__(self, alpha_deg):
+        """(C_l, C_d) at alpha [deg], any shape, float64; C_l odd and C_d even in alpha."""
+        a = np.abs(np.asarray(alpha_deg, dtype=np.float64))
+        sgn = np.sign(np.asarray(alpha_deg, dtype=np.float64))
+        if self.kind == Coefficients.DICKINSON1999:
+            cl = 0.225 + 1.58 * np.sin(np.radians(2.13 * a - 7.20))
+            cd = 1.92 - 1.55 * np.cos(np.radians(2.04 * a - 9.82))
+        elif self.kind == Coefficients.WANG2004:
+            cl = 1.2 * np.sin(np.radians(2.0 * a))
+            cd = 1.4 - np.cos(np.radians(2.0 * a))
+        else:
+            x = np.minimum(a, 90.0)
+            cl = np.interp(x, GRID_DEG, self.cl_table)
+            cd = np.interp(x, GRID_DEG, self.cd_table)
+        return sgn * cl, cd
+
+
+def table_model(name: str, alpha_deg, cl, cd, where: str = "coefficients") -> CoefficientModel:
+    """Validates a user table and resamples it onto the 1-degree grid the kernels use."""
+    try:
+        a = np.asarray(alpha_deg, dtype=np.float64)
+        l_ = np.asarray(cl, dtype=np.float64)
+        d_ = np.asarray(cd, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{where}.{name}: alpha_deg, cl and cd must be lists of numbers") from None
+    if a.ndim != 1 or a.size < 2:
+        raise ConfigError(f"{where}.{name}.alpha_deg = {alpha_deg!r}: needs at least two angles")
+    if l_.shape != a.shape or d_.shape != a.shape:
+        raise ConfigError(f"{where}.{name}: cl ({l_.size}) and cd ({d_.size}) must have as many entries as alpha_deg ({a.size})")
+    if not np.all(np.isfinite(a)) or not np.all(np.isfinite(l_)) or not np.all(np.isfinite(d_)):
+        raise ConfigError(f"{where}.{name}: alpha_deg, cl and cd must be finite numbers")
+    if a[0] != 0.0 or a[-1] != 90.0 or np.any(np.diff(a) <= 0):
+        raise ConfigError(f"{where}.{name}.alpha_deg = {alpha_deg!r}: must increase strictly from 0 to 90")
+    if np.any(d_ < 0):
+        raise ConfigError(f"{where}.{name}.cd = {cd!r}: drag coefficients cannot be negative")
+    return CoefficientModel(name, Coefficients.TABLE, np.interp(GRID_DEG, a, l_), np.interp(GRID_DEG, a, d_))
+
+
+def _load_presets() -> dict[str, CoefficientModel]:
+    text = resources.files("warpfly.presets").joinpath("coefficients.toml").read_text(encoding="utf-8")
+    out = {}
+    for name, entry in tomllib.loads(text).items():
+        kind = entry["kind"]
+        if kind == "table":
+            m = table_model(name, entry["alpha_deg"], entry["cl"], entry["cd"], "presets/coefficients.toml")
+            out[name] = CoefficientModel(name, m.kind, m.cl_table, m.cd_table, entry.get("description", ""))
+        else:
+            k = Coefficients[kind.upper()]
+            probe = CoefficientModel(name, k, np.zeros(91), np.zeros(91))
+            cl, cd = probe(GRID_DEG)
+            out[name] = CoefficientModel(name, k, cl, cd, entry.get("description", ""))
+    return out
+
+
+PRESETS: dict[str, CoefficientModel] = _load_presets()
+DEFAULT = "dickinson1999"
+
+
+def get_coefficients(spec: str | dict | CoefficientModel | None = None) -> CoefficientModel:
+    """A preset by name, a user table ``{"alpha_deg": [...], "cl": [...], "cd": [...]}``, or a model."""
+    if spec is None:
+        spec = DEFAULT
+    if isinstance(spec, CoefficientModel):
+        return spec
+    if isinstance(spec, dict):
+        unknown = set(spec) - {"alpha_deg", "cl", "cd", "name"}
+        if unknown:
+            raise ConfigError(f"coefficients: unknown field(s) {sorted(unknown)}; a table has alpha_deg, cl, cd")
+        missing = {"alpha_deg", "cl", "cd"} - set(spec)
+        if missing:
+            raise ConfigError(f"coefficients: missing field(s) {sorted(missing)}")
+        return table_model(spec.get("name", "user"), spec["alpha_deg"], spec["cl"], spec["cd"])
+    if spec not in PRESETS:
+        raise ConfigError(f"unknown coefficient preset {spec!r}; known: {', '.join(sorted(PRESETS))}")
+    return PRESETS[spec]

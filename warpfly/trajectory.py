@@ -1,0 +1,57 @@
+"""Recording a swarm's trajectory per frame and saving it (NumPy .npz)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .io import atomic_output
+from .swarm import Swarm
+
+FIELDS = ("pos", "vel", "yaw_deg", "pitch_deg", "flap_deg", "feather_deg", "mode", "cp_index", "cp_passed")
+
+
+class Recorder:
+    """Keeps one snapshot of the chosen fields per frame; arrays of shape (frames, N, ...)."""
+
+    def __init__(self, fields=FIELDS):
+        self.fields = tuple(fields)
+        self.frames: dict[str, list[np.ndarray]] = {f: [] for f in self.fields}
+        self.time: list[float] = []
+
+    def record(self, swarm: Swarm) -> None:
+        snap = swarm.snapshot()
+        for f in self.fields:
+            self.frames[f].append(snap[f])
+        self.time.append(swarm.time)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {f: np.stack(v) for f, v in self.frames.items()}
+        out["time"] = np.asarray(self.time)
+        return out
+
+
+def simulate(swarm: Swarm, seconds: float, fps: float, recorder: Recorder | None = None, progress=None) -> Recorder:
+    """Advances ``swarm`` for ``seconds`` at 12 kHz, recording every 1/fps (substeps per frame an integer)."""
+    from .swarm import SUBSTEPS_PER_SECOND
+
+    recorder = recorder or Recorder()
+    per_frame = max(1, round(SUBSTEPS_PER_SECOND / fps))
+    frames = max(1, round(seconds * SUBSTEPS_PER_SECOND / per_frame))
+    recorder.record(swarm)
+    for _ in range(frames):
+        swarm.advance(per_frame)
+        recorder.record(swarm)
+        if progress is not None:
+            progress(1)
+    return recorder
+
+
+def save_npz(path: Path, recorder: Recorder, meta: dict) -> None:
+    """Writes the trajectory and a JSON ``meta`` entry, atomically."""
+    arrays = recorder.arrays()
+    with atomic_output(Path(path)) as tmp:
+        with open(tmp, "wb") as fh:
+            np.savez_compressed(fh, meta=np.array(json.dumps(meta)), **arrays)
