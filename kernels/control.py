@@ -41,6 +41,7 @@ class SpeciesParams:
     psi_drop: float  # [rad]
     downstroke_fraction: float  # [-]
     feather_lead: float  # [periods]
+    feather_sharpness: float  # exponent of the feathering plateau [-]
     pitch_lag: float  # [periods]
     offset_rate: float  # slew rate of the offset angle [rad/s]
 

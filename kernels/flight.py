@@ -121,9 +121,6 @@ def advance(
     cp0 = ctl.cp_start[i]
     loop = ctl.cp_loop[i]
 
-    phi = float(0.0)
-    beta = float(0.0)
-    theta = float(0.0)
     phi_h = float(0.0)
     blown = int(0)
 
@@ -168,7 +165,7 @@ def advance(
             phi = a1
         else:
             phi, omega = flapping(a0, a1, u, f_cur / d_half)
-        beta = feathering(tau, d, sp.feather_lead, sp.feather_up, sp.feather_down)
+        beta = feathering(tau, d, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
         theta = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
 
         cy = wp.cos(yaw)
@@ -253,9 +250,14 @@ def advance(
     state.sharp[i] = sharp
     state.cp_index[i] = cp_i
     state.cp_passed[i] = passed
-    state.flap[i] = phi
-    state.feather[i] = beta
-    state.pitch[i] = theta
+    # the angles of the state as it now is (also for n_substeps = 0, which initialises them)
+    u_end, d_end = half_stroke_phase(tau, d)
+    phi_end, omega_end = flapping(a0, a1, u_end, 0.0)
+    if held != 0:
+        phi_end = a1
+    state.flap[i] = phi_end
+    state.feather[i] = feathering(tau, d, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
+    state.pitch[i] = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
     if blown != 0:
         state.status[i] = 1
         wp.atomic_add(blowup_count, 0, 1)

@@ -19,11 +19,12 @@ Feathering (rotation about the leading edge, + = leading edge up).  With the mid
 ``m = (up + down) / 2`` and half range ``h = (up - down) / 2``, and ``u'`` the local phase of
 ``tau' = tau + feather_lead``::
 
-    beta = m - h * sin(pi u')   in the downstroke  (leading edge down, extreme at mid-stroke)
-    beta = m + h * sin(pi u')   in the upstroke    (leading edge up)
+    beta = m - h * sin(pi u')^k   in the downstroke  (leading edge down, extreme at mid-stroke)
+    beta = m + h * sin(pi u')^k   in the upstroke    (leading edge up)
 
 i.e. feathering follows the flapping *velocity* (a quarter period ahead of the flapping angle, as measured on
-Idea leuconoe), shifted by ``feather_lead`` periods.
+Idea leuconoe), shifted by ``feather_lead`` periods; ``k = feather_sharpness`` < 1 flattens the extremes into
+plateaus (the wing stays near its extreme feathering longer, then rotates quickly at the turnarounds).
 
 Body pitching (around the offset angle).  With ``lo``/``hi`` the species' lower/upper pitching angles::
 
@@ -68,14 +69,14 @@ def flapping(a0: float, a1: float, u: float, f_over_dhalf: float):
 
 
 @wp.func
-def feathering(tau: float, d: float, lead: float, up: float, down: float):
+def feathering(tau: float, d: float, lead: float, sharpness: float, up: float, down: float):
     """Feathering angle [rad], + = leading edge up (see module doc)."""
     t = wrap_phase(tau + lead)
     mid = 0.5 * (up + down)
     half = 0.5 * (up - down)
     if t < d:
-        return mid - half * wp.sin(PI * t / d)
-    return mid + half * wp.sin(PI * (t - d) / (1.0 - d))
+        return mid - half * wp.pow(wp.max(wp.sin(PI * t / d), 0.0), sharpness)
+    return mid + half * wp.pow(wp.max(wp.sin(PI * (t - d) / (1.0 - d)), 0.0), sharpness)
 
 
 @wp.func

@@ -89,5 +89,69 @@ def simulate(mix, seconds, fps, seed, coefficients, device, out, quiet):
         click.echo(f"wrote {out_path}: {n} butterflies, {len(rec.time)} frames, {swarm.time:.3f} s simulated")
 
 
+@main.command()
+@click.argument("scene", required=False)
+@click.option("--out", "out", default="warpfly.mp4", show_default=True,
+              help="output: a .mp4 file (H.264, yuv420p) or a folder for a PNG sequence")
+@click.option("--width", type=int, help="frame width [px] (scene's render.width)")
+@click.option("--height", type=int, help="frame height [px] (scene's render.height)")
+@click.option("--fps", type=float, help="frames per second (scene's render.fps)")
+@click.option("--seconds", type=float, help="clip length [s] (scene's render.seconds)")
+@click.option("--frames", type=click.IntRange(min=1), help="number of frames (instead of --seconds)")
+@click.option("--seed", type=int, help="population seed (scene's population.seed)")
+@click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies")
+@click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow"]), help="camera mode")
+@click.option("--camera-position", nargs=3, type=float, help="fixed camera position X Y Z [cm]")
+@click.option("--look-at", nargs=3, type=float, help="camera target X Y Z [cm]")
+@click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
+@click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
+@click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
+def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, camera_mode, camera_position, look_at,
+           follow_index, device, quiet):
+    """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
+    from .render import render_job
+    from .scene import load_scene
+    from .swarm import resolve_device
+    from .video import check_output
+
+    from pathlib import Path
+
+    check_output(Path(out))
+    device = resolve_device(device)
+    over: dict = {}
+    rnd = {k: v for k, v in (("width", width), ("height", height), ("fps", fps), ("seconds", seconds)) if v is not None}
+    if rnd:
+        over["render"] = rnd
+    if seed is not None:
+        over["population"] = {"seed": seed}
+    cam = {}
+    if follow_index is not None:
+        cam |= {"mode": "follow", "follow_index": follow_index}
+    if camera_mode:
+        cam["mode"] = camera_mode
+    if camera_position:
+        cam["position_cm"] = list(camera_position)
+    if look_at:
+        cam["look_at_cm"] = list(look_at)
+    if cam:
+        over["camera"] = cam
+    loaded = load_scene(scene)
+    if butterflies is not None:
+        mix = loaded.scene.population.mix
+        total = sum(mix.values())
+        scaled = {k: max(0, round(v * butterflies / total)) for k, v in mix.items()}
+        first = next(iter(scaled))
+        scaled[first] += butterflies - sum(scaled.values())
+        over.setdefault("population", {})["mix"] = scaled
+    if over:
+        loaded = load_scene(scene, over)
+    meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet)
+    if not quiet:
+        t = meta["ms_per_frame"]
+        click.echo(f"wrote {meta['output']}: {meta['frames']} frames {meta['width']}x{meta['height']} at {meta['fps']:g} fps, "
+                   f"{meta['butterflies']} butterflies, {meta['flowers']} flowers ({meta['gl_renderer']}); ms/frame: "
+                   + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
+
+
 if __name__ == "__main__":
     main()

@@ -25,6 +25,14 @@ def check_output_path(path: str | os.PathLike, allowed_suffixes: tuple[str, ...]
     return p
 
 
+def publish(tmp: Path, path: Path) -> None:
+    """Moves a finished temporary file or folder into place, with the permissions a plain open() would give."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, (0o777 if Path(tmp).is_dir() else 0o666) & ~umask)
+    os.replace(tmp, path)
+
+
 @contextlib.contextmanager
 def atomic_output(path: Path, suffix: str | None = None):
     """Yields a temporary path beside ``path``; moves it into place only if the block succeeds."""
@@ -34,7 +42,7 @@ def atomic_output(path: Path, suffix: str | None = None):
     tmp = Path(tmp)
     try:
         yield tmp
-        os.replace(tmp, path)
+        publish(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()

@@ -37,6 +37,7 @@ class RefParams:
     feather_down: np.ndarray
     d: np.ndarray
     feather_lead: np.ndarray
+    feather_sharpness: np.ndarray
     pitch_lag: np.ndarray
     offset_rate: np.ndarray
 
@@ -57,6 +58,7 @@ class RefParams:
             feather_down=col(lambda s: r(s.feather_down_deg)),
             d=col(lambda s: s.shape.downstroke_fraction),
             feather_lead=col(lambda s: s.shape.feather_lead),
+            feather_sharpness=col(lambda s: s.shape.feather_sharpness),
             pitch_lag=col(lambda s: s.shape.pitch_lag),
             offset_rate=col(lambda s: r(s.shape.offset_rate_deg_s)),
         )
@@ -109,7 +111,12 @@ def wing_angles(P: RefParams, st: RefState):
     dphi = np.where(st.held != 0, 0.0, (st.a1 - st.a0) * 0.5 * np.pi * np.sin(np.pi * u) * st.freq / dur)
     t = np.mod(tau + P.feather_lead, 1.0)
     mid, half = 0.5 * (P.feather_up + P.feather_down), 0.5 * (P.feather_up - P.feather_down)
-    beta = np.where(t < d, mid - half * np.sin(np.pi * t / d), mid + half * np.sin(np.pi * (t - d) / (1.0 - d)))
+    k = P.feather_sharpness
+    beta = np.where(
+        t < d,
+        mid - half * np.maximum(np.sin(np.pi * t / d), 0.0) ** k,
+        mid + half * np.maximum(np.sin(np.pi * (t - d) / (1.0 - d)), 0.0) ** k,
+    )
     pitch = P.pitch_down + (P.pitch_up - P.pitch_down) * 0.5 * (1.0 - np.cos(2 * np.pi * (tau - P.pitch_lag)))
     return phi, dphi, beta, pitch
 

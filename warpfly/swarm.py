@@ -71,6 +71,7 @@ def pack_species(sp: Species) -> SpeciesParams:
     p.psi_drop = r(sp.psi_drop_deg if sp.psi_drop_deg is not None else -90.0)
     p.downstroke_fraction = sp.shape.downstroke_fraction
     p.feather_lead = sp.shape.feather_lead
+    p.feather_sharpness = sp.shape.feather_sharpness
     p.pitch_lag = sp.shape.pitch_lag
     p.offset_rate = r(sp.shape.offset_rate_deg_s)
     return p
@@ -189,6 +190,7 @@ class Swarm:
         s.pitch = wp.zeros(n, dtype=float, device=dev)
         s.status = wp.zeros(n, dtype=int, device=dev)
         self.blowup_count = wp.zeros(1, dtype=int, device=dev)
+        self.advance(0)  # fills the angle outputs (flap, feather, pitch) for the initial state
 
     # ------------------------------------------------------------------ control
     def set_control_points(self, control_points: Sequence | None, loop=False) -> None:
@@ -214,6 +216,13 @@ class Swarm:
         c.cp_start = wp.array(start, dtype=int, device=dev)
         c.cp_count = wp.array(counts, dtype=int, device=dev)
         c.cp_loop = wp.array(_per_butterfly(loop, n, "loop", np.int32), dtype=int, device=dev)
+
+    def update_control_points(self, points) -> None:
+        """Overwrites the control-point coordinates in place (same layout as the last set_control_points)."""
+        a = np.asarray(points, dtype=np.float32).reshape(-1, 4)
+        if a.shape[0] != self.control.cp_points.shape[0]:
+            raise ConfigError(f"control points: expected {self.control.cp_points.shape[0]} rows, got {a.shape[0]}")
+        self.control.cp_points.assign(a)
 
     def set_manual(self, *, up_deg=None, down_deg=None, freq_hz=None, offset_deg=None, yaw_deg=None, hold=None, hold_angle_deg=None):
         """Sets manual inputs (used by butterflies without control points); scalars or one value per butterfly."""

@@ -1,0 +1,1 @@
+"""Scene files shipped with warpfly (TOML); see warpfly.scene."""

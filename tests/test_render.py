@@ -1,0 +1,196 @@
+"""Offscreen rendering (pyrender + EGL): what the frames show, camera modes, video output, failure safety."""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from warpfly.errors import ConfigError, SimulationError
+from warpfly.scene import load_scene
+from warpfly.world import World
+
+render = pytest.importorskip("warpfly.render")
+import pyrender  # noqa: E402
+
+W, H = 160, 120
+
+
+def small_scene(tmp_path, **over):
+    """A tiny scene: 4 Ageha, 3 flowers, fixed camera looking along +y at the origin."""
+    text = f"""
+name = "small"
+[world]
+size_cm = [400.0, 400.0, 200.0]
+[flowers]
+count = 0
+explicit = [
+  {{ kind = "daisy", position_cm = [-20.0, 40.0], height_cm = 30.0 }},
+  {{ kind = "sunflower", position_cm = [0.0, 40.0], height_cm = 35.0 }},
+  {{ kind = "tulip", position_cm = [20.0, 40.0], height_cm = 30.0 }},
+]
+[population]
+mix = {{ ageha = 4 }}
+[behaviour]
+mode = "wander"
+[camera]
+mode = "fixed"
+position_cm = [0.0, -60.0, 40.0]
+look_at_cm = [0.0, 0.0, 40.0]
+fov_deg = 60.0
+[render]
+width = {W}
+height = {H}
+fps = 30.0
+seconds = 0.2
+"""
+    p = tmp_path / "small.toml"
+    p.write_text(text)
+    return load_scene(p, over or None)
+
+
+def place(world, positions, yaw_deg=0.0):
+    sw = world.swarm
+    pos = np.asarray(positions, dtype=np.float32)
+    sw.state.pos.assign(pos)
+    sw.state.yaw.assign(np.full(len(pos), math.radians(yaw_deg), dtype=np.float32))
+
+
+def seg(renderer, nodes_colors):
+    color, _ = renderer.draw(flags=pyrender.RenderFlags.SEG, seg_node_map=nodes_colors)
+    return color
+
+
+def butterfly_mask(renderer):
+    img = seg(renderer, {n: (255, 0, 0) for n in renderer.butterfly_nodes()})
+    return (img[:, :, 0] > 200) & (img[:, :, 1] < 50)
+
+
+def count_blobs(mask):
+    """Separate butterflies in a mask (a body and its two wings can touch by a pixel only: close small gaps)."""
+    return ndimage.label(ndimage.binary_dilation(mask, iterations=2))[1]
+
+
+def test_butterflies_and_flowers_are_visible(tmp_path):
+    """The segmentation shows butterflies where they are and flower heads on their stems."""
+    world = World(small_scene(tmp_path))
+    place(world, [[-15, 0, 40], [15, 0, 40], [0, 0, 55], [0, 0, 25]])
+    r = render.SceneRenderer(world, W, H)
+    mask = butterfly_mask(r)
+    assert count_blobs(mask) == 4
+    flowers = seg(r, {n: (0, 255, 0) for n in r.flower_nodes})
+    assert ((flowers[:, :, 1] > 200) & (flowers[:, :, 0] < 50)).sum() > 30
+    color, depth = r.draw()
+    assert color.shape == (H, W, 3)
+    inner = ndimage.binary_erosion(mask)  # away from silhouette edges
+    assert np.all((depth[inner] > 45) & (depth[inner] < 75))  # the butterflies are ~60 cm from the camera
+    r.close()
+
+
+def test_visible_count_agrees_with_the_camera_view(tmp_path):
+    """Butterflies behind the camera or outside the field of view are not drawn; those inside are."""
+    world = World(small_scene(tmp_path))
+    place(world, [[-10, 0, 40], [10, 0, 40], [0, -120, 40], [300, 0, 40]])  # 2 in view, 1 behind, 1 far right
+    r = render.SceneRenderer(world, W, H)
+    assert count_blobs(butterfly_mask(r)) == 2
+    r.close()
+
+
+def test_wings_move_between_frames(tmp_path):
+    """The pose upload changes what is drawn: flapping wings cover different pixels a few frames later."""
+    world = World(small_scene(tmp_path))
+    place(world, [[0, 0, 40], [200, 200, 40], [200, 210, 40], [210, 200, 40]])
+    r = render.SceneRenderer(world, W, H)
+    masks = []
+    for _ in range(4):
+        place(world, [[0, 0, 40], [200, 200, 40], [200, 210, 40], [210, 200, 40]])  # hold the body still
+        masks.append(butterfly_mask(r))
+        world.step_frame()
+    changed = [np.logical_xor(masks[0], m).sum() for m in masks[1:]]
+    assert max(changed) > 0.2 * masks[0].sum() and masks[0].sum() > 20
+    r.close()
+
+
+def project(pose, fov_deg, point):
+    """Pixel coordinates of a world point for a pyrender camera pose (camera looks along -z)."""
+    p = np.linalg.inv(pose) @ np.append(point, 1.0)
+    f = (H / 2) / math.tan(math.radians(fov_deg) / 2)
+    return W / 2 + f * p[0] / -p[2], H / 2 - f * p[1] / -p[2], -p[2]
+
+
+def test_camera_modes_point_where_they_should(tmp_path):
+    """fixed looks at look_at; orbit circles look_at at its radius and height; follow keeps its butterfly centred."""
+    loaded = small_scene(tmp_path)
+    world = World(loaded)
+    cam = loaded.scene.camera
+    pose = render.camera_pose(cam, 0.0, world)
+    np.testing.assert_allclose(pose[:3, 3], cam.position_cm)
+    u, v, d = project(pose, cam.fov_deg, cam.look_at_cm)
+    assert abs(u - W / 2) < 1e-6 and abs(v - H / 2) < 1e-6 and d > 0
+
+    orbit = cam.model_copy(update={"mode": "orbit", "orbit_radius_cm": 100.0, "orbit_height_cm": 80.0, "orbit_period_s": 8.0})
+    for t in (0.0, 2.0, 5.0):
+        pose = render.camera_pose(orbit, t, world)
+        eye = pose[:3, 3]
+        assert math.hypot(eye[0] - orbit.look_at_cm[0], eye[1] - orbit.look_at_cm[1]) == pytest.approx(100.0)
+        assert eye[2] == pytest.approx(80.0)
+        u, v, _ = project(pose, orbit.fov_deg, orbit.look_at_cm)
+        assert abs(u - W / 2) < 1e-6 and abs(v - H / 2) < 1e-6
+    a0, a1 = render.camera_pose(orbit, 0.0, world)[:2, 3], render.camera_pose(orbit, 2.0, world)[:2, 3]
+    assert np.degrees(np.arccos(np.dot(a0, a1) / np.linalg.norm(a0) / np.linalg.norm(a1))) == pytest.approx(90.0, abs=1e-6)
+
+    follow = cam.model_copy(update={"mode": "follow", "follow_index": 2, "follow_distance_cm": 30.0})
+    place(world, [[-50, 0, 40], [50, 0, 40], [120, 80, 60], [0, 0, 40]])
+    r = render.SceneRenderer(world, W, H, camera=follow)
+    mask = butterfly_mask(r)
+    ys, xs = np.nonzero(mask)
+    assert mask.sum() > 50 and abs(xs.mean() - W / 2) < W * 0.1 and abs(ys.mean() - H / 2) < H * 0.15
+    r.close()
+
+
+def test_mp4_decodes_with_frame_count_size_codec_and_pixel_format(tmp_path):
+    """A rendered MP4 decodes back with the requested frames, size, H.264 and yuv420p; the sidecar describes it."""
+    from warpfly.video import probe
+
+    out = tmp_path / "clip.mp4"
+    meta = render.render_job(small_scene(tmp_path), out, frames=7, quiet=True)
+    info = probe(out)
+    assert info["frames"] == 7 and info["size"] == (W, H)
+    assert info["codec"].startswith("h264") and info["pix_fmt"].startswith("yuv420p")
+    side = json.loads((tmp_path / "clip.json").read_text())
+    assert side["frames"] == 7 and side["gl_renderer"] and side["versions"]["warp-lang"] == meta["versions"]["warp-lang"]
+    assert side["seed"] == 0 and side["device"] == "cpu"
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_png_sequence(tmp_path):
+    """A folder as output gives one PNG per frame and a render.json."""
+    out = tmp_path / "frames"
+    render.render_job(small_scene(tmp_path), out, frames=3, quiet=True)
+    assert sorted(p.name for p in out.iterdir()) == ["frame_000000.png", "frame_000001.png", "frame_000002.png", "render.json"]
+
+
+def test_failed_render_leaves_no_output(tmp_path):
+    """A bad output folder fails before any work; a blow-up mid-render leaves neither the file nor a temp file."""
+    with pytest.raises(ConfigError, match="does not exist"):
+        render.render_job(small_scene(tmp_path), tmp_path / "missing" / "x.mp4", frames=2, quiet=True)
+    with pytest.raises(ConfigError, match="extension|folder"):
+        render.render_job(small_scene(tmp_path), tmp_path / "x.avi", frames=2, quiet=True)
+
+    loaded = small_scene(tmp_path)
+    out = tmp_path / "boom.mp4"
+    original = World.step_frame
+
+    def exploding(self):
+        self.swarm.state.vel.assign(np.full((self.n, 3), 1e6, dtype=np.float32))
+        original(self)
+
+    World.step_frame = exploding
+    try:
+        with pytest.raises(SimulationError):
+            render.render_job(loaded, out, frames=5, quiet=True)
+    finally:
+        World.step_frame = original
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["small.toml"]

@@ -1,0 +1,319 @@
+"""Offscreen rendering with pyrender: instanced meshes whose instance buffers are rewritten every frame.
+
+One instanced mesh per (species, part) and per (flower kind, colour); never one node per butterfly. Each frame
+the Warp kernel :func:`warpfly.kernels.poses.butterfly_poses` turns the swarm state into column-major 4x4
+matrices for every butterfly at once, and those are copied into the existing GL instance buffers
+(``glBufferSubData``), not by re-creating meshes.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def ensure_headless_gl() -> None:
+    """Selects EGL (offscreen, no display needed) unless the user chose a platform; call before pyrender."""
+    if "PYOPENGL_PLATFORM" not in os.environ and not os.environ.get("DISPLAY"):
+        os.environ["PYOPENGL_PLATFORM"] = "egl"
+    os.environ.setdefault("PYGLET_HEADLESS", "1")
+
+
+ensure_headless_gl()
+
+import pyrender  # noqa: E402
+import trimesh  # noqa: E402
+import warp as wp  # noqa: E402
+from OpenGL import GL  # noqa: E402
+
+from . import assets  # noqa: E402
+from .kernels.poses import butterfly_poses  # noqa: E402
+from .scene import Camera  # noqa: E402
+from .world import World  # noqa: E402
+
+
+def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """Camera-to-world pose for pyrender (the camera looks along its -z, +y up)."""
+    eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
+    z = eye - target
+    z /= np.linalg.norm(z)
+    x = np.cross(up, z)
+    if np.linalg.norm(x) < 1e-9:
+        x = np.cross([0.0, 1.0, 0.0], z)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    m = np.eye(4)
+    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, z, eye
+    return m
+
+
+def camera_pose(cam: Camera, t: float, world: World) -> np.ndarray:
+    """The camera's pose at time t [s] for its mode: fixed, orbit (around look_at) or follow (a butterfly)."""
+    if cam.mode == "fixed":
+        return look_at(cam.position_cm, cam.look_at_cm)
+    if cam.mode == "orbit":
+        a = 2 * math.pi * t / cam.orbit_period_s - math.pi / 2
+        c = np.asarray(cam.look_at_cm, dtype=np.float64)
+        eye = c + np.array([cam.orbit_radius_cm * math.cos(a), cam.orbit_radius_cm * math.sin(a), 0.0])
+        eye[2] = cam.orbit_height_cm
+        return look_at(eye, c)
+    i = cam.follow_index
+    p = world.swarm.state.pos.numpy()[i].astype(np.float64)
+    yaw = float(world.swarm.state.yaw.numpy()[i])
+    back = np.array([-math.cos(yaw), -math.sin(yaw), 0.5])
+    eye = p + cam.follow_distance_cm * back / np.linalg.norm(back)
+    eye[2] = max(eye[2], 5.0)
+    return look_at(eye, p)
+
+
+@dataclass
+class _Group:
+    """The butterflies of one species: their instance rows and the three instanced meshes."""
+
+    start: int
+    count: int
+    meshes: list = field(default_factory=list)  # body, left wing, right wing (pyrender.Mesh)
+
+
+class SceneRenderer:
+    """Draws a :class:`World` offscreen. ``draw()`` returns an (H, W, 3) uint8 frame.
+
+    Args:
+        world: the world to draw.
+        width, height: frame size [px].
+        camera: camera settings (default: the scene's).
+    """
+
+    def __init__(self, world: World, width: int, height: int, camera: Camera | None = None, shadows: bool = False):
+        self.world = world
+        self.width, self.height = width, height
+        sc = world.loaded.scene
+        self.camera = camera or sc.camera
+        self.shadows = shadows
+        self.scene = pyrender.Scene(bg_color=list(sc.world.sky_color) + [1.0], ambient_light=[0.45, 0.45, 0.45])
+        self._build_static(world)
+        self._build_butterflies(world)
+        sx, sy, sz = sc.world.size_cm
+        far = 4.0 * math.sqrt(sx * sx + sy * sy + sz * sz)
+        self.cam = pyrender.PerspectiveCamera(yfov=math.radians(self.camera.fov_deg), znear=1.0, zfar=far,
+                                              aspectRatio=width / height)
+        self.cam_node = self.scene.add(self.cam, pose=camera_pose(self.camera, 0.0, world))
+        sun = pyrender.DirectionalLight(color=[1.0, 0.97, 0.9], intensity=3.2)
+        self.scene.add(sun, pose=look_at([300.0, -200.0, 800.0], [0.0, 0.0, 0.0]))
+        self.renderer = pyrender.OffscreenRenderer(width, height)
+        self.gl_renderer = ""
+        self._uploaded = False
+
+    # ------------------------------------------------------------------ building
+    def _build_static(self, world: World) -> None:
+        sc = world.loaded.scene
+        sx, sy, _ = sc.world.size_cm
+        ground = assets.ground_mesh(2.5 * sx, 2.5 * sy, sc.world.ground_color, seed=sc.flowers.seed)
+        self.ground_node = self.scene.add(pyrender.Mesh.from_trimesh(ground, smooth=False))
+        fl = world.loaded.flowers
+        self.flower_nodes = []
+        n = len(fl["height"])
+        if n == 0:
+            return
+        rng = np.random.default_rng(sc.flowers.seed + 1)
+        spin = rng.uniform(0, 2 * math.pi, n)
+        stems = np.tile(np.eye(4), (n, 1, 1))
+        stems[:, 0, 3], stems[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
+        stems[:, 2, 2] = fl["height"]
+        self.flower_nodes.append(self.scene.add(pyrender.Mesh.from_trimesh(assets.stem_mesh(), poses=stems)))
+        leaves = []
+        for k, a in enumerate((spin, spin + math.pi)):
+            rot = np.stack([trimesh.transformations.rotation_matrix(x, [0, 0, 1]) for x in a])
+            rot[:, 0, 3], rot[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
+            rot[:, 2, 3] = fl["height"] * (0.25 + 0.2 * k)
+            leaves.append(rot)
+        self.flower_nodes.append(self.scene.add(pyrender.Mesh.from_trimesh(assets.leaf_mesh(), poses=np.concatenate(leaves))))
+        # heads: one instanced mesh per (kind, colour)
+        keys = np.column_stack([fl["kind"], np.round(fl["color"], 3)])
+        uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
+        for u, key in enumerate(uniq):
+            sel = np.flatnonzero(inverse.ravel() == u)
+            kind = assets.FLOWER_KINDS[int(key[0])]
+            head = assets.flower_mesh(kind, tuple(key[1:4]))
+            poses = np.stack([trimesh.transformations.rotation_matrix(spin[i], [0, 0, 1]) for i in sel])
+            poses[:, 0, 3], poses[:, 1, 3], poses[:, 2, 3] = fl["xy"][sel, 0], fl["xy"][sel, 1], fl["height"][sel]
+            self.flower_nodes.append(self.scene.add(pyrender.Mesh.from_trimesh(head, poses=poses)))
+
+    def _build_butterflies(self, world: World) -> None:
+        sw = world.swarm
+        dev = sw.device
+        sid = sw.species_id_np
+        order = np.argsort(sid, kind="stable")
+        row = np.empty(sw.n, dtype=np.int32)
+        row[order] = np.arange(sw.n, dtype=np.int32)
+        self.row = wp.array(row, dtype=int, device=dev)
+        roots = np.array([[0.05 * sw.species[k].wing_length_cm, 0.06 * sw.species[k].wing_length_cm,
+                           0.05 * sw.species[k].wing_length_cm] for k in sid], dtype=np.float32)
+        self.root = wp.array(roots, dtype=wp.vec3, device=dev)
+        self.out = [wp.zeros((sw.n, 16), dtype=float, device=dev) for _ in range(3)]
+        # host side of the poses: the same memory on the CPU; pinned staging arrays (allocated once) on CUDA
+        on_cpu = wp.get_device(dev).is_cpu
+        self.staging = self.out if on_cpu else [wp.empty((sw.n, 16), dtype=float, device="cpu", pinned=True) for _ in range(3)]
+        self.out_host = [a.numpy() for a in self.staging]
+        self._compute_poses()
+        names = world.loaded.species_names
+        self.groups: list[_Group] = []
+        start = 0
+        for k, sp in enumerate(sw.species):
+            count = int(np.sum(sid == k))
+            g = _Group(start, count)
+            if count:
+                parts = [assets.body_mesh(sp, names[k]), assets.wing_mesh(sp, names[k], +1), assets.wing_mesh(sp, names[k], -1)]
+                for part, host in zip(parts, self.out_host):
+                    poses = host[start:start + count].reshape(count, 4, 4).transpose(0, 2, 1)
+                    mesh = pyrender.Mesh.from_trimesh(part, poses=poses, smooth=False)
+                    self.scene.add(mesh)
+                    g.meshes.append(mesh)
+            self.groups.append(g)
+            start += count
+
+    # ------------------------------------------------------------------ per frame
+    def _compute_poses(self) -> None:
+        s = self.world.swarm.state
+        wp.launch(butterfly_poses, self.world.swarm.n,
+                  inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, self.row, self.root],
+                  outputs=self.out, device=self.world.swarm.device)
+        if self.staging is not self.out:
+            for dst, src in zip(self.staging, self.out):
+                wp.copy(dst, src)
+            wp.synchronize_device(self.world.swarm.device)
+
+    def upload_poses(self) -> None:
+        """Butterfly instance transforms into the existing GL buffers (no mesh is re-created)."""
+        self._compute_poses()
+        if not self._uploaded:
+            return  # the meshes were created with these poses; their buffers appear at the first render
+        for g in self.groups:
+            if not g.count:
+                continue
+            for mesh, host in zip(g.meshes, self.out_host):
+                prim = mesh.primitives[0]
+                GL.glBindBuffer(GL.GL_ARRAY_BUFFER, prim._buffers[1])  # pyrender's instance (model matrix) buffer
+                GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, g.count * 64, host[g.start:g.start + g.count])
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+
+    def draw(self, flags: int | None = None, seg_node_map=None):
+        """Renders the current state; returns the colour frame (H, W, 3) uint8 (and depth if asked)."""
+        self.renderer._platform.make_current()
+        self.upload_poses()
+        self.scene.set_pose(self.cam_node, camera_pose(self.camera, self.world.time, self.world))
+        f = pyrender.RenderFlags.NONE if flags is None else flags
+        if self.shadows:
+            f |= pyrender.RenderFlags.SHADOWS_DIRECTIONAL
+        out = self.renderer.render(self.scene, flags=f, seg_node_map=seg_node_map)
+        if not self._uploaded:
+            self._uploaded = True
+            self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
+        return out
+
+    def butterfly_nodes(self):
+        return [self.scene.get_nodes(obj=m).pop() for g in self.groups for m in g.meshes]
+
+    def close(self) -> None:
+        self.renderer.delete()
+
+
+# ---------------------------------------------------------------------- the render job
+@dataclass
+class RenderTimes:
+    """Wall time per stage, summed over the frames [s]."""
+
+    simulation: float = 0.0
+    poses: float = 0.0
+    draw: float = 0.0
+    encode: float = 0.0
+    frames: int = 0
+
+    def per_frame_ms(self) -> dict[str, float]:
+        n = max(self.frames, 1)
+        return {k: 1000.0 * getattr(self, k) / n for k in ("simulation", "poses", "draw", "encode")}
+
+
+def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, quiet: bool = False,
+               camera: Camera | None = None) -> dict:
+    """Renders a validated scene to ``out`` (.mp4 or a PNG folder) with a JSON sidecar; returns the sidecar.
+
+    Nothing appears under ``out`` unless the whole render succeeds.
+    """
+    import json
+    import platform
+    from importlib.metadata import version
+
+    from tqdm import tqdm
+
+    from .io import atomic_output
+    from .video import FrameSink, check_output
+
+    from pathlib import Path
+
+    out = Path(out)
+    kind = check_output(out)
+    sc = loaded.scene
+    r = sc.render
+    n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
+    world = World(loaded, device=device, fps=r.fps)
+    renderer = SceneRenderer(world, r.width, r.height, camera=camera, shadows=r.shadows)
+    sink = FrameSink(out, r.width, r.height, r.fps)
+    times = RenderTimes()
+    bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
+    try:
+        for k in range(n_frames):
+            if k > 0:
+                t0 = time.perf_counter()
+                world.step_frame()
+                times.simulation += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            renderer.renderer._platform.make_current()
+            renderer.upload_poses()
+            times.poses += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            color, _ = renderer.draw()
+            times.draw += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            sink.write(color)
+            times.encode += time.perf_counter() - t0
+            times.frames += 1
+            bar.update(1)
+        bar.close()
+        meta = {
+            "scene": sc.model_dump(),
+            "scene_file": loaded.where,
+            "output": str(out),
+            "format": kind,
+            "frames": n_frames,
+            "width": r.width,
+            "height": r.height,
+            "fps": r.fps,
+            "butterflies": world.n,
+            "flowers": int(len(loaded.flowers["height"])),
+            "seed": sc.population.seed,
+            "device": world.device,
+            "gl_renderer": renderer.gl_renderer,
+            "simulated_seconds": world.time,
+            "substeps_per_frame": world.substeps_per_frame,
+            "versions": {p: version(p) for p in ("warpfly", "warp-lang", "pyrender-maintained", "trimesh", "PyOpenGL",
+                                                  "imageio-ffmpeg", "numpy")},
+            "python": platform.python_version(),
+            "ms_per_frame": times.per_frame_ms(),
+        }
+        sink.commit()
+        side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
+        with atomic_output(side) as tmp:
+            tmp.write_text(json.dumps(meta, indent=2))
+        return meta
+    except BaseException:
+        bar.close()
+        sink.abort()
+        raise
+    finally:
+        renderer.close()

@@ -1,0 +1,272 @@
+"""Scene files (TOML): world, flowers, population, behaviour, camera, render settings and custom species.
+
+Everything is validated before any work starts; errors name the file, the field path and the bad value
+(unknown key, wrong type, out of range, a flower outside the world, an unknown species, ...). Shipped scenes
+live in ``scenes/`` (installed as ``warpfly.scenes``); ``warpfly render`` with no argument uses
+``meadow.toml``. A user can copy a shipped scene and change it.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .assets import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
+from .errors import ConfigError
+from .species import PRESETS, Species, format_validation_error
+
+DEFAULT_SCENE = "meadow"
+
+Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+Vec2 = Annotated[list[float], Field(min_length=2, max_length=2)]
+Color = Annotated[list[Annotated[float, Field(ge=0, le=1)]], Field(min_length=3, max_length=3)]
+Range = Annotated[list[float], Field(min_length=2, max_length=2)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+def _check_range(name: str, r: list[float], lo: float | None = None):
+    if r[0] > r[1]:
+        raise ValueError(f"{name} = {r}: the first value must not exceed the second")
+    if lo is not None and r[0] < lo:
+        raise ValueError(f"{name} = {r}: values must be at least {lo}")
+
+
+class World(_Strict):
+    """The world box: x in [-size_x/2, size_x/2], y likewise, z in [0, size_z] (the ground is z = 0) [cm]."""
+
+    size_cm: Vec3 = [1000.0, 1000.0, 400.0]
+    sky_color: Color = [0.62, 0.78, 0.95]
+    ground_color: Color = [0.36, 0.55, 0.22]
+
+    @model_validator(mode="after")
+    def _positive(self):
+        if min(self.size_cm) <= 0:
+            raise ValueError(f"size_cm = {self.size_cm}: every size must be positive")
+        return self
+
+
+class Flower(_Strict):
+    kind: Literal[FLOWER_KINDS]  # type: ignore[valid-type]
+    position_cm: Vec2
+    height_cm: float = Field(40.0, gt=0, le=500)
+    color: Color | None = None
+    capacity: int = Field(1, ge=1, le=100, description="butterflies that can feed on it at once")
+
+
+class FlowerField(_Strict):
+    """A procedural field of flowers (uniform over an area, seeded), and/or an explicit list."""
+
+    count: int = Field(0, ge=0, le=1_000_000)
+    seed: int = 0
+    area_cm: Vec2 | None = None  # default: 90 % of the world
+    kinds: list[Literal[FLOWER_KINDS]] = list(FLOWER_KINDS)  # type: ignore[valid-type]
+    colors: list[Color] | None = None  # a palette to draw from (default: each kind's own colour)
+    height_cm: Range = [25.0, 60.0]
+    capacity: int = Field(1, ge=1, le=100)
+    explicit: list[Flower] = []
+
+    @model_validator(mode="after")
+    def _ranges(self):
+        _check_range("height_cm", self.height_cm, lo=1.0)
+        if not self.kinds:
+            raise ValueError("kinds = []: name at least one flower kind")
+        if self.area_cm is not None and min(self.area_cm) <= 0:
+            raise ValueError(f"area_cm = {self.area_cm}: must be positive")
+        return self
+
+
+class Population(_Strict):
+    """Who flies: counts per species (presets or the scene's own [species.*]), where they start."""
+
+    mix: dict[str, Annotated[int, Field(ge=0, le=100_000_000)]] = {"ageha": 10}
+    seed: int = 0
+    area_cm: Vec2 | None = None  # initial horizontal spread (default: 80 % of the world)
+    height_cm: Range = [60.0, 200.0]
+
+    @model_validator(mode="after")
+    def _check(self):
+        if sum(self.mix.values()) <= 0:
+            raise ValueError(f"mix = {self.mix}: the population needs at least one butterfly")
+        _check_range("height_cm", self.height_cm, lo=1.0)
+        return self
+
+
+class Obstacle(_Strict):
+    shape: Literal["sphere", "cylinder"]
+    center_cm: Vec3
+    radius_cm: float = Field(gt=0)
+    height_cm: float | None = Field(None, gt=0, description="cylinders: height above center_cm[2]")
+
+
+class Behaviour(_Strict):
+    """What the swarm does on top of the paper's controller (section 9 of MODEL.md: future work)."""
+
+    mode: Literal["wander", "visit"] = "visit"
+    waypoints: int = Field(8, ge=1, le=64, description="wander: control points per butterfly (looped)")
+    waypoint_radius_cm: float = Field(15.0, gt=0, description="wander: radius of those control points")
+    feed_seconds: Range = [2.0, 6.0]
+    approach_slowdown_cm: float = Field(60.0, ge=0, description="start slowing down this far from a flower")
+    separation_cm: float = Field(6.0, ge=0, description="closest approach between two butterflies")
+    neighbour_radius_cm: float = Field(40.0, gt=0)
+    dance_probability: float = Field(0.3, ge=0, le=1, description="chance per take-off to chase a neighbour")
+    attraction: float = Field(0.2, ge=0, le=1, description="pull towards butterflies of the same species")
+    color_preference: dict[str, Color] = {}  # species -> preferred flower colour
+    obstacles: list[Obstacle] = []
+
+
+class Camera(_Strict):
+    mode: Literal["fixed", "orbit", "follow"] = "orbit"
+    position_cm: Vec3 = [0.0, -700.0, 250.0]  # fixed
+    look_at_cm: Vec3 = [0.0, 0.0, 60.0]  # fixed and orbit
+    fov_deg: float = Field(50.0, gt=1, lt=170)
+    orbit_radius_cm: float = Field(650.0, gt=0)
+    orbit_height_cm: float = 220.0
+    orbit_period_s: float = Field(40.0, gt=0)
+    follow_index: int = Field(0, ge=0)
+    follow_distance_cm: float = Field(40.0, gt=0)
+
+
+class Render(_Strict):
+    width: int = Field(1280, ge=16, le=7680)
+    height: int = Field(720, ge=16, le=4320)
+    fps: float = Field(30.0, gt=0, le=240)
+    seconds: float = Field(10.0, gt=0, le=36000)
+    shadows: bool = False
+
+
+class Scene(_Strict):
+    name: str = "scene"
+    world: World = World()
+    flowers: FlowerField = FlowerField()
+    population: Population = Population()
+    behaviour: Behaviour = Behaviour()
+    camera: Camera = Camera()
+    render: Render = Render()
+    coefficients: str = "dickinson1999"
+    species: dict[str, dict] = {}  # custom species, validated separately (by Table 2 fields)
+
+
+class LoadedScene:
+    """A validated scene with its species resolved and its flowers laid out (deterministic in the seeds)."""
+
+    def __init__(self, scene: Scene, custom: dict[str, Species], where: str):
+        self.scene = scene
+        self.where = where
+        self.custom = custom
+        self.species_names = [k for k, v in scene.population.mix.items() if v > 0]
+        self.species = [custom.get(k) or PRESETS[k] for k in self.species_names]
+        self.flowers = layout_flowers(scene, where)
+
+    @property
+    def half_extent(self) -> np.ndarray:
+        s = self.scene.world.size_cm
+        return np.array([s[0] / 2, s[1] / 2, s[2]])
+
+
+def layout_flowers(scene: Scene, where: str) -> dict[str, np.ndarray]:
+    """Flower positions (x, y), heights, kinds (index into FLOWER_KINDS), colours, capacities, head radii."""
+    f = scene.flowers
+    sx, sy, _ = scene.world.size_cm
+    ax, ay = f.area_cm or [0.9 * sx, 0.9 * sy]
+    rng = np.random.default_rng(f.seed)
+    n = f.count
+    xy = np.column_stack([rng.uniform(-ax / 2, ax / 2, n), rng.uniform(-ay / 2, ay / 2, n)])
+    kinds = rng.choice([FLOWER_KINDS.index(k) for k in f.kinds], n) if n else np.zeros(0, int)
+    if f.colors:
+        colors = np.asarray(f.colors)[rng.integers(0, len(f.colors), n)] if n else np.zeros((0, 3))
+    else:
+        colors = np.array([DEFAULT_COLORS[FLOWER_KINDS[k]] for k in kinds]).reshape(-1, 3)
+    heights = rng.uniform(*f.height_cm, n)
+    caps = np.full(n, f.capacity)
+    if f.explicit:
+        e = f.explicit
+        for i, fl in enumerate(e):
+            x, y = fl.position_cm
+            if abs(x) > sx / 2 or abs(y) > sy / 2:
+                raise ConfigError(f"{where}: flowers.explicit.{i}.position_cm = {fl.position_cm}: outside the world "
+                                  f"(x within +-{sx / 2}, y within +-{sy / 2})")
+        xy = np.vstack([xy, [fl.position_cm for fl in e]])
+        kinds = np.concatenate([kinds, [FLOWER_KINDS.index(fl.kind) for fl in e]]).astype(int)
+        colors = np.vstack([colors, [fl.color or DEFAULT_COLORS[fl.kind] for fl in e]])
+        heights = np.concatenate([heights, [fl.height_cm for fl in e]])
+        caps = np.concatenate([caps, [fl.capacity for fl in e]])
+    if abs(ax) > sx or abs(ay) > sy:
+        raise ConfigError(f"{where}: flowers.area_cm = {[ax, ay]}: larger than the world {[sx, sy]}")
+    if len(heights) and heights.max() >= scene.world.size_cm[2]:
+        raise ConfigError(f"{where}: flowers.height_cm: flowers of {heights.max():.0f} cm do not fit under the "
+                          f"world's height {scene.world.size_cm[2]}")
+    radii = np.array([FLOWER_GEOMETRY[FLOWER_KINDS[k]].head_radius for k in kinds])
+    return {"xy": xy.reshape(-1, 2), "height": heights, "kind": kinds.astype(int), "color": colors.reshape(-1, 3),
+            "capacity": caps.astype(int), "head_radius": radii.reshape(-1)}
+
+
+def _validate(data: dict, where: str) -> LoadedScene:
+    try:
+        scene = Scene.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(format_validation_error(err, where)) from None
+    from .species import parse_species
+
+    custom = {name: parse_species(name, table, f"{where}: species") for name, table in scene.species.items()}
+    for name in scene.population.mix:
+        if name not in custom and name not in PRESETS:
+            known = ", ".join(sorted(set(PRESETS) | set(custom)))
+            raise ConfigError(f"{where}: population.mix.{name}: unknown species {name!r} (known: {known})")
+    for name in scene.behaviour.color_preference:
+        if name not in custom and name not in PRESETS:
+            raise ConfigError(f"{where}: behaviour.color_preference.{name}: unknown species {name!r}")
+    from .coefficients import get_coefficients
+
+    try:
+        get_coefficients(scene.coefficients)
+    except ConfigError as err:
+        raise ConfigError(f"{where}: coefficients = {scene.coefficients!r}: {err}") from None
+    if scene.camera.mode == "follow" and scene.camera.follow_index >= sum(scene.population.mix.values()):
+        raise ConfigError(f"{where}: camera.follow_index = {scene.camera.follow_index}: only "
+                          f"{sum(scene.population.mix.values())} butterflies in the population")
+    for i, ob in enumerate(scene.behaviour.obstacles):
+        if ob.shape == "cylinder" and ob.height_cm is None:
+            raise ConfigError(f"{where}: behaviour.obstacles.{i}.height_cm: missing field (cylinders need a height)")
+    if scene.render.width % 2 or scene.render.height % 2:
+        raise ConfigError(f"{where}: render.width/height = {scene.render.width}x{scene.render.height}: "
+                          "must be even (H.264 with yuv420p)")
+    return LoadedScene(scene, custom, where)
+
+
+def load_scene(path_or_name: str | Path | None = None, overrides: dict | None = None) -> LoadedScene:
+    """Loads a scene file by path, or a shipped scene by name (default: meadow), with optional overrides
+    (nested dicts, e.g. ``{"render": {"fps": 24}}``) applied before validation."""
+    if path_or_name is None:
+        path_or_name = DEFAULT_SCENE
+    p = Path(path_or_name)
+    shipped = resources.files("warpfly.scenes")
+    if p.suffix != ".toml" and shipped.joinpath(f"{p.name}.toml").is_file():
+        text, where = shipped.joinpath(f"{p.name}.toml").read_text(encoding="utf-8"), f"{p.name}.toml"
+    elif p.is_file():
+        text, where = p.read_text(encoding="utf-8"), str(p)
+    else:
+        names = sorted(x.name.removesuffix(".toml") for x in shipped.iterdir() if x.name.endswith(".toml"))
+        raise ConfigError(f"scene {str(path_or_name)!r}: no such file, and not a shipped scene ({', '.join(names)})")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{where}: not valid TOML: {err}") from None
+    for key, val in (overrides or {}).items():
+        if isinstance(val, dict):
+            data[key] = {**data.get(key, {}), **val}
+        else:
+            data[key] = val
+    return _validate(data, where)
+
+
+def shipped_scenes() -> list[str]:
+    return sorted(x.name.removesuffix(".toml") for x in resources.files("warpfly.scenes").iterdir()
+                  if x.name.endswith(".toml"))

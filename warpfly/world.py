@@ -1,0 +1,83 @@
+"""A scene brought to life: the swarm of a scene, its flowers on the device, and the per-frame pipeline.
+
+Per video frame: behaviours choose each butterfly's control points (warpfly.behaviour), then the fused flight
+kernel runs the 12 kHz substeps up to the frame's time (the paper's physics and controller move everything).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .scene import LoadedScene
+from .swarm import SUBSTEPS_PER_SECOND, Swarm
+
+
+class World:
+    """Owns the swarm and the scene's device data; :meth:`step_frame` advances one frame.
+
+    Args:
+        loaded: a validated scene.
+        device: 'cpu' or 'cuda[:N]'.
+        fps: frames per second of the pipeline (substeps per frame = 12000 / fps, rounded).
+    """
+
+    def __init__(self, loaded: LoadedScene, *, device: str = "cpu", fps: float | None = None):
+        self.loaded = loaded
+        sc = loaded.scene
+        self.fps = fps or sc.render.fps
+        self.substeps_per_frame = max(1, round(SUBSTEPS_PER_SECOND / self.fps))
+        pop = sc.population
+        counts = [pop.mix[k] for k in loaded.species_names]
+        sid = np.concatenate([np.full(c, i, dtype=np.int32) for i, c in enumerate(counts)])
+        n = sid.size
+        rng = np.random.default_rng(pop.seed)
+        sx, sy, sz = sc.world.size_cm
+        ax, ay = pop.area_cm or [0.8 * sx, 0.8 * sy]
+        z_lo, z_hi = pop.height_cm
+        z_hi = min(z_hi, 0.95 * sz)
+        pos = np.column_stack([rng.uniform(-ax / 2, ax / 2, n), rng.uniform(-ay / 2, ay / 2, n),
+                               rng.uniform(min(z_lo, z_hi), z_hi, n)])
+        yaw = rng.uniform(-180, 180, n)
+        phase = rng.uniform(0, 1, n)
+        self.rng = rng
+        self.swarm = Swarm(loaded.species, sid, pos, yaw_deg=yaw, phase=phase, coefficients=sc.coefficients,
+                           device=device)
+        self.n = n
+        self.behaviour = None
+        b = sc.behaviour
+        if b.mode == "wander":
+            k = b.waypoints
+            wx = rng.uniform(-ax / 2, ax / 2, (n, k))
+            wy = rng.uniform(-ay / 2, ay / 2, (n, k))
+            wz = rng.uniform(min(z_lo, z_hi), z_hi, (n, k))
+            r = np.full((n, k), b.waypoint_radius_cm)
+            cps = np.stack([wx, wy, wz, r], -1)
+            self.swarm.set_control_points(list(cps), loop=1)
+        else:
+            from .behaviour import Behaviours
+
+            self.behaviour = Behaviours(self, rng)
+        self.frame = 0
+
+    @property
+    def device(self) -> str:
+        return self.swarm.device
+
+    @property
+    def time(self) -> float:
+        return self.swarm.time
+
+    def step_frame(self) -> None:
+        """Behaviours (once per frame), then the substeps of one frame in one launch."""
+        if self.behaviour is not None:
+            self.behaviour.update()
+        self.swarm.advance(self.substeps_per_frame)
+        self.frame += 1
+
+    def flower_arrays(self) -> dict[str, np.ndarray]:
+        return self.loaded.flowers
+
+
+def as_device(a: np.ndarray, dtype, device: str) -> wp.array:
+    return wp.array(np.ascontiguousarray(a), dtype=dtype, device=device)
