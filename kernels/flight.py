@@ -71,7 +71,56 @@ class SwarmControl:
     offset: wp.array(dtype=float)  # manual: offset angle [rad]
     yaw: wp.array(dtype=float)  # manual: heading [rad]
     hold: wp.array(dtype=int)  # manual: 1 = hold the wings still at hold_angle
-    hold_angle: wp.array(dtype=float)  # manual: [rad]
+    hold_angle: wp.array(dtype=float)  # manual, and perched: wing angle [rad]
+    speed_limit: wp.array(dtype=float)  # [cm/s]; above it the controller raises the head to brake (<= 0: none)
+    perch: wp.array(dtype=int)  # 1: standing (on a flower): no flight; the wings follow hold_angle
+
+
+@wp.struct
+class WorldBounds:
+    """Hard constraints of the world: the ground and solid obstacles (spheres and vertical cylinders)."""
+
+    ground_z: float  # [cm]
+    obstacles: wp.array(dtype=wp.vec4)  # centre [cm] (cylinders: centre of the base), radius [cm]
+    obstacle_height: wp.array(dtype=float)  # cylinders: height above the base [cm]; spheres: < 0
+    n_obstacles: int
+
+
+BRAKE_GAIN = wp.constant(0.7853981)  # head-up offset at twice the speed limit [rad] (45 deg)
+
+
+@wp.func
+def push_out(p: wp.vec3, v: wp.vec3, bounds: WorldBounds):
+    """Keeps a butterfly out of the ground and the obstacles: projects p onto the surface it entered and
+    removes the velocity component into it (an inelastic contact; the paper's free flight has no contact)."""
+    q = p
+    u = v
+    if q[2] < bounds.ground_z:
+        q = wp.vec3(q[0], q[1], bounds.ground_z)
+        if u[2] < 0.0:
+            u = wp.vec3(u[0], u[1], 0.0)
+    for k in range(bounds.n_obstacles):
+        ob = bounds.obstacles[k]
+        c = wp.vec3(ob[0], ob[1], ob[2])
+        h = bounds.obstacle_height[k]
+        d = q - c
+        if h < 0.0:  # sphere
+            dist = wp.length(d)
+            if dist < ob[3] and dist > 1.0e-6:
+                nrm = d / dist
+                q = c + nrm * ob[3]
+                vn = wp.dot(u, nrm)
+                if vn < 0.0:
+                    u = u - nrm * vn
+        elif d[2] >= 0.0 and d[2] <= h:  # vertical cylinder
+            dist = wp.sqrt(d[0] * d[0] + d[1] * d[1])
+            if dist < ob[3] and dist > 1.0e-6:
+                nrm = wp.vec3(d[0] / dist, d[1] / dist, 0.0)
+                q = wp.vec3(c[0] + nrm[0] * ob[3], c[1] + nrm[1] * ob[3], q[2])
+                vn = wp.dot(u, nrm)
+                if vn < 0.0:
+                    u = u - nrm * vn
+    return q, u
 
 
 @wp.func
@@ -91,6 +140,7 @@ def advance(
     n_substeps: int,
     # Control in:
     ctl: SwarmControl,
+    bounds: WorldBounds,
     # State in/out:
     state: SwarmState,
     # Out:
@@ -117,7 +167,23 @@ def advance(
     cp_i = state.cp_index[i]
     passed = state.cp_passed[i]
 
+    if ctl.perch[i] != 0:  # standing: no flight; wings held at the angle the behaviour animates
+        state.vel[i] = wp.vec3(0.0)
+        a = ctl.hold_angle[i]
+        state.stroke_from[i] = a
+        state.stroke_to[i] = a
+        state.held[i] = 1
+        state.phase[i] = 0.0
+        state.mode[i] = int(Mode.PERCHED)
+        state.flap[i] = a
+        state.feather[i] = 0.0
+        state.pitch[i] = 0.0
+        state.offset[i] = 0.0
+        state.sharp[i] = 0
+        return
+
     n_cp = ctl.cp_count[i]
+    speed_limit = ctl.speed_limit[i]
     cp0 = ctl.cp_start[i]
     loop = ctl.cp_loop[i]
 
@@ -147,6 +213,9 @@ def advance(
             phi_h, psi_v = target_angles(p, yaw, centre)
             mode = altitude_mode(sp, psi_v, wp.length(v), mode)
             up, down, freq, offset_target, hold, hold_angle = mode_command(sp, mode, psi_v)
+            if speed_limit > 0.0:  # speed control near targets (the paper's future work): head up to brake
+                over = wp.length(v) / speed_limit - 1.0
+                offset_target += BRAKE_GAIN * wp.clamp(over, 0.0, 1.0)
             rate = sp.turn_rate
             if sharp != 0 and held == 0 and tau < d and f_cur > 0.0:
                 # sharp turn: face the target by the end of this downstroke (section 2, observation 2)
@@ -194,6 +263,7 @@ def advance(
         # ---- 4. explicit Euler (8)(9)
         p = p + v * dt  # (9) uses v(t)
         v = v + f * (dt / sp.mass)  # (8)
+        p, v = push_out(p, v, bounds)
 
         # ---- 5. beat phase and half-stroke latching
         if held != 0:

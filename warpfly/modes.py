@@ -12,6 +12,18 @@ class Mode(enum.IntEnum):
     DIVE = 3  # psi_v < psi_drop (species with psi_drop): wings held at up_max, frequency 0
     GLIDE = 4  # gliding species in cruise above the upper target speed: wings held horizontal
     MANUAL = 5  # no control points: amplitude, frequency, offset and yaw come from the caller
+    PERCHED = 6  # standing on a flower (behaviour): no flight, wings slowly opening and closing
+
+
+class Behaviour(enum.IntEnum):
+    """What a butterfly is doing (warpfly.behaviour), recorded per frame in trajectories."""
+
+    SEARCH = 0  # flying about, about to choose a flower
+    APPROACH = 1  # flying to a chosen flower, slowing down near it
+    FEEDING = 2  # landed on the flower head, feeding
+    TAKEOFF = 3  # leaving a flower upwards
+    DANCE = 4  # chasing / spiralling around a partner (courtship dance)
+    WANDER = 5  # following looped random waypoints (scene behaviour.mode = "wander")
 
 
 class Turn(enum.IntEnum):

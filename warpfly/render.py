@@ -115,6 +115,18 @@ class SceneRenderer:
         sx, sy, _ = sc.world.size_cm
         ground = assets.ground_mesh(2.5 * sx, 2.5 * sy, sc.world.ground_color, seed=sc.flowers.seed)
         self.ground_node = self.scene.add(pyrender.Mesh.from_trimesh(ground, smooth=False))
+        self.obstacle_nodes = []
+        for ob in sc.behaviour.obstacles:
+            if ob.shape == "sphere":
+                m = trimesh.creation.icosphere(subdivisions=3, radius=ob.radius_cm)
+                m.apply_translation(ob.center_cm)
+                rgb = (0.52, 0.50, 0.47)
+            else:
+                m = trimesh.creation.cylinder(radius=ob.radius_cm, height=ob.height_cm, sections=24)
+                m.apply_translation(np.asarray(ob.center_cm) + [0.0, 0.0, ob.height_cm / 2])
+                rgb = (0.40, 0.28, 0.18)
+            m.visual.vertex_colors = (np.array(rgb + (1.0,)) * 255).astype(np.uint8)
+            self.obstacle_nodes.append(self.scene.add(pyrender.Mesh.from_trimesh(m)))
         fl = world.loaded.flowers
         self.flower_nodes = []
         n = len(fl["height"])

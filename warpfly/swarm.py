@@ -159,7 +159,10 @@ class Swarm:
         c.yaw = wp.array(yaw0.astype(np.float32), dtype=float, device=dev)
         c.hold = wp.zeros(n, dtype=int, device=dev)
         c.hold_angle = wp.zeros(n, dtype=float, device=dev)
+        c.speed_limit = wp.zeros(n, dtype=float, device=dev)
+        c.perch = wp.zeros(n, dtype=int, device=dev)
         self.set_control_points(control_points, loop)
+        self.set_bounds(None)
 
         # State
         p0 = _as_vec3s(pos, n, "pos")
@@ -217,6 +220,17 @@ class Swarm:
         c.cp_count = wp.array(counts, dtype=int, device=dev)
         c.cp_loop = wp.array(_per_butterfly(loop, n, "loop", np.int32), dtype=int, device=dev)
 
+    def set_bounds(self, ground_z: float | None = None, spheres=(), cylinders=()) -> None:
+        """Hard world constraints: the ground plane z = ground_z (None: no ground) [cm], spheres
+        (x, y, z, radius) and vertical cylinders (x, y, z_base, radius, height) [cm]."""
+        b = self.bounds = flight.WorldBounds()
+        b.ground_z = -1.0e30 if ground_z is None else float(ground_z)
+        rows = [list(sph)[:4] for sph in spheres] + [list(cyl)[:4] for cyl in cylinders]
+        heights = [-1.0] * len(spheres) + [float(cyl[4]) for cyl in cylinders]
+        b.n_obstacles = len(rows)
+        b.obstacles = wp.array(np.asarray(rows or [[0, 0, 0, 0]], np.float32), dtype=wp.vec4, device=self.device)
+        b.obstacle_height = wp.array(np.asarray(heights or [-1.0], np.float32), dtype=float, device=self.device)
+
     def update_control_points(self, points) -> None:
         """Overwrites the control-point coordinates in place (same layout as the last set_control_points)."""
         a = np.asarray(points, dtype=np.float32).reshape(-1, 4)
@@ -256,6 +270,7 @@ class Swarm:
                 float(self.dt),
                 int(n_substeps),
                 self.control,
+                self.bounds,
                 self.state,
                 self.blowup_count,
             ],
@@ -294,4 +309,5 @@ class Swarm:
             "mode": s.mode.numpy().copy(),
             "cp_index": s.cp_index.numpy().copy(),
             "cp_passed": s.cp_passed.numpy().copy(),
+            "perch": self.control.perch.numpy().copy(),
         }

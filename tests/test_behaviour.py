@@ -1,0 +1,118 @@
+"""Swarm behaviours: flower visits (land, feed, take off, move on), capacity, separation, ground, obstacles."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from warpfly.modes import Behaviour, Mode
+from warpfly.scene import load_scene
+from warpfly.world import World
+
+SCENE = """
+name = "garden"
+[world]
+size_cm = [300.0, 300.0, 200.0]
+[flowers]
+count = 6
+seed = 3
+area_cm = [200.0, 200.0]
+height_cm = [25.0, 45.0]
+explicit = [ { kind = "sunflower", position_cm = [0.0, 0.0], height_cm = 40.0, capacity = 2 } ]
+[population]
+seed = 5
+area_cm = [150.0, 150.0]
+height_cm = [50.0, 100.0]
+mix = { ageha = 2, monshiro = 2, ichimonji_seseri = 2 }
+[behaviour]
+mode = "visit"
+feed_seconds = [1.0, 2.0]
+separation_cm = 6.0
+obstacles = [
+  { shape = "sphere", center_cm = [60.0, -60.0, 30.0], radius_cm = 20.0 },
+  { shape = "cylinder", center_cm = [-60.0, 60.0, 0.0], radius_cm = 10.0, height_cm = 150.0 },
+]
+[render]
+fps = 30.0
+"""
+
+
+def run(tmp_path, seconds=20.0, scene=SCENE):
+    p = tmp_path / "garden.toml"
+    p.write_text(scene)
+    world = World(load_scene(p))
+    frames = int(seconds * world.fps)
+    rec = {k: [] for k in ("pos", "behaviour", "flower", "feeds", "mode")}
+    for _ in range(frames):
+        world.step_frame()
+        s = world.swarm.snapshot()
+        b = world.behaviour.snapshot()
+        rec["pos"].append(s["pos"])
+        rec["mode"].append(s["mode"])
+        for k in ("behaviour", "flower", "feeds"):
+            rec[k].append(b[k])
+    return world, {k: np.stack(v) for k, v in rec.items()}
+
+
+@pytest.fixture(scope="module")
+def garden(tmp_path_factory):
+    return run(tmp_path_factory.mktemp("garden"))
+
+
+def test_butterflies_land_feed_take_off_and_visit_other_flowers(garden):
+    """Within 20 s: landings, feeding (perched), take-offs, and visits to more than one flower."""
+    world, rec = garden
+    st = rec["behaviour"]
+    feeding = st == int(Behaviour.FEEDING)
+    assert feeding.any(axis=0).sum() >= 4  # most butterflies fed at least once
+    takeoffs = (st[:-1] == int(Behaviour.FEEDING)) & (st[1:] == int(Behaviour.TAKEOFF))
+    assert takeoffs.sum() >= 4
+    # feeding butterflies stand still on their flower, in the PERCHED flight mode
+    assert np.all(rec["mode"][feeding] == int(Mode.PERCHED))
+    fed_on = [set(rec["flower"][feeding[:, i], i].tolist()) for i in range(world.n)]
+    assert max(len(s) for s in fed_on) >= 2
+    heads = world.behaviour.flowers.head.numpy()
+    for t, i in zip(*np.nonzero(feeding)):
+        assert np.linalg.norm(rec["pos"][t, i] - heads[rec["flower"][t, i]]) < 1e-3
+
+
+def test_capacity_is_respected(garden):
+    """Never more butterflies feeding on a flower than its capacity."""
+    world, rec = garden
+    cap = world.behaviour.flowers.capacity.numpy()
+    feeding = rec["behaviour"] == int(Behaviour.FEEDING)
+    for t in range(len(feeding)):
+        counts = np.bincount(rec["flower"][t][feeding[t]], minlength=len(cap))
+        assert np.all(counts <= cap)
+
+
+def test_never_below_ground_or_inside_an_obstacle(garden):
+    """No butterfly is ever below the ground or inside a sphere or cylinder obstacle."""
+    _, rec = garden
+    p = rec["pos"].reshape(-1, 3)
+    assert p[:, 2].min() >= 0.0
+    assert np.all(np.linalg.norm(p - [60.0, -60.0, 30.0], axis=1) >= 20.0 - 1e-3)
+    inside_cyl = (np.hypot(p[:, 0] + 60.0, p[:, 1] - 60.0) < 10.0 - 1e-3) & (p[:, 2] <= 150.0)
+    assert not inside_cyl.any()
+
+
+def test_separation_holds_but_for_a_moment(garden):
+    """No two flying butterflies stay closer than the separation distance for more than 0.2 s."""
+    world, rec = garden
+    flying = rec["behaviour"] != int(Behaviour.FEEDING)
+    limit = int(0.2 * world.fps)
+    for i, j in itertools.combinations(range(world.n), 2):
+        close = (np.linalg.norm(rec["pos"][:, i] - rec["pos"][:, j], axis=1) < 6.0) & flying[:, i] & flying[:, j]
+        run_len = max((len(list(g)) for k, g in itertools.groupby(close) if k), default=0)
+        assert run_len <= limit, (i, j, run_len)
+
+
+def test_same_seed_same_trajectory(tmp_path):
+    """The same scene and seed give the same trajectory on the CPU, behaviours included."""
+    _, a = run(tmp_path, seconds=3.0)
+    _, b = run(tmp_path, seconds=3.0)
+    np.testing.assert_array_equal(a["pos"], b["pos"])
+    np.testing.assert_array_equal(a["behaviour"], b["behaviour"])
+    other = SCENE.replace("seed = 5", "seed = 6")
+    _, c = run(tmp_path, seconds=3.0, scene=other)
+    assert not np.array_equal(a["pos"], c["pos"])

@@ -1,0 +1,93 @@
+"""Scene files: shipped scenes load; every kind of bad input is refused with a message naming file, field, value."""
+
+import subprocess
+import sys
+
+import pytest
+
+from warpfly.errors import ConfigError
+from warpfly.scene import load_scene, shipped_scenes
+
+BASE = """
+name = "t"
+[world]
+size_cm = [400.0, 400.0, 200.0]
+[flowers]
+count = 3
+[population]
+mix = { ageha = 2 }
+"""
+
+
+def load_text(tmp_path, text):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    return load_scene(p)
+
+
+def test_shipped_scenes_load():
+    """Every shipped scene validates; the default is the meadow, with all four species and flowers."""
+    assert "meadow" in shipped_scenes()
+    for name in shipped_scenes():
+        loaded = load_scene(name)
+        assert loaded.species
+    meadow = load_scene()
+    assert set(meadow.species_names) == {"ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"}
+    assert sum(meadow.scene.population.mix.values()) >= 200 and len(meadow.flowers["height"]) >= 200
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        (BASE + "[camera]\nzoom = 2\n", r"bad\.toml: camera\.zoom = 2: unknown field"),
+        (BASE.replace("count = 3", 'count = "many"'), r"bad\.toml: flowers\.count = 'many'"),
+        (BASE.replace("count = 3", "count = -4"), r"bad\.toml: flowers\.count = -4: .*greater than or equal to 0"),
+        (BASE + "[behaviour]\nobstacles = [{ shape = 'sphere', center_cm = [0.0, 0.0, 0.0], radius_cm = -5.0 }]\n",
+         r"behaviour\.obstacles\.0\.radius_cm = -5\.0"),
+        (BASE + "[[flowers.explicit]]\nkind = 'daisy'\nposition_cm = [900.0, 0.0]\n",
+         r"flowers\.explicit\.0\.position_cm = \[900\.0, 0\.0\]: outside the world"),
+        (BASE + "[[flowers.explicit]]\nkind = 'orchid'\nposition_cm = [0.0, 0.0]\n", r"flowers\.explicit\.0\.kind = 'orchid'"),
+        (BASE.replace("ageha = 2", "moth = 2"), r"population\.mix\.moth: unknown species 'moth'"),
+        (BASE + "[render]\nwidth = 641\n", r"render\.width/height = 641x720: must be even"),
+        (BASE + "[camera]\nmode = 'follow'\nfollow_index = 9\n", r"camera\.follow_index = 9: only 2 butterflies"),
+        (BASE + "[behaviour]\nobstacles = [{ shape = 'cylinder', center_cm = [0.0, 0.0, 0.0], radius_cm = 5.0 }]\n",
+         r"behaviour\.obstacles\.0\.height_cm: missing field"),
+        (BASE.replace("size_cm = [400.0, 400.0, 200.0]", "size_cm = [400.0, -1.0, 200.0]"), r"world: size_cm = \[400\.0, -1\.0, 200\.0\]"),
+        (BASE.replace("[population]", "[flowers.x]\n[population]"), r"flowers\.x = \{\}: unknown field"),
+        (BASE + "[species.mine]\nflight_type = 'fluttering'\n", r"species\.mine: mass_g: missing field"),
+        (BASE + "coefficients = 'magic'\n", r"coefficients = 'magic'"),
+        ("name = [\n", r"bad\.toml: not valid TOML"),
+        (BASE.replace("[flowers]\ncount = 3", "[flowers]\ncount = 3\nheight_cm = [30.0, 250.0]"), r"do not fit under the world's height"),
+    ],
+)
+def test_bad_scenes_are_refused_naming_the_field(tmp_path, text, expected):
+    """Unknown keys, wrong types, out-of-range values, flowers outside the world, unknown species, ..."""
+    with pytest.raises(ConfigError, match=expected):
+        load_text(tmp_path, text)
+
+
+def test_custom_species_fly_in_a_scene(tmp_path):
+    """A scene can define its own species by the Table 2 fields and populate it."""
+    from warpfly.species import PRESETS
+
+    fields = PRESETS["monshiro"].model_dump(exclude_none=True)
+    fields.pop("shape")
+    lines = "\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in fields.items())
+    text = BASE.replace("ageha = 2", "big_white = 3") + "[species.big_white]\n" + lines + "\nmass_g = 0.03\n"
+    loaded = load_text(tmp_path, text.replace("mass_g = 0.024\n", ""))
+    assert loaded.species_names == ["big_white"] and loaded.species[0].mass_g == 0.03
+
+
+def test_cli_reports_scene_errors_without_traceback_or_output(tmp_path):
+    """`warpfly render bad.toml` prints one error line naming the field, exits 2, writes nothing."""
+    p = tmp_path / "bad.toml"
+    p.write_text(BASE + "[camera]\nzoom = 2\n")
+    out = tmp_path / "clip.mp4"
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", str(p), "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2
+    assert "camera.zoom = 2: unknown field" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists() and sorted(x.name for x in tmp_path.iterdir()) == ["bad.toml"]
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "--out", str(tmp_path / "nope" / "x.mp4")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr

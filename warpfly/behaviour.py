@@ -1,0 +1,114 @@
+"""Swarm behaviours (flower visits, dancing, separation, obstacles): the Python side of kernels/behaviour.py.
+
+Allocates every array once; :meth:`Behaviours.update` runs once per video frame: rebuild the neighbour hash
+grid over the butterflies, then one launch of :func:`warpfly.kernels.behaviour.behave`.
+"""
+
+from __future__ import annotations
+
+
+import numpy as np
+import warp as wp
+
+from .kernels.behaviour import BehaviourData, BehaviourParams, Flowers, behave
+from .modes import Behaviour
+
+
+def _grid_dims(n: int) -> int:
+    return int(min(128, max(8, round(n ** (1 / 3) * 2))))
+
+
+class Behaviours:
+    """Owns the behaviour state of a :class:`warpfly.world.World` (one control point per butterfly)."""
+
+    def __init__(self, world, rng: np.random.Generator):
+        self.world = world
+        sw = world.swarm
+        dev = sw.device
+        sc = world.loaded.scene
+        bh = sc.behaviour
+        n = sw.n
+        self.n = n
+        # one control point per butterfly, set each frame by the behaviour kernel
+        start = np.column_stack([sw.state.pos.numpy(), np.full(n, 5.0)]).astype(np.float32)
+        sw.set_control_points([row[None, :] for row in start], loop=0)
+        hx, hy, hz = sc.world.size_cm[0] / 2, sc.world.size_cm[1] / 2, sc.world.size_cm[2]
+        spheres = [(*o.center_cm, o.radius_cm) for o in bh.obstacles if o.shape == "sphere"]
+        cylinders = [(*o.center_cm, o.radius_cm, o.height_cm) for o in bh.obstacles if o.shape == "cylinder"]
+        sw.set_bounds(0.0, spheres, cylinders)
+        obs = [list(s) for s in spheres] + [list(c[:4]) for c in cylinders]
+        self.obstacles = wp.array(np.asarray(obs or [[0, 0, 0, 0]], np.float32), dtype=wp.vec4, device=dev)
+        self.obstacle_height = wp.array(np.asarray([-1.0] * len(spheres) + [c[4] for c in cylinders] or [-1.0], np.float32),
+                                        dtype=float, device=dev)
+        self.n_obstacles = len(obs)
+
+        fl = world.loaded.flowers
+        nf = len(fl["height"])
+        f = self.flowers = Flowers()
+        heads = np.column_stack([fl["xy"], fl["height"] + 0.5]).astype(np.float32).reshape(-1, 3)
+        f.head = wp.array(heads if nf else np.zeros((1, 3), np.float32), dtype=wp.vec3, device=dev)
+        f.radius = wp.array(fl["head_radius"].astype(np.float32) if nf else np.ones(1, np.float32), dtype=float, device=dev)
+        f.stem_top = wp.array(fl["height"].astype(np.float32) if nf else np.zeros(1, np.float32), dtype=float, device=dev)
+        f.color = wp.array(fl["color"].astype(np.float32) if nf else np.zeros((1, 3), np.float32), dtype=wp.vec3, device=dev)
+        f.capacity = wp.array(fl["capacity"].astype(np.int32) if nf else np.zeros(1, np.int32), dtype=int, device=dev)
+        f.occupancy = wp.zeros(max(nf, 1), dtype=int, device=dev)
+        f.count = nf
+        self.flower_grid = wp.HashGrid(32, 32, 8, device=dev)
+        self.flower_grid.build(f.head, 50.0)
+
+        b = self.data = BehaviourData()
+        names = world.loaded.species_names
+        sid = sw.species_id_np
+        pref = np.zeros((n, 3), np.float32)
+        weight = np.zeros(n, np.float32)
+        for k, name in enumerate(names):
+            if name in bh.color_preference:
+                pref[sid == k] = bh.color_preference[name]
+                weight[sid == k] = 1.0
+        b.state = wp.full(n, int(Behaviour.SEARCH), dtype=int, device=dev)
+        b.flower = wp.full(n, -1, dtype=int, device=dev)
+        b.last_flower = wp.full(n, -1, dtype=int, device=dev)
+        b.partner = wp.full(n, -1, dtype=int, device=dev)
+        b.timer = wp.array(rng.uniform(0, 1, n).astype(np.float32), dtype=float, device=dev)
+        b.passed_seen = wp.zeros(n, dtype=int, device=dev)
+        b.feeds = wp.zeros(n, dtype=int, device=dev)
+        b.pref_color = wp.array(pref, dtype=wp.vec3, device=dev)
+        b.pref_weight = wp.array(weight, dtype=float, device=dev)
+        b.cruise_speed = wp.full(n, 250.0, dtype=float, device=dev)
+        b.closed_angle = wp.array(np.radians([sw.species[k].flap_max_up_deg for k in sid]).astype(np.float32),
+                                  dtype=float, device=dev)
+
+        p = self.params = BehaviourParams()
+        p.frame_dt = world.substeps_per_frame / 12000.0
+        p.frame = 0
+        p.seed = int(sc.population.seed)
+        p.half_extent = wp.vec3(hx, hy, hz)
+        lo, hi = sc.population.height_cm
+        p.fly_low = float(min(lo, 0.9 * hz))
+        p.fly_high = float(min(hi, 0.95 * hz))
+        p.slowdown = bh.approach_slowdown_cm
+        p.separation = bh.separation_cm
+        p.neighbour_radius = bh.neighbour_radius_cm
+        p.flower_search = 150.0
+        p.dance_probability = bh.dance_probability
+        p.attraction = bh.attraction
+        p.feed_min, p.feed_max = bh.feed_seconds
+        self.grid = wp.HashGrid(_grid_dims(n), _grid_dims(n), max(4, _grid_dims(n) // 4), device=dev)
+        self.grid_cell = max(bh.neighbour_radius_cm, 1.0)
+
+    def update(self) -> None:
+        """One frame of behaviour: neighbour grid, then the behaviour kernel (all butterflies at once)."""
+        sw = self.world.swarm
+        self.grid.build(sw.state.pos, self.grid_cell)
+        self.params.frame = self.world.frame
+        wp.launch(behave, self.n,
+                  inputs=[self.params, sw.species_id, self.grid.id, self.flower_grid.id, self.flowers,
+                          self.obstacles, self.obstacle_height, self.n_obstacles, self.data, sw.state, sw.control],
+                  device=sw.device)
+
+    def snapshot(self) -> dict[str, np.ndarray]:
+        return {"behaviour": self.data.state.numpy().copy(), "flower": self.data.flower.numpy().copy(),
+                "feeds": self.data.feeds.numpy().copy(), "occupancy": self.flowers.occupancy.numpy().copy()}
+
+
+__all__ = ["Behaviours"]
