@@ -49,7 +49,6 @@ class Flowers:
 @wp.struct
 class BehaviourParams:
     frame_dt: float  # [s]
-    frame: int
     seed: int
     half_extent: wp.vec3  # world: |x| <= hx, |y| <= hy, 0 <= z <= hz [cm]
     fly_low: float  # lowest cruising height [cm]
@@ -82,6 +81,7 @@ def can_take(fl: Flowers, b: BehaviourData, i: int, f: int):
 def behave(
     # Model:
     prm: BehaviourParams,
+    frame: wp.array(dtype=int),  # frame counter (a device array, so captured graphs see it advance)
     species_id: wp.array(dtype=int),
     grid: wp.uint64,
     flower_grid: wp.uint64,
@@ -97,7 +97,7 @@ def behave(
     i = wp.tid()
     if state.status[i] != 0:
         return
-    rng = wp.rand_init(prm.seed, prm.frame * 7919 + i * 104729)
+    rng = wp.rand_init(prm.seed, frame[0] * 7919 + i * 104729)
     p = state.pos[i]
     st = b.state[i]
     sid = species_id[i]
@@ -264,3 +264,9 @@ def behave(
     b.timer[i] = timer
     ctl.cp_points[ctl.cp_start[i]] = wp.vec4(target[0], target[1], target[2], radius)
     ctl.speed_limit[i] = limit
+
+
+@wp.kernel
+def tick(frame: wp.array(dtype=int)):
+    """Advances the frame counter on the device (part of the frame's captured graph)."""
+    frame[0] = frame[0] + 1

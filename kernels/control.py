@@ -40,6 +40,7 @@ class SpeciesParams:
     psi_down: float  # [rad]
     psi_drop: float  # [rad]
     downstroke_fraction: float  # [-]
+    flap_cycloid: float  # blend of cosine (0) and cycloid (1) flapping easing [-]
     feather_lead: float  # [periods]
     feather_sharpness: float  # exponent of the feathering plateau [-]
     pitch_lag: float  # [periods]

@@ -233,7 +233,7 @@ def advance(
         if held != 0:
             phi = a1
         else:
-            phi, omega = flapping(a0, a1, u, f_cur / d_half)
+            phi, omega = flapping(a0, a1, u, f_cur / d_half, sp.flap_cycloid)
         beta = feathering(tau, d, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
         theta = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
 
@@ -322,7 +322,7 @@ def advance(
     state.cp_passed[i] = passed
     # the angles of the state as it now is (also for n_substeps = 0, which initialises them)
     u_end, d_end = half_stroke_phase(tau, d)
-    phi_end, omega_end = flapping(a0, a1, u_end, 0.0)
+    phi_end, omega_end = flapping(a0, a1, u_end, 0.0, sp.flap_cycloid)
     if held != 0:
         phi_end = a1
     state.flap[i] = phi_end

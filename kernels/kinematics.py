@@ -14,6 +14,10 @@ half stroke's start angle ``a0`` to its end angle ``a1``::
 
 so the angular velocity is zero at both turnarounds (no force spikes), and since each half stroke starts where
 the last one ended, new amplitudes (applied at half-stroke boundaries) never make the angle jump.
+``flap_cycloid`` = w blends this cosine easing with the cycloid ``u - sin(2 pi u) / (2 pi)`` (also at rest at
+both ends, with a higher mid-stroke peak: 2x the mean angular velocity instead of pi/2 x)::
+
+    phi(u) = a0 + (a1 - a0) * [(1 - w) (1 - cos(pi u)) / 2 + w (u - sin(2 pi u) / (2 pi))]
 
 Feathering (rotation about the leading edge, + = leading edge up).  With the mid value
 ``m = (up + down) / 2`` and half range ``h = (up - down) / 2``, and ``u'`` the local phase of
@@ -59,13 +63,15 @@ def half_stroke_phase(tau: float, d: float):
 
 
 @wp.func
-def flapping(a0: float, a1: float, u: float, f_over_dhalf: float):
-    """Flapping angle and angular velocity [rad, rad/s] within a half stroke from a0 to a1 (see module doc)."""
+def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
+    """Flapping angle and angular velocity [rad, rad/s] within a half stroke from a0 to a1 (see module doc);
+    w = flap_cycloid blends the cosine easing (w = 0) with the cycloid (w = 1)."""
     c = wp.cos(PI * u)
     s = wp.sin(PI * u)
-    phi = a0 + (a1 - a0) * 0.5 * (1.0 - c)
-    omega = (a1 - a0) * 0.5 * PI * s * f_over_dhalf
-    return phi, omega
+    s2 = 2.0 * s * c  # sin(2 pi u)
+    ease = (1.0 - w) * 0.5 * (1.0 - c) + w * (u - s2 / (2.0 * PI))
+    rate = (1.0 - w) * 0.5 * PI * s + w * (2.0 * s * s)  # d ease / du; 1 - cos(2 pi u) = 2 sin^2(pi u)
+    return a0 + (a1 - a0) * ease, (a1 - a0) * rate * f_over_dhalf
 
 
 @wp.func

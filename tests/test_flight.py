@@ -57,10 +57,13 @@ def test_kernel_matches_float64_reference(device, name):
     themselves): 0.03 cm/s for |v| ~ 200 cm/s over 1200 steps. A modelling difference (a wrong sign, angle or
     equation) shows up as a difference of order the flapping force, ~100 cm/s per beat: far above it.
     """
-    sp = PRESETS[name]
+    from warpfly.tune import SHAPE_RANGES, random_shapes, with_shape
+
+    base = PRESETS[name]
     n = 64
-    pos, vel, yaw, phase, up, down, freq, offset = random_manual_case(sp, n, seed=7)
-    swarm = Swarm([sp], np.zeros(n, int), pos, vel=vel, yaw_deg=yaw, phase=phase, device=device)
+    variants = [base] + [with_shape(base, **sh) for sh in random_shapes(3, seed=11, ranges=SHAPE_RANGES)]
+    pos, vel, yaw, phase, up, down, freq, offset = random_manual_case(base, n, seed=7)
+    swarm = Swarm(variants, np.arange(n) % len(variants), pos, vel=vel, yaw_deg=yaw, phase=phase, device=device)
     swarm.set_manual(up_deg=up, down_deg=down, freq_hz=freq, offset_deg=offset, yaw_deg=yaw)
     P, st, ctl = reference_for(swarm, {})
     steps = 1200

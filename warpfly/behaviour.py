@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .kernels.behaviour import BehaviourData, BehaviourParams, Flowers, behave
+from .kernels.behaviour import BehaviourData, BehaviourParams, Flowers, behave, tick
 from .modes import Behaviour
 
 
@@ -80,7 +80,6 @@ class Behaviours:
 
         p = self.params = BehaviourParams()
         p.frame_dt = world.substeps_per_frame / 12000.0
-        p.frame = 0
         p.seed = int(sc.population.seed)
         p.half_extent = wp.vec3(hx, hy, hz)
         lo, hi = sc.population.height_cm
@@ -95,16 +94,17 @@ class Behaviours:
         p.feed_min, p.feed_max = bh.feed_seconds
         self.grid = wp.HashGrid(_grid_dims(n), _grid_dims(n), max(4, _grid_dims(n) // 4), device=dev)
         self.grid_cell = max(bh.neighbour_radius_cm, 1.0)
+        self.frame = wp.zeros(1, dtype=int, device=dev)
 
     def update(self) -> None:
         """One frame of behaviour: neighbour grid, then the behaviour kernel (all butterflies at once)."""
         sw = self.world.swarm
         self.grid.build(sw.state.pos, self.grid_cell)
-        self.params.frame = self.world.frame
         wp.launch(behave, self.n,
-                  inputs=[self.params, sw.species_id, self.grid.id, self.flower_grid.id, self.flowers,
+                  inputs=[self.params, self.frame, sw.species_id, self.grid.id, self.flower_grid.id, self.flowers,
                           self.obstacles, self.obstacle_height, self.n_obstacles, self.data, sw.state, sw.control],
                   device=sw.device)
+        wp.launch(tick, 1, inputs=[self.frame], device=sw.device)
 
     def snapshot(self) -> dict[str, np.ndarray]:
         return {"behaviour": self.data.state.numpy().copy(), "flower": self.data.flower.numpy().copy(),

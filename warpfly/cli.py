@@ -153,5 +153,36 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, c
                    + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
 
 
+@main.command()
+@click.argument("name", type=click.Choice(["table1", "species", "course"]))
+@click.option("--seconds", type=click.FloatRange(min=0.1), help="simulated time (table1 60, species 20, course 60)")
+@click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
+@click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document instead of a table")
+@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
+def experiment(name, seconds, plot, as_json, device):
+    """Reproduce the paper's experiments: table1 (feathering/pitching, Table 1), species (Fig. 14: straight
+    course per species), course (Fig. 15: eight control points)."""
+    import json
+    from pathlib import Path
+
+    from . import experiments
+    from .io import check_output_path
+    from .swarm import resolve_device
+
+    plot_path = check_output_path(plot or f"warpfly-{name}.png", (".png",), "--plot")
+    device = resolve_device(device)
+    fn = getattr(experiments, name)
+    kwargs = {"device": device, "plot": plot_path}
+    if seconds is not None:
+        kwargs["seconds"] = seconds
+    result = fn(**kwargs)
+    result["plot"] = str(plot_path)
+    if as_json:
+        click.echo(json.dumps(result, indent=2))
+    else:
+        click.echo(experiments.format_table(result))
+        click.echo(f"plot: {plot_path}")
+
+
 if __name__ == "__main__":
     main()

@@ -33,6 +33,9 @@ class CourseRun:
     flap: np.ndarray
     mode: np.ndarray
     ok: np.ndarray  # (N,) False where the butterfly blew up (its signals freeze there)
+    y: np.ndarray | None = None
+    cp_index: np.ndarray | None = None
+    cp_passed: np.ndarray | None = None
 
     def at(self, seconds: float, what: str = "u") -> np.ndarray:
         k = int(np.argmin(np.abs(self.t - seconds)))
@@ -48,11 +51,12 @@ class CourseRun:
         w = self.window(start)
         return (self.x[w][-1] - self.x[w][0]) / (self.t[w][-1] - self.t[w][0])
 
-    def bobbing(self, start: float) -> np.ndarray:
-        """Vertical oscillation of the centre of mass [cm]: RMS of z about its 0.5 s running mean."""
+    def bobbing(self, start: float, window_s: float = 0.2) -> np.ndarray:
+        """Vertical oscillation of the centre of mass within the beat [cm]: RMS of z about its running mean over
+        ``window_s`` (0.2 s spans at least two beats of every Table 2 species)."""
         w = self.window(start)
         z = self.z[w]
-        k = SAMPLE_HZ // 2
+        k = max(2, int(window_s * SAMPLE_HZ))
         kernel = np.ones(k) / k
         trend = np.apply_along_axis(lambda c: np.convolve(c, kernel, mode="same"), 0, z)
         inner = slice(k, -k) if z.shape[0] > 3 * k else slice(None)
@@ -99,27 +103,42 @@ def fly_straight(
     swarm = Swarm(species, np.arange(n), pos, yaw_deg=0.0, phase=rng.uniform(0, 0.05, n), control_points=cps,
                   device=device)
     course = wp.array(np.tile([height, 0.0, lead, 1.0], (n, 1)).astype(np.float32), dtype=wp.vec4, device=swarm.device)
+
+    def steer():
+        s = swarm.state
+        wp.launch(lead_targets, n, inputs=[s.pos, course, swarm.control.cp_start, swarm.control.cp_points],
+                  device=swarm.device)
+
+    return sample_flight(swarm, seconds, before=steer, strict=strict)
+
+
+def sample_flight(swarm: Swarm, seconds: float, *, before=None, strict: bool = True) -> CourseRun:
+    """Advances ``swarm`` for ``seconds``, sampling its signals at SAMPLE_HZ (``before()`` runs before each
+    sample interval, e.g. to move targets)."""
+    n = swarm.n
     per = SUBSTEPS_PER_SECOND // SAMPLE_HZ
     samples = int(round(seconds * SAMPLE_HZ))
-    rec = {k: np.empty((samples + 1, n), dtype=np.float32) for k in ("x", "z", "u", "speed", "flap")}
-    modes = np.empty((samples + 1, n), dtype=np.int8)
+    rec = {k: np.empty((samples + 1, n), dtype=np.float32) for k in ("x", "y", "z", "u", "speed", "flap")}
+    ints = {k: np.empty((samples + 1, n), dtype=np.int32) for k in ("mode", "cp_index", "cp_passed")}
     t = np.arange(samples + 1) / SAMPLE_HZ
     s = swarm.state
 
     def sample(k):
         p = s.pos.numpy()
         v = s.vel.numpy()
-        rec["x"][k], rec["z"][k], rec["u"][k] = p[:, 0], p[:, 2], v[:, 0]
+        rec["x"][k], rec["y"][k], rec["z"][k], rec["u"][k] = p[:, 0], p[:, 1], p[:, 2], v[:, 0]
         rec["speed"][k] = np.linalg.norm(v, axis=1)
         rec["flap"][k] = np.degrees(s.flap.numpy())
-        modes[k] = s.mode.numpy()
+        ints["mode"][k] = s.mode.numpy()
+        ints["cp_index"][k] = s.cp_index.numpy()
+        ints["cp_passed"][k] = s.cp_passed.numpy()
 
     sample(0)
     for k in range(1, samples + 1):
-        wp.launch(lead_targets, n, inputs=[s.pos, course, swarm.control.cp_start, swarm.control.cp_points],
-                  device=swarm.device)
+        if before is not None:
+            before()
         swarm.advance(per, check=False)
         sample(k)
     if strict:
         swarm.check()
-    return CourseRun(t=t, mode=modes, ok=s.status.numpy() == 0, **rec)
+    return CourseRun(t=t, ok=s.status.numpy() == 0, **rec, **ints)

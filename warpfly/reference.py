@@ -36,6 +36,7 @@ class RefParams:
     feather_up: np.ndarray
     feather_down: np.ndarray
     d: np.ndarray
+    flap_cycloid: np.ndarray
     feather_lead: np.ndarray
     feather_sharpness: np.ndarray
     pitch_lag: np.ndarray
@@ -57,6 +58,7 @@ class RefParams:
             feather_up=col(lambda s: r(s.feather_up_deg)),
             feather_down=col(lambda s: r(s.feather_down_deg)),
             d=col(lambda s: s.shape.downstroke_fraction),
+            flap_cycloid=col(lambda s: s.shape.flap_cycloid),
             feather_lead=col(lambda s: s.shape.feather_lead),
             feather_sharpness=col(lambda s: s.shape.feather_sharpness),
             pitch_lag=col(lambda s: s.shape.pitch_lag),
@@ -106,9 +108,11 @@ def wing_angles(P: RefParams, st: RefState):
     down = tau < d
     dur = np.where(down, d, 1.0 - d)
     u = np.where(down, tau / d, (tau - d) / (1.0 - d))
-    ease = 0.5 * (1.0 - np.cos(np.pi * u))
+    w = P.flap_cycloid
+    ease = (1 - w) * 0.5 * (1.0 - np.cos(np.pi * u)) + w * (u - np.sin(2 * np.pi * u) / (2 * np.pi))
+    rate = (1 - w) * 0.5 * np.pi * np.sin(np.pi * u) + w * (1.0 - np.cos(2 * np.pi * u))
     phi = np.where(st.held != 0, st.a1, st.a0 + (st.a1 - st.a0) * ease)
-    dphi = np.where(st.held != 0, 0.0, (st.a1 - st.a0) * 0.5 * np.pi * np.sin(np.pi * u) * st.freq / dur)
+    dphi = np.where(st.held != 0, 0.0, (st.a1 - st.a0) * rate * st.freq / dur)
     t = np.mod(tau + P.feather_lead, 1.0)
     mid, half = 0.5 * (P.feather_up + P.feather_down), 0.5 * (P.feather_up - P.feather_down)
     k = P.feather_sharpness

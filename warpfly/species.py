@@ -35,6 +35,7 @@ class Shape(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     downstroke_fraction: float = Field(0.5, gt=0.05, lt=0.95, description="share of the beat period spent in the downstroke [-]")
+    flap_cycloid: float = Field(0.0, ge=0.0, le=1.0, description="flapping easing: 0 cosine, 1 cycloid [-]")
     feather_lead: float = Field(0.0, ge=-0.5, le=0.5, description="phase lead of feathering over the flapping velocity [periods]")
     feather_sharpness: float = Field(1.0, ge=0.2, le=3.0, description="exponent of the feathering curve: < 1 gives plateaus [-]")
     pitch_lag: float = Field(0.0, ge=-0.5, le=0.5, description="phase of the lowest body pitch after the top of the stroke [periods]")

@@ -70,6 +70,7 @@ def pack_species(sp: Species) -> SpeciesParams:
     p.psi_down = r(sp.psi_down_deg)
     p.psi_drop = r(sp.psi_drop_deg if sp.psi_drop_deg is not None else -90.0)
     p.downstroke_fraction = sp.shape.downstroke_fraction
+    p.flap_cycloid = sp.shape.flap_cycloid
     p.feather_lead = sp.shape.feather_lead
     p.feather_sharpness = sp.shape.feather_sharpness
     p.pitch_lag = sp.shape.pitch_lag

@@ -17,7 +17,8 @@ from .course import CourseRun, fly_straight
 from .species import Shape, Species
 
 SHAPE_RANGES = {
-    "downstroke_fraction": (0.35, 0.65),
+    "downstroke_fraction": (0.35, 0.7),
+    "flap_cycloid": (0.0, 1.0),
     "feather_lead": (-0.15, 0.25),
     "feather_sharpness": (0.3, 1.0),
     "pitch_lag": (-0.5, 0.5),

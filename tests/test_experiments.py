@@ -1,0 +1,91 @@
+"""The paper's results, qualitatively, on short CPU runs (Table 1, Fig. 14, Fig. 15), and the commands."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from warpfly import experiments
+from warpfly.course import fly_straight
+from warpfly.modes import Mode
+from warpfly.species import PRESETS
+
+
+@pytest.fixture(scope="module")
+def table1():
+    return experiments.table1(seconds=10.0)
+
+
+def test_no_forward_flight_without_feathering(table1):
+    """Table 1: without feathering there is no forward flight (the wings alone push no air backwards)."""
+    none = table1["rows"][0]
+    assert none["speed_cm_s"][-1] < 20.0
+
+
+def test_feathering_gives_forward_flight_and_pitching_adds_speed(table1):
+    """Table 1: feathering gives hundreds of cm/s; feathering with pitching is faster still, in Ageha's real
+    300-400 cm/s."""
+    f, fp = table1["rows"][2]["speed_cm_s"][-1], table1["rows"][3]["speed_cm_s"][-1]
+    assert f > 200.0
+    assert fp > f
+    assert 300.0 <= fp <= 400.0
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_every_species_sustains_flight_with_its_preset(name):
+    """With its own Table 2 preset each species flies level along the course for 10 s: it keeps its height
+    within a metre and moves forward."""
+    run = fly_straight([PRESETS[name]], 10.0)
+    assert abs(run.height_drift()[0]) < 100.0
+    assert run.mean_speed(2.0)[0] > 100.0
+
+
+@pytest.fixture(scope="module")
+def fig14():
+    return {r["species"]: r for r in experiments.species(seconds=12.0)["rows"]}
+
+
+def test_fig14_flight_types(fig14):
+    """Fig. 14: Ageha's body moves opposite to its wings; Monshiro bobs more than Ageha and dives;
+    Ruri-tateha alternates flapping and gliding; Ichimonji-seseri flies straight with the least bobbing."""
+    a, m, r, i = (fig14[k] for k in ("ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"))
+    assert a["wing_body_correlation"] < -0.1
+    assert m["vertical_oscillation_cm"] > a["vertical_oscillation_cm"]
+    assert m["dives"] >= 1
+    assert 0.05 < r["glide_share"] < 0.8
+    assert i["vertical_oscillation_cm"] == min(x["vertical_oscillation_cm"] for x in fig14.values())
+    assert i["height_range_cm"][1] - i["height_range_cm"][0] < 5.0
+
+
+def test_glider_alternates():
+    """Ruri-tateha enters the glide repeatedly (flapping in between), not once."""
+    run = fly_straight([PRESETS["ruri_tateha"]], 10.0)
+    assert run.episodes(Mode.GLIDE)[0] >= 2
+    assert 0.05 < run.share(Mode.GLIDE)[0] < 0.8
+
+
+def test_fig15_course_slow_species_pass_every_point():
+    """Fig. 15: Ageha and Monshiro pass all eight control points (1 cm spheres) of the course."""
+    rows = {r["species"]: r for r in experiments.course(seconds=40.0)["rows"]}
+    for name in ("ageha", "monshiro"):
+        assert rows[name]["points_passed"] == 8 and rows[name]["time_s"] is not None
+    assert all(r["retries"] >= 0 for r in rows.values())
+
+
+def test_experiment_command_json_matches_table(tmp_path):
+    """`warpfly experiment table1 --json` prints one JSON document with the table's numbers and writes the plot."""
+    plot = tmp_path / "t1.png"
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "experiment", "table1", "--seconds", "2", "--json",
+                        "--plot", str(plot)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["experiment"] == "table1" and len(doc["rows"]) == 4
+    assert [row["paper_cm_s"] for row in doc["rows"]] == [[0], [10], [10], [10]]
+    assert plot.stat().st_size > 1000
+    t = subprocess.run([sys.executable, "-m", "warpfly.cli", "experiment", "table1", "--seconds", "2", "--plot", str(plot)],
+                       capture_output=True, text=True, timeout=300)
+    first = doc["rows"][2]["speed_cm_s"][0]
+    assert f"{first:.0f}" in t.stdout
+    assert np.isfinite(first)
