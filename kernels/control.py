@@ -48,11 +48,10 @@ class SpeciesParams:
 
 
 @wp.func
-def target_angles(p: wp.vec3, yaw: float, target: wp.vec3):
-    """phi_h (signed horizontal angle from the heading to the target) and psi_v (elevation of the target) [rad]."""
+def target_angles(p: wp.vec3, hx: float, hy: float, target: wp.vec3):
+    """phi_h (signed horizontal angle from the heading (hx, hy) = (cos yaw, sin yaw) to the target) and psi_v
+    (elevation of the target) [rad]."""
     d = target - p
-    hx = wp.cos(yaw)
-    hy = wp.sin(yaw)
     phi_h = wp.atan2(hx * d[1] - hy * d[0], hx * d[0] + hy * d[1])
     psi_v = wp.atan2(d[2], wp.sqrt(d[0] * d[0] + d[1] * d[1]))
     return phi_h, psi_v

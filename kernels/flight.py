@@ -138,6 +138,7 @@ def advance(
     table_cd: wp.array(dtype=float),
     dt: float,
     n_substeps: int,
+    first: int,  # this launch covers butterflies first .. first + dim - 1 (CPU threads split the swarm)
     # Control in:
     ctl: SwarmControl,
     bounds: WorldBounds,
@@ -146,7 +147,7 @@ def advance(
     # Out:
     blowup_count: wp.array(dtype=int),
 ):
-    i = wp.tid()
+    i = wp.tid() + first
     if state.status[i] != 0:
         return
     sp = species[species_id[i]]
@@ -190,18 +191,31 @@ def advance(
     phi_h = float(0.0)
     blown = int(0)
 
+    # manual inputs (constant during a launch)
+    m_up = ctl.up[i]
+    m_down = ctl.down[i]
+    m_freq = ctl.freq[i]
+    m_offset = ctl.offset[i]
+    m_hold = ctl.hold[i]
+    m_hold_angle = ctl.hold_angle[i]
+    m_yaw = ctl.yaw[i]
+    speed = wp.length(v)
+    cy = wp.cos(yaw)  # heading of the previous substep, reused by the controller
+    sy = wp.sin(yaw)
+
     for _k in range(n_substeps):
         # ---- 1. behaviour control (section 4.1)
-        up = ctl.up[i]
-        down = ctl.down[i]
-        freq = ctl.freq[i]
-        offset_target = ctl.offset[i]
-        hold = ctl.hold[i]
-        hold_angle = ctl.hold_angle[i]
+        up = m_up
+        down = m_down
+        freq = m_freq
+        offset_target = m_offset
+        hold = m_hold
+        hold_angle = m_hold_angle
         if n_cp > 0:
             c = ctl.cp_points[cp0 + cp_i]
             centre = wp.vec3(c[0], c[1], c[2])
-            if wp.length(p - centre) < c[3]:  # inside the control point's sphere: next one
+            to_c = p - centre
+            if wp.dot(to_c, to_c) < c[3] * c[3]:  # inside the control point's sphere: next one
                 passed += 1
                 if cp_i + 1 < n_cp:
                     cp_i += 1
@@ -210,11 +224,11 @@ def advance(
                 c = ctl.cp_points[cp0 + cp_i]
                 centre = wp.vec3(c[0], c[1], c[2])
             psi_v = float(0.0)
-            phi_h, psi_v = target_angles(p, yaw, centre)
-            mode = altitude_mode(sp, psi_v, wp.length(v), mode)
+            phi_h, psi_v = target_angles(p, cy, sy, centre)
+            mode = altitude_mode(sp, psi_v, speed, mode)
             up, down, freq, offset_target, hold, hold_angle = mode_command(sp, mode, psi_v)
             if speed_limit > 0.0:  # speed control near targets (the paper's future work): head up to brake
-                over = wp.length(v) / speed_limit - 1.0
+                over = speed / speed_limit - 1.0
                 offset_target += BRAKE_GAIN * wp.clamp(over, 0.0, 1.0)
             rate = sp.turn_rate
             if sharp != 0 and held == 0 and tau < d and f_cur > 0.0:
@@ -224,7 +238,7 @@ def advance(
             yaw = turn_toward(yaw, phi_h, rate, dt)
         else:
             mode = int(Mode.MANUAL)
-            yaw = ctl.yaw[i]
+            yaw = m_yaw
         offset += wp.clamp(offset_target - offset, -sp.offset_rate * dt, sp.offset_rate * dt)
 
         # ---- 2. wing and body kinematics (section 3.2.1)
@@ -303,7 +317,8 @@ def advance(
                     f_cur = freq
             tau = tau_new
 
-        if not (wp.length(v) < MAX_SPEED):  # also catches NaN
+        speed = wp.length(v)
+        if not (speed < MAX_SPEED):  # also catches NaN
             blown = 1
             break
 

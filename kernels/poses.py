@@ -1,8 +1,9 @@
 """Instance transforms for rendering: the swarm state -> 4x4 matrices for every butterfly part at once.
 
 Rows are written in the column-major order OpenGL reads (pyrender's instance buffers), 16 floats per instance,
-so the output arrays can be copied into the GL buffers as they are. Butterfly i's rows go to
-``row[i]`` (its slot among the instances of its species' mesh, offset by the species' first row).
+so the output arrays are the GL buffers' contents as they are: on CUDA the kernel writes straight into the
+mapped GL buffers (CUDA-OpenGL interop), on the CPU into host arrays copied with glBufferSubData. One launch per
+mesh group (species); ``members`` lists the group's butterflies in instance order.
 Frames follow kernels/flight.py: body R_z(yaw) R_y(-pitch); wing of side s: R_x(s phi) R_y(-beta) about its root.
 """
 
@@ -53,16 +54,16 @@ def butterfly_poses(
     pitch: wp.array(dtype=float),
     flap: wp.array(dtype=float),
     feather: wp.array(dtype=float),
-    row: wp.array(dtype=int),
+    members: wp.array(dtype=int),  # the butterflies of one mesh group (one species), in instance order
     root: wp.array(dtype=wp.vec3),  # wing root in the body frame, per butterfly [cm] (y: left wing's side)
-    # Data out:
+    # Data out: the group's instance buffers, one row of 16 floats per instance
     body_out: wp.array2d(dtype=float),
     left_out: wp.array2d(dtype=float),
     right_out: wp.array2d(dtype=float),
 ):
-    i = wp.tid()
+    r = wp.tid()
+    i = members[r]
     body = translate(pos[i]) * rot_z(yaw[i]) * rot_y(-pitch[i])
-    r = row[i]
     rt = root[i]
     phi = flap[i]
     beta = feather[i]

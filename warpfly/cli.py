@@ -184,5 +184,39 @@ def experiment(name, seconds, plot, as_json, device):
         click.echo(f"plot: {plot_path}")
 
 
+@main.command()
+@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
+@click.option("--sizes", default=None, help="populations for the simulation, comma-separated (CPU 100,1000,10000; CUDA 10000,...,4000000)")
+@click.option("--render-sizes", default=None, help="populations for rendering (CPU 100,1000,10000; CUDA 10000,100000,1000000); 0 = none")
+@click.option("--frames", type=click.IntRange(min=1), default=3, show_default=True, help="timed frames per measurement")
+@click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document")
+def bench(device, sizes, render_sizes, frames, as_json):
+    """Simulation and rendering throughput, variants side by side in one run (see BENCHMARKS.md)."""
+    import json
+
+    from . import bench as b
+    from .errors import ConfigError
+    from .swarm import resolve_device
+
+    device = resolve_device(device)
+    cuda = device.startswith("cuda")
+
+    def parse(text, default, name):
+        if text is None:
+            return default
+        try:
+            vals = [int(float(x)) for x in text.split(",") if x.strip()]
+        except ValueError:
+            raise ConfigError(f"{name} = {text!r}: expected comma-separated whole numbers") from None
+        if any(v < 0 for v in vals):
+            raise ConfigError(f"{name} = {text!r}: populations cannot be negative")
+        return [v for v in vals if v > 0]
+
+    sim = parse(sizes, [10_000, 100_000, 1_000_000, 4_000_000] if cuda else [100, 1000, 10_000], "--sizes")
+    ren = parse(render_sizes, [10_000, 100_000, 1_000_000] if cuda else [100, 1000, 10_000], "--render-sizes")
+    res = b.run(device, sim, ren, frames=frames)
+    click.echo(json.dumps(res, indent=2) if as_json else b.format_results(res))
+
+
 if __name__ == "__main__":
     main()

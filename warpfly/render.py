@@ -73,11 +73,15 @@ def camera_pose(cam: Camera, t: float, world: World) -> np.ndarray:
 
 @dataclass
 class _Group:
-    """The butterflies of one species: their instance rows and the three instanced meshes."""
+    """The butterflies of one species: their indices and the three instanced meshes (body, left, right)."""
 
     start: int
     count: int
     meshes: list = field(default_factory=list)  # body, left wing, right wing (pyrender.Mesh)
+    members: object = None  # wp.array of butterfly indices
+    host: list = field(default_factory=list)  # host pose arrays (count, 16)
+    dev: list = field(default_factory=list)  # device pose arrays (the host ones on the CPU)
+    gl: list = field(default_factory=list)  # wp.RegisteredGLBuffer per mesh (CUDA-OpenGL interop)
 
 
 class SceneRenderer:
@@ -89,8 +93,11 @@ class SceneRenderer:
         camera: camera settings (default: the scene's).
     """
 
-    def __init__(self, world: World, width: int, height: int, camera: Camera | None = None, shadows: bool = False):
+    def __init__(self, world: World, width: int, height: int, camera: Camera | None = None, shadows: bool = False,
+                 use_interop: bool = True):
         self.world = world
+        self.use_interop = use_interop
+        self.interop_error = ""
         self.width, self.height = width, height
         sc = world.loaded.scene
         self.camera = camera or sc.camera
@@ -160,64 +167,81 @@ class SceneRenderer:
         sw = world.swarm
         dev = sw.device
         sid = sw.species_id_np
-        order = np.argsort(sid, kind="stable")
-        row = np.empty(sw.n, dtype=np.int32)
-        row[order] = np.arange(sw.n, dtype=np.int32)
-        self.row = wp.array(row, dtype=int, device=dev)
         roots = np.array([[0.05 * sw.species[k].wing_length_cm, 0.06 * sw.species[k].wing_length_cm,
                            0.05 * sw.species[k].wing_length_cm] for k in sid], dtype=np.float32)
         self.root = wp.array(roots, dtype=wp.vec3, device=dev)
-        self.out = [wp.zeros((sw.n, 16), dtype=float, device=dev) for _ in range(3)]
-        # host side of the poses: the same memory on the CPU; pinned staging arrays (allocated once) on CUDA
-        on_cpu = wp.get_device(dev).is_cpu
-        self.staging = self.out if on_cpu else [wp.empty((sw.n, 16), dtype=float, device="cpu", pinned=True) for _ in range(3)]
-        self.out_host = [a.numpy() for a in self.staging]
-        self._compute_poses()
+        self.on_cuda = wp.get_device(dev).is_cuda
         names = world.loaded.species_names
         self.groups: list[_Group] = []
-        start = 0
+        self.interop = False  # becomes True once the GL buffers are registered with CUDA
         for k, sp in enumerate(sw.species):
-            count = int(np.sum(sid == k))
-            g = _Group(start, count)
-            if count:
-                parts = [assets.body_mesh(sp, names[k]), assets.wing_mesh(sp, names[k], +1), assets.wing_mesh(sp, names[k], -1)]
-                for part, host in zip(parts, self.out_host):
-                    poses = host[start:start + count].reshape(count, 4, 4).transpose(0, 2, 1)
-                    mesh = pyrender.Mesh.from_trimesh(part, poses=poses, smooth=False)
-                    self.scene.add(mesh)
-                    g.meshes.append(mesh)
+            members = np.flatnonzero(sid == k).astype(np.int32)
+            g = _Group(0, len(members))
             self.groups.append(g)
-            start += count
+            if not g.count:
+                continue
+            g.members = wp.array(members, dtype=int, device=dev)
+            # host staging (CPU: the kernel writes here; CUDA: used for the first frame and as the fallback)
+            g.host = [wp.zeros((g.count, 16), dtype=float, device="cpu") for _ in range(3)]
+            g.dev = g.host if not self.on_cuda else [wp.zeros((g.count, 16), dtype=float, device=dev) for _ in range(3)]
+            self._pose_group(g, g.dev)
+            if self.on_cuda:
+                for h, d in zip(g.host, g.dev):
+                    wp.copy(h, d)
+            parts = [assets.body_mesh(sp, names[k]), assets.wing_mesh(sp, names[k], +1), assets.wing_mesh(sp, names[k], -1)]
+            for part, host in zip(parts, g.host):
+                poses = host.numpy().reshape(g.count, 4, 4).transpose(0, 2, 1)
+                mesh = pyrender.Mesh.from_trimesh(part, poses=poses, smooth=False)
+                self.scene.add(mesh)
+                g.meshes.append(mesh)
 
-    # ------------------------------------------------------------------ per frame
-    def _compute_poses(self) -> None:
+    def _pose_group(self, g: _Group, outs) -> None:
         s = self.world.swarm.state
-        wp.launch(butterfly_poses, self.world.swarm.n,
-                  inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, self.row, self.root],
-                  outputs=self.out, device=self.world.swarm.device)
-        if self.staging is not self.out:
-            for dst, src in zip(self.staging, self.out):
-                wp.copy(dst, src)
-            wp.synchronize_device(self.world.swarm.device)
+        wp.launch(butterfly_poses, g.count, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, g.members, self.root],
+                  outputs=list(outs), device=self.world.swarm.device)
+
+    def _register_interop(self) -> None:
+        """Registers every instance buffer with CUDA, so the pose kernel writes into GL memory directly."""
+        try:
+            for g in self.groups:
+                if g.count:
+                    g.gl = [wp.RegisteredGLBuffer(int(m.primitives[0]._buffers[1]), self.world.swarm.device,
+                                                  flags=wp.RegisteredGLBuffer.WRITE_DISCARD) for m in g.meshes]
+            self.interop = True
+        except Exception as err:  # noqa: BLE001 (no CUDA-GL interop with this driver/context: use the host path)
+            self.interop = False
+            self.interop_error = f"{type(err).__name__}: {err}"
 
     def upload_poses(self) -> None:
-        """Butterfly instance transforms into the existing GL buffers (no mesh is re-created)."""
-        self._compute_poses()
+        """Butterfly instance transforms into the existing GL buffers (no mesh is re-created): on CUDA written
+        by the kernel into the mapped GL buffers; on the CPU computed into host arrays and copied."""
         if not self._uploaded:
-            return  # the meshes were created with these poses; their buffers appear at the first render
+            return  # the meshes were created with the current poses; their GL buffers appear at the first render
         for g in self.groups:
             if not g.count:
                 continue
-            for mesh, host in zip(g.meshes, self.out_host):
-                prim = mesh.primitives[0]
-                GL.glBindBuffer(GL.GL_ARRAY_BUFFER, prim._buffers[1])  # pyrender's instance (model matrix) buffer
-                GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, g.count * 64, host[g.start:g.start + g.count])
+            if self.interop:
+                arrays = [b.map(dtype=float, shape=(g.count, 16)) for b in g.gl]
+                self._pose_group(g, arrays)
+                for b in g.gl:
+                    b.unmap()
+                continue
+            self._pose_group(g, g.dev)
+            if self.on_cuda:
+                for h, d in zip(g.host, g.dev):
+                    wp.copy(h, d)
+                wp.synchronize_device(self.world.swarm.device)
+            for mesh, host in zip(g.meshes, g.host):
+                GL.glBindBuffer(GL.GL_ARRAY_BUFFER, mesh.primitives[0]._buffers[1])  # pyrender's instance buffer
+                GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, g.count * 64, host.numpy())
         GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
 
-    def draw(self, flags: int | None = None, seg_node_map=None):
-        """Renders the current state; returns the colour frame (H, W, 3) uint8 (and depth if asked)."""
+    def draw(self, flags: int | None = None, seg_node_map=None, *, upload: bool = True):
+        """Renders the current state: (colour (H, W, 3) uint8, depth (H, W) [cm]); ``upload=False`` when
+        :meth:`upload_poses` already ran for this frame."""
         self.renderer._platform.make_current()
-        self.upload_poses()
+        if upload:
+            self.upload_poses()
         self.scene.set_pose(self.cam_node, camera_pose(self.camera, self.world.time, self.world))
         f = pyrender.RenderFlags.NONE if flags is None else flags
         if self.shadows:
@@ -226,6 +250,8 @@ class SceneRenderer:
         if not self._uploaded:
             self._uploaded = True
             self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
+            if self.on_cuda and self.use_interop:
+                self._register_interop()
         return out
 
     def butterfly_nodes(self):
@@ -289,7 +315,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             renderer.upload_poses()
             times.poses += time.perf_counter() - t0
             t0 = time.perf_counter()
-            color, _ = renderer.draw()
+            color, _ = renderer.draw(upload=False)
             times.draw += time.perf_counter() - t0
             t0 = time.perf_counter()
             sink.write(color)
@@ -311,6 +337,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             "seed": sc.population.seed,
             "device": world.device,
             "gl_renderer": renderer.gl_renderer,
+            "pose_upload": "cuda-gl-interop" if renderer.interop else "host-copy",
             "simulated_seconds": world.time,
             "substeps_per_frame": world.substeps_per_frame,
             "versions": {p: version(p) for p in ("warpfly", "warp-lang", "pyrender-maintained", "trimesh", "PyOpenGL",

@@ -8,7 +8,9 @@ Time is counted in integer substeps (``Swarm.steps``), never accumulated in floa
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import warp as wp
@@ -23,6 +25,7 @@ from .species import Species
 DT = 1.0 / 12000.0
 """The paper's time step (section 5) [s]."""
 SUBSTEPS_PER_SECOND = 12000
+CPU_SLICE_MIN = 256  # below 2x this many butterflies one CPU launch is cheaper than several threads
 
 
 def init_warp() -> None:
@@ -194,6 +197,9 @@ class Swarm:
         s.pitch = wp.zeros(n, dtype=float, device=dev)
         s.status = wp.zeros(n, dtype=int, device=dev)
         self.blowup_count = wp.zeros(1, dtype=int, device=dev)
+        self._on_cpu = wp.get_device(dev).is_cpu
+        self.cpu_threads = min(os.cpu_count() or 1, 8)
+        self._pool = ThreadPoolExecutor(self.cpu_threads) if self._on_cpu and self.cpu_threads > 1 else None
         self.advance(0)  # fills the angle outputs (flap, feather, pitch) for the initial state
 
     # ------------------------------------------------------------------ control
@@ -257,11 +263,10 @@ class Swarm:
             c.hold.assign(_per_butterfly(hold, n, "hold", np.int32))
 
     # ------------------------------------------------------------------ stepping
-    def advance(self, n_substeps: int, *, check: bool = True) -> None:
-        """Advances every butterfly by ``n_substeps`` steps of DT in one launch (state stays in registers)."""
+    def _launch(self, n_substeps: int, first: int, count: int) -> None:
         wp.launch(
             flight.advance,
-            dim=self.n,
+            dim=count,
             inputs=[
                 self.species_params,
                 self.species_id,
@@ -270,6 +275,7 @@ class Swarm:
                 self.table_cd,
                 float(self.dt),
                 int(n_substeps),
+                int(first),
                 self.control,
                 self.bounds,
                 self.state,
@@ -277,6 +283,22 @@ class Swarm:
             ],
             device=self.device,
         )
+
+    def advance(self, n_substeps: int, *, check: bool = True) -> None:
+        """Advances every butterfly by ``n_substeps`` steps of DT in one launch (state stays in registers).
+
+        On the CPU, where a Warp launch runs on one thread, large swarms are split into ``cpu_threads`` slices
+        launched from as many Python threads at once (Warp's CPU launch releases the GIL); each butterfly is
+        computed exactly as in a single launch, so results are identical.
+        """
+        threads = self.cpu_threads if self._on_cpu and self.n >= 2 * CPU_SLICE_MIN else 1
+        if threads <= 1:
+            self._launch(n_substeps, 0, self.n)
+        else:
+            bounds = np.linspace(0, self.n, threads + 1).astype(int)
+            futures = [self._pool.submit(self._launch, n_substeps, int(a), int(b - a)) for a, b in zip(bounds[:-1], bounds[1:])]
+            for f in futures:
+                f.result()
         self.steps += int(n_substeps)
         if check:
             self.check()

@@ -59,6 +59,7 @@ class World:
 
             self.behaviour = Behaviours(self, rng)
         self.frame = 0
+        self.graph = None
 
     @property
     def device(self) -> str:
@@ -68,11 +69,34 @@ class World:
     def time(self) -> float:
         return self.swarm.time
 
-    def step_frame(self) -> None:
-        """Behaviours (once per frame), then the substeps of one frame in one launch."""
+    def _frame_work(self) -> None:
         if self.behaviour is not None:
             self.behaviour.update()
-        self.swarm.advance(self.substeps_per_frame)
+        self.swarm.advance(self.substeps_per_frame, check=False)
+
+    def capture(self) -> bool:
+        """Captures one frame's launches (neighbour grid, behaviours, flight substeps) as a CUDA graph that
+        :meth:`step_frame` then replays; False (nothing captured) on the CPU."""
+        if not wp.get_device(self.device).is_cuda:
+            return False
+        self._frame_work()  # warm-up: compiles and allocates outside the capture
+        steps = self.swarm.steps
+        with wp.ScopedCapture(device=self.device) as cap:
+            self._frame_work()
+        self.swarm.steps = steps  # the capture recorded the work without running it
+        self.graph = cap.graph
+        self.frame += 1
+        return True
+
+    def step_frame(self) -> None:
+        """Behaviours (once per frame), then the substeps of one frame in one launch (or one graph replay);
+        raises :class:`warpfly.errors.SimulationError` on numerical blow-up."""
+        if self.graph is not None:
+            wp.capture_launch(self.graph)
+            self.swarm.steps += self.substeps_per_frame
+        else:
+            self._frame_work()
+        self.swarm.check()
         self.frame += 1
 
     def flower_arrays(self) -> dict[str, np.ndarray]:

@@ -1,0 +1,233 @@
+"""``warpfly bench``: simulation and rendering throughput, variants side by side in one run.
+
+Simulation variants of the full per-frame pipeline (neighbour grid + behaviours + 200 flight substeps per
+1/60 s frame), all on the same swarm:
+  fused        one launch of the fused substep kernel per frame (state in registers)
+  per-substep  one launch per substep
+  graph        the whole frame captured once as a CUDA graph and replayed (CUDA only)
+and, for the flight model alone (manual control, no behaviours), the fused kernel against the vectorised
+NumPy implementation of the same model (warpfly.reference, float64: what a user would otherwise write).
+Throughput is butterfly-substeps per second. Rendering: frames per second at 720p and 1080p, and end to end
+(simulate + render + encode) per frame.
+"""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+from .scene import load_scene
+from .swarm import Swarm
+from .world import World
+
+FPS = 60.0
+SUBSTEPS = 200  # 12000 / 60
+
+# Floating-point work of one substep of one butterfly in kernels/flight.py (autopilot), counted from the code
+# (+, -, *, / and comparisons-free arithmetic; an FMA counts as 2; special functions separately).
+FLOPS_PER_SUBSTEP = {
+    "control: target vector, reach test, phi_h, psi_v": 24,
+    "control: altitude mode and command (10)-(14)": 16,
+    "control: turn, offset slew, speed limit": 12,
+    "kinematics: half-stroke phase, flapping easing": 22,
+    "kinematics: feathering, pitching": 16,
+    "body frame (fwd, left, up)": 8,
+    "wings x2: normal, flapping velocity, frame changes": 2 * 40,
+    "wings x2: v_r, |v_r|, alpha, C_l/C_d, lift and drag": 2 * 52,
+    "forces, Euler (8)(9), ground/blow-up checks, phase": 24,
+}
+SPECIAL_PER_SUBSTEP = {  # sqrt, sin, cos, asin, atan2, pow, floor
+    "control": 6,  # |p - c|, cos/sin yaw, 2 atan2, sqrt
+    "kinematics": 6,  # cos/sin(pi u), floor, sin + pow (feathering), cos (pitching)
+    "body frame": 4,
+    "wings": 2 + 2 * 6,  # cos/sin phi; per wing sqrt, asin, sin, cos, sqrt, divide
+    "euler": 1,
+}
+BYTES_PER_BUTTERFLY_LAUNCH = 4 * (2 * 3 + 2 * 3 + 2 * 11 + 4 + 14 + 4)  # state in+out, control, outputs
+
+
+def flops_per_substep() -> int:
+    return sum(FLOPS_PER_SUBSTEP.values())
+
+
+def specials_per_substep() -> int:
+    return sum(SPECIAL_PER_SUBSTEP.values())
+
+
+def peak_fp32(device: str) -> tuple[float, str]:
+    """The device's FP32 arithmetic limit [FLOP/s] (FMA = 2), from its SM count and clock; CPU: None."""
+    d = wp.get_device(device)
+    if not d.is_cuda:
+        return float("nan"), "CPU: no arithmetic limit reported"
+    sms = d.sm_count
+    name = d.name
+    clock = 1.98e9 if "H100" in name or "H200" in name else 1.5e9
+    return sms * 128 * 2 * clock, f"{name}: {sms} SMs x 128 FP32 lanes x 2 x {clock / 1e9:.2f} GHz"
+
+
+def bench_scene(n: int, seed: int = 0):
+    """The meadow scaled to n butterflies at the default scene's density (area and flowers grow with n)."""
+    base = load_scene()
+    mix = base.scene.population.mix
+    total = sum(mix.values())
+    scaled = {k: max(1, round(v * n / total)) for k, v in mix.items()}
+    scaled[next(iter(scaled))] += n - sum(scaled.values())
+    side = 800.0 * math.sqrt(max(n, 300) / 300)
+    over = {
+        "world": {"size_cm": [side, side, 300.0]},
+        "population": {"mix": scaled, "seed": seed, "area_cm": [0.75 * side, 0.75 * side]},
+        "flowers": {"count": int(min(max(n, 300), 2_000_000)), "area_cm": [0.875 * side, 0.875 * side]},
+        "behaviour": {"obstacles": []},
+        "render": {"fps": FPS},
+    }
+    return load_scene(None, over)
+
+
+def _timed(fn, repeats: int, device: str) -> float:
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    wp.synchronize_device(device)
+    return (time.perf_counter() - t0) / repeats
+
+
+def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20) -> dict:
+    """Butterfly-substeps per second of each variant at population n (same run, same swarm)."""
+    out: dict = {"n": n}
+    world = World(bench_scene(n), device=device, fps=FPS)
+    world.step_frame()  # compile, warm up
+    t = _timed(world.step_frame, frames, device)
+    out["fused"] = n * SUBSTEPS / t
+
+    sw = world.swarm
+
+    def per_substep():
+        world.behaviour.update()
+        for _ in range(SUBSTEPS):
+            sw.advance(1, check=False)
+        sw.check()
+
+    per_substep()
+    t = _timed(per_substep, max(1, frames // 3), device)
+    out["per_substep"] = n * SUBSTEPS / t
+    if wp.get_device(device).is_cuda:
+        world.capture()
+        world.step_frame()
+        t = _timed(world.step_frame, frames * 3, device)
+        out["graph"] = n * SUBSTEPS / t
+    out["ms_per_frame_fused"] = 1000.0 * n * SUBSTEPS / out["fused"]
+
+    # the flight model alone, manual control: fused kernel vs vectorised NumPy (float64)
+    from . import reference as ref
+
+    rng = np.random.default_rng(0)
+    sid = rng.integers(0, 4, n)
+    species = world.loaded.species
+    manual = Swarm(species, sid % len(species), rng.uniform(-100, 100, (n, 3)), yaw_deg=rng.uniform(-180, 180, n),
+                   phase=rng.uniform(0, 1, n), device=device)
+    manual.advance(SUBSTEPS)
+    t = _timed(lambda: manual.advance(SUBSTEPS), frames, device)
+    out["flight_fused"] = n * SUBSTEPS / t
+    if n <= 200_000:
+        s = manual.state
+        P = ref.RefParams.from_species(species, sid % len(species))
+        st = ref.RefState(pos=s.pos.numpy().astype(np.float64), vel=s.vel.numpy().astype(np.float64),
+                          phase=s.phase.numpy().astype(np.float64), a0=s.stroke_from.numpy().astype(np.float64),
+                          a1=s.stroke_to.numpy().astype(np.float64), freq=s.stroke_freq.numpy().astype(np.float64),
+                          held=s.held.numpy().copy(), yaw=s.yaw.numpy().astype(np.float64),
+                          offset=s.offset.numpy().astype(np.float64))
+        c = manual.control
+        ctl = {k: getattr(c, k).numpy().astype(np.float64) for k in ("up", "down", "freq", "offset", "yaw", "hold_angle")}
+        ctl["hold"] = c.hold.numpy().copy()
+        t0 = time.perf_counter()
+        ref.run(P, st, ctl, n=numpy_substeps)
+        out["numpy"] = n * numpy_substeps / (time.perf_counter() - t0)
+        out["fused_over_numpy"] = out["flight_fused"] / out["numpy"]
+    out["realtime_butterflies_fused"] = out["fused"] / 12000.0
+    return out
+
+
+def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: int = 3) -> dict:
+    """Draw-only frames per second at each size, and end to end (simulate + pose upload + draw + encode)."""
+    from .render import SceneRenderer
+    from .video import FrameSink
+
+    out: dict = {"n": n}
+    world = World(bench_scene(n), device=device, fps=FPS)
+    for w, h in sizes:
+        r = SceneRenderer(world, w, h)
+        r.draw()
+        t = _timed(r.draw, frames, device)
+        out[f"draw_fps_{h}p"] = 1.0 / t
+        with tempfile.TemporaryDirectory() as tmp:
+            sink = FrameSink(Path(tmp) / "bench.mp4", w, h, FPS)
+            parts = {"simulation": 0.0, "draw": 0.0, "encode": 0.0}
+
+            def frame():
+                t0 = time.perf_counter()
+                world.step_frame()
+                wp.synchronize_device(device)
+                t1 = time.perf_counter()
+                color, _ = r.draw()
+                t2 = time.perf_counter()
+                sink.write(color)
+                t3 = time.perf_counter()
+                parts["simulation"] += t1 - t0
+                parts["draw"] += t2 - t1
+                parts["encode"] += t3 - t2
+
+            frame()
+            for k in parts:
+                parts[k] = 0.0
+            t = _timed(frame, frames, device)
+            sink.commit()
+        out[f"end_to_end_fps_{h}p"] = 1.0 / t
+        out[f"ms_{h}p"] = {k: 1000.0 * v / frames for k, v in parts.items()}
+        out["gl_renderer"] = r.gl_renderer
+        r.close()
+    return out
+
+
+def run(device: str, sizes_sim, sizes_render, frames: int = 3) -> dict:
+    peak, how = peak_fp32(device)
+    res = {"device": str(wp.get_device(device)), "device_name": wp.get_device(device).name, "fps": FPS,
+           "substeps_per_frame": SUBSTEPS, "flops_per_substep": flops_per_substep(),
+           "special_functions_per_substep": specials_per_substep(), "bytes_per_butterfly_per_launch": BYTES_PER_BUTTERFLY_LAUNCH,
+           "peak_fp32_flops": peak, "peak_fp32_basis": how, "simulation": [], "rendering": []}
+    for n in sizes_sim:
+        r = simulation(n, device, frames=frames)
+        best = max(r.get("graph", 0.0), r["fused"])
+        r["fraction_of_fp32_peak"] = best * flops_per_substep() / peak if math.isfinite(peak) else None
+        res["simulation"].append(r)
+    for n in sizes_render:
+        res["rendering"].append(rendering(n, device, frames=frames))
+    return res
+
+
+def format_results(res: dict) -> str:
+    lines = [f"device: {res['device']} ({res['device_name']}); frame = {res['substeps_per_frame']} substeps (1/{res['fps']:g} s); "
+             f"~{res['flops_per_substep']} FLOP + {res['special_functions_per_substep']} special functions per substep"]
+    head = (f"{'N':>9} | {'fused':>9} {'per-substep':>11} {'graph':>9} | {'flight fused':>12} {'numpy':>9} {'fused/numpy':>11} "
+            f"| {'ms/frame':>8} {'realtime N':>10} {'%peak':>6}")
+    lines += ["simulation, butterfly-substeps/s:", head, "-" * len(head)]
+    f = lambda x: "-" if x is None else f"{x:9.3g}"  # noqa: E731
+    ratio = lambda r: f"{r['fused_over_numpy']:.1f}x" if "fused_over_numpy" in r else "-"  # noqa: E731
+    for r in res["simulation"]:
+        pk = r.get("fraction_of_fp32_peak")
+        lines.append(f"{r['n']:>9} | {f(r['fused'])} {f(r['per_substep']):>11} {f(r.get('graph')):>9} | "
+                     f"{f(r['flight_fused']):>12} {f(r.get('numpy')):>9} {ratio(r):>11} | "
+                     f"{r['ms_per_frame_fused']:8.2f} {r['realtime_butterflies_fused']:10.0f} {('-' if pk is None else f'{100 * pk:5.1f}'):>6}")
+    if res["rendering"]:
+        head = f"{'N':>9} | {'draw 720p':>9} {'e2e 720p':>9} {'draw 1080p':>10} {'e2e 1080p':>10} | 1080p ms: sim / draw / encode"
+        lines += ["rendering, frames/s (" + res["rendering"][0].get("gl_renderer", "") + "):", head, "-" * len(head)]
+        for r in res["rendering"]:
+            m = r.get("ms_1080p", {})
+            lines.append(f"{r['n']:>9} | {r['draw_fps_720p']:9.1f} {r['end_to_end_fps_720p']:9.1f} {r['draw_fps_1080p']:10.1f} "
+                         f"{r['end_to_end_fps_1080p']:10.1f} | {m.get('simulation', 0):.1f} / {m.get('draw', 0):.1f} / {m.get('encode', 0):.1f}")
+    return "\n".join(lines)
