@@ -85,15 +85,19 @@ def wing_mesh(sp: Species, name: str, side: int, res: int = 13) -> trimesh.Trime
     return _double_sided(verts, np.array(faces), col)
 
 
-def body_mesh(sp: Species, name: str) -> trimesh.Trimesh:
-    """Thorax and abdomen as a stretched capsule along the body x axis, with two antennae."""
+WING_RES = {"high": 13, "low": 5}  # grid points along span and chord of a wing
+BODY_COUNT = {"high": [8, 6], "low": [4, 3]}
+
+
+def body_mesh(sp: Species, name: str, detail: str = "high") -> trimesh.Trimesh:
+    """Thorax and abdomen as a stretched capsule along the body x axis, with two antennae (high detail)."""
     pal = palette_for(name, sp)
     l = sp.wing_length_cm
-    body = trimesh.creation.capsule(height=0.9 * l, radius=0.09 * l, count=[8, 6])
+    body = trimesh.creation.capsule(height=0.9 * l, radius=0.09 * l, count=BODY_COUNT[detail])
     body.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))
     body.apply_translation([-0.2 * l, 0, 0])
     parts = [body]
-    for side in (1, -1):
+    for side in ((1, -1) if detail == "high" else ()):
         ant = trimesh.creation.cylinder(radius=0.012 * l, height=0.45 * l, sections=5)
         ant.apply_transform(trimesh.transformations.rotation_matrix(math.radians(60), [-side, 0, 0]) @
                             trimesh.transformations.rotation_matrix(math.radians(-30), [0, 1, 0]))

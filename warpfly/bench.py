@@ -162,8 +162,8 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
     world = World(bench_scene(n), device=device, fps=FPS)
     for w, h in sizes:
         r = SceneRenderer(world, w, h)
-        r.draw()
-        t = _timed(r.draw, frames, device)
+        r.draw(color_only=True)
+        t = _timed(lambda: r.draw(color_only=True), frames, device)
         out[f"draw_fps_{h}p"] = 1.0 / t
         with tempfile.TemporaryDirectory() as tmp:
             sink = FrameSink(Path(tmp) / "bench.mp4", w, h, FPS)
@@ -174,7 +174,7 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
                 world.step_frame()
                 wp.synchronize_device(device)
                 t1 = time.perf_counter()
-                color, _ = r.draw()
+                color, _ = r.draw(color_only=True)
                 t2 = time.perf_counter()
                 sink.write(color)
                 t3 = time.perf_counter()

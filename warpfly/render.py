@@ -37,6 +37,18 @@ from .scene import Camera  # noqa: E402
 from .world import World  # noqa: E402
 
 
+def _read_color_only(self, scene, flags):
+    """pyrender's framebuffer read without the depth image (read back and linearised in NumPy on every frame,
+    which costs more than the drawing at 1080p); bound to a pyrender Renderer by SceneRenderer.draw."""
+    width, height = self._main_fb_dims[0], self._main_fb_dims[1]
+    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+    GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+    GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
+    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+    buf = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
+    return np.flip(np.frombuffer(buf, dtype=np.uint8).reshape((height, width, 3)), axis=0), None
+
+
 def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """Camera-to-world pose for pyrender (the camera looks along its -z, +y up)."""
     eye, target, up = (np.asarray(v, dtype=np.float64) for v in (eye, target, up))
@@ -98,6 +110,8 @@ class SceneRenderer:
         self.world = world
         self.use_interop = use_interop
         self.interop_error = ""
+        detail = world.loaded.scene.render.detail
+        self.detail = ("low" if world.n > 20000 else "high") if detail == "auto" else detail
         self.width, self.height = width, height
         sc = world.loaded.scene
         self.camera = camera or sc.camera
@@ -188,7 +202,9 @@ class SceneRenderer:
             if self.on_cuda:
                 for h, d in zip(g.host, g.dev):
                     wp.copy(h, d)
-            parts = [assets.body_mesh(sp, names[k]), assets.wing_mesh(sp, names[k], +1), assets.wing_mesh(sp, names[k], -1)]
+            res = assets.WING_RES[self.detail]
+            parts = [assets.body_mesh(sp, names[k], self.detail), assets.wing_mesh(sp, names[k], +1, res),
+                     assets.wing_mesh(sp, names[k], -1, res)]
             for part, host in zip(parts, g.host):
                 poses = host.numpy().reshape(g.count, 4, 4).transpose(0, 2, 1)
                 mesh = pyrender.Mesh.from_trimesh(part, poses=poses, smooth=False)
@@ -236,12 +252,17 @@ class SceneRenderer:
                 GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, g.count * 64, host.numpy())
         GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
 
-    def draw(self, flags: int | None = None, seg_node_map=None, *, upload: bool = True):
-        """Renders the current state: (colour (H, W, 3) uint8, depth (H, W) [cm]); ``upload=False`` when
-        :meth:`upload_poses` already ran for this frame."""
+    def draw(self, flags: int | None = None, seg_node_map=None, *, upload: bool = True, color_only: bool = False):
+        """Renders the current state: (colour (H, W, 3) uint8, depth (H, W) [cm] or None with ``color_only``);
+        ``upload=False`` when :meth:`upload_poses` already ran for this frame."""
         self.renderer._platform.make_current()
         if upload:
             self.upload_poses()
+        inner = self.renderer._renderer
+        if color_only and inner is not None:
+            inner._read_main_framebuffer = _read_color_only.__get__(inner)
+        elif inner is not None and "_read_main_framebuffer" in vars(inner):
+            del inner._read_main_framebuffer
         self.scene.set_pose(self.cam_node, camera_pose(self.camera, self.world.time, self.world))
         f = pyrender.RenderFlags.NONE if flags is None else flags
         if self.shadows:
@@ -301,6 +322,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
     n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
     world = World(loaded, device=device, fps=r.fps)
     renderer = SceneRenderer(world, r.width, r.height, camera=camera, shadows=r.shadows)
+    renderer.draw(upload=False, color_only=True)  # first draw: GL buffers, interop registration
     sink = FrameSink(out, r.width, r.height, r.fps)
     times = RenderTimes()
     bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
@@ -315,7 +337,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             renderer.upload_poses()
             times.poses += time.perf_counter() - t0
             t0 = time.perf_counter()
-            color, _ = renderer.draw(upload=False)
+            color, _ = renderer.draw(upload=False, color_only=True)
             times.draw += time.perf_counter() - t0
             t0 = time.perf_counter()
             sink.write(color)
@@ -338,6 +360,8 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             "device": world.device,
             "gl_renderer": renderer.gl_renderer,
             "pose_upload": "cuda-gl-interop" if renderer.interop else "host-copy",
+            "pose_upload_note": renderer.interop_error,
+            "detail": renderer.detail,
             "simulated_seconds": world.time,
             "substeps_per_frame": world.substeps_per_frame,
             "versions": {p: version(p) for p in ("warpfly", "warp-lang", "pyrender-maintained", "trimesh", "PyOpenGL",

@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The GPU measurement, in one script (run on the GPU machine after .device/part2/assemble.sh; see ../shared/GPU.md):
+# CUDA test suite, `warpfly bench --device cuda`, and a 1080p render of 1e5 butterflies. Logs under $OUT.
+set -uo pipefail
+OUT=${OUT:-/tmp/out}
+mkdir -p "$OUT"
+. /tmp/site/env.sh
+if [ -f .device/part3/iff.tar.xz ] && [ ! -d /tmp/site/imageio_ffmpeg ]; then tar xJf .device/part3/iff.tar.xz -C /tmp/site; fi
+nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm --format=csv | tee "$OUT/gpu.txt"
+python3 -c "import warp as wp; wp.init(); print(wp.get_device('cuda:0').name)"
+step=${1:-all}
+if [ "$step" = all ] || [ "$step" = tests ]; then
+  timeout 420 python3 -m pytest -q -x tests -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests.txt"
+fi
+if [ "$step" = all ] || [ "$step" = bench ]; then
+  timeout 480 python3 -m warpfly.cli bench --device cuda --json ${BENCH_ARGS:-} > "$OUT/bench.json" 2> "$OUT/bench.err"
+  python3 -c "import json,sys; from warpfly.bench import format_results; print(format_results(json.load(open('$OUT/bench.json'))))" | tee "$OUT/bench.txt"
+  tail -5 "$OUT/bench.err"
+fi
+if [ "$step" = all ] || [ "$step" = render ]; then
+  cd "$OUT" && timeout 300 python3 -m warpfly.cli render --device cuda --butterflies 100000 --width 1920 --height 1080 \
+    --fps 60 --frames 120 --out "$OUT/swarm1e5.mp4" 2>&1 | tail -3
+  python3 -c "import json; m=json.load(open('$OUT/swarm1e5.json')); print({k: m[k] for k in ('gl_renderer','pose_upload','pose_upload_note','detail','ms_per_frame','device')})"
+fi
+if [ -f "$OUT/swarm1e5.mp4" ]; then
+  python3 -c "
+import imageio_ffmpeg, numpy as np
+from PIL import Image
+g = imageio_ffmpeg.read_frames('$OUT/swarm1e5.mp4'); m = next(g); w, h = m['size']
+last = None
+for f in g: last = f
+Image.fromarray(np.frombuffer(last, np.uint8).reshape(h, w, 3)).save('$OUT/swarm1e5_last.png')
+print('decoded', m['codec'], m['pix_fmt'], m['size'])"
+  rm -f "$OUT/swarm1e5.mp4"
+fi

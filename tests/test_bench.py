@@ -1,0 +1,68 @@
+"""The benchmark's variants compute the same trajectory (small sizes, not timed), and `warpfly bench` runs."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import warp as wp
+
+from warpfly import bench
+from warpfly.world import World
+
+
+def _frames(world, frames, per_substep=False):
+    sw = world.swarm
+    for _ in range(frames):
+        if per_substep:
+            world.behaviour.update()
+            for _ in range(world.substeps_per_frame):
+                sw.advance(1, check=False)
+            world.frame += 1
+        else:
+            world.step_frame()
+    return sw.state.pos.numpy().copy(), sw.state.vel.numpy().copy()
+
+
+def test_fused_per_substep_and_graph_agree(device):
+    """Fused launches, one launch per substep and (CUDA) the captured frame give the same trajectory."""
+    n = 600  # above the CPU threading threshold: the threaded split is exercised too
+    a = _frames(World(bench.bench_scene(n), device=device, fps=60), 4)
+    b = _frames(World(bench.bench_scene(n), device=device, fps=60), 4, per_substep=True)
+    if wp.get_device(device).is_cpu:
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+    else:  # the GPU may contract differently across launch boundaries: equal to float32 rounding
+        np.testing.assert_allclose(a[0], b[0], atol=1e-2)
+    if wp.get_device(device).is_cuda:
+        g = World(bench.bench_scene(n), device=device, fps=60)
+        assert g.capture()  # runs one warm-up frame, captures the next
+        pos = _frames(g, 3)
+        np.testing.assert_allclose(pos[0], a[0], atol=1e-2)
+
+
+def test_cpu_thread_split_is_exact():
+    """Splitting a CPU launch over threads computes every butterfly exactly as one launch does."""
+    w1 = World(bench.bench_scene(800), device="cpu", fps=60)
+    w2 = World(bench.bench_scene(800), device="cpu", fps=60)
+    w1.swarm.cpu_threads = 1
+    w2.swarm.cpu_threads = 2
+    np.testing.assert_array_equal(_frames(w1, 3)[0], _frames(w2, 3)[0])
+
+
+def test_flop_model_is_consistent():
+    """The FLOP model counts both wings and every stage of the substep."""
+    assert bench.flops_per_substep() == sum(bench.FLOPS_PER_SUBSTEP.values()) > 200
+    assert bench.specials_per_substep() > 20
+
+
+def test_bench_command_runs(tmp_path):
+    """`warpfly bench --json` on tiny sizes prints the variants side by side and the NumPy ratio."""
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "bench", "--sizes", "50", "--render-sizes", "20",
+                        "--frames", "1", "--json"], capture_output=True, text=True, timeout=600,
+                       env={**__import__("os").environ, "PYOPENGL_PLATFORM": "egl"})
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    sim = doc["simulation"][0]
+    assert sim["n"] == 50 and sim["fused"] > 0 and sim["per_substep"] > 0 and sim["numpy"] > 0
+    assert doc["rendering"][0]["draw_fps_720p"] > 0 and doc["rendering"][0]["end_to_end_fps_1080p"] > 0
