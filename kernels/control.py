@@ -106,13 +106,10 @@ def mode_command(sp: SpeciesParams, mode: int, psi_v: float):
 
 
 @wp.func
-def turn_toward(yaw: float, phi_h: float, rate: float, dt: float):
-    """Yaw [rad] after turning towards the target by at most rate*dt."""
-    step = wp.clamp(phi_h, -rate * dt, rate * dt)
-    y = yaw + step
-    # keep yaw in (-pi, pi]
+def wrap_angle(y: float):
+    """An angle [rad] brought back into (-pi, pi] after a small step."""
     if y > 3.14159265358979:
-        y = y - 6.28318530717959
-    elif y <= -3.14159265358979:
-        y = y + 6.28318530717959
+        return y - 6.28318530717959
+    if y <= -3.14159265358979:
+        return y + 6.28318530717959
     return y

@@ -24,13 +24,17 @@ import warp as wp
 from warpfly.modes import Mode
 
 from .aero import wing_force
-from .control import SpeciesParams, altitude_mode, mode_command, target_angles, turn_toward
+from .control import SpeciesParams, altitude_mode, mode_command, target_angles, wrap_angle
 from .kinematics import feathering, flapping, half_stroke_phase, pitching
 
 wp.set_module_options({"enable_backward": False})
 
 GRAVITY = wp.constant(980.0)  # [cm/s^2]
 MAX_SPEED = wp.constant(5000.0)  # [cm/s]: faster than this is numerical blow-up, not flight
+# The controller's decision (target angles, altitude mode, eq. 10-14) is re-evaluated every CONTROL_INTERVAL
+# substeps (3 kHz; the paper does not say at which rate its controller runs), and at once when a control point
+# is reached. The reach test, the turn (at the turning rate) and the physics run every substep.
+CONTROL_INTERVAL = wp.constant(4)
 
 
 @wp.struct
@@ -50,6 +54,10 @@ class SwarmState:
     sharp: wp.array(dtype=int)  # 1: sharp turn in progress (this downstroke)
     cp_index: wp.array(dtype=int)  # index of the current control point in the butterfly's sequence
     cp_passed: wp.array(dtype=int)  # control points reached so far
+    cmd: wp.array(dtype=wp.vec4)  # the controller's last decision: up, down [rad], frequency [Hz], offset [rad]
+    cmd_hold: wp.array(dtype=int)  # ... wings held (dive, glide): 1, and -1 before the first decision
+    cmd_hold_angle: wp.array(dtype=float)  # ... [rad]
+    bearing: wp.array(dtype=float)  # phi_h at the last decision, minus the turns since [rad]
     # outputs of the last substep (for trajectories and rendering)
     flap: wp.array(dtype=float)  # flapping angle [rad]
     feather: wp.array(dtype=float)  # feathering angle [rad]
@@ -139,6 +147,7 @@ def advance(
     dt: float,
     n_substeps: int,
     first: int,  # this launch covers butterflies first .. first + dim - 1 (CPU threads split the swarm)
+    step0: int,  # global index of this launch's first substep (modulo CONTROL_INTERVAL)
     # Control in:
     ctl: SwarmControl,
     bounds: WorldBounds,
@@ -188,7 +197,6 @@ def advance(
     cp0 = ctl.cp_start[i]
     loop = ctl.cp_loop[i]
 
-    phi_h = float(0.0)
     blown = int(0)
 
     # manual inputs (constant during a launch)
@@ -203,7 +211,17 @@ def advance(
     cy = wp.cos(yaw)  # heading of the previous substep, reused by the controller
     sy = wp.sin(yaw)
 
-    for _k in range(n_substeps):
+    # the controller's last decision (re-evaluated every CONTROL_INTERVAL substeps and whenever a point is reached)
+    cmd = state.cmd[i]
+    c_up = cmd[0]
+    c_down = cmd[1]
+    c_freq = cmd[2]
+    c_offset = cmd[3]
+    c_hold = state.cmd_hold[i]
+    c_hold_angle = state.cmd_hold_angle[i]
+    phi_h = state.bearing[i]
+
+    for k in range(n_substeps):
         # ---- 1. behaviour control (section 4.1)
         up = m_up
         down = m_down
@@ -215,6 +233,7 @@ def advance(
             c = ctl.cp_points[cp0 + cp_i]
             centre = wp.vec3(c[0], c[1], c[2])
             to_c = p - centre
+            refresh = (step0 + k) % CONTROL_INTERVAL == 0 or c_hold < 0
             if wp.dot(to_c, to_c) < c[3] * c[3]:  # inside the control point's sphere: next one
                 passed += 1
                 if cp_i + 1 < n_cp:
@@ -223,19 +242,29 @@ def advance(
                     cp_i = 0
                 c = ctl.cp_points[cp0 + cp_i]
                 centre = wp.vec3(c[0], c[1], c[2])
-            psi_v = float(0.0)
-            phi_h, psi_v = target_angles(p, cy, sy, centre)
-            mode = altitude_mode(sp, psi_v, speed, mode)
-            up, down, freq, offset_target, hold, hold_angle = mode_command(sp, mode, psi_v)
-            if speed_limit > 0.0:  # speed control near targets (the paper's future work): head up to brake
-                over = speed / speed_limit - 1.0
-                offset_target += BRAKE_GAIN * wp.clamp(over, 0.0, 1.0)
+                refresh = True
+            if refresh:
+                psi_v = float(0.0)
+                phi_h, psi_v = target_angles(p, cy, sy, centre)
+                mode = altitude_mode(sp, psi_v, speed, mode)
+                c_up, c_down, c_freq, c_offset, c_hold, c_hold_angle = mode_command(sp, mode, psi_v)
+                if speed_limit > 0.0:  # speed control near targets (the paper's future work): head up to brake
+                    over = speed / speed_limit - 1.0
+                    c_offset += BRAKE_GAIN * wp.clamp(over, 0.0, 1.0)
+            up = c_up
+            down = c_down
+            freq = c_freq
+            offset_target = c_offset
+            hold = c_hold
+            hold_angle = c_hold_angle
             rate = sp.turn_rate
             if sharp != 0 and held == 0 and tau < d and f_cur > 0.0:
                 # sharp turn: face the target by the end of this downstroke (section 2, observation 2)
                 remaining = wp.max((d - tau) / f_cur, dt)
                 rate = wp.max(rate, wp.abs(phi_h) / remaining)
-            yaw = turn_toward(yaw, phi_h, rate, dt)
+            step = wp.clamp(phi_h, -rate * dt, rate * dt)
+            yaw = wrap_angle(yaw + step)
+            phi_h -= step  # the target's bearing after this turn (refreshed with the decision)
         else:
             mode = int(Mode.MANUAL)
             yaw = m_yaw
@@ -335,6 +364,10 @@ def advance(
     state.sharp[i] = sharp
     state.cp_index[i] = cp_i
     state.cp_passed[i] = passed
+    state.cmd[i] = wp.vec4(c_up, c_down, c_freq, c_offset)
+    state.cmd_hold[i] = c_hold
+    state.cmd_hold_angle[i] = c_hold_angle
+    state.bearing[i] = phi_h
     # the angles of the state as it now is (also for n_substeps = 0, which initialises them)
     u_end, d_end = half_stroke_phase(tau, d)
     phi_end, omega_end = flapping(a0, a1, u_end, 0.0, sp.flap_cycloid)

@@ -58,11 +58,12 @@ def test_flop_model_is_consistent():
 
 def test_bench_command_runs(tmp_path):
     """`warpfly bench --json` on tiny sizes prints the variants side by side and the NumPy ratio."""
-    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "bench", "--sizes", "50", "--render-sizes", "20",
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "bench", "--sizes", "50", "--render-sizes", "20", "--behaviour-sizes", "30",
                         "--frames", "1", "--json"], capture_output=True, text=True, timeout=600,
                        env={**__import__("os").environ, "PYOPENGL_PLATFORM": "egl"})
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     sim = doc["simulation"][0]
     assert sim["n"] == 50 and sim["fused"] > 0 and sim["per_substep"] > 0 and sim["numpy"] > 0
+    assert doc["behaviour"][0]["total_ms"] > 0
     assert doc["rendering"][0]["draw_fps_720p"] > 0 and doc["rendering"][0]["end_to_end_fps_1080p"] > 0

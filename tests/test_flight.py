@@ -47,8 +47,9 @@ def reference_for(swarm: Swarm, ctl_deg: dict):
     return P, st, ctl
 
 
+@pytest.mark.parametrize("fast_math", [False, True], ids=["exact", "fast_math"])
 @pytest.mark.parametrize("name", list(PRESETS))
-def test_kernel_matches_float64_reference(device, name):
+def test_kernel_matches_float64_reference(device, name, fast_math):
     """1200 fused substeps (0.1 s, more than one beat) from random valid states agree with the float64 reference.
 
     Tolerance: explicit Euler adds a small increment to v and p every substep, and float32 rounds each sum by
@@ -63,7 +64,8 @@ def test_kernel_matches_float64_reference(device, name):
     n = 64
     variants = [base] + [with_shape(base, **sh) for sh in random_shapes(3, seed=11, ranges=SHAPE_RANGES)]
     pos, vel, yaw, phase, up, down, freq, offset = random_manual_case(base, n, seed=7)
-    swarm = Swarm(variants, np.arange(n) % len(variants), pos, vel=vel, yaw_deg=yaw, phase=phase, device=device)
+    swarm = Swarm(variants, np.arange(n) % len(variants), pos, vel=vel, yaw_deg=yaw, phase=phase, device=device,
+                  fast_math=fast_math)
     swarm.set_manual(up_deg=up, down_deg=down, freq_hz=freq, offset_deg=offset, yaw_deg=yaw)
     P, st, ctl = reference_for(swarm, {})
     steps = 1200
@@ -71,7 +73,9 @@ def test_kernel_matches_float64_reference(device, name):
         swarm.advance(steps // 6)
     out = ref.run(P, st, ctl, n=steps)
     s = swarm.state
-    eps = 2.0**-24
+    # fast math: transcendentals good to ~2^-21 relative (CUDA's __sinf etc. over our angle ranges) instead of
+    # 2^-24: allow 8x the float32 bound
+    eps = 2.0**-24 * (8 if fast_math else 1)
     tol_v = 2 * steps * eps * np.abs(out.vel).max()
     tol_p = 2 * steps * eps * (np.abs(out.pos).max() + np.abs(out.vel).max() * steps * DT)
     np.testing.assert_allclose(s.vel.numpy(), out.vel, atol=tol_v, rtol=0)

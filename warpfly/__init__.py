@@ -1,3 +1,13 @@
 """warpfly: butterfly swarms by the flight model of Anzai, Muraoka, Chiba & Saito (IPSJ Journal, 2000)."""
 
+from pathlib import Path as _Path
+
 __version__ = "0.1.0"
+
+# In an installed warpfly, warpfly.kernels and warpfly.scenes are subpackages (pyproject.toml maps the
+# repository's kernels/ and scenes/ there). When Python finds this source folder instead (``python -m ...``
+# run from the repository root puts the root first on sys.path), they live beside it: look there too.
+_here = _Path(__file__).resolve().parent
+if not (_here / "kernels").is_dir() and (_here.parent / "kernels" / "__init__.py").is_file() \
+        and (_here.parent / "pyproject.toml").is_file():
+    __path__.append(str(_here.parent))  # noqa: F821 (the package's own __path__)

@@ -121,6 +121,12 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
         world.step_frame()
         t = _timed(world.step_frame, frames * 3, device)
         out["graph"] = n * SUBSTEPS / t
+        fast = World(bench_scene(n), device=device, fps=FPS, fast_math=True)
+        fast.capture()
+        fast.step_frame()
+        t = _timed(fast.step_frame, frames * 3, device)
+        out["graph_fast_math"] = n * SUBSTEPS / t
+        del fast
     out["ms_per_frame_fused"] = 1000.0 * n * SUBSTEPS / out["fused"]
 
     # the flight model alone, manual control: fused kernel vs vectorised NumPy (float64)
@@ -194,7 +200,18 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
     return out
 
 
-def run(device: str, sizes_sim, sizes_render, frames: int = 3) -> dict:
+def behaviour_cost(n: int, device: str, frames: int = 5) -> dict:
+    """Per-frame cost of the neighbour grid build and of the behaviour kernel [ms] (issue: O(N) per frame)."""
+    world = World(bench_scene(n), device=device, fps=FPS)
+    b, sw = world.behaviour, world.swarm
+    world.step_frame()
+    grid = _timed(lambda: b.grid.build(sw.state.pos, b.grid_cell), frames, device)
+    both = _timed(b.update, frames, device)
+    return {"n": n, "grid_ms": 1000 * grid, "behaviour_ms": 1000 * (both - grid), "total_ms": 1000 * both,
+            "ns_per_butterfly": 1e9 * both / n}
+
+
+def run(device: str, sizes_sim, sizes_render, frames: int = 3, sizes_behaviour=()) -> dict:
     peak, how = peak_fp32(device)
     res = {"device": str(wp.get_device(device)), "device_name": wp.get_device(device).name, "fps": FPS,
            "substeps_per_frame": SUBSTEPS, "flops_per_substep": flops_per_substep(),
@@ -202,27 +219,33 @@ def run(device: str, sizes_sim, sizes_render, frames: int = 3) -> dict:
            "peak_fp32_flops": peak, "peak_fp32_basis": how, "simulation": [], "rendering": []}
     for n in sizes_sim:
         r = simulation(n, device, frames=frames)
-        best = max(r.get("graph", 0.0), r["fused"])
+        best = max(r.get("graph", 0.0), r.get("graph_fast_math", 0.0), r["fused"])
         r["fraction_of_fp32_peak"] = best * flops_per_substep() / peak if math.isfinite(peak) else None
         res["simulation"].append(r)
     for n in sizes_render:
         res["rendering"].append(rendering(n, device, frames=frames))
+    res["behaviour"] = [behaviour_cost(n, device) for n in sizes_behaviour]
     return res
 
 
 def format_results(res: dict) -> str:
     lines = [f"device: {res['device']} ({res['device_name']}); frame = {res['substeps_per_frame']} substeps (1/{res['fps']:g} s); "
              f"~{res['flops_per_substep']} FLOP + {res['special_functions_per_substep']} special functions per substep"]
-    head = (f"{'N':>9} | {'fused':>9} {'per-substep':>11} {'graph':>9} | {'flight fused':>12} {'numpy':>9} {'fused/numpy':>11} "
+    head = (f"{'N':>9} | {'fused':>9} {'per-substep':>11} {'graph':>9} {'graph fast':>10} | {'flight fused':>12} {'numpy':>9} {'fused/numpy':>11} "
             f"| {'ms/frame':>8} {'realtime N':>10} {'%peak':>6}")
     lines += ["simulation, butterfly-substeps/s:", head, "-" * len(head)]
     f = lambda x: "-" if x is None else f"{x:9.3g}"  # noqa: E731
     ratio = lambda r: f"{r['fused_over_numpy']:.1f}x" if "fused_over_numpy" in r else "-"  # noqa: E731
     for r in res["simulation"]:
         pk = r.get("fraction_of_fp32_peak")
-        lines.append(f"{r['n']:>9} | {f(r['fused'])} {f(r['per_substep']):>11} {f(r.get('graph')):>9} | "
+        lines.append(f"{r['n']:>9} | {f(r['fused'])} {f(r['per_substep']):>11} {f(r.get('graph')):>9} {f(r.get('graph_fast_math')):>10} | "
                      f"{f(r['flight_fused']):>12} {f(r.get('numpy')):>9} {ratio(r):>11} | "
                      f"{r['ms_per_frame_fused']:8.2f} {r['realtime_butterflies_fused']:10.0f} {('-' if pk is None else f'{100 * pk:5.1f}'):>6}")
+    if res.get("behaviour"):
+        head = f"{'N':>9} | {'grid ms':>8} {'behaviour ms':>12} {'total ms':>9} {'ns/butterfly':>12}"
+        lines += ["behaviours + neighbours, per frame:", head, "-" * len(head)]
+        for r in res["behaviour"]:
+            lines.append(f"{r['n']:>9} | {r['grid_ms']:8.2f} {r['behaviour_ms']:12.2f} {r['total_ms']:9.2f} {r['ns_per_butterfly']:12.1f}")
     if res["rendering"]:
         head = f"{'N':>9} | {'draw 720p':>9} {'e2e 720p':>9} {'draw 1080p':>10} {'e2e 1080p':>10} | 1080p ms: sim / draw / encode"
         lines += ["rendering, frames/s (" + res["rendering"][0].get("gl_renderer", "") + "):", head, "-" * len(head)]

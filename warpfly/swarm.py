@@ -115,6 +115,7 @@ class Swarm:
         loop: per butterfly, whether its control points repeat.
         coefficients: lift/drag preset name or table (see :mod:`warpfly.coefficients`).
         device: 'cpu' or 'cuda[:N]'.
+        fast_math: compile the flight kernel with fast math (approximate transcendentals; see BENCHMARKS.md).
     """
 
     def __init__(
@@ -130,8 +131,15 @@ class Swarm:
         loop=False,
         coefficients: str | dict | CoefficientModel | None = None,
         device: str | None = "cpu",
+        fast_math: bool = False,
     ):
         self.device = resolve_device(device)
+        if fast_math:
+            from .kernels import flight_fast
+
+            self.kernel = flight_fast.advance
+        else:
+            self.kernel = flight.advance
         self.species = list(species)
         sid = _per_butterfly(species_id, np.asarray(species_id).size, "species_id", np.int32)
         n = self.n = int(sid.size)
@@ -192,6 +200,10 @@ class Swarm:
         s.sharp = wp.zeros(n, dtype=int, device=dev)
         s.cp_index = wp.zeros(n, dtype=int, device=dev)
         s.cp_passed = wp.zeros(n, dtype=int, device=dev)
+        s.cmd = wp.zeros(n, dtype=wp.vec4, device=dev)
+        s.cmd_hold = wp.full(n, -1, dtype=int, device=dev)  # no decision yet
+        s.cmd_hold_angle = wp.zeros(n, dtype=float, device=dev)
+        s.bearing = wp.zeros(n, dtype=float, device=dev)
         s.flap = wp.zeros(n, dtype=float, device=dev)
         s.feather = wp.zeros(n, dtype=float, device=dev)
         s.pitch = wp.zeros(n, dtype=float, device=dev)
@@ -265,7 +277,7 @@ class Swarm:
     # ------------------------------------------------------------------ stepping
     def _launch(self, n_substeps: int, first: int, count: int) -> None:
         wp.launch(
-            flight.advance,
+            self.kernel,
             dim=count,
             inputs=[
                 self.species_params,
@@ -276,6 +288,7 @@ class Swarm:
                 float(self.dt),
                 int(n_substeps),
                 int(first),
+                int(self.steps % flight.CONTROL_INTERVAL),  # the controller's phase
                 self.control,
                 self.bounds,
                 self.state,

@@ -20,9 +20,10 @@ class World:
         loaded: a validated scene.
         device: 'cpu' or 'cuda[:N]'.
         fps: frames per second of the pipeline (substeps per frame = 12000 / fps, rounded).
+        fast_math: the flight kernel compiled with fast math (see warpfly.swarm.Swarm).
     """
 
-    def __init__(self, loaded: LoadedScene, *, device: str = "cpu", fps: float | None = None):
+    def __init__(self, loaded: LoadedScene, *, device: str = "cpu", fps: float | None = None, fast_math: bool = False):
         self.loaded = loaded
         sc = loaded.scene
         self.fps = fps or sc.render.fps
@@ -42,7 +43,7 @@ class World:
         phase = rng.uniform(0, 1, n)
         self.rng = rng
         self.swarm = Swarm(loaded.species, sid, pos, yaw_deg=yaw, phase=phase, coefficients=sc.coefficients,
-                           device=device)
+                           device=device, fast_math=fast_math)
         self.n = n
         self.behaviour = None
         b = sc.behaviour
