@@ -7,6 +7,8 @@ grid over the butterflies, then one launch of :func:`warpfly.kernels.behaviour.b
 from __future__ import annotations
 
 
+import math
+
 import numpy as np
 import warp as wp
 
@@ -14,8 +16,12 @@ from .kernels.behaviour import BehaviourData, BehaviourParams, Flowers, behave, 
 from .modes import Behaviour
 
 
-def _grid_dims(n: int) -> int:
-    return int(min(128, max(8, round(n ** (1 / 3) * 2))))
+def grid_for(size_cm, cell: float, device: str) -> wp.HashGrid:
+    """A hash grid whose cells cover the world once (no aliasing of distant cells into one bucket, which
+    would make a query's cost grow with the population)."""
+    dims = [int(np.clip(math.ceil(size_cm[0] / cell), 8, 512)), int(np.clip(math.ceil(size_cm[1] / cell), 8, 512)),
+            int(np.clip(math.ceil(size_cm[2] / cell), 2, 32))]
+    return wp.HashGrid(*dims, device=device)
 
 
 class Behaviours:
@@ -53,7 +59,7 @@ class Behaviours:
         f.capacity = wp.array(fl["capacity"].astype(np.int32) if nf else np.zeros(1, np.int32), dtype=int, device=dev)
         f.occupancy = wp.zeros(max(nf, 1), dtype=int, device=dev)
         f.count = nf
-        self.flower_grid = wp.HashGrid(32, 32, 8, device=dev)
+        self.flower_grid = grid_for(sc.world.size_cm, 50.0, dev)
         self.flower_grid.build(f.head, 50.0)
 
         b = self.data = BehaviourData()
@@ -92,8 +98,8 @@ class Behaviours:
         p.dance_probability = bh.dance_probability
         p.attraction = bh.attraction
         p.feed_min, p.feed_max = bh.feed_seconds
-        self.grid = wp.HashGrid(_grid_dims(n), _grid_dims(n), max(4, _grid_dims(n) // 4), device=dev)
         self.grid_cell = max(bh.neighbour_radius_cm, 1.0)
+        self.grid = grid_for(sc.world.size_cm, self.grid_cell, dev)
         self.frame = wp.zeros(1, dtype=int, device=dev)
 
     def update(self) -> None:
