@@ -33,6 +33,16 @@ def _plt():
     return plt
 
 
+def _finish(plt, fig, ax, xlabel: str, ylabel: str, title: str, path: Path) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _label(angles):
     return "none" if angles is None else f"{angles[0]:+g}, {angles[1]:+g}"
 
@@ -57,13 +67,7 @@ def table1(seconds: float = 60.0, *, device: str = "cpu", plot: Path | None = No
         fig, ax = plt.subplots(figsize=(7, 4))
         for k, row in enumerate(rows):
             ax.plot(run.t, run.u[:, k], label=f"feathering {row['feathering_deg']}, pitching {row['pitching_deg']}")
-        ax.set_xlabel("time [s]")
-        ax.set_ylabel("forward speed [cm/s]")
-        ax.set_title("Table 1: Ageha, effect of feathering and pitching")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(plot, dpi=110)
-        plt.close(fig)
+        _finish(plt, fig, ax, "time [s]", "forward speed [cm/s]", "Table 1: Ageha, effect of feathering and pitching", plot)
     return {"experiment": "table1", "species": "ageha", "seconds": seconds, "rows": rows}
 
 
@@ -174,13 +178,7 @@ def course(seconds: float = 60.0, *, device: str = "cpu", plot: Path | None = No
         for i, (x, y, _) in enumerate(COURSE):
             ax.annotate(str(i + 1), (x, y), textcoords="offset points", xytext=(5, 5))
         ax.set_aspect("equal")
-        ax.set_xlabel("x [cm]")
-        ax.set_ylabel("y [cm]")
-        ax.set_title("Fig. 15: the eight-point course, top view")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(plot, dpi=110)
-        plt.close(fig)
+        _finish(plt, fig, ax, "x [cm]", "y [cm]", "Fig. 15: the eight-point course, top view", plot)
     return {"experiment": "course", "seconds": seconds, "points_cm": [list(p) for p in COURSE], "rows": rows}
 
 
