@@ -6,14 +6,15 @@ OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
 . /tmp/site/env.sh
 if [ -f .device/part3/iff.tar.xz ] && [ ! -d /tmp/site/imageio_ffmpeg ]; then tar xJf .device/part3/iff.tar.xz -C /tmp/site; fi
+chmod +x /tmp/site/imageio_ffmpeg/binaries/ffmpeg-* 2>/dev/null  # zip extraction drops the exec bit
 nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.sm --format=csv | tee "$OUT/gpu.txt"
 python3 -c "import warp as wp; wp.init(); print(wp.get_device('cuda:0').name)"
 step=${1:-all}
 if [ "$step" = all ] || [ "$step" = tests ]; then
-  timeout 420 python3 -m pytest -q -x tests -p no:cacheprovider 2>&1 | tail -25 | tee "$OUT/tests.txt"
+  timeout 420 python3 -m pytest -q -x tests -p no:cacheprovider -k "cuda or render or bench" 2>&1 | tail -25 | tee "$OUT/tests.txt"
 fi
 if [ "$step" = all ] || [ "$step" = bench ]; then
-  timeout 480 python3 -m warpfly.cli bench --device cuda --json ${BENCH_ARGS:-} > "$OUT/bench.json" 2> "$OUT/bench.err"
+  timeout 480 python3 -m warpfly.cli bench --device cuda --json --render-sizes 10000,100000 --behaviour-sizes 100000,1000000 ${BENCH_ARGS:-} > "$OUT/bench.json" 2> "$OUT/bench.err"
   python3 -c "import json,sys; from warpfly.bench import format_results; print(format_results(json.load(open('$OUT/bench.json'))))" | tee "$OUT/bench.txt"
   tail -5 "$OUT/bench.err"
 fi

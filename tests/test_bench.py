@@ -32,13 +32,35 @@ def test_fused_per_substep_and_graph_agree(device):
     if wp.get_device(device).is_cpu:
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[1])
-    else:  # the GPU may contract differently across launch boundaries: equal to float32 rounding
-        np.testing.assert_allclose(a[0], b[0], atol=1e-2)
-    if wp.get_device(device).is_cuda:
+    else:
+        # On the GPU the order in which butterflies win a flower (an atomic) varies from run to run, so a
+        # butterfly that lost a flower in one run and won it in the other flies elsewhere: all but those agree.
+        same = np.all(np.abs(a[0] - b[0]) < 1e-2, axis=1)
+        assert same.mean() > 0.98
         g = World(bench.bench_scene(n), device=device, fps=60)
         assert g.capture()  # runs one warm-up frame, captures the next
         pos = _frames(g, 3)
-        np.testing.assert_allclose(pos[0], a[0], atol=1e-2)
+        assert np.all(np.abs(pos[0] - a[0]) < 1e-2, axis=1).mean() > 0.98
+
+
+def test_graph_replay_of_the_flight_model_is_exact(device):
+    """Without behaviours (no atomics), the captured graph and the fused launches agree to rounding."""
+    from warpfly.species import PRESETS
+    from warpfly.swarm import Swarm
+
+    if not wp.get_device(device).is_cuda:
+        return
+    rng = np.random.default_rng(2)
+    n = 256
+    args = ([*PRESETS.values()], rng.integers(0, 4, n), rng.uniform(-50, 50, (n, 3)))
+    kw = {"phase": rng.uniform(0, 1, n), "device": device}
+    s1, s2 = Swarm(*args, **kw), Swarm(*args, **kw)
+    s1.advance(800)
+    with wp.ScopedCapture(device=device) as cap:
+        s2.advance(200, check=False)
+    for _ in range(4):
+        wp.capture_launch(cap.graph)
+    np.testing.assert_allclose(s1.state.pos.numpy(), s2.state.pos.numpy(), atol=1e-3)
 
 
 def test_cpu_thread_split_is_exact():

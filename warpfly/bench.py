@@ -81,7 +81,7 @@ def bench_scene(n: int, seed: int = 0):
     over = {
         "world": {"size_cm": [side, side, 300.0]},
         "population": {"mix": scaled, "seed": seed, "area_cm": [0.75 * side, 0.75 * side]},
-        "flowers": {"count": int(min(max(n, 300), 2_000_000)), "area_cm": [0.875 * side, 0.875 * side]},
+        "flowers": {"count": int(min(max(n, 300), 1_000_000)), "area_cm": [0.875 * side, 0.875 * side]},
         "behaviour": {"obstacles": []},
         "render": {"fps": FPS},
     }
