@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 import warp as wp
 
 from warpfly import bench
@@ -49,7 +50,7 @@ def test_graph_replay_of_the_flight_model_is_exact(device):
     from warpfly.swarm import Swarm
 
     if not wp.get_device(device).is_cuda:
-        return
+        pytest.skip("graph capture is CUDA only")
     rng = np.random.default_rng(2)
     n = 256
     args = ([*PRESETS.values()], rng.integers(0, 4, n), rng.uniform(-50, 50, (n, 3)))

@@ -49,18 +49,20 @@ def main():
 
 
 @main.command()
+@click.option("--scene", "scene", default=None, help="simulate a scene file or shipped scene (behaviours included) instead of --species")
 @click.option("--species", "mix", default="ageha:1,monshiro:1,ruri_tateha:1,ichimonji_seseri:1", show_default=True,
               help="species mix, NAME[:COUNT],... (Table 2 presets: ageha, monshiro, ruri_tateha, ichimonji_seseri)")
 @click.option("--seconds", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True, help="simulated time [s]")
 @click.option("--fps", type=click.FloatRange(min=1, max=12000), default=60.0, show_default=True, help="recorded frames per second")
-@click.option("--seed", type=int, default=0, show_default=True, help="random seed of the initial placement")
+@click.option("--seed", type=int, default=None, help="random seed of the initial placement (default 0, or the scene's)")
 @click.option("--coefficients", default="dickinson1999", show_default=True, help="lift/drag preset")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
 @click.option("--out", "out", default="trajectory.npz", show_default=True, help="output .npz file")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def simulate(mix, seconds, fps, seed, coefficients, device, out, quiet):
-    """Simulate butterflies in level manual flight and write their trajectory (positions, velocities, wing
-    angles, modes per frame) to an .npz file."""
+def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, quiet):
+    """Simulate butterflies and write their trajectory (positions, velocities, wing angles, flight modes, and
+    with --scene the behaviour states, per frame) to an .npz file. Without --scene: the --species mix in level
+    manual flight from random positions."""
     import numpy as np
     from tqdm import tqdm
 
@@ -70,6 +72,10 @@ def simulate(mix, seconds, fps, seed, coefficients, device, out, quiet):
     from .trajectory import Recorder, save_npz, simulate as run
 
     out_path = check_output_path(out, (".npz",), "--out")
+    if scene is not None:
+        _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet)
+        return
+    seed = 0 if seed is None else seed
     pairs = parse_mix(mix)
     species = [get_species(name) for name, _ in pairs]
     sid = np.concatenate([np.full(k, i) for i, (_, k) in enumerate(pairs)])
@@ -87,6 +93,44 @@ def simulate(mix, seconds, fps, seed, coefficients, device, out, quiet):
     save_npz(out_path, rec, meta)
     if not quiet:
         click.echo(f"wrote {out_path}: {n} butterflies, {len(rec.time)} frames, {swarm.time:.3f} s simulated")
+
+
+def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
+    """`simulate --scene`: a scene's world (behaviours included), recorded per frame."""
+    from tqdm import tqdm
+
+    from .scene import load_scene
+    from .swarm import resolve_device
+    from .trajectory import Recorder, save_npz
+    from .world import World
+
+    device = resolve_device(device)
+    over = {"render": {"fps": fps}} | ({"population": {"seed": seed}} if seed is not None else {})
+    loaded = load_scene(scene, over)
+    seed = loaded.scene.population.seed
+    world = World(loaded, device=device, fps=fps)
+    rec = Recorder()
+    beh = {"behaviour": [], "flower": []}
+    frames = max(1, round(seconds * fps))
+    bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
+    for _ in range(frames):
+        world.step_frame()
+        rec.record(world.swarm)
+        if world.behaviour is not None:
+            b = world.behaviour.snapshot()
+            beh["behaviour"].append(b["behaviour"])
+            beh["flower"].append(b["flower"])
+        bar.update(1)
+    bar.close()
+    for k, v in beh.items():
+        if v:
+            rec.frames[k] = v
+    meta = {"scene": loaded.where, "species": loaded.species_names, "species_id": world.swarm.species_id_np.tolist(),
+            "seed": seed, "dt": world.swarm.dt, "fps": fps, "device": world.device}
+    save_npz(out_path, rec, meta)
+    if not quiet:
+        click.echo(f"wrote {out_path}: {world.n} butterflies, {frames} frames, {world.time:.3f} s simulated")
+
 
 
 @main.command()

@@ -41,6 +41,10 @@ def resolve_device(device: str | None) -> str:
         raise ConfigError(f"device = {device!r}: no CUDA device is available on this machine (use --device cpu)")
     if device not in ("cpu",) and not device.startswith("cuda"):
         raise ConfigError(f"device = {device!r}: must be 'cpu', 'cuda' or 'cuda:N'")
+    if device.startswith("cuda:"):
+        index = device.partition(":")[2]
+        if not index.isdigit() or int(index) >= wp.get_cuda_device_count():
+            raise ConfigError(f"device = {device!r}: this machine has {wp.get_cuda_device_count()} CUDA device(s)")
     return str(wp.get_device(device))
 
 

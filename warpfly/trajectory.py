@@ -28,7 +28,7 @@ class Recorder:
         self.time.append(swarm.time)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        out = {f: np.stack(v) for f, v in self.frames.items()}
+        out = {f: np.stack(v) for f, v in self.frames.items() if len(v)}
         out["time"] = np.asarray(self.time)
         return out
 

@@ -1,0 +1,49 @@
+"""The command line: `warpfly simulate` writes trajectories; bad options are clear errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+
+def warpfly(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "warpfly.cli", *args], capture_output=True, text=True, timeout=300,
+                          cwd=cwd)
+
+
+def test_simulate_writes_positions_velocities_and_wing_angles(tmp_path):
+    """`warpfly simulate` writes per-frame positions, velocities, wing angles and modes for every butterfly."""
+    out = tmp_path / "traj.npz"
+    r = warpfly("simulate", "--species", "ageha:3,ichimonji_seseri:2", "--seconds", "0.5", "--fps", "30", "--out",
+                str(out), "--device", "cpu", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    d = np.load(out)
+    assert d["pos"].shape == (16, 5, 3) and d["vel"].shape == (16, 5, 3)
+    assert d["flap_deg"].shape == (16, 5) and d["feather_deg"].shape == (16, 5) and d["mode"].shape == (16, 5)
+    assert np.ptp(d["flap_deg"], axis=0).min() > 10.0  # the wings flap
+    assert d["time"][-1] == 0.5
+    meta = json.loads(str(d["meta"]))
+    assert meta["species"] == ["ageha", "ichimonji_seseri"] and meta["device"] == "cpu"
+
+
+def test_simulate_a_scene_records_behaviours(tmp_path):
+    """`warpfly simulate --scene meadow` records the behaviour state per frame too; same seed, same file."""
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    for out in (a, b):
+        r = warpfly("simulate", "--scene", "meadow", "--seconds", "0.2", "--out", str(out), cwd=tmp_path)
+        assert r.returncode == 0, r.stderr
+    da, db = np.load(a), np.load(b)
+    assert da["behaviour"].shape == da["mode"].shape and da["pos"].shape[1] == 300
+    np.testing.assert_array_equal(da["pos"], db["pos"])
+
+
+def test_bad_options_are_one_line_errors(tmp_path):
+    """Unknown species, a bad count, a missing CUDA device, a wrong extension: one line naming the value."""
+    for args, text in ((["--species", "moth:2"], "unknown species 'moth'"),
+                       (["--species", "ageha:x"], "count 'x' of 'ageha'"),
+                       (["--device", "cuda:7"], "device"),
+                       (["--out", "traj.csv"], "extension")):
+        r = warpfly("simulate", *args, cwd=tmp_path)
+        assert r.returncode == 2 and text in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
+    assert list(tmp_path.iterdir()) == []
