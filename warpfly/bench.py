@@ -173,20 +173,27 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
         out[f"draw_fps_{h}p"] = 1.0 / t
         with tempfile.TemporaryDirectory() as tmp:
             sink = FrameSink(Path(tmp) / "bench.mp4", w, h, FPS)
-            parts = {"simulation": 0.0, "draw": 0.0, "encode": 0.0}
+            parts = {"simulation": 0.0, "poses": 0.0, "draw": 0.0, "readback": 0.0, "encode": 0.0}
 
             def frame():
                 t0 = time.perf_counter()
                 world.step_frame()
                 wp.synchronize_device(device)
                 t1 = time.perf_counter()
-                color, _ = r.draw(color_only=True)
+                r.upload_poses()
+                wp.synchronize_device(device)
                 t2 = time.perf_counter()
-                sink.write(color)
+                rb0 = r.readback_s
+                color, _ = r.draw(upload=False, color_only=True)
                 t3 = time.perf_counter()
+                sink.write(color)
+                t4 = time.perf_counter()
+                rb = r.readback_s - rb0
                 parts["simulation"] += t1 - t0
-                parts["draw"] += t2 - t1
-                parts["encode"] += t3 - t2
+                parts["poses"] += t2 - t1
+                parts["draw"] += t3 - t2 - rb
+                parts["readback"] += rb
+                parts["encode"] += t4 - t3
 
             frame()
             for k in parts:
@@ -247,10 +254,12 @@ def format_results(res: dict) -> str:
         for r in res["behaviour"]:
             lines.append(f"{r['n']:>9} | {r['grid_ms']:8.2f} {r['behaviour_ms']:12.2f} {r['total_ms']:9.2f} {r['ns_per_butterfly']:12.1f}")
     if res["rendering"]:
-        head = f"{'N':>9} | {'draw 720p':>9} {'e2e 720p':>9} {'draw 1080p':>10} {'e2e 1080p':>10} | 1080p ms: sim / draw / encode"
+        head = (f"{'N':>9} | {'draw 720p':>9} {'e2e 720p':>9} {'draw 1080p':>10} {'e2e 1080p':>10} | "
+                "720p ms: sim / poses / draw / read-back / encode")
         lines += ["rendering, frames/s (" + res["rendering"][0].get("gl_renderer", "") + "):", head, "-" * len(head)]
         for r in res["rendering"]:
-            m = r.get("ms_1080p", {})
+            m = r.get("ms_720p", {})
+            split = " / ".join(f"{m.get(k, 0):.1f}" for k in ("simulation", "poses", "draw", "readback", "encode"))
             lines.append(f"{r['n']:>9} | {r['draw_fps_720p']:9.1f} {r['end_to_end_fps_720p']:9.1f} {r['draw_fps_1080p']:10.1f} "
-                         f"{r['end_to_end_fps_1080p']:10.1f} | {m.get('simulation', 0):.1f} / {m.get('draw', 0):.1f} / {m.get('encode', 0):.1f}")
+                         f"{r['end_to_end_fps_1080p']:10.1f} | {split}")
     return "\n".join(lines)

@@ -41,11 +41,14 @@ def _read_color_only(self, scene, flags):
     """pyrender's framebuffer read without the depth image (read back and linearised in NumPy on every frame,
     which costs more than the drawing at 1080p); bound to a pyrender Renderer by SceneRenderer.draw."""
     width, height = self._main_fb_dims[0], self._main_fb_dims[1]
+    GL.glFinish()  # the drawing is done here: what follows is the read-back alone (timed for the benchmarks)
+    t0 = time.perf_counter()
     GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
     GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
     GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
     GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
     buf = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
+    self.warpfly_readback_s = getattr(self, "warpfly_readback_s", 0.0) + time.perf_counter() - t0
     return np.flip(np.frombuffer(buf, dtype=np.uint8).reshape((height, width, 3)), axis=0), None
 
 
@@ -278,6 +281,12 @@ class SceneRenderer:
     def butterfly_nodes(self):
         return [self.scene.get_nodes(obj=m).pop() for g in self.groups for m in g.meshes]
 
+    @property
+    def readback_s(self) -> float:
+        """Total time spent reading frames back (colour-only draws) [s]."""
+        inner = self.renderer._renderer
+        return getattr(inner, "warpfly_readback_s", 0.0) if inner is not None else 0.0
+
     def close(self) -> None:
         self.renderer.delete()
 
@@ -289,13 +298,14 @@ class RenderTimes:
 
     simulation: float = 0.0
     poses: float = 0.0
-    draw: float = 0.0
+    draw: float = 0.0  # drawing, up to the finished frame
+    readback: float = 0.0  # colour buffer to the host
     encode: float = 0.0
     frames: int = 0
 
     def per_frame_ms(self) -> dict[str, float]:
         n = max(self.frames, 1)
-        return {k: 1000.0 * getattr(self, k) / n for k in ("simulation", "poses", "draw", "encode")}
+        return {k: 1000.0 * getattr(self, k) / n for k in ("simulation", "poses", "draw", "readback", "encode")}
 
 
 def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, quiet: bool = False,
@@ -337,8 +347,11 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             renderer.upload_poses()
             times.poses += time.perf_counter() - t0
             t0 = time.perf_counter()
+            rb0 = renderer.readback_s
             color, _ = renderer.draw(upload=False, color_only=True)
-            times.draw += time.perf_counter() - t0
+            rb = renderer.readback_s - rb0
+            times.draw += time.perf_counter() - t0 - rb
+            times.readback += rb
             t0 = time.perf_counter()
             sink.write(color)
             times.encode += time.perf_counter() - t0
