@@ -18,6 +18,11 @@ if [ "$step" = all ] || [ "$step" = bench ]; then
   python3 -c "import json,sys; from warpfly.bench import format_results; print(format_results(json.load(open('$OUT/bench.json'))))" | tee "$OUT/bench.txt"
   tail -5 "$OUT/bench.err"
 fi
+if [ "$step" = final ]; then  # a short pass: the CUDA tests, the render profile, the render split at 1e4 / 1e5
+  timeout 170 python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
+  timeout 60 python3 benchmarks/profile_render.py 100000 2>&1 | grep -v "^$" | head -32 | tee "$OUT/profile.txt"
+  timeout 90 python3 -m warpfly.cli bench --device cuda --sizes 0 --behaviour-sizes 0 --render-sizes 10000,100000 --frames 3 2>&1 | tail -6 | tee "$OUT/render.txt"
+fi
 if [ "$step" = all ] || [ "$step" = render ]; then
   cd "$OUT" && timeout 300 python3 -m warpfly.cli render --device cuda --butterflies 100000 --width 1920 --height 1080 \
     --fps 60 --frames 120 --out "$OUT/swarm1e5.mp4" 2>&1 | tail -3
