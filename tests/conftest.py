@@ -6,7 +6,6 @@ kernel module compiles once per run; it is never inside the repository.
 
 import os
 
-import pytest
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 os.environ.setdefault("PYGLET_HEADLESS", "1")

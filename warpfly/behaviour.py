@@ -39,9 +39,7 @@ class Behaviours:
         start = np.column_stack([sw.state.pos.numpy(), np.full(n, 5.0)]).astype(np.float32)
         sw.set_control_points([row[None, :] for row in start], loop=0)
         hx, hy, hz = sc.world.size_cm[0] / 2, sc.world.size_cm[1] / 2, sc.world.size_cm[2]
-        spheres = [(*o.center_cm, o.radius_cm) for o in bh.obstacles if o.shape == "sphere"]
-        cylinders = [(*o.center_cm, o.radius_cm, o.height_cm) for o in bh.obstacles if o.shape == "cylinder"]
-        sw.set_bounds(0.0, spheres, cylinders)
+        spheres, cylinders = world.obstacles
         obs = [list(s) for s in spheres] + [list(c[:4]) for c in cylinders]
         self.obstacles = wp.array(np.asarray(obs or [[0, 0, 0, 0]], np.float32), dtype=wp.vec4, device=dev)
         self.obstacle_height = wp.array(np.asarray([-1.0] * len(spheres) + [c[4] for c in cylinders] or [-1.0], np.float32),

@@ -207,7 +207,6 @@ def experiment(name, seconds, plot, as_json, device):
     """Reproduce the paper's experiments: table1 (feathering/pitching, Table 1), species (Fig. 14: straight
     course per species), course (Fig. 15: eight control points)."""
     import json
-    from pathlib import Path
 
     from . import experiments
     from .io import check_output_path

@@ -37,10 +37,6 @@ class CourseRun:
     cp_index: np.ndarray | None = None
     cp_passed: np.ndarray | None = None
 
-    def at(self, seconds: float, what: str = "u") -> np.ndarray:
-        k = int(np.argmin(np.abs(self.t - seconds)))
-        return getattr(self, what)[k]
-
     def window(self, start: float, stop: float | None = None) -> slice:
         k0 = int(np.searchsorted(self.t, start))
         k1 = len(self.t) if stop is None else int(np.searchsorted(self.t, stop))

@@ -90,7 +90,6 @@ def camera_pose(cam: Camera, t: float, world: World) -> np.ndarray:
 class _Group:
     """The butterflies of one species: their indices and the three instanced meshes (body, left, right)."""
 
-    start: int
     count: int
     meshes: list = field(default_factory=list)  # body, left wing, right wing (pyrender.Mesh)
     members: object = None  # wp.array of butterfly indices
@@ -193,7 +192,7 @@ class SceneRenderer:
         self.interop = False  # becomes True once the GL buffers are registered with CUDA
         for k, sp in enumerate(sw.species):
             members = np.flatnonzero(sid == k).astype(np.int32)
-            g = _Group(0, len(members))
+            g = _Group(len(members))
             self.groups.append(g)
             if not g.count:
                 continue

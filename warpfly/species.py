@@ -8,7 +8,6 @@ validates it (and user species from scene files, by the same fields) and turns i
 from __future__ import annotations
 
 import enum
-import math
 import tomllib
 from importlib import resources
 from typing import Literal
@@ -161,7 +160,3 @@ def get_species(name: str, custom: dict[str, Species] | None = None) -> Species:
         return PRESETS[name]
     known = sorted(set(PRESETS) | set(custom or {}))
     raise ConfigError(f"unknown species {name!r}; known species: {', '.join(known)}")
-
-
-def deg(x: float) -> float:
-    return math.radians(x)

@@ -47,6 +47,10 @@ class World:
         self.n = n
         self.behaviour = None
         b = sc.behaviour
+        # the ground (z = 0) and the scene's obstacles are hard contacts in every behaviour mode
+        self.obstacles = ([(*o.center_cm, o.radius_cm) for o in b.obstacles if o.shape == "sphere"],
+                          [(*o.center_cm, o.radius_cm, o.height_cm) for o in b.obstacles if o.shape == "cylinder"])
+        self.swarm.set_bounds(0.0, *self.obstacles)
         if b.mode == "wander":
             k = b.waypoints
             wx = rng.uniform(-ax / 2, ax / 2, (n, k))
@@ -99,10 +103,3 @@ class World:
             self._frame_work()
         self.swarm.check()
         self.frame += 1
-
-    def flower_arrays(self) -> dict[str, np.ndarray]:
-        return self.loaded.flowers
-
-
-def as_device(a: np.ndarray, dtype, device: str) -> wp.array:
-    return wp.array(np.ascontiguousarray(a), dtype=dtype, device=device)
