@@ -116,3 +116,19 @@ def test_same_seed_same_trajectory(tmp_path):
     other = SCENE.replace("seed = 5", "seed = 6")
     _, c = run(tmp_path, seconds=3.0, scene=other)
     assert not np.array_equal(a["pos"], c["pos"])
+
+
+def test_wander_mode_keeps_the_ground_and_obstacles(tmp_path):
+    """The ground and obstacles are hard contacts in the 'wander' mode too (looped random waypoints)."""
+    scene = SCENE.replace('mode = "visit"', 'mode = "wander"\nwaypoints = 4').replace("height_cm = [50.0, 100.0]", "height_cm = [5.0, 30.0]")
+    p = tmp_path / "wander.toml"
+    p.write_text(scene)
+    world = World(load_scene(p))
+    zmin = np.inf
+    for _ in range(150):
+        world.step_frame()
+        pos = world.swarm.state.pos.numpy()
+        zmin = min(zmin, pos[:, 2].min())
+        assert np.all(np.linalg.norm(pos - [60.0, -60.0, 30.0], axis=1) >= 20.0 - 1e-3)
+    assert 0.0 <= zmin < 1.0  # they touched the ground and stayed on it, not below
+    assert world.swarm.state.cp_passed.numpy().sum() > 0  # they do fly their waypoints
