@@ -207,7 +207,6 @@ def advance(
     m_hold = ctl.hold[i]
     m_hold_angle = ctl.hold_angle[i]
     m_yaw = ctl.yaw[i]
-    speed = wp.length(v)
     cy = wp.cos(yaw)  # heading of the previous substep, reused by the controller
     sy = wp.sin(yaw)
 
@@ -244,6 +243,7 @@ def advance(
                 centre = wp.vec3(c[0], c[1], c[2])
                 refresh = True
             if refresh:
+                speed = wp.length(v)
                 psi_v = float(0.0)
                 phi_h, psi_v = target_angles(p, cy, sy, centre)
                 mode = altitude_mode(sp, psi_v, speed, mode)
@@ -346,8 +346,7 @@ def advance(
                     f_cur = freq
             tau = tau_new
 
-        speed = wp.length(v)
-        if not (speed < MAX_SPEED):  # also catches NaN
+        if not (wp.dot(v, v) < MAX_SPEED * MAX_SPEED):  # also catches NaN
             blown = 1
             break
 
