@@ -213,6 +213,8 @@ class Swarm:
         s.pitch = wp.zeros(n, dtype=float, device=dev)
         s.status = wp.zeros(n, dtype=int, device=dev)
         self.blowup_count = wp.zeros(1, dtype=int, device=dev)
+        # its host copy for the per-frame check (pinned, allocated once; the same memory on the CPU)
+        self._blowup_host = self.blowup_count if wp.get_device(dev).is_cpu else wp.zeros(1, dtype=int, device="cpu", pinned=True)
         self._on_cpu = wp.get_device(dev).is_cpu
         self.cpu_threads = min(os.cpu_count() or 1, 8)
         self._pool = ThreadPoolExecutor(self.cpu_threads) if self._on_cpu and self.cpu_threads > 1 else None
@@ -322,7 +324,10 @@ class Swarm:
 
     def check(self) -> None:
         """Raises :class:`SimulationError` if any butterfly blew up (NaN or runaway speed)."""
-        if int(self.blowup_count.numpy()[0]) > 0:
+        if self._blowup_host is not self.blowup_count:
+            wp.copy(self._blowup_host, self.blowup_count)
+            wp.synchronize_device(self.device)
+        if int(self._blowup_host.numpy()[0]) > 0:
             bad = np.flatnonzero(self.state.status.numpy())
             names = sorted({self.species[self.species_id_np[k]].common_name or str(self.species_id_np[k]) for k in bad})
             raise SimulationError(
