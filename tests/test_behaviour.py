@@ -132,3 +132,27 @@ def test_wander_mode_keeps_the_ground_and_obstacles(tmp_path):
         assert np.all(np.linalg.norm(pos - [60.0, -60.0, 30.0], axis=1) >= 20.0 - 1e-3)
     assert 0.0 <= zmin < 1.0  # they touched the ground and stayed on it, not below
     assert world.swarm.state.cp_passed.numpy().sum() > 0  # they do fly their waypoints
+
+
+def test_colour_preference_biases_flower_choice(tmp_path):
+    """A species that prefers red flowers picks red ones more often than white ones, the others not."""
+    flowers = ",\n".join(
+        f'{{ kind = "daisy", position_cm = [{x:.1f}, {y:.1f}], height_cm = 30.0, color = {c} }}'
+        for k, (x, y) in enumerate([(-80 + 40 * (k % 5), -80 + 40 * (k // 5)) for k in range(20)])
+        for c in (["[0.9, 0.1, 0.1]"] if k % 2 else ["[1.0, 1.0, 1.0]"])
+    )
+    scene = SCENE.replace("count = 6", "count = 0").replace(
+        'explicit = [ { kind = "sunflower", position_cm = [0.0, 0.0], height_cm = 40.0, capacity = 2 } ]',
+        f"explicit = [\n{flowers}\n]").replace(
+        "mix = { ageha = 2, monshiro = 2, ichimonji_seseri = 2 }", "mix = { ageha = 6, monshiro = 6 }").replace(
+        'mode = "visit"', 'mode = "visit"\ncolor_preference = { ageha = [0.9, 0.1, 0.1] }')
+    world, rec = run(tmp_path, seconds=25.0, scene=scene)
+    colours = world.behaviour.flowers.color.numpy()
+    red = colours[:, 1] < 0.5
+    st, fl = rec["behaviour"], rec["flower"]
+    landed = (st[1:] == int(Behaviour.FEEDING)) & (st[:-1] != int(Behaviour.FEEDING))
+    sid = world.swarm.species_id_np
+    picks = {k: red[fl[1:][landed & (sid == k)[None, :]]] for k in (0, 1)}  # 0 ageha, 1 monshiro
+    assert len(picks[0]) >= 6 and len(picks[1]) >= 6
+    assert picks[0].mean() > 0.7  # ageha mostly on red
+    assert picks[0].mean() > picks[1].mean() + 0.2

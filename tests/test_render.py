@@ -193,3 +193,22 @@ def test_failed_render_leaves_no_output(tmp_path):
     finally:
         World.step_frame = original
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small.toml"]
+
+
+def test_render_command_line_overrides(tmp_path):
+    """`warpfly render SCENE` options override the scene: size, frames, camera, population size, seed."""
+    import subprocess
+    import sys
+
+    small_scene(tmp_path)  # writes small.toml
+    out = tmp_path / "o.mp4"
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", str(tmp_path / "small.toml"), "--out", str(out),
+                        "--frames", "2", "--width", "64", "--height", "48", "--camera", "fixed",
+                        "--camera-position", "0", "-50", "40", "--look-at", "0", "0", "40", "--butterflies", "3",
+                        "--seed", "9", "-q"], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((tmp_path / "o.json").read_text())
+    assert (meta["width"], meta["height"], meta["frames"], meta["butterflies"], meta["seed"]) == (64, 48, 2, 3, 9)
+    cam = meta["scene"]["camera"]
+    assert cam["mode"] == "fixed" and cam["position_cm"] == [0.0, -50.0, 40.0] and cam["look_at_cm"] == [0.0, 0.0, 40.0]
+    assert r.stdout == ""  # quiet
