@@ -47,3 +47,16 @@ def test_bad_options_are_one_line_errors(tmp_path):
         r = warpfly("simulate", *args, cwd=tmp_path)
         assert r.returncode == 2 and text in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_scenes_lists_and_prints_shipped_scenes(tmp_path):
+    """`warpfly scenes` lists the shipped scenes; `warpfly scenes meadow` prints one that loads again."""
+    from warpfly.scene import load_scene
+
+    r = warpfly("scenes", cwd=tmp_path)
+    assert r.returncode == 0 and "meadow" in r.stdout.split()
+    r = warpfly("scenes", "meadow", cwd=tmp_path)
+    (tmp_path / "mine.toml").write_text(r.stdout)
+    assert load_scene(tmp_path / "mine.toml").scene.name == "meadow"
+    r = warpfly("scenes", "nope", cwd=tmp_path)
+    assert r.returncode == 2 and "not a shipped scene" in r.stderr

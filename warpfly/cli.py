@@ -228,6 +228,24 @@ def experiment(name, seconds, plot, as_json, device):
 
 
 @main.command()
+@click.argument("name", required=False)
+def scenes(name):
+    """List the shipped scenes, or print scene NAME (to copy and change: warpfly scenes meadow > mine.toml)."""
+    from importlib import resources
+
+    from .errors import ConfigError
+    from .scene import shipped_scenes
+
+    names = shipped_scenes()
+    if name is None:
+        click.echo("\n".join(names))
+        return
+    if name not in names:
+        raise ConfigError(f"scene {name!r}: not a shipped scene ({', '.join(names)})")
+    click.echo(resources.files("warpfly.scenes").joinpath(f"{name}.toml").read_text(encoding="utf-8"), nl=False)
+
+
+@main.command()
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
 @click.option("--sizes", default=None, help="populations for the simulation, comma-separated (CPU 100,1000,10000; CUDA 10000,...,4000000)")
 @click.option("--render-sizes", default=None, help="populations for rendering (CPU 100,1000,10000; CUDA 10000,100000,1000000); 0 = none")
