@@ -11,8 +11,9 @@ from warpfly.errors import ConfigError, SimulationError
 from warpfly.scene import load_scene
 from warpfly.world import World
 
-render = pytest.importorskip("warpfly.render")
-import pyrender  # noqa: E402
+import pyrender  # noqa: E402  (EGL must be available: a missing GL library fails here, it is not skipped)
+
+from warpfly import render  # noqa: E402
 
 W, H = 160, 120
 
