@@ -11,7 +11,7 @@ import warp as wp
 
 from warpfly.modes import Behaviour
 
-from .flight import SwarmControl, SwarmState
+from .flight import SwarmControl, SwarmState, WorldBounds
 
 wp.set_module_options({"enable_backward": False})
 
@@ -86,9 +86,7 @@ def behave(
     grid: wp.uint64,
     flower_grid: wp.uint64,
     fl: Flowers,
-    obstacles: wp.array(dtype=wp.vec4),
-    obstacle_height: wp.array(dtype=float),
-    n_obstacles: int,
+    bounds: WorldBounds,  # the swarm's obstacles (the flight kernel's hard contacts), steered around here
     # Data in/out:
     b: BehaviourData,
     state: SwarmState,
@@ -227,10 +225,10 @@ def behave(
             target = p + away * 40.0 + wp.vec3(0.0, 0.0, 15.0 * wp.sign(away[2] + 1.0e-3))
             radius = 3.0
         # obstacles: steer around spheres and cylinders ahead
-        for o in range(n_obstacles):
-            ob = obstacles[o]
+        for o in range(bounds.n_obstacles):
+            ob = bounds.obstacles[o]
             c = wp.vec3(ob[0], ob[1], ob[2])
-            h = obstacle_height[o]
+            h = bounds.obstacle_height[o]
             dv = p - c
             near = float(0.0)
             if h < 0.0:

@@ -6,7 +6,6 @@ grid over the butterflies, then one launch of :func:`warpfly.kernels.behaviour.b
 
 from __future__ import annotations
 
-
 import math
 
 import numpy as np
@@ -39,12 +38,6 @@ class Behaviours:
         start = np.column_stack([sw.state.pos.numpy(), np.full(n, 5.0)]).astype(np.float32)
         sw.set_control_points([row[None, :] for row in start], loop=0)
         hx, hy, hz = sc.world.size_cm[0] / 2, sc.world.size_cm[1] / 2, sc.world.size_cm[2]
-        spheres, cylinders = world.obstacles
-        obs = [list(s) for s in spheres] + [list(c[:4]) for c in cylinders]
-        self.obstacles = wp.array(np.asarray(obs or [[0, 0, 0, 0]], np.float32), dtype=wp.vec4, device=dev)
-        self.obstacle_height = wp.array(np.asarray([-1.0] * len(spheres) + [c[4] for c in cylinders] or [-1.0], np.float32),
-                                        dtype=float, device=dev)
-        self.n_obstacles = len(obs)
 
         fl = world.loaded.flowers
         nf = len(fl["height"])
@@ -106,7 +99,7 @@ class Behaviours:
         self.grid.build(sw.state.pos, self.grid_cell)
         wp.launch(behave, self.n,
                   inputs=[self.params, self.frame, sw.species_id, self.grid.id, self.flower_grid.id, self.flowers,
-                          self.obstacles, self.obstacle_height, self.n_obstacles, self.data, sw.state, sw.control],
+                          sw.bounds, self.data, sw.state, sw.control],
                   device=sw.device)
         wp.launch(tick, 1, inputs=[self.frame], device=sw.device)
 

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from .scene import load_scene
+from .scene import load_scene, scale_mix
 from .swarm import Swarm
 from .world import World
 
@@ -72,11 +72,7 @@ def peak_fp32(device: str) -> tuple[float, str]:
 
 def bench_scene(n: int, seed: int = 0):
     """The meadow scaled to n butterflies at the default scene's density (area and flowers grow with n)."""
-    base = load_scene()
-    mix = base.scene.population.mix
-    total = sum(mix.values())
-    scaled = {k: max(1, round(v * n / total)) for k, v in mix.items()}
-    scaled[next(iter(scaled))] += n - sum(scaled.values())
+    scaled = scale_mix(load_scene().scene.population.mix, n)
     side = 800.0 * math.sqrt(max(n, 300) / 300)
     over = {
         "world": {"size_cm": [side, side, 300.0]},

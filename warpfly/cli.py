@@ -132,7 +132,6 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
         click.echo(f"wrote {out_path}: {world.n} butterflies, {frames} frames, {world.time:.3f} s simulated")
 
 
-
 @main.command()
 @click.argument("scene", required=False)
 @click.option("--out", "out", default="warpfly.mp4", show_default=True,
@@ -154,7 +153,7 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, c
            follow_index, device, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from .render import render_job
-    from .scene import load_scene
+    from .scene import load_scene, scale_mix
     from .swarm import resolve_device
     from .video import check_output
 
@@ -181,12 +180,7 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, c
         over["camera"] = cam
     loaded = load_scene(scene)
     if butterflies is not None:
-        mix = loaded.scene.population.mix
-        total = sum(mix.values())
-        scaled = {k: max(0, round(v * butterflies / total)) for k, v in mix.items()}
-        first = next(iter(scaled))
-        scaled[first] += butterflies - sum(scaled.values())
-        over.setdefault("population", {})["mix"] = scaled
+        over.setdefault("population", {})["mix"] = scale_mix(loaded.scene.population.mix, butterflies)
     if over:
         loaded = load_scene(scene, over)
     meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet)

@@ -209,6 +209,14 @@ def layout_flowers(scene: Scene, where: str) -> dict[str, np.ndarray]:
             "capacity": caps.astype(int), "head_radius": radii.reshape(-1)}
 
 
+def scale_mix(mix: dict[str, int], n: int) -> dict[str, int]:
+    """A species mix rescaled to n butterflies in the same proportions (the rounding remainder goes to the first)."""
+    total = sum(mix.values())
+    scaled = {k: max(0, round(v * n / total)) for k, v in mix.items()}
+    scaled[next(iter(scaled))] += n - sum(scaled.values())
+    return scaled
+
+
 def _validate(data: dict, where: str) -> LoadedScene:
     try:
         scene = Scene.model_validate(data)

@@ -213,9 +213,9 @@ class Swarm:
         s.pitch = wp.zeros(n, dtype=float, device=dev)
         s.status = wp.zeros(n, dtype=int, device=dev)
         self.blowup_count = wp.zeros(1, dtype=int, device=dev)
-        # its host copy for the per-frame check (pinned, allocated once; the same memory on the CPU)
-        self._blowup_host = self.blowup_count if wp.get_device(dev).is_cpu else wp.zeros(1, dtype=int, device="cpu", pinned=True)
         self._on_cpu = wp.get_device(dev).is_cpu
+        # its host copy for the per-frame check (pinned, allocated once; the same memory on the CPU)
+        self._blowup_host = self.blowup_count if self._on_cpu else wp.zeros(1, dtype=int, device="cpu", pinned=True)
         self.cpu_threads = min(os.cpu_count() or 1, 8)
         self._pool = ThreadPoolExecutor(self.cpu_threads) if self._on_cpu and self.cpu_threads > 1 else None
         self.advance(0)  # fills the angle outputs (flap, feather, pitch) for the initial state

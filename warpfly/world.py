@@ -48,9 +48,8 @@ class World:
         self.behaviour = None
         b = sc.behaviour
         # the ground (z = 0) and the scene's obstacles are hard contacts in every behaviour mode
-        self.obstacles = ([(*o.center_cm, o.radius_cm) for o in b.obstacles if o.shape == "sphere"],
-                          [(*o.center_cm, o.radius_cm, o.height_cm) for o in b.obstacles if o.shape == "cylinder"])
-        self.swarm.set_bounds(0.0, *self.obstacles)
+        self.swarm.set_bounds(0.0, [(*o.center_cm, o.radius_cm) for o in b.obstacles if o.shape == "sphere"],
+                              [(*o.center_cm, o.radius_cm, o.height_cm) for o in b.obstacles if o.shape == "cylinder"])
         if b.mode == "wander":
             k = b.waypoints
             wx = rng.uniform(-ax / 2, ax / 2, (n, k))
