@@ -31,22 +31,6 @@ def random_manual_case(species, n, seed):
     return pos, vel, yaw, phase, up, down, freq, offset
 
 
-def reference_for(swarm: Swarm, ctl_deg: dict):
-    """The reference's state and control built from a swarm's initial state."""
-    s = swarm.state
-    P = ref.RefParams.from_species(swarm.species, swarm.species_id_np)
-    st = ref.RefState(
-        pos=s.pos.numpy().astype(np.float64), vel=s.vel.numpy().astype(np.float64),
-        phase=s.phase.numpy().astype(np.float64), a0=s.stroke_from.numpy().astype(np.float64),
-        a1=s.stroke_to.numpy().astype(np.float64), freq=s.stroke_freq.numpy().astype(np.float64),
-        held=s.held.numpy().copy(), yaw=s.yaw.numpy().astype(np.float64), offset=s.offset.numpy().astype(np.float64),
-    )
-    c = swarm.control
-    ctl = {k: getattr(c, k).numpy().astype(np.float64) for k in ("up", "down", "freq", "offset", "yaw", "hold_angle")}
-    ctl["hold"] = c.hold.numpy().copy()
-    return P, st, ctl
-
-
 @pytest.mark.parametrize("fast_math", [False, True], ids=["exact", "fast_math"])
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_kernel_matches_float64_reference(device, name, fast_math):
@@ -67,7 +51,7 @@ def test_kernel_matches_float64_reference(device, name, fast_math):
     swarm = Swarm(variants, np.arange(n) % len(variants), pos, vel=vel, yaw_deg=yaw, phase=phase, device=device,
                   fast_math=fast_math)
     swarm.set_manual(up_deg=up, down_deg=down, freq_hz=freq, offset_deg=offset, yaw_deg=yaw)
-    P, st, ctl = reference_for(swarm, {})
+    P, st, ctl = ref.from_swarm(swarm)
     steps = 1200
     for _ in range(6):
         swarm.advance(steps // 6)

@@ -137,16 +137,7 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
     t = _timed(lambda: manual.advance(SUBSTEPS), frames, device)
     out["flight_fused"] = n * SUBSTEPS / t
     if n <= 200_000:
-        s = manual.state
-        P = ref.RefParams.from_species(species, sid % len(species))
-        st = ref.RefState(pos=s.pos.numpy().astype(np.float64), vel=s.vel.numpy().astype(np.float64),
-                          phase=s.phase.numpy().astype(np.float64), a0=s.stroke_from.numpy().astype(np.float64),
-                          a1=s.stroke_to.numpy().astype(np.float64), freq=s.stroke_freq.numpy().astype(np.float64),
-                          held=s.held.numpy().copy(), yaw=s.yaw.numpy().astype(np.float64),
-                          offset=s.offset.numpy().astype(np.float64))
-        c = manual.control
-        ctl = {k: getattr(c, k).numpy().astype(np.float64) for k in ("up", "down", "freq", "offset", "yaw", "hold_angle")}
-        ctl["hold"] = c.hold.numpy().copy()
+        P, st, ctl = ref.from_swarm(manual)
         t0 = time.perf_counter()
         ref.run(P, st, ctl, n=numpy_substeps)
         out["numpy"] = n * numpy_substeps / (time.perf_counter() - t0)

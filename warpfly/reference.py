@@ -195,6 +195,18 @@ def substep(P: RefParams, st: RefState, ctl: dict, coeff: CoefficientModel, dt: 
     return new
 
 
+def from_swarm(swarm) -> tuple[RefParams, RefState, dict]:
+    """The reference's parameters, state and manual control (float64) copied from a :class:`warpfly.swarm.Swarm`."""
+    s, c = swarm.state, swarm.control
+    f64 = lambda a: a.numpy().astype(np.float64)  # noqa: E731
+    P = RefParams.from_species(swarm.species, swarm.species_id_np)
+    st = RefState(pos=f64(s.pos), vel=f64(s.vel), phase=f64(s.phase), a0=f64(s.stroke_from), a1=f64(s.stroke_to),
+                  freq=f64(s.stroke_freq), held=s.held.numpy().copy(), yaw=f64(s.yaw), offset=f64(s.offset))
+    ctl = {k: f64(getattr(c, k)) for k in ("up", "down", "freq", "offset", "yaw", "hold_angle")}
+    ctl["hold"] = c.hold.numpy().copy()
+    return P, st, ctl
+
+
 def run(P: RefParams, st: RefState, ctl: dict, coeff=None, dt: float = 1.0 / 12000.0, n: int = 1) -> RefState:
     """``n`` substeps of :func:`substep`."""
     coeff = get_coefficients(coeff)

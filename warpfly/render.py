@@ -78,8 +78,9 @@ def camera_pose(cam: Camera, t: float, world: World) -> np.ndarray:
         eye[2] = cam.orbit_height_cm
         return look_at(eye, c)
     i = cam.follow_index
-    p = world.swarm.state.pos.numpy()[i].astype(np.float64)
-    yaw = float(world.swarm.state.yaw.numpy()[i])
+    s = world.swarm.state
+    p = s.pos[i : i + 1].numpy()[0].astype(np.float64)  # one butterfly, not the whole swarm, per frame
+    yaw = float(s.yaw[i : i + 1].numpy()[0])
     back = np.array([-math.cos(yaw), -math.sin(yaw), 0.5])
     eye = p + cam.follow_distance_cm * back / np.linalg.norm(back)
     eye[2] = max(eye[2], 5.0)
