@@ -202,9 +202,7 @@ class SceneRenderer:
             g.host = [wp.zeros((g.count, 16), dtype=float, device="cpu") for _ in range(3)]
             g.dev = g.host if not self.on_cuda else [wp.zeros((g.count, 16), dtype=float, device=dev) for _ in range(3)]
             self._pose_group(g, g.dev)
-            if self.on_cuda:
-                for h, d in zip(g.host, g.dev):
-                    wp.copy(h, d)
+            self._to_host(g)
             res = assets.WING_RES[self.detail]
             parts = [assets.body_mesh(sp, names[k], self.detail), assets.wing_mesh(sp, names[k], +1, res),
                      assets.wing_mesh(sp, names[k], -1, res)]
@@ -218,6 +216,13 @@ class SceneRenderer:
         s = self.world.swarm.state
         wp.launch(butterfly_poses, g.count, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, g.members, self.root],
                   outputs=list(outs), device=self.world.swarm.device)
+
+    def _to_host(self, g: _Group) -> None:
+        """The group's poses to its host arrays (nothing to do on the CPU, where they are the same memory)."""
+        if self.on_cuda:
+            for h, d in zip(g.host, g.dev):
+                wp.copy(h, d)
+            wp.synchronize_device(self.world.swarm.device)
 
     def _register_interop(self) -> None:
         """Registers every instance buffer with CUDA, so the pose kernel writes into GL memory directly."""
@@ -246,10 +251,7 @@ class SceneRenderer:
                     b.unmap()
                 continue
             self._pose_group(g, g.dev)
-            if self.on_cuda:
-                for h, d in zip(g.host, g.dev):
-                    wp.copy(h, d)
-                wp.synchronize_device(self.world.swarm.device)
+            self._to_host(g)
             for mesh, host in zip(g.meshes, g.host):
                 GL.glBindBuffer(GL.GL_ARRAY_BUFFER, mesh.primitives[0]._buffers[1])  # pyrender's instance buffer
                 GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, g.count * 64, host.numpy())
