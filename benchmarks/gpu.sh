@@ -23,6 +23,12 @@ if [ "$step" = final ]; then  # a short pass: the CUDA tests, the render profile
   timeout 60 python3 benchmarks/profile_render.py 100000 2>&1 | grep -v "^$" | head -32 | tee "$OUT/profile.txt"
   timeout 90 python3 -m warpfly.cli bench --device cuda --sizes 0 --behaviour-sizes 0 --render-sizes 10000,100000 --frames 3 2>&1 | tail -6 | tee "$OUT/render.txt"
 fi
+if [ "$step" = probe ]; then  # what bounds the GPU (benchmarks/gpu_probe.py), then the CUDA tests
+  timeout 200 python3 benchmarks/gpu_probe.py flight 2>&1 | grep -v "^$" | tail -24 | tee "$OUT/probe_flight.txt"
+  which ncu nsys cuobjdump 2>&1 | tee "$OUT/tools.txt"
+  timeout 90 python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -24 | tee "$OUT/probe_render.txt"
+  timeout 200 python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
+fi
 if [ "$step" = all ] || [ "$step" = render ]; then
   cd "$OUT" && timeout 300 python3 -m warpfly.cli render --device cuda --butterflies 100000 --width 1920 --height 1080 \
     --fps 60 --frames 120 --out "$OUT/swarm1e5.mp4" 2>&1 | tail -3

@@ -1,0 +1,124 @@
+"""What bounds the GPU: flight-kernel resources and variants, and where a 1080p frame's time goes.
+
+Run on the GPU machine (benchmarks/gpu.sh probe). Prints short tables; nothing here is used by warpfly itself.
+
+1. Flight kernel: registers and local memory (spills) of every compiled ``advance`` variant, read from the
+   cubins in Warp's kernel cache through CuPy; substeps/s of the flight model alone at 1e6 for the precise and
+   fast-math modules and for each lift/drag model (Wang's needs no asin/sin/cos of alpha).
+2. Rendering at 1e5 (bench scene, 1080p): draw time with everything, butterflies only, flowers only, ground
+   only; the pyrender Python time per frame (cProfile); the read-back.
+"""
+
+import cProfile
+import glob
+import os
+import pstats
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+from warpfly.bench import bench_scene
+from warpfly.swarm import Swarm
+from warpfly.species import get_species
+
+what = sys.argv[1:] or ["flight", "render"]
+dev = "cuda:0" if wp.is_cuda_available() else "cpu"
+
+
+
+def timed(fn, reps=5):
+    fn()
+    wp.synchronize_device(dev)
+    t = time.perf_counter()
+    for _ in range(reps):
+        fn()
+    wp.synchronize_device(dev)
+    return (time.perf_counter() - t) / reps
+
+
+def resources():
+    try:
+        import cupy
+    except ImportError:
+        print("no cupy: kernel resources not read")
+        return
+    cache = wp.config.kernel_cache_dir
+    for path in sorted(glob.glob(os.path.join(cache, "**", "*.cubin"), recursive=True)):
+        m = cupy.cuda.function.Module()
+        try:
+            m.load_file(path)
+        except Exception as err:  # noqa: BLE001
+            print("cannot load", path, err)
+            continue
+        names = os.popen(f"strings {path} | grep -E '_cuda_kernel_forward$' | sort -u").read().split()
+        for name in names:
+            if "advance" not in name and "behave" not in name and "pose" not in name:
+                continue
+            try:
+                f = m.get_function(name)
+                print(f"{name[:60]:60s} regs {f.num_regs:4d} local {f.local_size_bytes:5d} B  shared {f.shared_size_bytes}")
+            except Exception as err:  # noqa: BLE001
+                print(name, err)
+
+
+def flight(n=1_000_000, sub=200):
+    names = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
+    sp = [get_species(x) for x in names]
+    rows = []
+    for fast in (False, True):
+        for coeff in ("dickinson1999", "wang2004"):
+            rng = np.random.default_rng(0)
+            pos = rng.uniform(-500, 500, (n, 3))
+            pos[:, 2] = 100.0
+            pts = rng.uniform(-500, 500, (n, 2, 4))
+            pts[..., 2] = np.abs(pts[..., 2]) * 0.3 + 50
+            pts[..., 3] = 30.0
+            sw = Swarm(sp, np.arange(n) % 4, pos, device=dev, fast_math=fast, coefficients=coeff,
+                       control_points=pts, loop=True)
+            t = timed(lambda: sw.advance(sub, check=False), 5)
+            rows.append((("fast" if fast else "precise"), coeff, n * sub / t))
+    resources()
+    print(f"{'math':8s} {'coefficients':14s} {'substeps/s':>10s}  (flight alone, control points, N={n})")
+    for r in rows:
+        print(f"{r[0]:8s} {r[1]:14s} {r[2]:10.3g}")
+
+
+def render(n=100_000):
+    from warpfly.render import SceneRenderer
+    from warpfly.world import World
+
+    world = World(bench_scene(n), device=dev, fps=60)
+    r = SceneRenderer(world, 1920, 1080)
+    r.draw(color_only=True)
+    r.draw(color_only=True)
+    print("interop:", r.interop, r.interop_error, "| detail:", r.detail, "| GL:", r.gl_renderer)
+    bnodes = r.butterfly_nodes()
+    fnodes = r.flower_nodes
+    groups = {"all": (True, True), "butterflies only": (True, False), "flowers only": (False, True), "ground only": (False, False)}
+    print(f"{'what':18s} {'draw ms':>8s} {'readback ms':>11s}")
+    for label, (b, f) in groups.items():
+        for node in bnodes:
+            node.mesh.is_visible = b
+        for node in fnodes:
+            node.mesh.is_visible = f
+        rb0 = r.readback_s
+        t = timed(lambda: r.draw(upload=False, color_only=True), 5)
+        rb = (r.readback_s - rb0) / 6
+        print(f"{label:18s} {1000 * (t - rb):8.1f} {1000 * rb:11.2f}")
+    for node in bnodes + fnodes:
+        node.mesh.is_visible = True
+    print("pose upload ms", 1000 * timed(r.upload_poses, 5))
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(5):
+        r.draw(upload=False, color_only=True)
+    prof.disable()
+    pstats.Stats(prof).sort_stats("tottime").print_stats(8)
+
+
+if "flight" in what:
+    flight()
+if "render" in what:
+    render()
