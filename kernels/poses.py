@@ -1,9 +1,12 @@
-"""Instance transforms for rendering: the swarm state -> 4x4 matrices for every butterfly part at once.
+"""Instance transforms for rendering: the swarm state -> 4x4 matrices for every butterfly part at once, with
+frustum culling and level of detail.
 
 Rows are written in the column-major order OpenGL reads (pyrender's instance buffers), 16 floats per instance,
 so the output arrays are the GL buffers' contents as they are: on CUDA the kernel writes straight into the
 mapped GL buffers (CUDA-OpenGL interop), on the CPU into host arrays copied with glBufferSubData. One launch per
-mesh group (species); ``members`` lists the group's butterflies in instance order.
+species group; each visible butterfly takes the next free row (an atomic counter per level) of the buffers of
+its level, and the draw of that level uses as many instances as the counter says. Culled butterflies cost no
+vertex work. On the CPU the launch is sequential, so rows keep the group's order (deterministic frames).
 Frames follow kernels/flight.py: body R_z(yaw) R_y(-pitch); wing of side s: R_x(s phi) R_y(-beta) about its root.
 """
 
@@ -46,29 +49,110 @@ def translate(t: wp.vec3):
     return wp.mat44(1.0, 0.0, 0.0, t[0], 0.0, 1.0, 0.0, t[1], 0.0, 0.0, 1.0, t[2], 0.0, 0.0, 0.0, 1.0)
 
 
+# ---------------------------------------------------------------------- culling and level of detail
+LOD_CULLED = wp.constant(-1)
+
+
+@wp.func
+def view_level(c: wp.vec3, radius: float, planes: wp.array(dtype=wp.vec4), eye: wp.vec3, size: float,
+               focal_px: float, px_high: float, px_low: float):
+    """-1 when the bounding sphere (c, radius) lies outside the view frustum (six inward planes
+    n.x + d >= 0), else the level of detail from the projected size of ``size`` [cm] in pixels:
+    0 (high) at >= px_high, 1 (low) at >= px_low, 2 (far) below."""
+    for k in range(6):
+        pl = planes[k]
+        if pl[0] * c[0] + pl[1] * c[1] + pl[2] * c[2] + pl[3] < -radius:
+            return LOD_CULLED
+    dist = wp.max(wp.length(c - eye), 1.0e-3)
+    px = size * focal_px / dist
+    if px >= px_high:
+        return 0
+    if px >= px_low:
+        return 1
+    return 2
+
+
+@wp.func
+def butterfly_matrices(p: wp.vec3, yaw: float, pitch: float, phi: float, beta: float, rt: wp.vec3):
+    body = translate(p) * rot_z(yaw) * rot_y(-pitch)
+    left = body * translate(wp.vec3(rt[0], rt[1], rt[2])) * rot_x(phi) * rot_y(-beta)
+    right = body * translate(wp.vec3(rt[0], -rt[1], rt[2])) * rot_x(-phi) * rot_y(-beta)
+    return body, left, right
+
+
 @wp.kernel
-def butterfly_poses(
+def butterfly_instances(
     # Data in:
     pos: wp.array(dtype=wp.vec3),
     yaw: wp.array(dtype=float),
     pitch: wp.array(dtype=float),
     flap: wp.array(dtype=float),
     feather: wp.array(dtype=float),
-    members: wp.array(dtype=int),  # the butterflies of one mesh group (one species), in instance order
-    root: wp.array(dtype=wp.vec3),  # wing root in the body frame, per butterfly [cm] (y: left wing's side)
-    # Data out: the group's instance buffers, one row of 16 floats per instance
-    body_out: wp.array2d(dtype=float),
-    left_out: wp.array2d(dtype=float),
-    right_out: wp.array2d(dtype=float),
+    members: wp.array(dtype=int),  # the butterflies of one species group
+    root: wp.array(dtype=wp.vec3),
+    wing_length: float,  # [cm], the projected size that picks the level
+    radius: float,  # bounding sphere around the centre of mass [cm]
+    planes: wp.array(dtype=wp.vec4),
+    eye: wp.vec3,
+    focal_px: float,
+    px_high: float,
+    px_low: float,
+    counts: wp.array(dtype=int),  # instances per level (3 entries from ``count_at``), zeroed before
+    count_at: int,
+    # Data out: body / left wing / right wing instance buffers of the high, low and far meshes
+    b0: wp.array2d(dtype=float), l0: wp.array2d(dtype=float), r0: wp.array2d(dtype=float),
+    b1: wp.array2d(dtype=float), l1: wp.array2d(dtype=float), r1: wp.array2d(dtype=float),
+    b2: wp.array2d(dtype=float), l2: wp.array2d(dtype=float), r2: wp.array2d(dtype=float),
 ):
-    r = wp.tid()
-    i = members[r]
-    body = translate(pos[i]) * rot_z(yaw[i]) * rot_y(-pitch[i])
-    rt = root[i]
-    phi = flap[i]
-    beta = feather[i]
-    left = body * translate(wp.vec3(rt[0], rt[1], rt[2])) * rot_x(phi) * rot_y(-beta)
-    right = body * translate(wp.vec3(rt[0], -rt[1], rt[2])) * rot_x(-phi) * rot_y(-beta)
-    write_cm(body_out, r, body)
-    write_cm(left_out, r, left)
-    write_cm(right_out, r, right)
+    """Frustum culling and level of detail for one species group: every visible butterfly's three matrices go
+    to the next free row of its level's buffers (``counts`` says how many rows each level's draw uses)."""
+    i = members[wp.tid()]
+    p = pos[i]
+    level = view_level(p, radius, planes, eye, wing_length, focal_px, px_high, px_low)
+    if level < 0:
+        return
+    body, left, right = butterfly_matrices(p, yaw[i], pitch[i], flap[i], feather[i], root[i])
+    slot = wp.atomic_add(counts, count_at + level, 1)
+    if level == 0:
+        write_cm(b0, slot, body)
+        write_cm(l0, slot, left)
+        write_cm(r0, slot, right)
+    elif level == 1:
+        write_cm(b1, slot, body)
+        write_cm(l1, slot, left)
+        write_cm(r1, slot, right)
+    else:
+        write_cm(b2, slot, body)
+        write_cm(l2, slot, left)
+        write_cm(r2, slot, right)
+
+
+@wp.kernel
+def static_instances(
+    poses: wp.array(dtype=wp.mat44),  # fixed instance transforms (flowers: stems, leaves, heads)
+    radius: float,  # bounding sphere of the mesh about its origin, before the instance's scale [cm]
+    size: float,  # the projected size that picks the level [cm]
+    planes: wp.array(dtype=wp.vec4),
+    eye: wp.vec3,
+    focal_px: float,
+    px_high: float,
+    px_low: float,
+    counts: wp.array(dtype=int),
+    count_at: int,
+    near_out: wp.array2d(dtype=float),  # levels 0 and 1
+    far_out: wp.array2d(dtype=float),  # level 2 (an array of one row: this mesh has no far version)
+    has_far: int,
+):
+    """Culling and two levels (near: 0-1, far: 2) for static instances; a mesh without a far version is not
+    drawn at the far level (leaves)."""
+    m = poses[wp.tid()]
+    c = wp.vec3(m[0, 3], m[1, 3], m[2, 3])
+    s = wp.max(wp.max(wp.length(wp.vec3(m[0, 0], m[1, 0], m[2, 0])), wp.length(wp.vec3(m[0, 1], m[1, 1], m[2, 1]))),
+               wp.length(wp.vec3(m[0, 2], m[1, 2], m[2, 2])))
+    level = view_level(c, radius * s, planes, eye, size, focal_px, px_high, px_low)
+    if level < 0:
+        return
+    if level < 2:
+        write_cm(near_out, wp.atomic_add(counts, count_at, 1), m)
+    elif has_far != 0:
+        write_cm(far_out, wp.atomic_add(counts, count_at + 1, 1), m)

@@ -84,8 +84,10 @@ def test_butterflies_and_flowers_are_visible(tmp_path):
     assert ((flowers[:, :, 1] > 200) & (flowers[:, :, 0] < 50)).sum() > 30
     color, depth = r.draw()
     assert color.shape == (H, W, 3)
-    inner = ndimage.binary_erosion(mask)  # away from silhouette edges
-    assert np.all((depth[inner] > 45) & (depth[inner] < 75))  # the butterflies are ~60 cm from the camera
+    inner = ndimage.binary_erosion(mask)  # away from silhouette edges (thin wings seen edge-on can still
+    hit = depth[inner] > 0  # differ by a pixel between the segmentation and the shaded pass)
+    assert hit.mean() > 0.95
+    assert np.all((depth[inner][hit] > 45) & (depth[inner][hit] < 75))  # the butterflies are ~60 cm away
     r.close()
 
 
@@ -95,6 +97,26 @@ def test_visible_count_agrees_with_the_camera_view(tmp_path):
     place(world, [[-10, 0, 40], [10, 0, 40], [0, -120, 40], [300, 0, 40]])  # 2 in view, 1 behind, 1 far right
     r = render.SceneRenderer(world, W, H)
     assert count_blobs(butterfly_mask(r)) == 2
+    assert r.drawn()["butterflies"]["culled"] == 2  # the frustum culling kernel skipped the other two
+    r.close()
+
+
+def test_level_of_detail_by_distance(tmp_path):
+    """Near butterflies get the detailed mesh, distant ones the simpler levels, and all of them stay visible;
+    a fixed detail draws every butterfly at that level."""
+    world = World(small_scene(tmp_path))
+    # camera at (0, -60, 40) looking along +y: 10 cm, 60 cm and 290 cm away, and one behind the camera
+    place(world, [[-2, -50, 40], [12, 0, 40], [-60, 230, 40], [0, -100, 40]])
+    r = render.SceneRenderer(world, W, H)
+    mask = butterfly_mask(r)
+    assert r.drawn()["butterflies"] == {"high": 1, "low": 1, "far": 1, "culled": 1}
+    assert count_blobs(mask[:, W // 2 + 10:]) == 1 and mask[:, :W // 2 - 10].sum() > 0  # near/middle, far
+    r.close()
+    world = World(small_scene(tmp_path, render={"detail": "low"}))
+    place(world, [[-2, -50, 40], [12, 0, 40], [-60, 230, 40], [0, -100, 40]])
+    r = render.SceneRenderer(world, W, H)
+    r.draw()
+    assert r.drawn()["butterflies"] == {"high": 0, "low": 3, "far": 0, "culled": 1}
     r.close()
 
 

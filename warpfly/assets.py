@@ -45,6 +45,23 @@ def _double_sided(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -
     return trimesh.Trimesh(v, f, vertex_colors=(np.clip(c, 0, 1) * 255).astype(np.uint8), process=False)
 
 
+def _wing_pattern(pal: dict, u: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """RGB per point (u along the span, w along the chord, both in [0, 1]): base, radial veins, dark margin,
+    optional band and spots."""
+    col = np.tile(np.array(pal["base"], float), (u.size, 1))
+    vein = (np.abs(np.sin(np.arctan2(w, u + 0.05) * 9.0)) < 0.12) & (u > 0.15)
+    col[vein] = pal["vein"]
+    margin = (u > 0.9) | (w > 0.9)
+    col[margin] = pal["margin"]
+    if pal["band"] is not None:
+        band = (np.abs(u - 0.62) < 0.09) & (w < 0.92)
+        col[band] = pal["band"]
+    if pal["spots"] is not None:
+        spot = ((u - 0.8) ** 2 + (w - 0.75) ** 2 < 0.006) | ((u - 0.45) ** 2 + (w - 0.9) ** 2 < 0.004)
+        col[spot] = pal["spots"]
+    return col
+
+
 def wing_mesh(sp: Species, name: str, side: int, res: int = 13) -> trimesh.Trimesh:
     """One wing (forewing + hindwing as one surface) in its rest frame; side +1 left, -1 right.
 
@@ -64,19 +81,12 @@ def wing_mesh(sp: Species, name: str, side: int, res: int = 13) -> trimesh.Trime
     X += 0.25 * l * S**2 * (1 - C) * 0.3  # swept-forward tip
     Y = side * S * l
     verts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
-    # colours: base, radial veins, dark margin, optional band and spots
-    col = np.tile(np.array(pal["base"], float), (X.size, 1))
-    u, w = S.ravel(), C.ravel()
-    vein = (np.abs(np.sin(np.arctan2(w, u + 0.05) * 9.0)) < 0.12) & (u > 0.15)
-    col[vein] = pal["vein"]
-    margin = (u > 0.9) | (w > 0.9)
-    col[margin] = pal["margin"]
-    if pal["band"] is not None:
-        band = (np.abs(u - 0.62) < 0.09) & (w < 0.92)
-        col[band] = pal["band"]
-    if pal["spots"] is not None:
-        spot = ((u - 0.8) ** 2 + (w - 0.75) ** 2 < 0.006) | ((u - 0.45) ** 2 + (w - 0.9) ** 2 < 0.004)
-        col[spot] = pal["spots"]
+    if res > 2:
+        col = _wing_pattern(pal, S.ravel(), C.ravel())
+    else:  # one quad (far level): the pattern's mean colour
+        fine = np.linspace(0.0, 1.0, 25)
+        FS, FC = np.meshgrid(fine, fine, indexing="ij")
+        col = np.tile(_wing_pattern(pal, FS.ravel(), FC.ravel()).mean(axis=0), (X.size, 1))
     faces = []
     for i in range(res - 1):
         for j in range(res - 1):
@@ -85,7 +95,8 @@ def wing_mesh(sp: Species, name: str, side: int, res: int = 13) -> trimesh.Trime
     return _double_sided(verts, np.array(faces), col)
 
 
-WING_RES = {"high": 13, "low": 5}  # grid points along span and chord of a wing
+LEVELS = ("high", "low", "far")  # levels of detail, nearest first (warpfly.render picks one per butterfly)
+WING_RES = {"high": 13, "low": 5, "far": 2}  # grid points along span and chord of a wing (far: one quad)
 BODY_COUNT = {"high": [8, 6], "low": [4, 3]}
 
 
@@ -93,6 +104,12 @@ def body_mesh(sp: Species, name: str, detail: str = "high") -> trimesh.Trimesh:
     """Thorax and abdomen as a stretched capsule along the body x axis, with two antennae (high detail)."""
     pal = palette_for(name, sp)
     l = sp.wing_length_cm
+    if detail == "far":  # a stretched octahedron (8 triangles)
+        v = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+        v *= [0.55 * l, 0.09 * l, 0.09 * l]
+        v[:, 0] -= 0.2 * l
+        f = [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]]
+        return _colored(trimesh.Trimesh(v, f, process=False), pal["body"])
     body = trimesh.creation.capsule(height=0.9 * l, radius=0.09 * l, count=BODY_COUNT[detail])
     body.apply_transform(trimesh.transformations.rotation_matrix(math.pi / 2, [0, 1, 0]))
     body.apply_translation([-0.2 * l, 0, 0])
@@ -170,9 +187,22 @@ def flower_mesh(kind: str, color) -> trimesh.Trimesh:
     return trimesh.util.concatenate(parts)
 
 
-def stem_mesh() -> trimesh.Trimesh:
+def flower_far_mesh(kind: str, color) -> trimesh.Trimesh:
+    """A flower head seen from afar: a flat hexagon in the petal colour around the centre's colour, both sides
+    (12 triangles; the far level of :func:`flower_mesh`)."""
+    g = FLOWER_GEOMETRY[kind]
+    a = np.linspace(0, 2 * np.pi, 7)[:-1]
+    r = g.head_radius * (0.6 if kind == "tulip" else 1.0)
+    z = 0.5 * g.head_radius if kind == "tulip" else 0.0
+    v = np.vstack([[0, 0, z], np.column_stack([r * np.cos(a), r * np.sin(a), np.full(6, z)])])
+    f = np.array([[0, 1 + k, 1 + (k + 1) % 6] for k in range(6)])
+    c = np.vstack([CENTRE[kind], np.tile(color, (6, 1))])
+    return _double_sided(v, f, c)
+
+
+def stem_mesh(sections: int = 6) -> trimesh.Trimesh:
     """A stem of unit height (scaled along z per instance)."""
-    stem = trimesh.creation.cylinder(radius=0.35, height=1.0, sections=6)
+    stem = trimesh.creation.cylinder(radius=0.35, height=1.0, sections=sections)
     stem.apply_translation([0, 0, 0.5])
     return _colored(stem, STEM)
 

@@ -1,9 +1,10 @@
 """Offscreen rendering with pyrender: instanced meshes whose instance buffers are rewritten every frame.
 
-One instanced mesh per (species, part) and per (flower kind, colour); never one node per butterfly. Each frame
-the Warp kernel :func:`warpfly.kernels.poses.butterfly_poses` turns the swarm state into column-major 4x4
-matrices for every butterfly at once, and those are copied into the existing GL instance buffers
-(``glBufferSubData``), not by re-creating meshes.
+One instanced mesh per (species, part, level of detail) and per (flower kind, colour, level); never one node per
+butterfly. Each frame the Warp kernels of :mod:`warpfly.kernels.poses` cull against the view frustum, pick a
+level of detail by projected size and write column-major 4x4 matrices for every visible butterfly at once into
+the existing GL instance buffers (CUDA-OpenGL interop on CUDA, ``glBufferSubData`` on the CPU), never by
+re-creating meshes.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ import warp as wp  # noqa: E402
 from OpenGL import GL  # noqa: E402
 
 from . import assets  # noqa: E402
-from .kernels.poses import butterfly_poses  # noqa: E402
+from .kernels.poses import butterfly_instances, static_instances  # noqa: E402
 from .scene import Camera  # noqa: E402
 from .world import World  # noqa: E402
 
@@ -87,20 +88,53 @@ def camera_pose(cam: Camera, t: float, world: World) -> np.ndarray:
     return look_at(eye, p)
 
 
-@dataclass
-class _Group:
-    """The butterflies of one species: their indices and the three instanced meshes (body, left, right)."""
+# Level of detail: projected size [px] at which a butterfly's wing length moves to the high / low mesh (below
+# px_low: the far mesh, one quad per wing), and at which a flower's head diameter keeps its full mesh.
+BUTTERFLY_PX = {"auto": (40.0, 6.0), "high": (0.0, 0.0), "low": (math.inf, 0.0)}
+FLOWER_PX = 6.0
+LEVEL_NAMES = ("high", "low", "far")
 
-    count: int
-    meshes: list = field(default_factory=list)  # body, left wing, right wing (pyrender.Mesh)
-    members: object = None  # wp.array of butterfly indices
-    host: list = field(default_factory=list)  # host pose arrays (count, 16)
-    dev: list = field(default_factory=list)  # device pose arrays (the host ones on the CPU)
-    gl: list = field(default_factory=list)  # wp.RegisteredGLBuffer per mesh (CUDA-OpenGL interop)
+
+@dataclass
+class _Batch:
+    """One instanced mesh drawn with a varying number of instances (pyrender draws ``len(primitive.poses)``
+    of them: ``full[:count]``, a view of the capacity-sized array the GL buffer was made from)."""
+
+    mesh: object  # pyrender.Mesh
+    capacity: int
+    host: object = None  # wp.array (capacity, 16) on the CPU: staging for the host path
+    dev: object = None  # wp.array (capacity, 16) the kernel writes on the host path (the host one on the CPU)
+    gl: object = None  # wp.RegisteredGLBuffer (CUDA-OpenGL interop)
+    full: object = None  # the primitive's original (capacity, 4, 4) pose array
+    count: int = 0
+    node: object = None
+
+    @property
+    def buffer_id(self) -> int:
+        return int(self.mesh.primitives[0]._buffers[1])  # pyrender's instance buffer
+
+
+@dataclass
+class _Family:
+    """Instances that share one placement and choose a level per frame: the butterflies of one species
+    (levels high / low / far x parts body / left wing / right wing) or one static mesh (levels near / far)."""
+
+    levels: list  # per level: list of _Batch (parts), or None where the level is not drawn
+    count_at: int  # first entry of this family's counters
+    members: object = None  # butterflies: wp.array of indices
+    poses: object = None  # static: wp.array(mat44) of the fixed transforms
+    radius: float = 0.0  # bounding sphere [cm] (static: before the instance's scale)
+    size: float = 0.0  # projected size that picks the level [cm]
+    n: int = 0
 
 
 class SceneRenderer:
     """Draws a :class:`World` offscreen. ``draw()`` returns an (H, W, 3) uint8 frame.
+
+    Every frame the Warp kernels in :mod:`warpfly.kernels.poses` cull the butterflies and flowers against the
+    view frustum and sort the visible ones into levels of detail by projected size, writing their instance
+    transforms into the GL buffers of each level (CUDA: straight into GL memory; CPU: host arrays and
+    ``glBufferSubData``); each level's mesh is drawn with that many instances.
 
     Args:
         world: the world to draw.
@@ -113,27 +147,64 @@ class SceneRenderer:
         self.world = world
         self.use_interop = use_interop
         self.interop_error = ""
-        detail = world.loaded.scene.render.detail
-        self.detail = ("low" if world.n > 20000 else "high") if detail == "auto" else detail
+        self.detail = world.loaded.scene.render.detail
         self.width, self.height = width, height
         sc = world.loaded.scene
         self.camera = camera or sc.camera
         self.shadows = shadows
+        self.device = world.swarm.device
+        self.on_cuda = wp.get_device(self.device).is_cuda
         self.scene = pyrender.Scene(bg_color=list(sc.world.sky_color) + [1.0], ambient_light=[0.45, 0.45, 0.45])
+        self.families: list[_Family] = []
+        self.batches: list[_Batch] = []
+        self._n_counts = 0
+        self.flower_nodes = []
         self._build_static(world)
         self._build_butterflies(world)
+        self.counts = wp.zeros(max(self._n_counts, 1), dtype=int, device=self.device)
+        self.counts_host = wp.zeros(max(self._n_counts, 1), dtype=int, device="cpu", pinned=self.on_cuda)
+        self.planes = wp.zeros(6, dtype=wp.vec4, device=self.device)
         sx, sy, sz = sc.world.size_cm
         far = 4.0 * math.sqrt(sx * sx + sy * sy + sz * sz)
         self.cam = pyrender.PerspectiveCamera(yfov=math.radians(self.camera.fov_deg), znear=1.0, zfar=far,
                                               aspectRatio=width / height)
+        self.focal_px = 0.5 * height / math.tan(0.5 * math.radians(self.camera.fov_deg))
         self.cam_node = self.scene.add(self.cam, pose=camera_pose(self.camera, 0.0, world))
         sun = pyrender.DirectionalLight(color=[1.0, 0.97, 0.9], intensity=3.2)
         self.scene.add(sun, pose=look_at([300.0, -200.0, 800.0], [0.0, 0.0, 0.0]))
         self.renderer = pyrender.OffscreenRenderer(width, height)
         self.gl_renderer = ""
-        self._uploaded = False
+        self.interop = False  # becomes True once the GL buffers are registered with CUDA
+        self._gl_ready = False
+        self._static_view = None  # camera pose the static instances were last culled for
 
     # ------------------------------------------------------------------ building
+    def _batch(self, tm: trimesh.Trimesh, capacity: int) -> _Batch:
+        full = np.zeros((capacity, 4, 4), dtype=np.float32)
+        mesh = pyrender.Mesh.from_trimesh(tm, poses=full, smooth=False)
+        b = _Batch(mesh, capacity, full=mesh.primitives[0].poses)
+        b.host = wp.zeros((capacity, 16), dtype=float, device="cpu", pinned=self.on_cuda)
+        b.dev = wp.zeros((capacity, 16), dtype=float, device=self.device) if self.on_cuda else b.host
+        b.node = self.scene.add(mesh)
+        self.batches.append(b)
+        return b
+
+    def _family(self, levels, **kw) -> _Family:
+        fam = _Family(levels, self._n_counts, **kw)
+        self._n_counts += len(levels)
+        self.families.append(fam)
+        return fam
+
+    def _static(self, poses: np.ndarray, near: trimesh.Trimesh, far: trimesh.Trimesh | None, size: float) -> None:
+        """A flower part (fixed (n, 4, 4) transforms) with its near mesh and optional far mesh."""
+        n = len(poses)
+        radius = float(np.linalg.norm(near.vertices, axis=1).max())
+        nb = self._batch(near, n)
+        fb = self._batch(far, n) if far is not None else None
+        self.flower_nodes += [b.node for b in (nb, fb) if b is not None]
+        self._family([[nb], [fb] if fb else None], poses=wp.array(poses.astype(np.float32), dtype=wp.mat44,
+                     device=self.device), radius=radius, size=size, n=n)
+
     def _build_static(self, world: World) -> None:
         sc = world.loaded.scene
         sx, sy, _ = sc.world.size_cm
@@ -152,7 +223,6 @@ class SceneRenderer:
             m.visual.vertex_colors = (np.array(rgb + (1.0,)) * 255).astype(np.uint8)
             self.obstacle_nodes.append(self.scene.add(pyrender.Mesh.from_trimesh(m)))
         fl = world.loaded.flowers
-        self.flower_nodes = []
         n = len(fl["height"])
         if n == 0:
             return
@@ -161,127 +231,170 @@ class SceneRenderer:
         stems = np.tile(np.eye(4), (n, 1, 1))
         stems[:, 0, 3], stems[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
         stems[:, 2, 2] = fl["height"]
-        self.flower_nodes.append(self.scene.add(pyrender.Mesh.from_trimesh(assets.stem_mesh(), poses=stems)))
+        self._static(stems, assets.stem_mesh(), assets.stem_mesh(3), size=8.0)
         leaves = []
         for k, a in enumerate((spin, spin + math.pi)):
             rot = np.stack([trimesh.transformations.rotation_matrix(x, [0, 0, 1]) for x in a])
             rot[:, 0, 3], rot[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
             rot[:, 2, 3] = fl["height"] * (0.25 + 0.2 * k)
             leaves.append(rot)
-        self.flower_nodes.append(self.scene.add(pyrender.Mesh.from_trimesh(assets.leaf_mesh(), poses=np.concatenate(leaves))))
-        # heads: one instanced mesh per (kind, colour)
+        self._static(np.concatenate(leaves), assets.leaf_mesh(), None, size=8.0)  # leaves: near level only
+        # heads: one instanced mesh per (kind, colour) and level
         keys = np.column_stack([fl["kind"], np.round(fl["color"], 3)])
         uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
         for u, key in enumerate(uniq):
             sel = np.flatnonzero(inverse.ravel() == u)
             kind = assets.FLOWER_KINDS[int(key[0])]
-            head = assets.flower_mesh(kind, tuple(key[1:4]))
             poses = np.stack([trimesh.transformations.rotation_matrix(spin[i], [0, 0, 1]) for i in sel])
             poses[:, 0, 3], poses[:, 1, 3], poses[:, 2, 3] = fl["xy"][sel, 0], fl["xy"][sel, 1], fl["height"][sel]
-            self.flower_nodes.append(self.scene.add(pyrender.Mesh.from_trimesh(head, poses=poses)))
+            color = tuple(key[1:4])
+            self._static(poses, assets.flower_mesh(kind, color), assets.flower_far_mesh(kind, color),
+                         size=2.0 * assets.FLOWER_GEOMETRY[kind].head_radius)
 
     def _build_butterflies(self, world: World) -> None:
         sw = world.swarm
-        dev = sw.device
         sid = sw.species_id_np
         roots = np.array([[0.05 * sw.species[k].wing_length_cm, 0.06 * sw.species[k].wing_length_cm,
                            0.05 * sw.species[k].wing_length_cm] for k in sid], dtype=np.float32)
-        self.root = wp.array(roots, dtype=wp.vec3, device=dev)
-        self.on_cuda = wp.get_device(dev).is_cuda
+        self.root = wp.array(roots, dtype=wp.vec3, device=self.device)
         names = world.loaded.species_names
-        self.groups: list[_Group] = []
-        self.interop = False  # becomes True once the GL buffers are registered with CUDA
+        used = {"auto": (True, True, True), "high": (True, False, False), "low": (False, True, False)}[self.detail]
+        self.butterfly_batches = []
         for k, sp in enumerate(sw.species):
             members = np.flatnonzero(sid == k).astype(np.int32)
-            g = _Group(len(members))
-            self.groups.append(g)
-            if not g.count:
+            if not len(members):
                 continue
-            g.members = wp.array(members, dtype=int, device=dev)
-            # host staging (CPU: the kernel writes here; CUDA: used for the first frame and as the fallback)
-            g.host = [wp.zeros((g.count, 16), dtype=float, device="cpu") for _ in range(3)]
-            g.dev = g.host if not self.on_cuda else [wp.zeros((g.count, 16), dtype=float, device=dev) for _ in range(3)]
-            self._pose_group(g, g.dev)
-            self._to_host(g)
-            res = assets.WING_RES[self.detail]
-            parts = [assets.body_mesh(sp, names[k], self.detail), assets.wing_mesh(sp, names[k], +1, res),
-                     assets.wing_mesh(sp, names[k], -1, res)]
-            for part, host in zip(parts, g.host):
-                poses = host.numpy().reshape(g.count, 4, 4).transpose(0, 2, 1)
-                mesh = pyrender.Mesh.from_trimesh(part, poses=poses, smooth=False)
-                self.scene.add(mesh)
-                g.meshes.append(mesh)
+            levels = []
+            for lvl, on in zip(assets.LEVELS, used):
+                if not on:
+                    levels.append(None)
+                    continue
+                res = assets.WING_RES[lvl]
+                parts = [assets.body_mesh(sp, names[k], lvl), assets.wing_mesh(sp, names[k], +1, res),
+                         assets.wing_mesh(sp, names[k], -1, res)]
+                levels.append([self._batch(tm, len(members)) for tm in parts])
+                self.butterfly_batches += levels[-1]
+            self._family(levels, members=wp.array(members, dtype=int, device=self.device),
+                         radius=1.6 * sp.wing_length_cm, size=sp.wing_length_cm, n=len(members))
 
-    def _pose_group(self, g: _Group, outs) -> None:
-        s = self.world.swarm.state
-        wp.launch(butterfly_poses, g.count, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, g.members, self.root],
-                  outputs=list(outs), device=self.world.swarm.device)
+    # ------------------------------------------------------------------ per frame
+    def _ensure_gl(self) -> None:
+        """The first render creates pyrender's GL buffers (its image is discarded); then they can be
+        registered with CUDA and written every frame."""
+        if self._gl_ready:
+            return
+        self.renderer._platform.make_current()
+        self.renderer.render(self.scene, flags=pyrender.RenderFlags.NONE)
+        self._gl_ready = True
+        self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
+        if self.on_cuda and self.use_interop:
+            try:
+                for b in self.batches:
+                    b.gl = wp.RegisteredGLBuffer(b.buffer_id, self.device, flags=wp.RegisteredGLBuffer.WRITE_DISCARD)
+                self.interop = True
+            except Exception as err:  # noqa: BLE001 (no CUDA-GL interop with this driver/context: use the host path)
+                self.interop = False
+                self.interop_error = f"{type(err).__name__}: {err}"
 
-    def _to_host(self, g: _Group) -> None:
-        """The group's poses to its host arrays (nothing to do on the CPU, where they are the same memory)."""
-        if self.on_cuda:
-            for h, d in zip(g.host, g.dev):
-                wp.copy(h, d)
-            wp.synchronize_device(self.world.swarm.device)
-
-    def _register_interop(self) -> None:
-        """Registers every instance buffer with CUDA, so the pose kernel writes into GL memory directly."""
-        try:
-            for g in self.groups:
-                if g.count:
-                    g.gl = [wp.RegisteredGLBuffer(int(m.primitives[0]._buffers[1]), self.world.swarm.device,
-                                                  flags=wp.RegisteredGLBuffer.WRITE_DISCARD) for m in g.meshes]
-            self.interop = True
-        except Exception as err:  # noqa: BLE001 (no CUDA-GL interop with this driver/context: use the host path)
-            self.interop = False
-            self.interop_error = f"{type(err).__name__}: {err}"
+    def _view(self, pose: np.ndarray) -> None:
+        """The view frustum's six planes (inward normals, world frame) and the eye, from the camera pose."""
+        m = self.cam.get_projection_matrix(self.width, self.height) @ np.linalg.inv(pose)
+        planes = np.array([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3] + m[2], m[3] - m[2]])
+        planes /= np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
+        self.planes.assign(planes.astype(np.float32))
+        self.eye = wp.vec3(*pose[:3, 3].astype(np.float32))
 
     def upload_poses(self) -> None:
-        """Butterfly instance transforms into the existing GL buffers (no mesh is re-created): on CUDA written
-        by the kernel into the mapped GL buffers; on the CPU computed into host arrays and copied."""
-        if not self._uploaded:
-            return  # the meshes were created with the current poses; their GL buffers appear at the first render
-        for g in self.groups:
-            if not g.count:
-                continue
-            if self.interop:
-                arrays = [b.map(dtype=float, shape=(g.count, 16)) for b in g.gl]
-                self._pose_group(g, arrays)
-                for b in g.gl:
-                    b.unmap()
-                continue
-            self._pose_group(g, g.dev)
-            self._to_host(g)
-            for mesh, host in zip(g.meshes, g.host):
-                GL.glBindBuffer(GL.GL_ARRAY_BUFFER, mesh.primitives[0]._buffers[1])  # pyrender's instance buffer
-                GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, g.count * 64, host.numpy())
-        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+        """Camera, culling, levels of detail and instance transforms for the current state, into the existing
+        GL buffers (no mesh is re-created): on CUDA written by the kernels into the mapped GL buffers; on the CPU
+        computed into host arrays and copied. Static instances are re-culled only when the camera moved."""
+        self._ensure_gl()
+        self.renderer._platform.make_current()
+        pose = camera_pose(self.camera, self.world.time, self.world)
+        self.scene.set_pose(self.cam_node, pose)
+        static = self._static_view is None or not np.array_equal(pose, self._static_view)
+        self._view(pose)
+        s = self.world.swarm.state
+        px_high, px_low = BUTTERFLY_PX[self.detail]
+        todo = [f for f in self.families if f.members is not None or static]
+        if static:
+            self.counts.zero_()
+        else:  # keep the static families' counts from the last culling
+            for f in todo:
+                self.counts[f.count_at:f.count_at + len(f.levels)].zero_()
+        batches = [b for f in todo for lv in f.levels if lv for b in lv]
+        outs = {id(b): (b.gl.map(dtype=float, shape=(b.capacity, 16)) if self.interop else b.dev) for b in batches}
+        for f in todo:
+            if f.members is not None:
+                arrays = [outs[id(b)] if lv else self._dummy() for lv in f.levels for b in (lv or [None] * 3)]
+                wp.launch(butterfly_instances, f.n, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, f.members,
+                          self.root, f.size, f.radius, self.planes, self.eye, self.focal_px, px_high, px_low,
+                          self.counts, f.count_at], outputs=arrays, device=self.device)
+            else:
+                near = outs[id(f.levels[0][0])]
+                far = outs[id(f.levels[1][0])] if f.levels[1] else self._dummy()
+                wp.launch(static_instances, f.n, inputs=[f.poses, f.radius, f.size, self.planes, self.eye,
+                          self.focal_px, math.inf, FLOWER_PX, self.counts, f.count_at], outputs=[near, far,
+                          int(f.levels[1] is not None)], device=self.device)
+        if self.interop:
+            for b in batches:
+                b.gl.unmap()
+        wp.copy(self.counts_host, self.counts)
+        wp.synchronize_device(self.device)
+        counts = self.counts_host.numpy()
+        for f in self.families:
+            for k, lv in enumerate(f.levels):
+                for b in lv or ():
+                    b.count = int(counts[f.count_at + k])
+                    b.mesh.primitives[0]._poses = b.full[:b.count]  # draw this many instances
+        if not self.interop:
+            for b in batches:
+                if b.count:
+                    if self.on_cuda:
+                        wp.copy(b.host, b.dev, count=b.count * 16)
+                    GL.glBindBuffer(GL.GL_ARRAY_BUFFER, b.buffer_id)
+                    GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, b.count * 64, b.host.numpy()[:b.count])
+            GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+        if static:
+            self._static_view = pose
+
+    def _dummy(self):
+        if getattr(self, "_one_row", None) is None:
+            self._one_row = wp.zeros((1, 16), dtype=float, device=self.device)
+        return self._one_row
+
+    def drawn(self) -> dict:
+        """Instances drawn in the last frame: butterflies per level, flower parts near / far."""
+        out = {"butterflies": dict.fromkeys(LEVEL_NAMES, 0), "flower_parts": {"near": 0, "far": 0}}
+        for f in self.families:
+            for k, lv in enumerate(f.levels):
+                if not lv:
+                    continue
+                if f.members is not None:
+                    out["butterflies"][LEVEL_NAMES[k]] += lv[0].count
+                else:
+                    out["flower_parts"][("near", "far")[k]] += lv[0].count
+        out["butterflies"]["culled"] = self.world.n - sum(out["butterflies"].values())
+        return out
 
     def draw(self, flags: int | None = None, seg_node_map=None, *, upload: bool = True, color_only: bool = False):
         """Renders the current state: (colour (H, W, 3) uint8, depth (H, W) [cm] or None with ``color_only``);
         ``upload=False`` when :meth:`upload_poses` already ran for this frame."""
-        self.renderer._platform.make_current()
-        if upload:
+        if upload or not self._gl_ready:
             self.upload_poses()
+        self.renderer._platform.make_current()
         inner = self.renderer._renderer
         if color_only and inner is not None:
             inner._read_main_framebuffer = _read_color_only.__get__(inner)
         elif inner is not None and "_read_main_framebuffer" in vars(inner):
             del inner._read_main_framebuffer
-        self.scene.set_pose(self.cam_node, camera_pose(self.camera, self.world.time, self.world))
         f = pyrender.RenderFlags.NONE if flags is None else flags
         if self.shadows:
             f |= pyrender.RenderFlags.SHADOWS_DIRECTIONAL
-        out = self.renderer.render(self.scene, flags=f, seg_node_map=seg_node_map)
-        if not self._uploaded:
-            self._uploaded = True
-            self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
-            if self.on_cuda and self.use_interop:
-                self._register_interop()
-        return out
+        return self.renderer.render(self.scene, flags=f, seg_node_map=seg_node_map)
 
     def butterfly_nodes(self):
-        return [self.scene.get_nodes(obj=m).pop() for g in self.groups for m in g.meshes]
+        return [b.node for b in self.butterfly_batches]
 
     @property
     def readback_s(self) -> float:
@@ -334,7 +447,6 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
     n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
     world = World(loaded, device=device, fps=r.fps)
     renderer = SceneRenderer(world, r.width, r.height, camera=camera, shadows=r.shadows)
-    renderer.draw(upload=False, color_only=True)  # first draw: GL buffers, interop registration
     sink = FrameSink(out, r.width, r.height, r.fps)
     times = RenderTimes()
     bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
@@ -377,6 +489,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             "pose_upload": "cuda-gl-interop" if renderer.interop else "host-copy",
             "pose_upload_note": renderer.interop_error,
             "detail": renderer.detail,
+            "drawn_last_frame": renderer.drawn(),
             "simulated_seconds": world.time,
             "substeps_per_frame": world.substeps_per_frame,
             "versions": {p: version(p) for p in ("warpfly", "warp-lang", "pyrender-maintained", "trimesh", "PyOpenGL",

@@ -140,7 +140,7 @@ class Render(_Strict):
     fps: float = Field(30.0, gt=0, le=240)
     seconds: float = Field(10.0, gt=0, le=36000)
     shadows: bool = False
-    detail: Literal["auto", "high", "low"] = "auto"  # butterfly meshes; auto: low above 20000 butterflies
+    detail: Literal["auto", "high", "low"] = "auto"  # butterfly meshes; auto: level of detail by size on screen
 
 
 class Scene(_Strict):
