@@ -185,10 +185,17 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
             frame()
             for k in parts:
                 parts[k] = 0.0
-            t = _timed(frame, frames, device)
+            n_e2e = max(frames, 8)  # encoding overlaps the next frames (FrameSink's thread): time through the drain
+            wp.synchronize_device(device)
+            t0 = time.perf_counter()
+            for _ in range(n_e2e):
+                frame()
+            t4 = time.perf_counter()
             sink.commit()
+            parts["encode"] += time.perf_counter() - t4
+            t = (time.perf_counter() - t0) / n_e2e
         out[f"end_to_end_fps_{h}p"] = 1.0 / t
-        out[f"ms_{h}p"] = {k: 1000.0 * v / frames for k, v in parts.items()}
+        out[f"ms_{h}p"] = {k: 1000.0 * v / n_e2e for k, v in parts.items()}
         out["gl_renderer"] = r.gl_renderer
         r.close()
     return out

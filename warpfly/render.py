@@ -13,7 +13,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -415,7 +415,7 @@ class RenderTimes:
     poses: float = 0.0
     draw: float = 0.0  # drawing, up to the finished frame
     readback: float = 0.0  # colour buffer to the host
-    encode: float = 0.0
+    encode: float = 0.0  # waiting for the encoder (it runs on its own thread, overlapping the next frames)
     frames: int = 0
 
     def per_frame_ms(self) -> dict[str, float]:
@@ -472,6 +472,9 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             times.frames += 1
             bar.update(1)
         bar.close()
+        t0 = time.perf_counter()
+        sink.commit()  # the encoder's last frames
+        times.encode += time.perf_counter() - t0
         meta = {
             "scene": sc.model_dump(),
             "scene_file": loaded.where,
@@ -497,7 +500,6 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             "python": platform.python_version(),
             "ms_per_frame": times.per_frame_ms(),
         }
-        sink.commit()
         side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
         with atomic_output(side) as tmp:
             tmp.write_text(json.dumps(meta, indent=2))

@@ -5,8 +5,10 @@ interrupted or failed render never leaves a broken file under the requested name
 from __future__ import annotations
 
 import os
+import queue
 import shutil
 import tempfile
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -42,9 +44,14 @@ def check_output(path: Path) -> str:
 
 
 class FrameSink:
-    """Writes frames (H, W, 3) uint8; ``commit()`` moves the result into place, ``abort()`` removes it."""
+    """Writes frames (H, W, 3) uint8; ``commit()`` moves the result into place, ``abort()`` removes it.
 
-    def __init__(self, path: Path, width: int, height: int, fps: float):
+    Encoding runs on a thread of its own (a queue of ``depth`` frames), so the next frame is simulated and drawn
+    while this one is encoded; ``write`` blocks only when the encoder falls ``depth`` frames behind. An encoder
+    error is raised by the next ``write`` or by ``commit``.
+    """
+
+    def __init__(self, path: Path, width: int, height: int, fps: float, depth: int = 3):
         self.path = Path(path)
         self.kind = check_output(self.path)
         self.width, self.height, self.fps = width, height, fps
@@ -66,18 +73,47 @@ class FrameSink:
         else:
             self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name or 'frames'}.", suffix=".partial", dir=parent))
             self._writer = None
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._encode, name="warpfly-encoder", daemon=True)
+        self._thread.start()
+
+    def _encode(self) -> None:
+        k = 0
+        while True:
+            frame = self._queue.get()
+            if frame is None:
+                return
+            if self._error is not None:
+                continue  # drain after a failure; write/commit report it
+            try:
+                if self.kind == "mp4":
+                    self._writer.send(frame)
+                else:
+                    from PIL import Image
+
+                    Image.fromarray(frame).save(self.tmp / f"frame_{k:06d}.png", compress_level=1)
+                k += 1
+            except BaseException as err:  # noqa: BLE001 (handed to the caller's thread)
+                self._error = err
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            raise RuntimeError(f"encoding {self.path} failed: {self._error}") from self._error
 
     def write(self, frame: np.ndarray) -> None:
-        frame = np.ascontiguousarray(frame[:, :, :3], dtype=np.uint8)
-        if self.kind == "mp4":
-            self._writer.send(frame)
-        else:
-            from PIL import Image
-
-            Image.fromarray(frame).save(self.tmp / f"frame_{self.frames:06d}.png", compress_level=1)
+        self._raise()
+        self._queue.put(np.ascontiguousarray(frame[:, :, :3], dtype=np.uint8))
         self.frames += 1
 
+    def _finish(self) -> None:
+        if self._thread.is_alive():
+            self._queue.put(None)
+            self._thread.join()
+
     def commit(self) -> Path:
+        self._finish()
+        self._raise()
         if self.kind == "mp4":
             self._writer.close()
             self._writer = None
@@ -89,6 +125,8 @@ class FrameSink:
         return self.path
 
     def abort(self) -> None:
+        self._error = self._error or RuntimeError("aborted")  # the thread drops what is still queued
+        self._finish()
         if self._writer is not None:
             try:
                 self._writer.close()
