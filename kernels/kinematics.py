@@ -40,6 +40,7 @@ lowest at ``tau = pitch_lag``, highest half a period later.  All shape parameter
 
 import warp as wp
 
+
 wp.set_module_options({"enable_backward": False})
 
 PI = wp.constant(3.14159265358979)
@@ -48,7 +49,10 @@ PI = wp.constant(3.14159265358979)
 @wp.func
 def wrap_phase(tau: float):
     """Wraps a beat phase into [0, 1)."""
-    t = tau - wp.floor(tau)
+    f = float(int(tau))  # floor by a cast (no libm call on the CPU)
+    if f > tau:
+        f -= 1.0
+    t = tau - f
     if t >= 1.0:
         t = 0.0
     return t
@@ -80,9 +84,10 @@ def feathering(tau: float, d: float, lead: float, sharpness: float, up: float, d
     t = wrap_phase(tau + lead)
     mid = 0.5 * (up + down)
     half = 0.5 * (up - down)
-    if t < d:
-        return mid - half * wp.pow(wp.max(wp.sin(PI * t / d), 0.0), sharpness)
-    return mid + half * wp.pow(wp.max(wp.sin(PI * (t - d) / (1.0 - d)), 0.0), sharpness)
+    first_half = t < d  # one sine and one power for both half strokes (no divergent branches on the GPU)
+    x = wp.where(first_half, t / d, (t - d) / (1.0 - d))
+    sgn = wp.where(first_half, -1.0, 1.0)
+    return mid + sgn * half * wp.pow(wp.max(wp.sin(PI * x), 0.0), sharpness)
 
 
 @wp.func
