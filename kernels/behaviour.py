@@ -92,7 +92,7 @@ def behave(
     state: SwarmState,
     ctl: SwarmControl,
 ):
-    i = wp.tid()
+    i = wp.hash_grid_point_id(grid, wp.tid())  # in grid-cell order: neighbours share cache lines
     if state.status[i] != 0:
         return
     rng = wp.rand_init(prm.seed, frame[0] * 7919 + i * 104729)
