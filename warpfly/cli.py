@@ -101,7 +101,7 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
 
     from .scene import load_scene
     from .swarm import resolve_device
-    from .trajectory import Recorder, save_npz
+    from .trajectory import record_frames, save_npz
     from .world import World
 
     device = resolve_device(device)
@@ -109,27 +109,21 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
     loaded = load_scene(scene, over)
     seed = loaded.scene.population.seed
     world = World(loaded, device=device, fps=fps)
-    rec = Recorder()
-    beh = {"behaviour": [], "flower": []}
     frames = max(1, round(seconds * fps))
+
+    def behaviour():
+        b = world.behaviour.snapshot()
+        return {"behaviour": b["behaviour"], "flower": b["flower"]}
+
     bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
-    for _ in range(frames):
-        world.step_frame()
-        rec.record(world.swarm)
-        if world.behaviour is not None:
-            b = world.behaviour.snapshot()
-            beh["behaviour"].append(b["behaviour"])
-            beh["flower"].append(b["flower"])
-        bar.update(1)
+    rec = record_frames(world.swarm, world.step_frame, frames, progress=bar.update,
+                        extra=behaviour if world.behaviour is not None else None)
     bar.close()
-    for k, v in beh.items():
-        if v:
-            rec.frames[k] = v
     meta = {"scene": loaded.where, "species": loaded.species_names, "species_id": world.swarm.species_id_np.tolist(),
             "seed": seed, "dt": world.swarm.dt, "fps": fps, "device": world.device}
     save_npz(out_path, rec, meta)
     if not quiet:
-        click.echo(f"wrote {out_path}: {world.n} butterflies, {frames} frames, {world.time:.3f} s simulated")
+        click.echo(f"wrote {out_path}: {world.n} butterflies, {len(rec.time)} frames, {world.time:.3f} s simulated")
 
 
 @main.command()

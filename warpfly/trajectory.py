@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -21,10 +22,13 @@ class Recorder:
         self.frames: dict[str, list[np.ndarray]] = {f: [] for f in self.fields}
         self.time: list[float] = []
 
-    def record(self, swarm: Swarm) -> None:
+    def record(self, swarm: Swarm, extra: dict[str, np.ndarray] | None = None) -> None:
+        """One frame: the swarm's fields, plus any ``extra`` per-butterfly arrays (e.g. behaviour states)."""
         snap = swarm.snapshot()
         for f in self.fields:
             self.frames[f].append(snap[f])
+        for k, v in (extra or {}).items():
+            self.frames.setdefault(k, []).append(v)
         self.time.append(swarm.time)
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -33,20 +37,27 @@ class Recorder:
         return out
 
 
+def record_frames(swarm: Swarm, step: Callable[[], None], frames: int, recorder: Recorder | None = None,
+                  progress=None, extra: Callable[[], dict] | None = None) -> Recorder:
+    """Records the initial state, then ``frames`` times: ``step()`` (one frame of simulation) and a snapshot
+    (with ``extra()``'s arrays, if given)."""
+    recorder = recorder or Recorder()
+    recorder.record(swarm, extra() if extra else None)
+    for _ in range(frames):
+        step()
+        recorder.record(swarm, extra() if extra else None)
+        if progress is not None:
+            progress(1)
+    return recorder
+
+
 def simulate(swarm: Swarm, seconds: float, fps: float, recorder: Recorder | None = None, progress=None) -> Recorder:
     """Advances ``swarm`` for ``seconds`` at 12 kHz, recording every 1/fps (substeps per frame an integer)."""
     from .swarm import SUBSTEPS_PER_SECOND
 
-    recorder = recorder or Recorder()
     per_frame = max(1, round(SUBSTEPS_PER_SECOND / fps))
     frames = max(1, round(seconds * SUBSTEPS_PER_SECOND / per_frame))
-    recorder.record(swarm)
-    for _ in range(frames):
-        swarm.advance(per_frame)
-        recorder.record(swarm)
-        if progress is not None:
-            progress(1)
-    return recorder
+    return record_frames(swarm, lambda: swarm.advance(per_frame), frames, recorder, progress)
 
 
 def save_npz(path: Path, recorder: Recorder, meta: dict) -> None:
