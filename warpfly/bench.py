@@ -80,6 +80,9 @@ def bench_scene(n: int, seed: int = 0):
         "flowers": {"count": int(min(max(n, 300), 1_000_000)), "area_cm": [0.875 * side, 0.875 * side]},
         "behaviour": {"obstacles": []},
         "render": {"fps": FPS},
+        # an overview: the whole field in view (every butterfly is drawn, most of them small and far)
+        "camera": {"mode": "orbit", "look_at_cm": [0.0, 0.0, 0.0], "orbit_radius_cm": 0.6 * side,
+                   "orbit_height_cm": 0.3 * side, "orbit_period_s": 40.0},
     }
     return load_scene(None, over)
 
@@ -197,6 +200,7 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
         out[f"end_to_end_fps_{h}p"] = 1.0 / t
         out[f"ms_{h}p"] = {k: 1000.0 * v / n_e2e for k, v in parts.items()}
         out["gl_renderer"] = r.gl_renderer
+        out[f"drawn_{h}p"] = r.drawn()
         r.close()
     return out
 
@@ -249,11 +253,13 @@ def format_results(res: dict) -> str:
             lines.append(f"{r['n']:>9} | {r['grid_ms']:8.2f} {r['behaviour_ms']:12.2f} {r['total_ms']:9.2f} {r['ns_per_butterfly']:12.1f}")
     if res["rendering"]:
         head = (f"{'N':>9} | {'draw 720p':>9} {'e2e 720p':>9} {'draw 1080p':>10} {'e2e 1080p':>10} | "
-                "720p ms: sim / poses / draw / read-back / encode")
+                "1080p ms: sim / poses / draw / read-back / encode wait | drawn: high / low / far / culled")
         lines += ["rendering, frames/s (" + res["rendering"][0].get("gl_renderer", "") + "):", head, "-" * len(head)]
         for r in res["rendering"]:
-            m = r.get("ms_720p", {})
+            m = r.get("ms_1080p", {})
             split = " / ".join(f"{m.get(k, 0):.1f}" for k in ("simulation", "poses", "draw", "readback", "encode"))
+            d = r.get("drawn_1080p", {}).get("butterflies", {})
+            drawn = " / ".join(str(d.get(k, "-")) for k in ("high", "low", "far", "culled"))
             lines.append(f"{r['n']:>9} | {r['draw_fps_720p']:9.1f} {r['end_to_end_fps_720p']:9.1f} {r['draw_fps_1080p']:10.1f} "
-                         f"{r['end_to_end_fps_1080p']:10.1f} | {split}")
+                         f"{r['end_to_end_fps_1080p']:10.1f} | {split} | {drawn}")
     return "\n".join(lines)
