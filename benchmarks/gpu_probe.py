@@ -93,7 +93,7 @@ def render(n=100_000):
     r = SceneRenderer(world, 1920, 1080)
     r.draw(color_only=True)
     r.draw(color_only=True)
-    print("interop:", r.interop, r.interop_error, "| detail:", r.detail, "| GL:", r.gl_renderer)
+    print("interop:", r.interop, r.interop_error, "| detail:", r.detail, "| GL:", r.gl_renderer, "| drawn:", r.drawn())
     bnodes = r.butterfly_nodes()
     fnodes = r.flower_nodes
     groups = {"all": (True, True), "butterflies only": (True, False), "flowers only": (False, True), "ground only": (False, False)}
