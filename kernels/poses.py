@@ -73,6 +73,16 @@ def view_level(c: wp.vec3, radius: float, planes: wp.array(dtype=wp.vec4), eye: 
 
 
 @wp.func
+def write_vertex(out: wp.array2d(dtype=float), r: int, m: wp.mat44, p: wp.vec3, n: wp.vec3):
+    """Position and normal of a template vertex under m into row r of a merged mesh's vertex buffer."""
+    q = wp.transform_point(m, p)
+    u = wp.normalize(wp.transform_vector(m, n))
+    for k in range(3):
+        out[r, k] = q[k]
+        out[r, 3 + k] = u[k]
+
+
+@wp.func
 def butterfly_matrices(p: wp.vec3, yaw: float, pitch: float, phi: float, beta: float, rt: wp.vec3):
     body = translate(p) * rot_z(yaw) * rot_y(-pitch)
     left = body * translate(wp.vec3(rt[0], rt[1], rt[2])) * rot_x(phi) * rot_y(-beta)
@@ -99,13 +109,20 @@ def butterfly_instances(
     px_low: float,
     counts: wp.array(dtype=int),  # instances per level (3 entries from ``count_at``), zeroed before
     count_at: int,
-    # Data out: body / left wing / right wing instance buffers of the high, low and far meshes
+    # The far level's template (body and both wings as triangle-soup vertices; part 0 body, 1 left, 2 right)
+    t_pos: wp.array(dtype=wp.vec3),
+    t_nrm: wp.array(dtype=wp.vec3),
+    t_part: wp.array(dtype=int),
+    # Data out: body / left wing / right wing instance buffers of the high and low meshes; the far mesh's
+    # vertex buffer (10 floats per vertex: position, normal, colour; the colours are left as they are)
     b0: wp.array2d(dtype=float), l0: wp.array2d(dtype=float), r0: wp.array2d(dtype=float),
     b1: wp.array2d(dtype=float), l1: wp.array2d(dtype=float), r1: wp.array2d(dtype=float),
-    b2: wp.array2d(dtype=float), l2: wp.array2d(dtype=float), r2: wp.array2d(dtype=float),
+    far_out: wp.array2d(dtype=float),
 ):
     """Frustum culling and level of detail for one species group: every visible butterfly's three matrices go
-    to the next free row of its level's buffers (``counts`` says how many rows each level's draw uses)."""
+    to the next free row of its level's instance buffers; far butterflies are written as vertices into one
+    merged (non-instanced) mesh, since thousands of instances of a 16-triangle mesh cost far more per instance
+    than per triangle. ``counts`` says how many instances each level's draw uses."""
     i = members[wp.tid()]
     p = pos[i]
     level = view_level(p, radius, planes, eye, wing_length, focal_px, px_high, px_low)
@@ -122,9 +139,14 @@ def butterfly_instances(
         write_cm(l1, slot, left)
         write_cm(r1, slot, right)
     else:
-        write_cm(b2, slot, body)
-        write_cm(l2, slot, left)
-        write_cm(r2, slot, right)
+        nv = t_pos.shape[0]
+        for j in range(nv):
+            m = body
+            if t_part[j] == 1:
+                m = left
+            elif t_part[j] == 2:
+                m = right
+            write_vertex(far_out, slot * nv + j, m, t_pos[j], t_nrm[j])
 
 
 @wp.kernel
@@ -139,8 +161,10 @@ def static_instances(
     px_low: float,
     counts: wp.array(dtype=int),
     count_at: int,
-    near_out: wp.array2d(dtype=float),  # levels 0 and 1
-    far_out: wp.array2d(dtype=float),  # level 2 (an array of one row: this mesh has no far version)
+    near_out: wp.array2d(dtype=float),  # levels 0 and 1: instance buffer
+    t_pos: wp.array(dtype=wp.vec3),  # level 2: the far mesh's template vertices (triangle soup) ...
+    t_nrm: wp.array(dtype=wp.vec3),
+    far_out: wp.array2d(dtype=float),  # ... written into its merged vertex buffer
     has_far: int,
 ):
     """Culling and two levels (near: 0-1, far: 2) for static instances; a mesh without a far version is not
@@ -155,4 +179,7 @@ def static_instances(
     if level < 2:
         write_cm(near_out, wp.atomic_add(counts, count_at, 1), m)
     elif has_far != 0:
-        write_cm(far_out, wp.atomic_add(counts, count_at + 1, 1), m)
+        slot = wp.atomic_add(counts, count_at + 1, 1)
+        nv = t_pos.shape[0]
+        for j in range(nv):
+            write_vertex(far_out, slot * nv + j, m, t_pos[j], t_nrm[j])

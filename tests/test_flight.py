@@ -73,7 +73,7 @@ def test_free_fall_with_wings_held_is_exact_euler(device):
     """With zero aerodynamic coefficients and wings held, the kernel is exactly explicit Euler (8)(9) in gravity."""
     zero = {"alpha_deg": [0, 90], "cl": [0, 0], "cd": [0, 0]}
     n = 4
-    swarm = Swarm(SPECIES, np.arange(n), np.zeros((n, 3)), coefficients=zero, device=device)
+    swarm = Swarm(SPECIES, np.arange(n), np.zeros((n, 3)), coefficients=zero, device=device, fast_math=False)
     swarm.set_manual(hold=1, hold_angle_deg=0.0)
     steps = 1200
     swarm.advance(steps)

@@ -99,7 +99,7 @@ def _timed(fn, repeats: int, device: str) -> float:
 def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20) -> dict:
     """Butterfly-substeps per second of each variant at population n (same run, same swarm)."""
     out: dict = {"n": n}
-    world = World(bench_scene(n), device=device, fps=FPS)
+    world = World(bench_scene(n), device=device, fps=FPS, fast_math=False)  # precise: the fast-math variant is below
     world.step_frame()  # compile, warm up
     t = _timed(world.step_frame, frames, device)
     out["fused"] = n * SUBSTEPS / t
@@ -135,7 +135,7 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
     sid = rng.integers(0, 4, n)
     species = world.loaded.species
     manual = Swarm(species, sid % len(species), rng.uniform(-100, 100, (n, 3)), yaw_deg=rng.uniform(-180, 180, n),
-                   phase=rng.uniform(0, 1, n), device=device)
+                   phase=rng.uniform(0, 1, n), device=device, fast_math=False)  # vs NumPy: precise
     manual.advance(SUBSTEPS)
     t = _timed(lambda: manual.advance(SUBSTEPS), frames, device)
     out["flight_fused"] = n * SUBSTEPS / t

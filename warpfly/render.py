@@ -97,21 +97,44 @@ LEVEL_NAMES = ("high", "low", "far")
 
 @dataclass
 class _Batch:
-    """One instanced mesh drawn with a varying number of instances (pyrender draws ``len(primitive.poses)``
-    of them: ``full[:count]``, a view of the capacity-sized array the GL buffer was made from)."""
+    """One mesh drawn with a varying number of instances. Instanced (near levels): pyrender draws
+    ``len(primitive.poses)`` instances, so ``full[:count]`` (a view of the capacity-sized array the GL buffer was
+    made from) sets the count. Merged (far level): one non-instanced mesh of ``capacity`` copies of a template
+    of ``nv`` vertices whose positions and normals the kernel writes; ``positions[:count * nv]`` sets the count."""
 
     mesh: object  # pyrender.Mesh
     capacity: int
-    host: object = None  # wp.array (capacity, 16) on the CPU: staging for the host path
-    dev: object = None  # wp.array (capacity, 16) the kernel writes on the host path (the host one on the CPU)
+    nv: int = 0  # merged: template vertices per instance (0: instanced)
+    host: object = None  # wp.array (rows, width) on the CPU: staging for the host path
+    dev: object = None  # wp.array the kernel writes on the host path (the host one on the CPU)
     gl: object = None  # wp.RegisteredGLBuffer (CUDA-OpenGL interop)
-    full: object = None  # the primitive's original (capacity, 4, 4) pose array
+    full: object = None  # the primitive's capacity-sized pose (instanced) or position (merged) array
     count: int = 0
     node: object = None
+    template: tuple = ()  # merged: (t_pos, t_nrm, t_part) device arrays
+
+    @property
+    def merged(self) -> bool:
+        return self.nv > 0
 
     @property
     def buffer_id(self) -> int:
-        return int(self.mesh.primitives[0]._buffers[1])  # pyrender's instance buffer
+        return int(self.mesh.primitives[0]._buffers[0 if self.merged else 1])  # vertex / instance buffer
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return (self.capacity * self.nv, 10) if self.merged else (self.capacity, 16)
+
+    def rows(self, count: int) -> int:
+        return count * self.nv if self.merged else count
+
+    def set_count(self, count: int) -> None:
+        self.count = count
+        prim = self.mesh.primitives[0]
+        if self.merged:
+            prim._positions = self.full[:count * self.nv]  # glDrawArrays(len(positions))
+        else:
+            prim._poses = self.full[:count]  # glDrawElementsInstanced(..., len(poses))
 
 
 @dataclass
@@ -183,9 +206,35 @@ class SceneRenderer:
         full = np.zeros((capacity, 4, 4), dtype=np.float32)
         mesh = pyrender.Mesh.from_trimesh(tm, poses=full, smooth=False)
         b = _Batch(mesh, capacity, full=mesh.primitives[0].poses)
-        b.host = wp.zeros((capacity, 16), dtype=float, device="cpu", pinned=self.on_cuda)
-        b.dev = wp.zeros((capacity, 16), dtype=float, device=self.device) if self.on_cuda else b.host
-        b.node = self.scene.add(mesh)
+        b.host = wp.zeros(b.shape, dtype=float, device="cpu", pinned=self.on_cuda)
+        return self._add_batch(b)
+
+    def _merged(self, tm: trimesh.Trimesh, capacity: int, part=None) -> _Batch:
+        """``capacity`` copies of ``tm`` as one non-instanced mesh (triangle soup, as pyrender lays out an unsmoothed
+        mesh: position, normal, colour per vertex); ``part`` per face picks the matrix (butterflies: 0 body, 1 left
+        wing, 2 right wing)."""
+        t_pos = tm.vertices[tm.faces].reshape(-1, 3).astype(np.float32)
+        t_nrm = np.repeat(tm.face_normals, 3, axis=0).astype(np.float32)
+        t_col = (np.asarray(tm.visual.vertex_colors)[tm.faces].reshape(-1, 4) / 255.0).astype(np.float32)
+        t_part = np.repeat(np.zeros(len(tm.faces), np.int32) if part is None else np.asarray(part, np.int32), 3)
+        nv = len(t_pos)
+        material = pyrender.Mesh.from_trimesh(tm, smooth=False).primitives[0].material  # as the other levels
+        positions = np.zeros((capacity * nv, 3), np.float32)  # nothing drawn until the kernel writes them
+        prim = pyrender.Primitive(positions=positions, normals=np.tile(t_nrm, (capacity, 1)),
+                                  color_0=np.tile(t_col, (capacity, 1)), material=material)
+        mesh = pyrender.Mesh([prim])
+        b = _Batch(mesh, capacity, nv=nv, full=prim.positions)
+        host = np.zeros(b.shape, np.float32)
+        host[:, 3:6] = prim.normals
+        host[:, 6:10] = prim.color_0
+        b.host = wp.array(host, dtype=float, device="cpu", pinned=self.on_cuda)
+        b.template = tuple(wp.array(x, dtype=t, device=self.device) for x, t in ((t_pos, wp.vec3), (t_nrm, wp.vec3),
+                                                                                    (t_part, int)))
+        return self._add_batch(b)
+
+    def _add_batch(self, b: _Batch) -> _Batch:
+        b.dev = wp.array(b.host, device=self.device) if self.on_cuda else b.host
+        b.node = self.scene.add(b.mesh)
         self.batches.append(b)
         return b
 
@@ -200,7 +249,7 @@ class SceneRenderer:
         n = len(poses)
         radius = float(np.linalg.norm(near.vertices, axis=1).max())
         nb = self._batch(near, n)
-        fb = self._batch(far, n) if far is not None else None
+        fb = self._merged(far, n) if far is not None else None
         self.flower_nodes += [b.node for b in (nb, fb) if b is not None]
         self._family([[nb], [fb] if fb else None], poses=wp.array(poses.astype(np.float32), dtype=wp.mat44,
                      device=self.device), radius=radius, size=size, n=n)
@@ -272,7 +321,11 @@ class SceneRenderer:
                 res = assets.WING_RES[lvl]
                 parts = [assets.body_mesh(sp, names[k], lvl), assets.wing_mesh(sp, names[k], +1, res),
                          assets.wing_mesh(sp, names[k], -1, res)]
-                levels.append([self._batch(tm, len(members)) for tm in parts])
+                if lvl == "far":  # one merged mesh: body and wings, each face tagged with its part
+                    tag = np.concatenate([np.full(len(tm.faces), j) for j, tm in enumerate(parts)])
+                    levels.append([self._merged(trimesh.util.concatenate(parts), len(members), part=tag)])
+                else:
+                    levels.append([self._batch(tm, len(members)) for tm in parts])
                 self.butterfly_batches += levels[-1]
             self._family(levels, members=wp.array(members, dtype=int, device=self.device),
                          radius=1.6 * sp.wing_length_cm, size=sp.wing_length_cm, n=len(members))
@@ -289,8 +342,9 @@ class SceneRenderer:
         self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
         if self.on_cuda and self.use_interop:
             try:
-                for b in self.batches:
-                    b.gl = wp.RegisteredGLBuffer(b.buffer_id, self.device, flags=wp.RegisteredGLBuffer.WRITE_DISCARD)
+                for b in self.batches:  # merged meshes keep their colours: their buffers are not discarded
+                    flags = wp.RegisteredGLBuffer.NONE if b.merged else wp.RegisteredGLBuffer.WRITE_DISCARD
+                    b.gl = wp.RegisteredGLBuffer(b.buffer_id, self.device, flags=flags)
                 self.interop = True
             except Exception as err:  # noqa: BLE001 (no CUDA-GL interop with this driver/context: use the host path)
                 self.interop = False
@@ -323,19 +377,23 @@ class SceneRenderer:
             for f in todo:
                 self.counts[f.count_at:f.count_at + len(f.levels)].zero_()
         batches = [b for f in todo for lv in f.levels if lv for b in lv]
-        outs = {id(b): (b.gl.map(dtype=float, shape=(b.capacity, 16)) if self.interop else b.dev) for b in batches}
+        outs = {id(b): (b.gl.map(dtype=float, shape=b.shape) if self.interop else b.dev) for b in batches}
         for f in todo:
             if f.members is not None:
-                arrays = [outs[id(b)] if lv else self._dummy() for lv in f.levels for b in (lv or [None] * 3)]
+                near = [outs[id(b)] if lv else self._dummy(16) for lv in f.levels[:2] for b in (lv or [None] * 3)]
+                far = f.levels[2][0] if f.levels[2] else None
+                tmpl = far.template if far else self._dummy_template()
                 wp.launch(butterfly_instances, f.n, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, f.members,
                           self.root, f.size, f.radius, self.planes, self.eye, self.focal_px, px_high, px_low,
-                          self.counts, f.count_at], outputs=arrays, device=self.device)
+                          self.counts, f.count_at, *tmpl], outputs=near + [outs[id(far)] if far else self._dummy(10)],
+                          device=self.device)
             else:
                 near = outs[id(f.levels[0][0])]
-                far = outs[id(f.levels[1][0])] if f.levels[1] else self._dummy()
+                far = f.levels[1][0] if f.levels[1] else None
+                tmpl = far.template if far else self._dummy_template()
                 wp.launch(static_instances, f.n, inputs=[f.poses, f.radius, f.size, self.planes, self.eye,
-                          self.focal_px, math.inf, FLOWER_PX, self.counts, f.count_at], outputs=[near, far,
-                          int(f.levels[1] is not None)], device=self.device)
+                          self.focal_px, math.inf, FLOWER_PX, self.counts, f.count_at], outputs=[near, tmpl[0], tmpl[1],
+                          outs[id(far)] if far else self._dummy(10), int(far is not None)], device=self.device)
         if self.interop:
             for b in batches:
                 b.gl.unmap()
@@ -345,23 +403,31 @@ class SceneRenderer:
         for f in self.families:
             for k, lv in enumerate(f.levels):
                 for b in lv or ():
-                    b.count = int(counts[f.count_at + k])
-                    b.mesh.primitives[0]._poses = b.full[:b.count]  # draw this many instances
+                    b.set_count(int(counts[f.count_at + k]))
         if not self.interop:
             for b in batches:
                 if b.count:
+                    n = b.rows(b.count)
                     if self.on_cuda:
-                        wp.copy(b.host, b.dev, count=b.count * 16)
+                        wp.copy(b.host, b.dev, count=n * b.shape[1])
                     GL.glBindBuffer(GL.GL_ARRAY_BUFFER, b.buffer_id)
-                    GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, b.count * 64, b.host.numpy()[:b.count])
+                    GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, n * b.shape[1] * 4, b.host.numpy()[:n])
             GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
         if static:
             self._static_view = pose
 
-    def _dummy(self):
-        if getattr(self, "_one_row", None) is None:
-            self._one_row = wp.zeros((1, 16), dtype=float, device=self.device)
-        return self._one_row
+    def _dummy(self, width: int):
+        """A one-row output for a level that is not drawn (its kernel branch never runs)."""
+        key = f"_dummy_{width}"
+        if getattr(self, key, None) is None:
+            setattr(self, key, wp.zeros((1, width), dtype=float, device=self.device))
+        return getattr(self, key)
+
+    def _dummy_template(self):
+        if getattr(self, "_no_template", None) is None:
+            self._no_template = (wp.zeros(1, dtype=wp.vec3, device=self.device),
+                                 wp.zeros(1, dtype=wp.vec3, device=self.device), wp.zeros(1, dtype=int, device=self.device))
+        return self._no_template
 
     def drawn(self) -> dict:
         """Instances drawn in the last frame: butterflies per level, flower parts near / far."""
@@ -488,6 +554,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             "flowers": int(len(loaded.flowers["height"])),
             "seed": sc.population.seed,
             "device": world.device,
+            "fast_math": world.swarm.fast_math,
             "gl_renderer": renderer.gl_renderer,
             "pose_upload": "cuda-gl-interop" if renderer.interop else "host-copy",
             "pose_upload_note": renderer.interop_error,

@@ -120,6 +120,8 @@ class Swarm:
         coefficients: lift/drag preset name or table (see :mod:`warpfly.coefficients`).
         device: 'cpu' or 'cuda[:N]'.
         fast_math: compile the flight kernel with fast math (approximate transcendentals; see BENCHMARKS.md).
+            None (default): on CUDA devices, where tests/test_flight.py checks it against the float64 reference
+            (2.6x the throughput on an H100); never on the CPU, where it gains nothing.
     """
 
     def __init__(
@@ -135,9 +137,12 @@ class Swarm:
         loop=False,
         coefficients: str | dict | CoefficientModel | None = None,
         device: str | None = "cpu",
-        fast_math: bool = False,
+        fast_math: bool | None = None,
     ):
         self.device = resolve_device(device)
+        if fast_math is None:
+            fast_math = wp.get_device(self.device).is_cuda
+        self.fast_math = bool(fast_math)
         if fast_math:
             from .kernels import flight_fast
 

@@ -20,10 +20,10 @@ class World:
         loaded: a validated scene.
         device: 'cpu' or 'cuda[:N]'.
         fps: frames per second of the pipeline (substeps per frame = 12000 / fps, rounded).
-        fast_math: the flight kernel compiled with fast math (see warpfly.swarm.Swarm).
+        fast_math: the flight kernel compiled with fast math (default: on CUDA; see warpfly.swarm.Swarm).
     """
 
-    def __init__(self, loaded: LoadedScene, *, device: str = "cpu", fps: float | None = None, fast_math: bool = False):
+    def __init__(self, loaded: LoadedScene, *, device: str = "cpu", fps: float | None = None, fast_math: bool | None = None):
         self.loaded = loaded
         sc = loaded.scene
         self.fps = fps or sc.render.fps
