@@ -38,29 +38,24 @@ def timed(fn, reps=5):
     return (time.perf_counter() - t) / reps
 
 
-def resources():
-    try:
-        import cupy
-    except ImportError:
-        print("no cupy: kernel resources not read")
-        return
-    cache = wp.config.kernel_cache_dir
-    for path in sorted(glob.glob(os.path.join(cache, "**", "*.cubin"), recursive=True)):
-        m = cupy.cuda.function.Module()
-        try:
-            m.load_file(path)
-        except Exception as err:  # noqa: BLE001
-            print("cannot load", path, err)
-            continue
-        names = os.popen(f"strings {path} | grep -E '_cuda_kernel_forward$' | sort -u").read().split()
-        for name in names:
-            if "advance" not in name and "behave" not in name and "pose" not in name:
-                continue
-            try:
-                f = m.get_function(name)
-                print(f"{name[:60]:60s} regs {f.num_regs:4d} local {f.local_size_bytes:5d} B  shared {f.shared_size_bytes}")
-            except Exception as err:  # noqa: BLE001
-                print(name, err)
+def resources(kernels):
+    """Registers, local memory (spills and stack) and the occupancy limit of compiled kernels, asked of the CUDA
+    driver for the function handles Warp loaded (cuFuncGetAttribute)."""
+    import ctypes
+
+    cuda = ctypes.CDLL("libcuda.so.1")
+    device = wp.get_device(dev)
+    attrs = {"regs": 4, "local B": 3, "const B": 2, "max threads/block": 0}
+    print(f"{'kernel':28s} " + " ".join(f"{k:>17s}" for k in attrs))
+    for k in kernels:
+        hooks = k.module.get_kernel_hooks(k, device)
+        f = ctypes.c_void_p(hooks.forward)
+        vals = []
+        for code in attrs.values():
+            v = ctypes.c_int(-1)
+            cuda.cuFuncGetAttribute(ctypes.byref(v), code, f)
+            vals.append(v.value)
+        print(f"{k.key:28s} " + " ".join(f"{x:17d}" for x in vals))
 
 
 def flight(n=1_000_000, sub=200):
@@ -79,7 +74,9 @@ def flight(n=1_000_000, sub=200):
                        control_points=pts, loop=True)
             t = timed(lambda: sw.advance(sub, check=False), 5)
             rows.append((("fast" if fast else "precise"), coeff, n * sub / t))
-    resources()
+    from warpfly.kernels import flight, flight_fast
+
+    resources([flight.advance, flight_fast.advance])
     print(f"{'math':8s} {'coefficients':14s} {'substeps/s':>10s}  (flight alone, control points, N={n})")
     for r in rows:
         print(f"{r[0]:8s} {r[1]:14s} {r[2]:10.3g}")

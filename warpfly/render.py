@@ -68,6 +68,14 @@ def look_at(eye, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     return m
 
 
+def _rot_z(angles: np.ndarray) -> np.ndarray:
+    """(n, 4, 4) rotations about z by ``angles`` [rad]."""
+    c, s = np.cos(angles), np.sin(angles)
+    m = np.tile(np.eye(4), (len(angles), 1, 1))
+    m[:, 0, 0], m[:, 0, 1], m[:, 1, 0], m[:, 1, 1] = c, -s, s, c
+    return m
+
+
 def camera_pose(cam: Camera, t: float, world: World) -> np.ndarray:
     """The camera's pose at time t [s] for its mode: fixed, orbit (around look_at) or follow (a butterfly)."""
     if cam.mode == "fixed":
@@ -283,7 +291,7 @@ class SceneRenderer:
         self._static(stems, assets.stem_mesh(), assets.stem_mesh(3), size=8.0)
         leaves = []
         for k, a in enumerate((spin, spin + math.pi)):
-            rot = np.stack([trimesh.transformations.rotation_matrix(x, [0, 0, 1]) for x in a])
+            rot = _rot_z(a)
             rot[:, 0, 3], rot[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
             rot[:, 2, 3] = fl["height"] * (0.25 + 0.2 * k)
             leaves.append(rot)
@@ -294,7 +302,7 @@ class SceneRenderer:
         for u, key in enumerate(uniq):
             sel = np.flatnonzero(inverse.ravel() == u)
             kind = assets.FLOWER_KINDS[int(key[0])]
-            poses = np.stack([trimesh.transformations.rotation_matrix(spin[i], [0, 0, 1]) for i in sel])
+            poses = _rot_z(spin[sel])
             poses[:, 0, 3], poses[:, 1, 3], poses[:, 2, 3] = fl["xy"][sel, 0], fl["xy"][sel, 1], fl["height"][sel]
             color = tuple(key[1:4])
             self._static(poses, assets.flower_mesh(kind, color), assets.flower_far_mesh(kind, color),
