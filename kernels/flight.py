@@ -161,6 +161,11 @@ def advance(
         return
     sp = species[species_id[i]]
     d = sp.downstroke_fraction
+    inv_d = 1.0 / d  # divisions hoisted out of the substep loop
+    inv_up = 1.0 / (1.0 - d)
+    dt_over_m = dt / sp.mass
+    weight = -sp.mass * GRAVITY
+    max_offset_step = sp.offset_rate * dt
     lp = sp.wing_length * sp.k_p  # distance of the representative point p from the root [cm]
 
     p = state.pos[i]
@@ -219,6 +224,9 @@ def advance(
     c_hold = state.cmd_hold[i]
     c_hold_angle = state.cmd_hold_angle[i]
     phi_h = state.bearing[i]
+    c = wp.vec4(0.0)  # the current control point, reloaded only when it changes
+    if n_cp > 0:
+        c = ctl.cp_points[cp0 + cp_i]
 
     for k in range(n_substeps):
         # ---- 1. behaviour control (section 4.1)
@@ -229,7 +237,6 @@ def advance(
         hold = m_hold
         hold_angle = m_hold_angle
         if n_cp > 0:
-            c = ctl.cp_points[cp0 + cp_i]
             centre = wp.vec3(c[0], c[1], c[2])
             to_c = p - centre
             refresh = (step0 + k) % CONTROL_INTERVAL == 0 or c_hold < 0
@@ -268,16 +275,16 @@ def advance(
         else:
             mode = int(Mode.MANUAL)
             yaw = m_yaw
-        offset += wp.clamp(offset_target - offset, -sp.offset_rate * dt, sp.offset_rate * dt)
+        offset += wp.clamp(offset_target - offset, -max_offset_step, max_offset_step)
 
         # ---- 2. wing and body kinematics (section 3.2.1)
-        u, d_half = half_stroke_phase(tau, d)
+        u, inv_half = half_stroke_phase(tau, d, inv_d, inv_up)
         omega = float(0.0)
         if held != 0:
             phi = a1
         else:
-            phi, omega = flapping(a0, a1, u, f_cur / d_half, sp.flap_cycloid)
-        beta = feathering(tau, d, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
+            phi, omega = flapping(a0, a1, u, f_cur * inv_half, sp.flap_cycloid)
+        beta = feathering(tau, d, inv_d, inv_up, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
         theta = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
 
         cy = wp.cos(yaw)
@@ -293,7 +300,7 @@ def advance(
         sphi = wp.sin(phi)
         cb = wp.cos(beta)
         sb = wp.sin(beta)
-        f = wp.vec3(0.0, 0.0, -sp.mass * GRAVITY)  # f_g
+        f = wp.vec3(0.0, 0.0, weight)  # f_g
         for side in range(2):
             s = 1.0 - 2.0 * float(side)  # +1 left, -1 right
             n0 = wp.vec3(0.0, -s * sphi, cphi)
@@ -305,7 +312,7 @@ def advance(
 
         # ---- 4. explicit Euler (8)(9)
         p = p + v * dt  # (9) uses v(t)
-        v = v + f * (dt / sp.mass)  # (8)
+        v = v + f * dt_over_m  # (8)
         p, v = push_out(p, v, bounds)
 
         # ---- 5. beat phase and half-stroke latching
@@ -368,12 +375,13 @@ def advance(
     state.cmd_hold_angle[i] = c_hold_angle
     state.bearing[i] = phi_h
     # the angles of the state as it now is (also for n_substeps = 0, which initialises them)
-    u_end, d_end = half_stroke_phase(tau, d)
+    u_end, inv_end = half_stroke_phase(tau, d, inv_d, inv_up)
     phi_end, omega_end = flapping(a0, a1, u_end, 0.0, sp.flap_cycloid)
     if held != 0:
         phi_end = a1
     state.flap[i] = phi_end
-    state.feather[i] = feathering(tau, d, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
+    state.feather[i] = feathering(tau, d, inv_d, inv_up, sp.feather_lead, sp.feather_sharpness, sp.feather_up,
+                                  sp.feather_down)
     state.pitch[i] = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
     if blown != 0:
         state.status[i] = 1

@@ -59,11 +59,12 @@ def wrap_phase(tau: float):
 
 
 @wp.func
-def half_stroke_phase(tau: float, d: float):
-    """Local phase u in [0, 1] of the half stroke that ``tau`` lies in, and its share of the period."""
+def half_stroke_phase(tau: float, d: float, inv_d: float, inv_up: float):
+    """Local phase u in [0, 1] of the half stroke that ``tau`` lies in, and 1 / its share of the period
+    (``inv_d`` = 1 / d and ``inv_up`` = 1 / (1 - d): the flight kernel computes them once per launch)."""
     if tau < d:
-        return tau / d, d
-    return (tau - d) / (1.0 - d), 1.0 - d
+        return tau * inv_d, inv_d
+    return (tau - d) * inv_up, inv_up
 
 
 @wp.func
@@ -79,13 +80,14 @@ def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
 
 
 @wp.func
-def feathering(tau: float, d: float, lead: float, sharpness: float, up: float, down: float):
-    """Feathering angle [rad], + = leading edge up (see module doc)."""
+def feathering(tau: float, d: float, inv_d: float, inv_up: float, lead: float, sharpness: float, up: float,
+               down: float):
+    """Feathering angle [rad], + = leading edge up (see module doc); inv_d = 1 / d, inv_up = 1 / (1 - d)."""
     t = wrap_phase(tau + lead)
     mid = 0.5 * (up + down)
     half = 0.5 * (up - down)
     first_half = t < d  # one sine and one power for both half strokes (no divergent branches on the GPU)
-    x = wp.where(first_half, t / d, (t - d) / (1.0 - d))
+    x = wp.where(first_half, t * inv_d, (t - d) * inv_up)
     sgn = wp.where(first_half, -1.0, 1.0)
     return mid + sgn * half * wp.pow(wp.max(wp.sin(PI * x), 0.0), sharpness)
 
