@@ -117,5 +117,7 @@ def render(n=100_000):
 
 if "flight" in what:
     flight()
+if "regs" in what:  # compile both variants on a small swarm, then ask the driver
+    flight(n=1000, sub=10)
 if "render" in what:
     render()
