@@ -27,6 +27,18 @@ bench)
   python3 -c "import json,sys; from warpfly.bench import format_results; print(format_results(json.load(open('$OUT/bench.json'))))" | tee "$OUT/bench.txt"
   tail -3 "$OUT/bench.err"
   ;;
+bench-render)  # rendering only (1e4, 1e5, 1e6), JSON of its own
+  timeout ${T_RENDER:-240} python3 -m warpfly.cli bench --device cuda --json --sizes 0 --behaviour-sizes 0 \
+    --render-sizes ${RENDER_SIZES:-10000,100000,1000000} > "$OUT/bench_render.json" 2> "$OUT/bench_render.err"
+  python3 -c "import json; from warpfly.bench import format_results; print(format_results(json.load(open('$OUT/bench_render.json'))))" | tee "$OUT/bench_render.txt"
+  tail -3 "$OUT/bench_render.err"
+  ;;
+bench-sim)  # simulation and behaviours only
+  timeout ${T_SIM:-240} python3 -m warpfly.cli bench --device cuda --json --render-sizes 0 \
+    --sizes ${SIM_SIZES:-100000,1000000,4000000} --behaviour-sizes 100000,1000000 > "$OUT/bench_sim.json" 2> "$OUT/bench_sim.err"
+  python3 -c "import json; from warpfly.bench import format_results; print(format_results(json.load(open('$OUT/bench_sim.json'))))" | tee "$OUT/bench_sim.txt"
+  tail -3 "$OUT/bench_sim.err"
+  ;;
 render)
   (cd "$OUT" && timeout 150 python3 -m warpfly.cli render --device cuda --butterflies 100000 --width 1920 --height 1080 \
     --fps 60 --frames 240 -q --out "$OUT/swarm1e5.mp4" 2>&1 | tail -3)
