@@ -9,10 +9,6 @@ Run on the GPU machine (benchmarks/gpu.sh probe). Prints short tables; nothing h
    only; the pyrender Python time per frame (cProfile); the read-back.
 """
 
-import cProfile
-import glob
-import os
-import pstats
 import sys
 import time
 
@@ -87,32 +83,30 @@ def render(n=100_000):
     from warpfly.world import World
 
     world = World(bench_scene(n), device=dev, fps=60)
-    r = SceneRenderer(world, 1920, 1080)
-    r.draw(color_only=True)
-    r.draw(color_only=True)
-    print("interop:", r.interop, r.interop_error, "| detail:", r.detail, "| GL:", r.gl_renderer, "| drawn:", r.drawn())
-    bnodes = r.butterfly_nodes()
-    fnodes = r.flower_nodes
-    groups = {"all": (True, True), "butterflies only": (True, False), "flowers only": (False, True), "ground only": (False, False)}
-    print(f"{'what':18s} {'draw ms':>8s} {'readback ms':>11s}")
-    for label, (b, f) in groups.items():
-        for node in bnodes:
-            node.mesh.is_visible = b
-        for node in fnodes:
-            node.mesh.is_visible = f
-        rb0 = r.readback_s
-        t = timed(lambda: r.draw(upload=False, color_only=True), 5)
-        rb = (r.readback_s - rb0) / 6
-        print(f"{label:18s} {1000 * (t - rb):8.1f} {1000 * rb:11.2f}")
-    for node in bnodes + fnodes:
-        node.mesh.is_visible = True
-    print("pose upload ms", 1000 * timed(r.upload_poses, 5))
-    prof = cProfile.Profile()
-    prof.enable()
-    for _ in range(5):
-        r.draw(upload=False, color_only=True)
-    prof.disable()
-    pstats.Stats(prof).sort_stats("tottime").print_stats(8)
+    print(f"{'far level':10s} {'what':18s} {'draw ms':>8s} {'readback ms':>11s} {'poses ms':>9s}")
+    for merge in (True, False):
+        r = SceneRenderer(world, 1920, 1080, merge_far=merge)
+        r.draw(color_only=True)
+        r.draw(color_only=True)
+        if merge:
+            print("interop:", r.interop, r.interop_error, "| detail:", r.detail, "| GL:", r.gl_renderer, "| drawn:", r.drawn())
+        bnodes = r.butterfly_nodes()
+        fnodes = r.flower_nodes
+        groups = {"all": (True, True), "butterflies only": (True, False), "flowers only": (False, True),
+                  "ground only": (False, False)}
+        poses = 1000 * timed(r.upload_poses, 5)
+        for label, (b, f) in groups.items():
+            for node in bnodes:
+                node.mesh.is_visible = b
+            for node in fnodes:
+                node.mesh.is_visible = f
+            rb0 = r.readback_s
+            t = timed(lambda: r.draw(upload=False, color_only=True), 5)
+            rb = (r.readback_s - rb0) / 6
+            print(f"{('merged' if merge else 'instanced'):10s} {label:18s} {1000 * (t - rb):8.1f} {1000 * rb:11.2f} {poses:9.2f}")
+        for node in bnodes + fnodes:
+            node.mesh.is_visible = True
+        r.close()
 
 
 if "flight" in what:

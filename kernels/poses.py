@@ -117,7 +117,9 @@ def butterfly_instances(
     # vertex buffer (10 floats per vertex: position, normal, colour; the colours are left as they are)
     b0: wp.array2d(dtype=float), l0: wp.array2d(dtype=float), r0: wp.array2d(dtype=float),
     b1: wp.array2d(dtype=float), l1: wp.array2d(dtype=float), r1: wp.array2d(dtype=float),
+    b2: wp.array2d(dtype=float), l2: wp.array2d(dtype=float), r2: wp.array2d(dtype=float),
     far_out: wp.array2d(dtype=float),
+    far_merged: int,  # 1: the far level is the merged mesh (far_out), 0: instanced like the others (b2, l2, r2)
 ):
     """Frustum culling and level of detail for one species group: every visible butterfly's three matrices go
     to the next free row of its level's instance buffers; far butterflies are written as vertices into one
@@ -138,6 +140,10 @@ def butterfly_instances(
         write_cm(b1, slot, body)
         write_cm(l1, slot, left)
         write_cm(r1, slot, right)
+    elif far_merged == 0:
+        write_cm(b2, slot, body)
+        write_cm(l2, slot, left)
+        write_cm(r2, slot, right)
     else:
         nv = t_pos.shape[0]
         for j in range(nv):
@@ -162,10 +168,11 @@ def static_instances(
     counts: wp.array(dtype=int),
     count_at: int,
     near_out: wp.array2d(dtype=float),  # levels 0 and 1: instance buffer
-    t_pos: wp.array(dtype=wp.vec3),  # level 2: the far mesh's template vertices (triangle soup) ...
+    t_pos: wp.array(dtype=wp.vec3),  # level 2 merged: the far mesh's template vertices (triangle soup) ...
     t_nrm: wp.array(dtype=wp.vec3),
-    far_out: wp.array2d(dtype=float),  # ... written into its merged vertex buffer
+    far_out: wp.array2d(dtype=float),  # ... written into its vertex buffer; instanced: its instance buffer
     has_far: int,
+    far_merged: int,
 ):
     """Culling and two levels (near: 0-1, far: 2) for static instances; a mesh without a far version is not
     drawn at the far level (leaves)."""
@@ -178,6 +185,8 @@ def static_instances(
         return
     if level < 2:
         write_cm(near_out, wp.atomic_add(counts, count_at, 1), m)
+    elif has_far != 0 and far_merged == 0:
+        write_cm(far_out, wp.atomic_add(counts, count_at + 1, 1), m)
     elif has_far != 0:
         slot = wp.atomic_add(counts, count_at + 1, 1)
         nv = t_pos.shape[0]

@@ -101,13 +101,15 @@ def test_visible_count_agrees_with_the_camera_view(tmp_path):
     r.close()
 
 
-def test_level_of_detail_by_distance(tmp_path):
-    """Near butterflies get the detailed mesh, distant ones the simpler levels, and all of them stay visible;
-    a fixed detail draws every butterfly at that level."""
+@pytest.mark.parametrize("merge_far", [False, True], ids=["far-instanced", "far-merged"])
+def test_level_of_detail_by_distance(tmp_path, merge_far):
+    """Near butterflies get the detailed mesh, distant ones the simpler levels, and all of them stay visible
+    (the far level instanced, or merged into one mesh written by the kernel); a fixed detail draws every
+    butterfly at that level."""
     world = World(small_scene(tmp_path))
     # camera at (0, -60, 40) looking along +y: 10 cm, 60 cm and 290 cm away, and one behind the camera
     place(world, [[-2, -50, 40], [12, 0, 40], [-60, 230, 40], [0, -100, 40]])
-    r = render.SceneRenderer(world, W, H)
+    r = render.SceneRenderer(world, W, H, merge_far=merge_far)
     mask = butterfly_mask(r)
     assert r.drawn()["butterflies"] == {"high": 1, "low": 1, "far": 1, "culled": 1}
     assert count_blobs(mask[:, W // 2 + 10:]) == 1 and mask[:, :W // 2 - 10].sum() > 0  # near/middle, far

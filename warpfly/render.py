@@ -174,7 +174,7 @@ class SceneRenderer:
     """
 
     def __init__(self, world: World, width: int, height: int, camera: Camera | None = None, shadows: bool = False,
-                 use_interop: bool = True):
+                 use_interop: bool = True, merge_far: bool | None = None):
         self.world = world
         self.use_interop = use_interop
         self.interop_error = ""
@@ -185,6 +185,9 @@ class SceneRenderer:
         self.shadows = shadows
         self.device = world.swarm.device
         self.on_cuda = wp.get_device(self.device).is_cuda
+        # the far level as one merged mesh (default on CUDA, where thousands of instances of a tiny mesh cost
+        # more per instance than per triangle) or instanced like the near levels (default on the CPU)
+        self.merge_far = self.on_cuda if merge_far is None else bool(merge_far)
         self.scene = pyrender.Scene(bg_color=list(sc.world.sky_color) + [1.0], ambient_light=[0.45, 0.45, 0.45])
         self.families: list[_Family] = []
         self.batches: list[_Batch] = []
@@ -257,7 +260,7 @@ class SceneRenderer:
         n = len(poses)
         radius = float(np.linalg.norm(near.vertices, axis=1).max())
         nb = self._batch(near, n)
-        fb = self._merged(far, n) if far is not None else None
+        fb = None if far is None else self._merged(far, n) if self.merge_far else self._batch(far, n)
         self.flower_nodes += [b.node for b in (nb, fb) if b is not None]
         self._family([[nb], [fb] if fb else None], poses=wp.array(poses.astype(np.float32), dtype=wp.mat44,
                      device=self.device), radius=radius, size=size, n=n)
@@ -329,7 +332,7 @@ class SceneRenderer:
                 res = assets.WING_RES[lvl]
                 parts = [assets.body_mesh(sp, names[k], lvl), assets.wing_mesh(sp, names[k], +1, res),
                          assets.wing_mesh(sp, names[k], -1, res)]
-                if lvl == "far":  # one merged mesh: body and wings, each face tagged with its part
+                if lvl == "far" and self.merge_far:  # one merged mesh: body and wings, faces tagged with their part
                     tag = np.concatenate([np.full(len(tm.faces), j) for j, tm in enumerate(parts)])
                     levels.append([self._merged(trimesh.util.concatenate(parts), len(members), part=tag)])
                 else:
@@ -388,20 +391,22 @@ class SceneRenderer:
         outs = {id(b): (b.gl.map(dtype=float, shape=b.shape) if self.interop else b.dev) for b in batches}
         for f in todo:
             if f.members is not None:
-                near = [outs[id(b)] if lv else self._dummy(16) for lv in f.levels[:2] for b in (lv or [None] * 3)]
-                far = f.levels[2][0] if f.levels[2] else None
-                tmpl = far.template if far else self._dummy_template()
+                merged = f.levels[2][0] if f.levels[2] and f.levels[2][0].merged else None
+                inst = [lv if lv and not lv[0].merged else None for lv in f.levels]
+                arrays = [outs[id(b)] if lv else self._dummy(16) for lv in inst for b in (lv or [None] * 3)]
+                tmpl = merged.template if merged else self._dummy_template()
                 wp.launch(butterfly_instances, f.n, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, f.members,
                           self.root, f.size, f.radius, self.planes, self.eye, self.focal_px, px_high, px_low,
-                          self.counts, f.count_at, *tmpl], outputs=near + [outs[id(far)] if far else self._dummy(10)],
-                          device=self.device)
+                          self.counts, f.count_at, *tmpl], outputs=arrays + [outs[id(merged)] if merged else
+                          self._dummy(10), int(merged is not None)], device=self.device)
             else:
                 near = outs[id(f.levels[0][0])]
                 far = f.levels[1][0] if f.levels[1] else None
-                tmpl = far.template if far else self._dummy_template()
+                tmpl = far.template if far and far.merged else self._dummy_template()
                 wp.launch(static_instances, f.n, inputs=[f.poses, f.radius, f.size, self.planes, self.eye,
                           self.focal_px, math.inf, FLOWER_PX, self.counts, f.count_at], outputs=[near, tmpl[0], tmpl[1],
-                          outs[id(far)] if far else self._dummy(10), int(far is not None)], device=self.device)
+                          outs[id(far)] if far else self._dummy(10), int(far is not None),
+                          int(far is not None and far.merged)], device=self.device)
         if self.interop:
             for b in batches:
                 b.gl.unmap()
