@@ -19,8 +19,8 @@ probe)
   timeout 200 python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
   ;;
 quick)  # registers, where a 1e5 frame's draw time goes
-  timeout 60 python3 benchmarks/gpu_probe.py regs 2>&1 | grep -v "^$" | grep -A3 "^kernel" | tee "$OUT/regs.txt"
-  timeout 90 python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
+  timeout ${T_REGS:-60} python3 benchmarks/gpu_probe.py regs 2>&1 | grep -v "^$" | grep -A3 "^kernel" | tee "$OUT/regs.txt"
+  timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
   ;;
 bench)
   timeout 420 python3 -m warpfly.cli bench --device cuda --json ${BENCH_ARGS:-} > "$OUT/bench.json" 2> "$OUT/bench.err"
