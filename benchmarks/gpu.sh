@@ -18,6 +18,9 @@ probe)
   timeout 100 python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
   timeout 200 python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
   ;;
+probe-render)  # where a 1e5 frame's draw time goes (far level merged vs instanced)
+  timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
+  ;;
 quick)  # registers, where a 1e5 frame's draw time goes
   timeout ${T_REGS:-60} python3 benchmarks/gpu_probe.py regs 2>&1 | grep -v "^$" | grep -A3 "^kernel" | tee "$OUT/regs.txt"
   timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
