@@ -189,6 +189,19 @@ def test_mp4_decodes_with_frame_count_size_codec_and_pixel_format(tmp_path):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
+def test_encoder_settings_change_the_file(tmp_path):
+    """[render] crf and preset reach the encoder: a much lower quality gives a smaller file of the same frames."""
+    from warpfly.video import probe
+
+    sizes = []
+    for crf in (18, 45):
+        out = tmp_path / f"crf{crf}.mp4"
+        render.render_job(small_scene(tmp_path, render={"crf": crf, "preset": "ultrafast"}), out, frames=5, quiet=True)
+        assert probe(out)["frames"] == 5
+        sizes.append(out.stat().st_size)
+    assert sizes[1] < sizes[0]
+
+
 def test_png_sequence(tmp_path):
     """A folder as output gives one PNG per frame and a render.json."""
     out = tmp_path / "frames"

@@ -49,6 +49,8 @@ def test_shipped_scenes_load():
         (BASE + "[[flowers.explicit]]\nkind = 'orchid'\nposition_cm = [0.0, 0.0]\n", r"flowers\.explicit\.0\.kind = 'orchid'"),
         (BASE.replace("ageha = 2", "moth = 2"), r"population\.mix\.moth: unknown species 'moth'"),
         (BASE + "[render]\nwidth = 641\n", r"render\.width/height = 641x720: must be even"),
+        (BASE + "[render]\npreset = 'turbo'\n", r"render\.preset = 'turbo'"),
+        (BASE + "[render]\ncrf = 60\n", r"render\.crf = 60"),
         (BASE + "[camera]\nmode = 'follow'\nfollow_index = 9\n", r"camera\.follow_index = 9: only 2 butterflies"),
         (BASE + "[behaviour]\nobstacles = [{ shape = 'cylinder', center_cm = [0.0, 0.0, 0.0], radius_cm = 5.0 }]\n",
          r"behaviour\.obstacles\.0\.height_cm: missing field"),

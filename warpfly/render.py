@@ -526,7 +526,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
     n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
     world = World(loaded, device=device, fps=r.fps)
     renderer = SceneRenderer(world, r.width, r.height, camera=camera, shadows=r.shadows)
-    sink = FrameSink(out, r.width, r.height, r.fps)
+    sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset)
     times = RenderTimes()
     bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
     try:

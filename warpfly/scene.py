@@ -141,6 +141,11 @@ class Render(_Strict):
     seconds: float = Field(10.0, gt=0, le=36000)
     shadows: bool = False
     detail: Literal["auto", "high", "low"] = "auto"  # butterfly meshes; auto: level of detail by size on screen
+    # H.264 encoder (libx264): constant rate factor (lower = better, 18-28 usual) and speed preset; the encoder
+    # runs beside the frame loop, but at 1080p with busy frames it can be the slowest stage ("encode wait")
+    crf: int = Field(20, ge=0, le=51)
+    preset: Literal["ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower",
+                    "veryslow"] = "veryfast"
 
 
 class Scene(_Strict):

@@ -51,7 +51,8 @@ class FrameSink:
     error is raised by the next ``write`` or by ``commit``.
     """
 
-    def __init__(self, path: Path, width: int, height: int, fps: float, depth: int = 3):
+    def __init__(self, path: Path, width: int, height: int, fps: float, depth: int = 3, crf: int = 20,
+                 preset: str = "veryfast"):
         self.path = Path(path)
         self.kind = check_output(self.path)
         self.width, self.height, self.fps = width, height, fps
@@ -66,7 +67,7 @@ class FrameSink:
             self._writer = imageio_ffmpeg.write_frames(
                 str(self.tmp), (width, height), fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
                 quality=None, bitrate=None, macro_block_size=2,
-                output_params=["-crf", "20", "-preset", "veryfast", "-movflags", "+faststart"],
+                output_params=["-crf", str(int(crf)), "-preset", preset, "-movflags", "+faststart"],
                 ffmpeg_log_level="error",
             )
             self._writer.send(None)
