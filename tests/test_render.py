@@ -101,20 +101,23 @@ def test_visible_count_agrees_with_the_camera_view(tmp_path):
     r.close()
 
 
-@pytest.mark.parametrize("merge_far", [False, True], ids=["far-instanced", "far-merged"])
-def test_level_of_detail_by_distance(tmp_path, merge_far):
+@pytest.mark.parametrize("merge_far, use_interop", [(False, True), (True, True), (True, False)],
+                         ids=["far-instanced", "far-merged", "far-merged-host-copy"])
+def test_level_of_detail_by_distance(tmp_path, device, merge_far, use_interop):
     """Near butterflies get the detailed mesh, distant ones the simpler levels, and all of them stay visible
-    (the far level instanced, or merged into one mesh written by the kernel); a fixed detail draws every
-    butterfly at that level."""
-    world = World(small_scene(tmp_path))
+    (the far level instanced, or merged into one mesh written by the kernel; on CUDA written through CUDA-GL
+    interop or copied through the host); a fixed detail draws every butterfly at that level."""
+    if device == "cpu" and not use_interop:
+        pytest.skip("the CPU always copies through the host")
+    world = World(small_scene(tmp_path), device=device)
     # camera at (0, -60, 40) looking along +y: 10 cm, 60 cm and 290 cm away, and one behind the camera
     place(world, [[-2, -50, 40], [12, 0, 40], [-60, 230, 40], [0, -100, 40]])
-    r = render.SceneRenderer(world, W, H, merge_far=merge_far)
+    r = render.SceneRenderer(world, W, H, merge_far=merge_far, use_interop=use_interop)
     mask = butterfly_mask(r)
     assert r.drawn()["butterflies"] == {"high": 1, "low": 1, "far": 1, "culled": 1}
     assert count_blobs(mask[:, W // 2 + 10:]) == 1 and mask[:, :W // 2 - 10].sum() > 0  # near/middle, far
     r.close()
-    world = World(small_scene(tmp_path, render={"detail": "low"}))
+    world = World(small_scene(tmp_path, render={"detail": "low"}), device=device)
     place(world, [[-2, -50, 40], [12, 0, 40], [-60, 230, 40], [0, -100, 40]])
     r = render.SceneRenderer(world, W, H)
     r.draw()

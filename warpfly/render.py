@@ -216,9 +216,7 @@ class SceneRenderer:
     def _batch(self, tm: trimesh.Trimesh, capacity: int) -> _Batch:
         full = np.zeros((capacity, 4, 4), dtype=np.float32)
         mesh = pyrender.Mesh.from_trimesh(tm, poses=full, smooth=False)
-        b = _Batch(mesh, capacity, full=mesh.primitives[0].poses)
-        b.host = wp.zeros(b.shape, dtype=float, device="cpu", pinned=self.on_cuda)
-        return self._add_batch(b)
+        return self._add_batch(_Batch(mesh, capacity, full=mesh.primitives[0].poses))
 
     def _merged(self, tm: trimesh.Trimesh, capacity: int, part=None) -> _Batch:
         """``capacity`` copies of ``tm`` as one non-instanced mesh (triangle soup, as pyrender lays out an unsmoothed
@@ -235,19 +233,29 @@ class SceneRenderer:
                                   color_0=np.tile(t_col, (capacity, 1)), material=material)
         mesh = pyrender.Mesh([prim])
         b = _Batch(mesh, capacity, nv=nv, full=prim.positions)
-        host = np.zeros(b.shape, np.float32)
-        host[:, 3:6] = prim.normals
-        host[:, 6:10] = prim.color_0
-        b.host = wp.array(host, dtype=float, device="cpu", pinned=self.on_cuda)
         b.template = tuple(wp.array(x, dtype=t, device=self.device) for x, t in ((t_pos, wp.vec3), (t_nrm, wp.vec3),
                                                                                     (t_part, int)))
         return self._add_batch(b)
 
     def _add_batch(self, b: _Batch) -> _Batch:
-        b.dev = wp.array(b.host, device=self.device) if self.on_cuda else b.host
+        if not self.on_cuda:
+            self._staging(b)
         b.node = self.scene.add(b.mesh)
         self.batches.append(b)
         return b
+
+    def _staging(self, b: _Batch) -> None:
+        """Host staging (and on CUDA a device array for the kernel) for the host-copy upload path. On CUDA they are
+        made only if CUDA-OpenGL interop is unavailable: at 1e6 butterflies they would take gigabytes."""
+        if b.host is not None:
+            return
+        host = np.zeros(b.shape, np.float32)
+        if b.merged:  # the vertex buffer is uploaded whole: normals and colours as pyrender laid them out
+            prim = b.mesh.primitives[0]
+            host[:, 3:6] = prim.normals
+            host[:, 6:10] = prim.color_0
+        b.host = wp.array(host, dtype=float, device="cpu", pinned=self.on_cuda)
+        b.dev = wp.array(b.host, device=self.device) if self.on_cuda else b.host
 
     def _family(self, levels, **kw) -> _Family:
         fam = _Family(levels, self._n_counts, **kw)
@@ -388,6 +396,9 @@ class SceneRenderer:
             for f in todo:
                 self.counts[f.count_at:f.count_at + len(f.levels)].zero_()
         batches = [b for f in todo for lv in f.levels if lv for b in lv]
+        if not self.interop:
+            for b in batches:
+                self._staging(b)
         outs = {id(b): (b.gl.map(dtype=float, shape=b.shape) if self.interop else b.dev) for b in batches}
         for f in todo:
             if f.members is not None:
