@@ -205,6 +205,22 @@ def test_encoder_settings_change_the_file(tmp_path):
     assert sizes[1] < sizes[0]
 
 
+def test_antialiasing_samples(tmp_path):
+    """[render] samples: without multisampling the same butterflies are drawn with hard (two-valued) edges."""
+    images = {}
+    for samples in (0, 4):
+        world = World(small_scene(tmp_path, render={"samples": samples}))
+        place(world, [[-15, 0, 40], [15, 0, 40], [0, 0, 55], [0, 0, 25]])
+        r = render.SceneRenderer(world, W, H)
+        assert count_blobs(butterfly_mask(r)) == 4
+        images[samples], _ = r.draw(color_only=True)
+        r.close()
+    assert not np.array_equal(images[0], images[4])
+    # multisampling blends edge pixels: more distinct colours in the anti-aliased frame
+    distinct = {k: len(np.unique(v.reshape(-1, 3), axis=0)) for k, v in images.items()}
+    assert distinct[4] > distinct[0]
+
+
 def test_png_sequence(tmp_path):
     """A folder as output gives one PNG per frame and a render.json."""
     out = tmp_path / "frames"

@@ -137,14 +137,15 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
 @click.option("--frames", type=click.IntRange(min=1), help="number of frames (instead of --seconds)")
 @click.option("--seed", type=int, help="population seed (scene's population.seed)")
 @click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies")
+@click.option("--samples", type=click.Choice(["0", "2", "4", "8"]), help="anti-aliasing samples per pixel, 0 = off (scene's render.samples)")
 @click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow"]), help="camera mode")
 @click.option("--camera-position", nargs=3, type=float, help="fixed camera position X Y Z [cm]")
 @click.option("--look-at", nargs=3, type=float, help="camera target X Y Z [cm]")
 @click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
 @click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, camera_mode, camera_position, look_at,
-           follow_index, device, quiet):
+def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, samples, camera_mode, camera_position,
+           look_at, follow_index, device, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from .render import render_job
     from .scene import load_scene, scale_mix
@@ -156,7 +157,8 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, c
     check_output(Path(out))
     device = resolve_device(device)
     over: dict = {}
-    rnd = {k: v for k, v in (("width", width), ("height", height), ("fps", fps), ("seconds", seconds)) if v is not None}
+    rnd = {k: v for k, v in (("width", width), ("height", height), ("fps", fps), ("seconds", seconds),
+                             ("samples", None if samples is None else int(samples))) if v is not None}
     if rnd:
         over["render"] = rnd
     if seed is not None:

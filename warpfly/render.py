@@ -179,6 +179,7 @@ class SceneRenderer:
         self.use_interop = use_interop
         self.interop_error = ""
         self.detail = world.loaded.scene.render.detail
+        self.samples = world.loaded.scene.render.samples
         self.width, self.height = width, height
         sc = world.loaded.scene
         self.camera = camera or sc.camera
@@ -356,7 +357,14 @@ class SceneRenderer:
         if self._gl_ready:
             return
         self.renderer._platform.make_current()
-        self.renderer.render(self.scene, flags=pyrender.RenderFlags.NONE)
+        # pyrender creates its framebuffers in this first render with 4x multisampling hard-coded: ask for ours
+        create = pyrender.renderer.glRenderbufferStorageMultisample
+        pyrender.renderer.glRenderbufferStorageMultisample = lambda target, _samples, fmt, w, h: create(
+            target, self.samples, fmt, w, h)
+        try:
+            self.renderer.render(self.scene, flags=pyrender.RenderFlags.NONE)
+        finally:
+            pyrender.renderer.glRenderbufferStorageMultisample = create
         self._gl_ready = True
         self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
         if self.on_cuda and self.use_interop:
@@ -583,6 +591,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             "pose_upload": "cuda-gl-interop" if renderer.interop else "host-copy",
             "pose_upload_note": renderer.interop_error,
             "detail": renderer.detail,
+            "samples": renderer.samples,
             "drawn_last_frame": renderer.drawn(),
             "simulated_seconds": world.time,
             "substeps_per_frame": world.substeps_per_frame,

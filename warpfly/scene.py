@@ -141,6 +141,8 @@ class Render(_Strict):
     seconds: float = Field(10.0, gt=0, le=36000)
     shadows: bool = False
     detail: Literal["auto", "high", "low"] = "auto"  # butterfly meshes; auto: level of detail by size on screen
+    # multisample anti-aliasing: samples per pixel (0: off; on a software renderer 4x costs ~1.7x the draw time)
+    samples: Literal[0, 2, 4, 8] = 4
     # H.264 encoder (libx264): constant rate factor (lower = better, 18-28 usual) and speed preset; the encoder
     # runs beside the frame loop, but at 1080p with busy frames it can be the slowest stage ("encode wait")
     crf: int = Field(20, ge=0, le=51)
