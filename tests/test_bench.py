@@ -81,7 +81,7 @@ def test_flop_model_is_consistent():
 
 def test_bench_command_runs(tmp_path):
     """`warpfly bench --json` on tiny sizes prints the variants side by side and the NumPy ratio."""
-    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "bench", "--sizes", "50", "--render-sizes", "20", "--behaviour-sizes", "30",
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "bench", "--sizes", "50", "--render-sizes", "20", "--e2e-frames", "2", "--behaviour-sizes", "30",
                         "--frames", "1", "--json"], capture_output=True, text=True, timeout=600,
                        env={**__import__("os").environ, "PYOPENGL_PLATFORM": "egl"})
     assert r.returncode == 0, r.stderr

@@ -149,8 +149,9 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
     return out
 
 
-def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: int = 3) -> dict:
-    """Draw-only frames per second at each size, and end to end (simulate + pose upload + draw + encode)."""
+def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: int = 3, e2e_frames: int = 40) -> dict:
+    """Draw-only frames per second at each size, and end to end (simulate + pose upload + draw + read-back +
+    encode, steady state: see below)."""
     from .render import SceneRenderer
     from .video import FrameSink
 
@@ -185,18 +186,23 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
                 parts["readback"] += rb
                 parts["encode"] += t4 - t3
 
-            frame()
+            # Steady state: the encoder (its own thread, and x264's frame threads and lookahead) needs ~10 frames
+            # to start up and flushes the last ones at the end, fixed costs per video that would dominate a short
+            # run (8 frames at 1080p: 54 ms per frame through the drain vs 16 ms per frame over 60 on the 2-core
+            # CPU). So: 10 frames untimed, then e2e_frames timed; the final drain is reported apart.
+            for _ in range(10 if e2e_frames >= 20 else 1):
+                frame()
             for k in parts:
                 parts[k] = 0.0
-            n_e2e = max(frames, 8)  # encoding overlaps the next frames (FrameSink's thread): time through the drain
+            n_e2e = e2e_frames
             wp.synchronize_device(device)
             t0 = time.perf_counter()
             for _ in range(n_e2e):
                 frame()
+            t = (time.perf_counter() - t0) / n_e2e
             t4 = time.perf_counter()
             sink.commit()
-            parts["encode"] += time.perf_counter() - t4
-            t = (time.perf_counter() - t0) / n_e2e
+            out[f"drain_ms_{h}p"] = 1000.0 * (time.perf_counter() - t4)
         out[f"end_to_end_fps_{h}p"] = 1.0 / t
         out[f"ms_{h}p"] = {k: 1000.0 * v / n_e2e for k, v in parts.items()}
         out["gl_renderer"] = r.gl_renderer
@@ -216,7 +222,7 @@ def behaviour_cost(n: int, device: str, frames: int = 5) -> dict:
             "ns_per_butterfly": 1e9 * both / n}
 
 
-def run(device: str, sizes_sim, sizes_render, frames: int = 3, sizes_behaviour=()) -> dict:
+def run(device: str, sizes_sim, sizes_render, frames: int = 3, sizes_behaviour=(), e2e_frames: int = 40) -> dict:
     peak, how = peak_fp32(device)
     res = {"device": str(wp.get_device(device)), "device_name": wp.get_device(device).name, "fps": FPS,
            "substeps_per_frame": SUBSTEPS, "flops_per_substep": flops_per_substep(),
@@ -228,7 +234,7 @@ def run(device: str, sizes_sim, sizes_render, frames: int = 3, sizes_behaviour=(
         r["fraction_of_fp32_peak"] = best * flops_per_substep() / peak if math.isfinite(peak) else None
         res["simulation"].append(r)
     for n in sizes_render:
-        res["rendering"].append(rendering(n, device, frames=frames))
+        res["rendering"].append(rendering(n, device, frames=frames, e2e_frames=e2e_frames))
     res["behaviour"] = [behaviour_cost(n, device) for n in sizes_behaviour]
     return res
 

@@ -241,8 +241,10 @@ def scenes(name):
 @click.option("--render-sizes", default=None, help="populations for rendering (CPU 100,1000,10000; CUDA 10000,100000,1000000); 0 = none")
 @click.option("--behaviour-sizes", default=None, help="populations for the behaviour/neighbour cost (CPU 1000,10000,100000; CUDA 10000,100000,1000000); 0 = none")
 @click.option("--frames", type=click.IntRange(min=1), default=3, show_default=True, help="timed frames per measurement")
+@click.option("--e2e-frames", type=click.IntRange(min=1), default=40, show_default=True,
+              help="timed end-to-end frames per rendering size (after 10 to start the encoder)")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document")
-def bench(device, sizes, render_sizes, behaviour_sizes, frames, as_json):
+def bench(device, sizes, render_sizes, behaviour_sizes, frames, e2e_frames, as_json):
     """Simulation and rendering throughput, variants side by side in one run (see BENCHMARKS.md)."""
     import json
 
@@ -267,7 +269,7 @@ def bench(device, sizes, render_sizes, behaviour_sizes, frames, as_json):
     sim = parse(sizes, [10_000, 100_000, 1_000_000, 4_000_000] if cuda else [100, 1000, 10_000], "--sizes")
     ren = parse(render_sizes, [10_000, 100_000, 1_000_000] if cuda else [100, 1000, 10_000], "--render-sizes")
     beh = parse(behaviour_sizes, [10_000, 100_000, 1_000_000] if cuda else [1000, 10_000, 100_000], "--behaviour-sizes")
-    res = b.run(device, sim, ren, frames=frames, sizes_behaviour=beh)
+    res = b.run(device, sim, ren, frames=frames, sizes_behaviour=beh, e2e_frames=e2e_frames)
     click.echo(json.dumps(res, indent=2) if as_json else b.format_results(res))
 
 
