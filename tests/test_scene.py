@@ -93,3 +93,22 @@ def test_cli_reports_scene_errors_without_traceback_or_output(tmp_path):
     r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "--out", str(tmp_path / "nope" / "x.mp4")],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_scale_population_keeps_the_density():
+    """More butterflies get more ground and flowers (same numbers per square metre); fewer keep the world."""
+    from warpfly.scene import scale_population
+
+    base = load_scene().scene
+    n0 = sum(base.population.mix.values())
+    big = load_scene(None, scale_population(base, 4 * n0)).scene
+    assert sum(big.population.mix.values()) == 4 * n0
+    assert big.world.size_cm[:2] == pytest.approx([2 * x for x in base.world.size_cm[:2]])
+    assert big.world.size_cm[2] == base.world.size_cm[2]
+    assert big.flowers.count == 4 * base.flowers.count
+    density = lambda s: sum(s.population.mix.values()) / (s.world.size_cm[0] * s.world.size_cm[1])  # noqa: E731
+    assert density(big) == pytest.approx(density(base))
+    dense = load_scene(None, scale_population(base, 4 * n0, keep_density=False)).scene
+    assert dense.world.size_cm == base.world.size_cm and dense.flowers.count == base.flowers.count
+    small = load_scene(None, scale_population(base, n0 // 3)).scene
+    assert small.world.size_cm == base.world.size_cm and sum(small.population.mix.values()) == n0 // 3

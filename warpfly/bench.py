@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
-from .scene import load_scene, scale_mix
+from .scene import load_scene, scale_population
 from .swarm import Swarm
 from .world import World
 
@@ -71,13 +71,12 @@ def peak_fp32(device: str) -> tuple[float, str]:
 
 
 def bench_scene(n: int, seed: int = 0):
-    """The meadow scaled to n butterflies at the default scene's density (area and flowers grow with n)."""
-    scaled = scale_mix(load_scene().scene.population.mix, n)
-    side = 800.0 * math.sqrt(max(n, 300) / 300)
-    over = {
-        "world": {"size_cm": [side, side, 300.0]},
-        "population": {"mix": scaled, "seed": seed, "area_cm": [0.75 * side, 0.75 * side]},
-        "flowers": {"count": int(min(max(n, 300), 1_000_000)), "area_cm": [0.875 * side, 0.875 * side]},
+    """The meadow scaled to n butterflies at the default scene's density (scene.scale_population: the ground and
+    the flowers grow with n), without obstacles, seen from an overview camera."""
+    over = scale_population(load_scene().scene, n)
+    over["population"]["seed"] = seed
+    side = over["world"]["size_cm"][0]
+    over |= {
         "behaviour": {"obstacles": []},
         "render": {"fps": FPS},
         # an overview: the whole field in view (every butterfly is drawn, most of them small and far)

@@ -136,7 +136,9 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
 @click.option("--seconds", type=float, help="clip length [s] (scene's render.seconds)")
 @click.option("--frames", type=click.IntRange(min=1), help="number of frames (instead of --seconds)")
 @click.option("--seed", type=int, help="population seed (scene's population.seed)")
-@click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies")
+@click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies "
+              "(the ground and the flower field grow with them, keeping the scene's density)")
+@click.option("--keep-world", is_flag=True, help="with --butterflies: keep the scene's world and flowers (denser swarm)")
 @click.option("--samples", type=click.Choice(["0", "2", "4", "8"]), help="anti-aliasing samples per pixel, 0 = off (scene's render.samples)")
 @click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow"]), help="camera mode")
 @click.option("--camera-position", nargs=3, type=float, help="fixed camera position X Y Z [cm]")
@@ -144,11 +146,11 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
 @click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
 @click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, samples, camera_mode, camera_position,
-           look_at, follow_index, device, quiet):
+def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, camera_mode,
+           camera_position, look_at, follow_index, device, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from .render import render_job
-    from .scene import load_scene, scale_mix
+    from .scene import load_scene, scale_population
     from .swarm import resolve_device
     from .video import check_output
 
@@ -176,7 +178,8 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, s
         over["camera"] = cam
     loaded = load_scene(scene)
     if butterflies is not None:
-        over.setdefault("population", {})["mix"] = scale_mix(loaded.scene.population.mix, butterflies)
+        for key, value in scale_population(loaded.scene, butterflies, keep_density=not keep_world).items():
+            over[key] = over.get(key, {}) | value
     if over:
         loaded = load_scene(scene, over)
     meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet)

@@ -8,6 +8,7 @@ live in ``scenes/`` (installed as ``warpfly.scenes``); ``warpfly render`` with n
 
 from __future__ import annotations
 
+import math
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -222,6 +223,29 @@ def scale_mix(mix: dict[str, int], n: int) -> dict[str, int]:
     scaled = {k: max(0, round(v * n / total)) for k, v in mix.items()}
     scaled[next(iter(scaled))] += n - sum(scaled.values())
     return scaled
+
+
+def scale_population(scene: Scene, n: int, keep_density: bool = True) -> dict:
+    """Overrides that give ``scene`` n butterflies in the same species proportions. With ``keep_density`` the
+    world's ground, the population's start area and the procedural flower field grow (or shrink) with the
+    population, so butterflies and flowers per square metre stay as the scene has them (otherwise 1e5 butterflies
+    in a meadow made for 300 are so dense that every neighbour query returns thousands); heights, explicit
+    flowers, obstacles and the camera stay as they are. The ground only grows (fewer butterflies than the scene
+    has keep its world, so its explicit flowers and obstacles stay inside)."""
+    over: dict = {"population": {"mix": scale_mix(scene.population.mix, n)}}
+    if not keep_density:
+        return over
+    k = math.sqrt(max(n / sum(scene.population.mix.values()), 1.0))  # linear scale of the ground
+    sx, sy, sz = scene.world.size_cm
+    over["world"] = {"size_cm": [sx * k, sy * k, sz]}
+    area = scene.population.area_cm or [0.8 * sx, 0.8 * sy]
+    over["population"]["area_cm"] = [area[0] * k, area[1] * k]
+    fl = scene.flowers
+    if fl.count:
+        farea = fl.area_cm or [0.9 * sx, 0.9 * sy]
+        over["flowers"] = {"count": int(min(max(round(fl.count * k * k), 1), 1_000_000)),
+                           "area_cm": [farea[0] * k, farea[1] * k]}
+    return over
 
 
 def _validate(data: dict, where: str) -> LoadedScene:
