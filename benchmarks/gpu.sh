@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
 # The GPU measurements, in steps (run on the GPU machine after .device/part2/assemble.sh; see ../shared/GPU.md):
-#   probe:  benchmarks/gpu_probe.py (flight-kernel resources and variants, per-part render cost) + CUDA tests
-#   bench:  `warpfly bench --device cuda --json` (simulation 1e4..4e6, behaviours, rendering 1e4..1e6)
-#   render: a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
-# Logs under $OUT.
+#   probe:        benchmarks/gpu_probe.py (flight variants at 1e6 and registers, per-part render cost) + CUDA tests
+#   quick:        registers of the flight kernels, per-part render cost
+#   probe-render: per-part render cost at 1e5, far level merged vs instanced
+#   bench:        `warpfly bench --device cuda --json` (everything, default sizes)
+#   bench-render: rendering only (RENDER_SIZES, default 1e4,1e5,1e6; T_RENDER seconds)
+#   bench-sim:    simulation + behaviours only (SIM_SIZES, default 1e5,1e6,4e6; T_SIM seconds)
+#   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
+# e.g. `bash benchmarks/gpu.sh probe bench-render bench-sim`. Logs under $OUT.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
