@@ -10,11 +10,11 @@ Run on the GPU machine (benchmarks/gpu.sh probe). Prints short tables; nothing h
 """
 
 import sys
-import time
 
 import numpy as np
 import warp as wp
 
+from warpfly import bench
 from warpfly.bench import bench_scene
 from warpfly.swarm import Swarm
 from warpfly.species import get_species
@@ -25,13 +25,8 @@ dev = "cuda:0" if wp.is_cuda_available() else "cpu"
 
 
 def timed(fn, reps=5):
-    fn()
-    wp.synchronize_device(dev)
-    t = time.perf_counter()
-    for _ in range(reps):
-        fn()
-    wp.synchronize_device(dev)
-    return (time.perf_counter() - t) / reps
+    fn()  # warm-up (compiles)
+    return bench.timed(fn, reps, dev)
 
 
 def resources(kernels):

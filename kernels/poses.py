@@ -53,18 +53,26 @@ def translate(t: wp.vec3):
 LOD_CULLED = wp.constant(-1)
 
 
+@wp.struct
+class View:
+    """This frame's camera for culling and level of detail, and the per-level instance counters."""
+
+    planes: wp.array(dtype=wp.vec4)  # the frustum's six planes, inward normals: n.x + d >= 0 inside
+    eye: wp.vec3  # [cm]
+    focal_px: float  # pixels per unit of size / distance
+    counts: wp.array(dtype=int)  # instances per level, every family's entries back to back, zeroed before
+
+
 @wp.func
-def view_level(c: wp.vec3, radius: float, planes: wp.array(dtype=wp.vec4), eye: wp.vec3, size: float,
-               focal_px: float, px_high: float, px_low: float):
-    """-1 when the bounding sphere (c, radius) lies outside the view frustum (six inward planes
-    n.x + d >= 0), else the level of detail from the projected size of ``size`` [cm] in pixels:
-    0 (high) at >= px_high, 1 (low) at >= px_low, 2 (far) below."""
+def view_level(c: wp.vec3, radius: float, view: View, size: float, px_high: float, px_low: float):
+    """-1 when the bounding sphere (c, radius) lies outside the view frustum, else the level of detail from
+    the projected size of ``size`` [cm] in pixels: 0 (high) at >= px_high, 1 (low) at >= px_low, 2 (far) below."""
     for k in range(6):
-        pl = planes[k]
+        pl = view.planes[k]
         if pl[0] * c[0] + pl[1] * c[1] + pl[2] * c[2] + pl[3] < -radius:
             return LOD_CULLED
-    dist = wp.max(wp.length(c - eye), 1.0e-3)
-    px = size * focal_px / dist
+    dist = wp.max(wp.length(c - view.eye), 1.0e-3)
+    px = size * view.focal_px / dist
     if px >= px_high:
         return 0
     if px >= px_low:
@@ -102,13 +110,10 @@ def butterfly_instances(
     root: wp.array(dtype=wp.vec3),
     wing_length: float,  # [cm], the projected size that picks the level
     radius: float,  # bounding sphere around the centre of mass [cm]
-    planes: wp.array(dtype=wp.vec4),
-    eye: wp.vec3,
-    focal_px: float,
+    view: View,
     px_high: float,
     px_low: float,
-    counts: wp.array(dtype=int),  # instances per level (3 entries from ``count_at``), zeroed before
-    count_at: int,
+    count_at: int,  # this group's 3 entries of view.counts (high, low, far)
     # The far level's template (body and both wings as triangle-soup vertices; part 0 body, 1 left, 2 right)
     t_pos: wp.array(dtype=wp.vec3),
     t_nrm: wp.array(dtype=wp.vec3),
@@ -122,16 +127,16 @@ def butterfly_instances(
     far_merged: int,  # 1: the far level is the merged mesh (far_out), 0: instanced like the others (b2, l2, r2)
 ):
     """Frustum culling and level of detail for one species group: every visible butterfly's three matrices go
-    to the next free row of its level's instance buffers; far butterflies are written as vertices into one
-    merged (non-instanced) mesh, since thousands of instances of a 16-triangle mesh cost far more per instance
-    than per triangle. ``counts`` says how many instances each level's draw uses."""
+    to the next free row of its level's instance buffers, or (``far_merged``) a far butterfly's template
+    vertices into the far level's merged, non-instanced mesh. ``view.counts`` says how many instances each
+    level's draw uses."""
     i = members[wp.tid()]
     p = pos[i]
-    level = view_level(p, radius, planes, eye, wing_length, focal_px, px_high, px_low)
+    level = view_level(p, radius, view, wing_length, px_high, px_low)
     if level < 0:
         return
     body, left, right = butterfly_matrices(p, yaw[i], pitch[i], flap[i], feather[i], root[i])
-    slot = wp.atomic_add(counts, count_at + level, 1)
+    slot = wp.atomic_add(view.counts, count_at + level, 1)
     if level == 0:
         write_cm(b0, slot, body)
         write_cm(l0, slot, left)
@@ -160,13 +165,10 @@ def static_instances(
     poses: wp.array(dtype=wp.mat44),  # fixed instance transforms (flowers: stems, leaves, heads)
     radius: float,  # bounding sphere of the mesh about its origin, before the instance's scale [cm]
     size: float,  # the projected size that picks the level [cm]
-    planes: wp.array(dtype=wp.vec4),
-    eye: wp.vec3,
-    focal_px: float,
+    view: View,
     px_high: float,
     px_low: float,
-    counts: wp.array(dtype=int),
-    count_at: int,
+    count_at: int,  # this mesh's 2 entries of view.counts (near, far)
     near_out: wp.array2d(dtype=float),  # levels 0 and 1: instance buffer
     t_pos: wp.array(dtype=wp.vec3),  # level 2 merged: the far mesh's template vertices (triangle soup) ...
     t_nrm: wp.array(dtype=wp.vec3),
@@ -180,15 +182,15 @@ def static_instances(
     c = wp.vec3(m[0, 3], m[1, 3], m[2, 3])
     s = wp.max(wp.max(wp.length(wp.vec3(m[0, 0], m[1, 0], m[2, 0])), wp.length(wp.vec3(m[0, 1], m[1, 1], m[2, 1]))),
                wp.length(wp.vec3(m[0, 2], m[1, 2], m[2, 2])))
-    level = view_level(c, radius * s, planes, eye, size, focal_px, px_high, px_low)
+    level = view_level(c, radius * s, view, size, px_high, px_low)
     if level < 0:
         return
     if level < 2:
-        write_cm(near_out, wp.atomic_add(counts, count_at, 1), m)
+        write_cm(near_out, wp.atomic_add(view.counts, count_at, 1), m)
     elif has_far != 0 and far_merged == 0:
-        write_cm(far_out, wp.atomic_add(counts, count_at + 1, 1), m)
+        write_cm(far_out, wp.atomic_add(view.counts, count_at + 1, 1), m)
     elif has_far != 0:
-        slot = wp.atomic_add(counts, count_at + 1, 1)
+        slot = wp.atomic_add(view.counts, count_at + 1, 1)
         nv = t_pos.shape[0]
         for j in range(nv):
             write_vertex(far_out, slot * nv + j, m, t_pos[j], t_nrm[j])

@@ -86,7 +86,8 @@ def bench_scene(n: int, seed: int = 0):
     return load_scene(None, over)
 
 
-def _timed(fn, repeats: int, device: str) -> float:
+def timed(fn, repeats: int, device: str) -> float:
+    """Mean wall time of ``fn()`` over ``repeats`` calls [s], the device synchronised before and after."""
     wp.synchronize_device(device)
     t0 = time.perf_counter()
     for _ in range(repeats):
@@ -100,7 +101,7 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
     out: dict = {"n": n}
     world = World(bench_scene(n), device=device, fps=FPS, fast_math=False)  # precise: the fast-math variant is below
     world.step_frame()  # compile, warm up
-    t = _timed(world.step_frame, frames, device)
+    t = timed(world.step_frame, frames, device)
     out["fused"] = n * SUBSTEPS / t
 
     sw = world.swarm
@@ -112,17 +113,17 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
         sw.check()
 
     per_substep()
-    t = _timed(per_substep, max(1, frames // 3), device)
+    t = timed(per_substep, max(1, frames // 3), device)
     out["per_substep"] = n * SUBSTEPS / t
     if wp.get_device(device).is_cuda:
         world.capture()
         world.step_frame()
-        t = _timed(world.step_frame, frames * 3, device)
+        t = timed(world.step_frame, frames * 3, device)
         out["graph"] = n * SUBSTEPS / t
         fast = World(bench_scene(n), device=device, fps=FPS, fast_math=True)
         fast.capture()
         fast.step_frame()
-        t = _timed(fast.step_frame, frames * 3, device)
+        t = timed(fast.step_frame, frames * 3, device)
         out["graph_fast_math"] = n * SUBSTEPS / t
         del fast
     out["ms_per_frame_fused"] = 1000.0 * n * SUBSTEPS / out["fused"]
@@ -136,7 +137,7 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
     manual = Swarm(species, sid % len(species), rng.uniform(-100, 100, (n, 3)), yaw_deg=rng.uniform(-180, 180, n),
                    phase=rng.uniform(0, 1, n), device=device, fast_math=False)  # vs NumPy: precise
     manual.advance(SUBSTEPS)
-    t = _timed(lambda: manual.advance(SUBSTEPS), frames, device)
+    t = timed(lambda: manual.advance(SUBSTEPS), frames, device)
     out["flight_fused"] = n * SUBSTEPS / t
     if n <= 200_000:
         P, st, ctl = ref.from_swarm(manual)
@@ -151,7 +152,7 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
 def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: int = 3, e2e_frames: int = 40) -> dict:
     """Draw-only frames per second at each size, and end to end (simulate + pose upload + draw + read-back +
     encode, steady state: see below)."""
-    from .render import SceneRenderer
+    from .render import RenderTimes, SceneRenderer
     from .video import FrameSink
 
     out: dict = {"n": n}
@@ -159,51 +160,29 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
     for w, h in sizes:
         r = SceneRenderer(world, w, h)
         r.draw(color_only=True)
-        t = _timed(lambda: r.draw(color_only=True), frames, device)
+        t = timed(lambda: r.draw(color_only=True), frames, device)
         out[f"draw_fps_{h}p"] = 1.0 / t
         with tempfile.TemporaryDirectory() as tmp:
             sink = FrameSink(Path(tmp) / "bench.mp4", w, h, FPS)
-            parts = {"simulation": 0.0, "poses": 0.0, "draw": 0.0, "readback": 0.0, "encode": 0.0}
-
-            def frame():
-                t0 = time.perf_counter()
-                world.step_frame()
-                wp.synchronize_device(device)
-                t1 = time.perf_counter()
-                r.upload_poses()
-                wp.synchronize_device(device)
-                t2 = time.perf_counter()
-                rb0 = r.readback_s
-                color, _ = r.draw(upload=False, color_only=True)
-                t3 = time.perf_counter()
-                sink.write(color)
-                t4 = time.perf_counter()
-                rb = r.readback_s - rb0
-                parts["simulation"] += t1 - t0
-                parts["poses"] += t2 - t1
-                parts["draw"] += t3 - t2 - rb
-                parts["readback"] += rb
-                parts["encode"] += t4 - t3
 
             # Steady state: the encoder (its own thread, and x264's frame threads and lookahead) needs ~10 frames
             # to start up and flushes the last ones at the end, fixed costs per video that would dominate a short
             # run (8 frames at 1080p: 54 ms per frame through the drain vs 16 ms per frame over 60 on the 2-core
             # CPU). So: 10 frames untimed, then e2e_frames timed; the final drain is reported apart.
+            warm = RenderTimes()
             for _ in range(10 if e2e_frames >= 20 else 1):
-                frame()
-            for k in parts:
-                parts[k] = 0.0
-            n_e2e = e2e_frames
+                warm.frame(world, r, sink)
+            times = RenderTimes()
             wp.synchronize_device(device)
             t0 = time.perf_counter()
-            for _ in range(n_e2e):
-                frame()
-            t = (time.perf_counter() - t0) / n_e2e
+            for _ in range(e2e_frames):
+                times.frame(world, r, sink)
+            t = (time.perf_counter() - t0) / e2e_frames
             t4 = time.perf_counter()
             sink.commit()
             out[f"drain_ms_{h}p"] = 1000.0 * (time.perf_counter() - t4)
         out[f"end_to_end_fps_{h}p"] = 1.0 / t
-        out[f"ms_{h}p"] = {k: 1000.0 * v / n_e2e for k, v in parts.items()}
+        out[f"ms_{h}p"] = times.per_frame_ms()
         out["gl_renderer"] = r.gl_renderer
         out[f"drawn_{h}p"] = r.drawn()
         r.close()
@@ -215,8 +194,8 @@ def behaviour_cost(n: int, device: str, frames: int = 5) -> dict:
     world = World(bench_scene(n), device=device, fps=FPS)
     b, sw = world.behaviour, world.swarm
     world.step_frame()
-    grid = _timed(lambda: b.grid.build(sw.state.pos, b.grid_cell), frames, device)
-    both = _timed(b.update, frames, device)
+    grid = timed(lambda: b.grid.build(sw.state.pos, b.grid_cell), frames, device)
+    both = timed(b.update, frames, device)
     return {"n": n, "grid_ms": 1000 * grid, "behaviour_ms": 1000 * (both - grid), "total_ms": 1000 * both,
             "ns_per_butterfly": 1e9 * both / n}
 

@@ -33,7 +33,7 @@ import warp as wp  # noqa: E402
 from OpenGL import GL  # noqa: E402
 
 from . import assets  # noqa: E402
-from .kernels.poses import butterfly_instances, static_instances  # noqa: E402
+from .kernels.poses import View, butterfly_instances, static_instances  # noqa: E402
 from .scene import Camera  # noqa: E402
 from .world import World  # noqa: E402
 
@@ -156,7 +156,10 @@ class _Family:
     poses: object = None  # static: wp.array(mat44) of the fixed transforms
     radius: float = 0.0  # bounding sphere [cm] (static: before the instance's scale)
     size: float = 0.0  # projected size that picks the level [cm]
-    n: int = 0
+
+    @property
+    def n(self) -> int:
+        return (self.members if self.members is not None else self.poses).shape[0]
 
 
 class SceneRenderer:
@@ -198,12 +201,14 @@ class SceneRenderer:
         self._build_butterflies(world)
         self.counts = wp.zeros(max(self._n_counts, 1), dtype=int, device=self.device)
         self.counts_host = wp.zeros(max(self._n_counts, 1), dtype=int, device="cpu", pinned=self.on_cuda)
-        self.planes = wp.zeros(6, dtype=wp.vec4, device=self.device)
+        self.view = View()
+        self.view.planes = wp.zeros(6, dtype=wp.vec4, device=self.device)
+        self.view.counts = self.counts
         sx, sy, sz = sc.world.size_cm
         far = 4.0 * math.sqrt(sx * sx + sy * sy + sz * sz)
         self.cam = pyrender.PerspectiveCamera(yfov=math.radians(self.camera.fov_deg), znear=1.0, zfar=far,
                                               aspectRatio=width / height)
-        self.focal_px = 0.5 * height / math.tan(0.5 * math.radians(self.camera.fov_deg))
+        self.view.focal_px = 0.5 * height / math.tan(0.5 * math.radians(self.camera.fov_deg))
         self.cam_node = self.scene.add(self.cam, pose=camera_pose(self.camera, 0.0, world))
         sun = pyrender.DirectionalLight(color=[1.0, 0.97, 0.9], intensity=3.2)
         self.scene.add(sun, pose=look_at([300.0, -200.0, 800.0], [0.0, 0.0, 0.0]))
@@ -272,7 +277,7 @@ class SceneRenderer:
         fb = None if far is None else self._merged(far, n) if self.merge_far else self._batch(far, n)
         self.flower_nodes += [b.node for b in (nb, fb) if b is not None]
         self._family([[nb], [fb] if fb else None], poses=wp.array(poses.astype(np.float32), dtype=wp.mat44,
-                     device=self.device), radius=radius, size=size, n=n)
+                     device=self.device), radius=radius, size=size)
 
     def _build_static(self, world: World) -> None:
         sc = world.loaded.scene
@@ -348,7 +353,7 @@ class SceneRenderer:
                     levels.append([self._batch(tm, len(members)) for tm in parts])
                 self.butterfly_batches += levels[-1]
             self._family(levels, members=wp.array(members, dtype=int, device=self.device),
-                         radius=1.6 * sp.wing_length_cm, size=sp.wing_length_cm, n=len(members))
+                         radius=1.6 * sp.wing_length_cm, size=sp.wing_length_cm)
 
     # ------------------------------------------------------------------ per frame
     def _ensure_gl(self) -> None:
@@ -382,8 +387,8 @@ class SceneRenderer:
         m = self.cam.get_projection_matrix(self.width, self.height) @ np.linalg.inv(pose)
         planes = np.array([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3] + m[2], m[3] - m[2]])
         planes /= np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
-        self.planes.assign(planes.astype(np.float32))
-        self.eye = wp.vec3(*pose[:3, 3].astype(np.float32))
+        self.view.planes.assign(planes.astype(np.float32))
+        self.view.eye = wp.vec3(*pose[:3, 3].astype(np.float32))
 
     def upload_poses(self) -> None:
         """Camera, culling, levels of detail and instance transforms for the current state, into the existing
@@ -415,15 +420,14 @@ class SceneRenderer:
                 arrays = [outs[id(b)] if lv else self._dummy(16) for lv in inst for b in (lv or [None] * 3)]
                 tmpl = merged.template if merged else self._dummy_template()
                 wp.launch(butterfly_instances, f.n, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, f.members,
-                          self.root, f.size, f.radius, self.planes, self.eye, self.focal_px, px_high, px_low,
-                          self.counts, f.count_at, *tmpl], outputs=arrays + [outs[id(merged)] if merged else
+                          self.root, f.size, f.radius, self.view, px_high, px_low, f.count_at, *tmpl], outputs=arrays + [outs[id(merged)] if merged else
                           self._dummy(10), int(merged is not None)], device=self.device)
             else:
                 near = outs[id(f.levels[0][0])]
                 far = f.levels[1][0] if f.levels[1] else None
                 tmpl = far.template if far and far.merged else self._dummy_template()
-                wp.launch(static_instances, f.n, inputs=[f.poses, f.radius, f.size, self.planes, self.eye,
-                          self.focal_px, math.inf, FLOWER_PX, self.counts, f.count_at], outputs=[near, tmpl[0], tmpl[1],
+                wp.launch(static_instances, f.n, inputs=[f.poses, f.radius, f.size, self.view, math.inf, FLOWER_PX,
+                          f.count_at], outputs=[near, tmpl[0], tmpl[1],
                           outs[id(far)] if far else self._dummy(10), int(far is not None),
                           int(far is not None and far.merged)], device=self.device)
         if self.interop:
@@ -520,6 +524,32 @@ class RenderTimes:
         n = max(self.frames, 1)
         return {k: 1000.0 * getattr(self, k) / n for k in ("simulation", "poses", "draw", "readback", "encode")}
 
+    def frame(self, world: World, renderer: SceneRenderer, sink, step: bool = True) -> None:
+        """One video frame, each stage timed: simulate (unless ``step`` is False: the first frame shows the
+        initial state), pose upload, draw, read-back, hand to the encoder. The device is synchronised after the
+        simulation and the upload, so GPU work is counted in the stage that launched it."""
+        dev = world.device
+        t0 = time.perf_counter()
+        if step:
+            world.step_frame()
+            wp.synchronize_device(dev)
+        t1 = time.perf_counter()
+        renderer.upload_poses()
+        wp.synchronize_device(dev)
+        t2 = time.perf_counter()
+        rb0 = renderer.readback_s
+        color, _ = renderer.draw(upload=False, color_only=True)
+        t3 = time.perf_counter()
+        sink.write(color)
+        t4 = time.perf_counter()
+        rb = renderer.readback_s - rb0
+        self.simulation += t1 - t0
+        self.poses += t2 - t1
+        self.draw += t3 - t2 - rb
+        self.readback += rb
+        self.encode += t4 - t3
+        self.frames += 1
+
 
 def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, quiet: bool = False,
                camera: Camera | None = None) -> dict:
@@ -550,24 +580,7 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
     bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
     try:
         for k in range(n_frames):
-            if k > 0:
-                t0 = time.perf_counter()
-                world.step_frame()
-                times.simulation += time.perf_counter() - t0
-            t0 = time.perf_counter()
-            renderer.renderer._platform.make_current()
-            renderer.upload_poses()
-            times.poses += time.perf_counter() - t0
-            t0 = time.perf_counter()
-            rb0 = renderer.readback_s
-            color, _ = renderer.draw(upload=False, color_only=True)
-            rb = renderer.readback_s - rb0
-            times.draw += time.perf_counter() - t0 - rb
-            times.readback += rb
-            t0 = time.perf_counter()
-            sink.write(color)
-            times.encode += time.perf_counter() - t0
-            times.frames += 1
+            times.frame(world, renderer, sink, step=k > 0)
             bar.update(1)
         bar.close()
         t0 = time.perf_counter()
