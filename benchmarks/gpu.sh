@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The GPU measurements, in steps (run on the GPU machine after .device/part2/assemble.sh; see ../shared/GPU.md):
 #   probe:        benchmarks/gpu_probe.py (flight variants at 1e6 and registers, per-part render cost) + CUDA tests
+#   occupancy:    the fast-math flight kernel under register caps x block sizes (1e6)
 #   quick:        registers of the flight kernels, per-part render cost
 #   probe-render: per-part render cost at 1e5, far level merged vs instanced
 #   bench:        `warpfly bench --device cuda --json` (everything, default sizes)
@@ -24,6 +25,9 @@ probe)
   ;;
 probe-render)  # where a 1e5 frame's draw time goes (far level merged vs instanced)
   timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
+  ;;
+occupancy)  # register caps and block sizes of the flight kernel
+  timeout ${T_OCC:-150} python3 benchmarks/gpu_probe.py occupancy 2>&1 | grep -v "^$" | tail -28 | tee "$OUT/occupancy.txt"
   ;;
 quick)  # registers, where a 1e5 frame's draw time goes
   timeout ${T_REGS:-60} python3 benchmarks/gpu_probe.py regs 2>&1 | grep -v "^$" | grep -A3 "^kernel" | tee "$OUT/regs.txt"

@@ -104,8 +104,47 @@ def render(n=100_000):
         r.close()
 
 
+def occupancy(n=1_000_000, sub=200):
+    """The fast-math flight kernel at 1e6 compiled with a register cap (``cuda_max_registers``; 0 = none, the
+    compiler's choice) and launched with several block sizes: what register pressure and occupancy cost."""
+    import types
+
+    from warpfly.kernels import flight
+
+    caps = (0, 168, 128, 96, 80, 64)
+    kernels = {}
+    for r in caps:  # one module per variant (a module shares its options)
+        name = f"warpfly_probe_flight_r{r}"
+        sys.modules[name] = types.ModuleType(name)
+        mod = wp.get_module(name)
+        mod.options.update({"enable_backward": False, "fast_math": True})
+        kernels[r] = wp.Kernel(flight.advance.func, key=f"advance_fast_r{r}", module=mod,
+                               options={"cuda_max_registers": r} if r else {})
+    names = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(-500, 500, (n, 3))
+    pos[:, 2] = 100.0
+    pts = rng.uniform(-500, 500, (n, 2, 4))
+    pts[..., 2] = np.abs(pts[..., 2]) * 0.3 + 50
+    pts[..., 3] = 30.0
+    sw = Swarm([get_species(x) for x in names], np.arange(n) % 4, pos, device=dev, fast_math=True,
+               control_points=pts, loop=True)
+    rows = []
+    for r, k in kernels.items():
+        for block in (64, 128, 256):
+            sw.kernel, sw.block_dim = k, block
+            t = timed(lambda: sw.advance(sub, check=False), 5)
+            rows.append((r, block, n * sub / t))
+    resources(list(kernels.values()))
+    print(f"{'reg cap':>8s} {'block':>6s} {'substeps/s':>11s}  (flight alone, fast math, N={n})")
+    for r, block, v in rows:
+        print(f"{r:8d} {block:6d} {v:11.3g}")
+
+
 if "flight" in what:
     flight()
+if "occupancy" in what:
+    occupancy()
 if "regs" in what:  # compile both variants on a small swarm, then ask the driver
     flight(n=1000, sub=10)
 if "render" in what:
