@@ -78,27 +78,29 @@ def render(n=100_000):
     from warpfly.world import World
 
     world = World(bench_scene(n), device=dev, fps=60)
-    print(f"{'far level':10s} {'what':18s} {'draw ms':>8s} {'readback ms':>11s} {'poses ms':>9s}")
-    for merge in (True, False):
-        r = SceneRenderer(world, 1920, 1080, merge_far=merge)
+    print(f"{'far level':10s} {'what':18s} {'draw ms':>8s} {'readback ms':>11s} {'splat ms':>9s} {'poses ms':>9s}")
+    for far in ("splat", "merged", "instanced"):
+        r = SceneRenderer(world, 1920, 1080, far=far)
         r.draw(color_only=True)
         r.draw(color_only=True)
-        if merge:
+        if far == "splat":
+            print("splat read-back through CUDA-GL interop:", r.readback_interop)
+        if far == "merged":
             print("interop:", r.interop, r.interop_error, "| detail:", r.detail, "| GL:", r.gl_renderer, "| drawn:", r.drawn())
         bnodes = r.butterfly_nodes()
         fnodes = r.flower_nodes
         groups = {"all": (True, True), "butterflies only": (True, False), "flowers only": (False, True),
                   "ground only": (False, False)}
         poses = 1000 * timed(r.upload_poses, 5)
-        for label, (b, f) in groups.items():
+        for label, (b, f) in (groups.items() if far != "splat" else [("all", (True, True))]):
             for node in bnodes:
                 node.mesh.is_visible = b
             for node in fnodes:
                 node.mesh.is_visible = f
-            rb0 = r.readback_s
+            rb0, sp0 = r.readback_s, r.splat_s
             t = timed(lambda: r.draw(upload=False, color_only=True), 5)
-            rb = (r.readback_s - rb0) / 6
-            print(f"{('merged' if merge else 'instanced'):10s} {label:18s} {1000 * (t - rb):8.1f} {1000 * rb:11.2f} {poses:9.2f}")
+            rb, sp = (r.readback_s - rb0) / 6, (r.splat_s - sp0) / 6
+            print(f"{far:10s} {label:18s} {1000 * (t - rb - sp):8.1f} {1000 * rb:11.2f} {1000 * sp:9.2f} {poses:9.2f}")
         for node in bnodes + fnodes:
             node.mesh.is_visible = True
         r.close()

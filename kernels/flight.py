@@ -159,7 +159,8 @@ def advance(
     i = wp.tid() + first
     if state.status[i] != 0:
         return
-    sp = species[species_id[i]]
+    sid = species_id[i]
+    sp = species[sid]
     d = sp.downstroke_fraction
     inv_d = 1.0 / d  # divisions hoisted out of the substep loop
     inv_up = 1.0 / (1.0 - d)
@@ -204,14 +205,6 @@ def advance(
 
     blown = int(0)
 
-    # manual inputs (constant during a launch)
-    m_up = ctl.up[i]
-    m_down = ctl.down[i]
-    m_freq = ctl.freq[i]
-    m_offset = ctl.offset[i]
-    m_hold = ctl.hold[i]
-    m_hold_angle = ctl.hold_angle[i]
-    m_yaw = ctl.yaw[i]
     cy = wp.cos(yaw)  # heading of the previous substep, reused by the controller
     sy = wp.sin(yaw)
 
@@ -230,12 +223,12 @@ def advance(
 
     for k in range(n_substeps):
         # ---- 1. behaviour control (section 4.1)
-        up = m_up
-        down = m_down
-        freq = m_freq
-        offset_target = m_offset
-        hold = m_hold
-        hold_angle = m_hold_angle
+        up = c_up
+        down = c_down
+        freq = c_freq
+        offset_target = c_offset
+        hold = c_hold
+        hold_angle = c_hold_angle
         if n_cp > 0:
             centre = wp.vec3(c[0], c[1], c[2])
             to_c = p - centre
@@ -253,8 +246,9 @@ def advance(
                 speed = wp.length(v)
                 psi_v = float(0.0)
                 phi_h, psi_v = target_angles(p, cy, sy, centre)
-                mode = altitude_mode(sp, psi_v, speed, mode)
-                c_up, c_down, c_freq, c_offset, c_hold, c_hold_angle = mode_command(sp, mode, psi_v)
+                spr = species[sid]  # loaded here, not kept in registers through the substeps
+                mode = altitude_mode(spr, psi_v, speed, mode)
+                c_up, c_down, c_freq, c_offset, c_hold, c_hold_angle = mode_command(spr, mode, psi_v)
                 if speed_limit > 0.0:  # speed control near targets (the paper's future work): head up to brake
                     over = speed / speed_limit - 1.0
                     c_offset += BRAKE_GAIN * wp.clamp(over, 0.0, 1.0)
@@ -272,9 +266,15 @@ def advance(
             step = wp.clamp(phi_h, -rate * dt, rate * dt)
             yaw = wrap_angle(yaw + step)
             phi_h -= step  # the target's bearing after this turn (refreshed with the decision)
-        else:
+        else:  # manual inputs, read where they are used (not held in registers through the substeps)
+            up = ctl.up[i]
+            down = ctl.down[i]
+            freq = ctl.freq[i]
+            offset_target = ctl.offset[i]
+            hold = ctl.hold[i]
+            hold_angle = ctl.hold_angle[i]
             mode = int(Mode.MANUAL)
-            yaw = m_yaw
+            yaw = ctl.yaw[i]
         offset += wp.clamp(offset_target - offset, -max_offset_step, max_offset_step)
 
         # ---- 2. wing and body kinematics (section 3.2.1)

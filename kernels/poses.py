@@ -51,6 +51,9 @@ def translate(t: wp.vec3):
 
 # ---------------------------------------------------------------------- culling and level of detail
 LOD_CULLED = wp.constant(-1)
+FAR_INSTANCED = wp.constant(0)  # how the far level is drawn: instanced like the near levels,
+FAR_MERGED = wp.constant(1)  # as one merged mesh whose vertices the kernel writes,
+FAR_SPLAT = wp.constant(2)  # or rasterised by kernels/splat.py into the frame GL drew
 
 
 @wp.struct
@@ -124,19 +127,23 @@ def butterfly_instances(
     b1: wp.array2d(dtype=float), l1: wp.array2d(dtype=float), r1: wp.array2d(dtype=float),
     b2: wp.array2d(dtype=float), l2: wp.array2d(dtype=float), r2: wp.array2d(dtype=float),
     far_out: wp.array2d(dtype=float),
-    far_merged: int,  # 1: the far level is the merged mesh (far_out), 0: instanced like the others (b2, l2, r2)
+    far_ids: wp.array(dtype=int),  # splatted far level: the far butterflies' indices
+    far_mode: int,  # the far level: FAR_INSTANCED (b2, l2, r2), FAR_MERGED (far_out) or FAR_SPLAT (far_ids)
 ):
     """Frustum culling and level of detail for one species group: every visible butterfly's three matrices go
-    to the next free row of its level's instance buffers, or (``far_merged``) a far butterfly's template
-    vertices into the far level's merged, non-instanced mesh. ``view.counts`` says how many instances each
-    level's draw uses."""
+    to the next free row of its level's instance buffers; a far butterfly's template vertices into the far
+    level's merged, non-instanced mesh (``FAR_MERGED``), or its index into the list kernels/splat.py draws
+    (``FAR_SPLAT``). ``view.counts`` says how many instances each level has."""
     i = members[wp.tid()]
     p = pos[i]
     level = view_level(p, radius, view, wing_length, px_high, px_low)
     if level < 0:
         return
-    body, left, right = butterfly_matrices(p, yaw[i], pitch[i], flap[i], feather[i], root[i])
     slot = wp.atomic_add(view.counts, count_at + level, 1)
+    if level == 2 and far_mode == FAR_SPLAT:
+        far_ids[slot] = i
+        return
+    body, left, right = butterfly_matrices(p, yaw[i], pitch[i], flap[i], feather[i], root[i])
     if level == 0:
         write_cm(b0, slot, body)
         write_cm(l0, slot, left)
@@ -145,7 +152,7 @@ def butterfly_instances(
         write_cm(b1, slot, body)
         write_cm(l1, slot, left)
         write_cm(r1, slot, right)
-    elif far_merged == 0:
+    elif far_mode == FAR_INSTANCED:
         write_cm(b2, slot, body)
         write_cm(l2, slot, left)
         write_cm(r2, slot, right)
@@ -173,8 +180,9 @@ def static_instances(
     t_pos: wp.array(dtype=wp.vec3),  # level 2 merged: the far mesh's template vertices (triangle soup) ...
     t_nrm: wp.array(dtype=wp.vec3),
     far_out: wp.array2d(dtype=float),  # ... written into its vertex buffer; instanced: its instance buffer
+    far_ids: wp.array(dtype=int),  # splatted: the far instances' indices
     has_far: int,
-    far_merged: int,
+    far_mode: int,  # FAR_INSTANCED, FAR_MERGED or FAR_SPLAT
 ):
     """Culling and two levels (near: 0-1, far: 2) for static instances; a mesh without a far version is not
     drawn at the far level (leaves)."""
@@ -187,8 +195,10 @@ def static_instances(
         return
     if level < 2:
         write_cm(near_out, wp.atomic_add(view.counts, count_at, 1), m)
-    elif has_far != 0 and far_merged == 0:
+    elif has_far != 0 and far_mode == FAR_INSTANCED:
         write_cm(far_out, wp.atomic_add(view.counts, count_at + 1, 1), m)
+    elif has_far != 0 and far_mode == FAR_SPLAT:
+        far_ids[wp.atomic_add(view.counts, count_at + 1, 1)] = wp.tid()
     elif has_far != 0:
         slot = wp.atomic_add(view.counts, count_at + 1, 1)
         nv = t_pos.shape[0]

@@ -101,9 +101,9 @@ def test_visible_count_agrees_with_the_camera_view(tmp_path):
     r.close()
 
 
-@pytest.mark.parametrize("merge_far, use_interop", [(False, True), (True, True), (True, False)],
+@pytest.mark.parametrize("far, use_interop", [("instanced", True), ("merged", True), ("merged", False)],
                          ids=["far-instanced", "far-merged", "far-merged-host-copy"])
-def test_level_of_detail_by_distance(tmp_path, device, merge_far, use_interop):
+def test_level_of_detail_by_distance(tmp_path, device, far, use_interop):
     """Near butterflies get the detailed mesh, distant ones the simpler levels, and all of them stay visible
     (the far level instanced, or merged into one mesh written by the kernel; on CUDA written through CUDA-GL
     interop or copied through the host); a fixed detail draws every butterfly at that level."""
@@ -112,7 +112,7 @@ def test_level_of_detail_by_distance(tmp_path, device, merge_far, use_interop):
     world = World(small_scene(tmp_path), device=device)
     # camera at (0, -60, 40) looking along +y: 10 cm, 60 cm and 290 cm away, and one behind the camera
     place(world, [[-2, -50, 40], [12, 0, 40], [-60, 230, 40], [0, -100, 40]])
-    r = render.SceneRenderer(world, W, H, merge_far=merge_far, use_interop=use_interop)
+    r = render.SceneRenderer(world, W, H, far=far, use_interop=use_interop)
     mask = butterfly_mask(r)
     assert r.drawn()["butterflies"] == {"high": 1, "low": 1, "far": 1, "culled": 1}
     assert count_blobs(mask[:, W // 2 + 10:]) == 1 and mask[:, :W // 2 - 10].sum() > 0  # near/middle, far
@@ -123,6 +123,61 @@ def test_level_of_detail_by_distance(tmp_path, device, merge_far, use_interop):
     r.draw()
     assert r.drawn()["butterflies"] == {"high": 0, "low": 3, "far": 0, "culled": 1}
     r.close()
+
+
+def far_everything(monkeypatch):
+    """Every butterfly and flower at the far level, however large on screen (to compare how it is drawn)."""
+    monkeypatch.setitem(render.BUTTERFLY_PX, "auto", (math.inf, math.inf))
+    monkeypatch.setattr(render, "FLOWER_PX", math.inf)
+
+
+def frames(world, far, positions, **kw):
+    """(with the butterflies at ``positions``, with all of them behind the camera), drawn with ``far``."""
+    r = render.SceneRenderer(world, W, H, far=far, **kw)
+    assert r.far == far
+    out = []
+    for pos in (positions, [[0.0, -200.0 - 5.0 * k, 40.0] for k in range(len(positions))]):
+        place(world, pos, yaw_deg=30.0)
+        out.append(r.draw(color_only=True)[0].astype(np.int32))
+    assert r.drawn()["butterflies"]["far"] == 0  # (the second frame: all culled)
+    r.close()
+    return out
+
+
+def shows(img, background):
+    return np.abs(img - background).max(axis=2) > 25
+
+
+@pytest.mark.parametrize("use_interop", [True, False], ids=["interop", "host-copy"])
+def test_splatted_far_level_looks_like_gl(tmp_path, device, monkeypatch, use_interop):
+    """The far level splatted by the Warp kernel covers the same pixels in nearly the same colours as GL drawing
+    the same far meshes (back faces culled, pyrender's lighting), for butterflies and flowers; on CUDA through the
+    pixel buffers mapped into CUDA or through the host."""
+    if device == "cpu" and not use_interop:
+        pytest.skip("the CPU always reads through the host")
+    far_everything(monkeypatch)
+    world = World(small_scene(tmp_path), device=device)
+    world.swarm.state.flap.assign(np.radians([10, 30, -20, 0]).astype(np.float32))
+    pos = [[-15, 0, 40], [15, 0, 40], [0, 0, 55], [0, 0, 25]]
+    gl, gl_bg = frames(world, "instanced", pos)
+    sp, sp_bg = frames(world, "splat", pos, use_interop=use_interop)
+    a, b = shows(gl, gl_bg), shows(sp, sp_bg)
+    assert count_blobs(a) == count_blobs(b) == 4
+    assert (a & b).sum() / (a | b).sum() > 0.7  # the same pixels ...
+    assert np.abs(gl - sp)[a & b].mean() < 20  # ... in nearly the same colours
+    # without butterflies: the ground and the far flower level (stems and heads), the same but for a few pixels
+    assert (np.abs(gl_bg - sp_bg).max(axis=2) > 40).mean() < 0.01
+
+
+def test_splatted_far_level_is_hidden_behind_gl_geometry(tmp_path, monkeypatch):
+    """A far butterfly behind a near obstacle is not drawn (depth test against GL's depth); one beside it is."""
+    far_everything(monkeypatch)
+    world = World(small_scene(tmp_path, flowers={"explicit": []}, behaviour={
+        "obstacles": [{"shape": "sphere", "center_cm": [0.0, 0.0, 40.0], "radius_cm": 12.0}]}))
+    hidden, bg = frames(world, "splat", [[0, 60, 40], [0, 61, 41], [0, 62, 39], [1, 60, 40]])
+    assert not shows(hidden, bg).any()
+    beside, bg = frames(world, "splat", [[45, 60, 40], [0, 61, 41], [0, 62, 39], [1, 60, 40]])
+    assert count_blobs(shows(beside, bg)) == 1
 
 
 def test_wings_move_between_frames(tmp_path):

@@ -149,6 +149,10 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
     return out
 
 
+FAR_VARIANTS = ("instanced", "merged", "splat")  # SceneRenderer(far=...)
+FAR_VARIANTS_MAX = 100_000  # above this, only the default (the merged variant alone takes gigabytes at 1e6)
+
+
 def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: int = 3, e2e_frames: int = 40) -> dict:
     """Draw-only frames per second at each size, and end to end (simulate + pose upload + draw + read-back +
     encode, steady state: see below)."""
@@ -158,10 +162,18 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
     out: dict = {"n": n}
     world = World(bench_scene(n), device=device, fps=FPS)
     for w, h in sizes:
+        if h == sizes[-1][1] and n <= FAR_VARIANTS_MAX:  # the largest size: each way of drawing the far level
+            out[f"draw_fps_{h}p_far"] = {}
+            for far in FAR_VARIANTS:
+                r = SceneRenderer(world, w, h, far=far)
+                r.draw(color_only=True)
+                out[f"draw_fps_{h}p_far"][far] = 1.0 / timed(lambda: r.draw(color_only=True), frames, device)
+                r.close()
         r = SceneRenderer(world, w, h)
         r.draw(color_only=True)
         t = timed(lambda: r.draw(color_only=True), frames, device)
         out[f"draw_fps_{h}p"] = 1.0 / t
+        out["far_level"] = r.far
         with tempfile.TemporaryDirectory() as tmp:
             sink = FrameSink(Path(tmp) / "bench.mp4", w, h, FPS)
 
@@ -237,13 +249,16 @@ def format_results(res: dict) -> str:
             lines.append(f"{r['n']:>9} | {r['grid_ms']:8.2f} {r['behaviour_ms']:12.2f} {r['total_ms']:9.2f} {r['ns_per_butterfly']:12.1f}")
     if res["rendering"]:
         head = (f"{'N':>9} | {'draw 720p':>9} {'e2e 720p':>9} {'draw 1080p':>10} {'e2e 1080p':>10} | "
-                "1080p ms: sim / poses / draw / read-back / encode wait | drawn: high / low / far / culled")
+                "1080p ms: sim / poses / draw / splat / read-back / encode wait | drawn: high / low / far / culled")
         lines += ["rendering, frames/s (" + res["rendering"][0].get("gl_renderer", "") + "):", head, "-" * len(head)]
         for r in res["rendering"]:
             m = r.get("ms_1080p", {})
-            split = " / ".join(f"{m.get(k, 0):.1f}" for k in ("simulation", "poses", "draw", "readback", "encode"))
+            split = " / ".join(f"{m.get(k, 0):.1f}" for k in ("simulation", "poses", "draw", "splat", "readback", "encode"))
             d = r.get("drawn_1080p", {}).get("butterflies", {})
             drawn = " / ".join(str(d.get(k, "-")) for k in ("high", "low", "far", "culled"))
             lines.append(f"{r['n']:>9} | {r['draw_fps_720p']:9.1f} {r['end_to_end_fps_720p']:9.1f} {r['draw_fps_1080p']:10.1f} "
                          f"{r['end_to_end_fps_1080p']:10.1f} | {split} | {drawn}")
+        lines.append("draw 1080p frames/s by far level (default: " + res["rendering"][0].get("far_level", "?") + "): " +
+                     "; ".join(f"N={r['n']}: " + ", ".join(f"{k} {v:.1f}" for k, v in r.get("draw_fps_1080p_far", {}).items())
+                               for r in res["rendering"]))
     return "\n".join(lines)

@@ -14,6 +14,7 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -33,9 +34,32 @@ import warp as wp  # noqa: E402
 from OpenGL import GL  # noqa: E402
 
 from . import assets  # noqa: E402
-from .kernels.poses import View, butterfly_instances, static_instances  # noqa: E402
+from .kernels.poses import FAR_INSTANCED, FAR_MERGED, FAR_SPLAT, View, butterfly_instances, static_instances  # noqa: E402
+from .kernels.splat import Raster, splat_butterflies, splat_static  # noqa: E402
 from .scene import Camera  # noqa: E402
 from .world import World  # noqa: E402
+
+
+def _blit(self, depth: bool) -> None:
+    """Resolves pyrender's multisampled framebuffer (colour, and depth if asked) into its read framebuffer."""
+    width, height = self._main_fb_dims[0], self._main_fb_dims[1]
+    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+    GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+    GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
+    if depth:
+        GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
+    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+
+
+def linear_depth(window: np.ndarray, znear: float, zfar: float) -> np.ndarray:
+    """GL window depth (bottom row first) -> distance along the view axis [cm], 0 where nothing was drawn
+    (as pyrender returns it)."""
+    d = np.flip(window, axis=0).astype(np.float32)
+    empty = d == 1.0
+    z = 2.0 * d - 1.0
+    out = (2.0 * znear * zfar) / (zfar + znear - z * (zfar - znear))
+    out[empty] = 0.0
+    return out
 
 
 def _read_color_only(self, scene, flags):
@@ -44,10 +68,7 @@ def _read_color_only(self, scene, flags):
     width, height = self._main_fb_dims[0], self._main_fb_dims[1]
     GL.glFinish()  # the drawing is done here: what follows is the read-back alone (timed for the benchmarks)
     t0 = time.perf_counter()
-    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
-    GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
-    GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
-    GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+    _blit(self, depth=False)
     buf = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
     self.warpfly_readback_s = getattr(self, "warpfly_readback_s", 0.0) + time.perf_counter() - t0
     return np.flip(np.frombuffer(buf, dtype=np.uint8).reshape((height, width, 3)), axis=0), None
@@ -101,6 +122,22 @@ def camera_pose(cam: Camera, t: float, world: World) -> np.ndarray:
 BUTTERFLY_PX = {"auto": (40.0, 6.0), "high": (0.0, 0.0), "low": (math.inf, 0.0)}
 FLOWER_PX = 6.0
 LEVEL_NAMES = ("high", "low", "far")
+FAR_MODES = {"instanced": FAR_INSTANCED, "merged": FAR_MERGED, "splat": FAR_SPLAT}
+SUN_FROM = (300.0, -200.0, 800.0)  # the directional light shines from here towards the origin
+SUN_COLOR, SUN_INTENSITY, AMBIENT = (1.0, 0.97, 0.9), 3.2, 0.45
+# Splatted triangles are shaded flat as pyrender's shader lights trimesh's vertex-coloured materials (metallic
+# 0.2, roughness 0.8): ambient + intensity * (1 - metallic) * (1 - 0.04) / pi * max(n . l, 0), specular left out
+SPLAT_DIFFUSE = SUN_INTENSITY * (1.0 - 0.2) * (1.0 - 0.04) / math.pi
+
+
+def _soup(tm: trimesh.Trimesh, part=None):
+    """A mesh as triangle soup, as pyrender lays out an unsmoothed mesh: position, face normal, colour (RGBA in
+    [0, 1]) per vertex, and the part (0 body, 1 left wing, 2 right wing; 0 for one-part meshes) per vertex."""
+    t_pos = tm.vertices[tm.faces].reshape(-1, 3).astype(np.float32)
+    t_nrm = np.repeat(tm.face_normals, 3, axis=0).astype(np.float32)
+    t_col = (np.asarray(tm.visual.vertex_colors)[tm.faces].reshape(-1, 4) / 255.0).astype(np.float32)
+    t_part = np.repeat(np.zeros(len(tm.faces), np.int32) if part is None else np.asarray(part, np.int32), 3)
+    return t_pos, t_nrm, t_col, t_part
 
 
 @dataclass
@@ -120,6 +157,8 @@ class _Batch:
     count: int = 0
     node: object = None
     template: tuple = ()  # merged: (t_pos, t_nrm, t_part) device arrays
+
+    splat = False
 
     @property
     def merged(self) -> bool:
@@ -143,6 +182,21 @@ class _Batch:
             prim._positions = self.full[:count * self.nv]  # glDrawArrays(len(positions))
         else:
             prim._poses = self.full[:count]  # glDrawElementsInstanced(..., len(poses))
+
+
+@dataclass
+class _Splat:
+    """A far level drawn by kernels/splat.py: the far instances' indices (written by the pose kernels) and the
+    far template (triangle soup: positions, normals, colours, part per vertex) the splat kernel rasterises."""
+
+    ids: object  # wp.array(int) of capacity
+    template: tuple  # (t_pos, t_nrm, t_col, t_part) device arrays
+    count: int = 0
+    splat = True
+    merged = False
+
+    def set_count(self, count: int) -> None:
+        self.count = count
 
 
 @dataclass
@@ -177,7 +231,7 @@ class SceneRenderer:
     """
 
     def __init__(self, world: World, width: int, height: int, camera: Camera | None = None, shadows: bool = False,
-                 use_interop: bool = True, merge_far: bool | None = None):
+                 use_interop: bool = True, far: str | None = None):
         self.world = world
         self.use_interop = use_interop
         self.interop_error = ""
@@ -189,10 +243,17 @@ class SceneRenderer:
         self.shadows = shadows
         self.device = world.swarm.device
         self.on_cuda = wp.get_device(self.device).is_cuda
-        # the far level as one merged mesh (default on CUDA, where thousands of instances of a tiny mesh cost
-        # more per instance than per triangle) or instanced like the near levels (default on the CPU)
-        self.merge_far = self.on_cuda if merge_far is None else bool(merge_far)
-        self.scene = pyrender.Scene(bg_color=list(sc.world.sky_color) + [1.0], ambient_light=[0.45, 0.45, 0.45])
+        # how the far level is drawn: "splat" (rasterised by a Warp kernel into GL's frame; default on CUDA, where
+        # GL's few graphics units spend most of a large frame on sub-pixel triangles), "merged" (one GL mesh whose
+        # vertices the kernel writes) or "instanced" like the near levels (default on the CPU)
+        far = far or world.loaded.scene.render.far
+        if far == "auto":
+            far = "splat" if self.on_cuda else "instanced"
+        if far not in FAR_MODES:
+            raise ValueError(f"far: expected one of {', '.join(FAR_MODES)} or 'auto', got {far!r}")
+        self.far = far
+        self.far_mode = FAR_MODES[far]
+        self.scene = pyrender.Scene(bg_color=list(sc.world.sky_color) + [1.0], ambient_light=[AMBIENT] * 3)
         self.families: list[_Family] = []
         self.batches: list[_Batch] = []
         self._n_counts = 0
@@ -210,13 +271,16 @@ class SceneRenderer:
                                               aspectRatio=width / height)
         self.view.focal_px = 0.5 * height / math.tan(0.5 * math.radians(self.camera.fov_deg))
         self.cam_node = self.scene.add(self.cam, pose=camera_pose(self.camera, 0.0, world))
-        sun = pyrender.DirectionalLight(color=[1.0, 0.97, 0.9], intensity=3.2)
-        self.scene.add(sun, pose=look_at([300.0, -200.0, 800.0], [0.0, 0.0, 0.0]))
+        sun = pyrender.DirectionalLight(color=list(SUN_COLOR), intensity=SUN_INTENSITY)
+        self.scene.add(sun, pose=look_at(SUN_FROM, [0.0, 0.0, 0.0]))
         self.renderer = pyrender.OffscreenRenderer(width, height)
         self.gl_renderer = ""
         self.interop = False  # becomes True once the GL buffers are registered with CUDA
         self._gl_ready = False
         self._static_view = None  # camera pose the static instances were last culled for
+        self.splat_s = 0.0  # time in the splat kernels (far level) [s]
+        self.readback_interop = False  # the splatted frame read into GL pixel buffers mapped into CUDA
+        self._frame = None  # splat: (colour, depth, zbuf, host colour) arrays, made on the first read
 
     # ------------------------------------------------------------------ building
     def _batch(self, tm: trimesh.Trimesh, capacity: int) -> _Batch:
@@ -228,10 +292,7 @@ class SceneRenderer:
         """``capacity`` copies of ``tm`` as one non-instanced mesh (triangle soup, as pyrender lays out an unsmoothed
         mesh: position, normal, colour per vertex); ``part`` per face picks the matrix (butterflies: 0 body, 1 left
         wing, 2 right wing)."""
-        t_pos = tm.vertices[tm.faces].reshape(-1, 3).astype(np.float32)
-        t_nrm = np.repeat(tm.face_normals, 3, axis=0).astype(np.float32)
-        t_col = (np.asarray(tm.visual.vertex_colors)[tm.faces].reshape(-1, 4) / 255.0).astype(np.float32)
-        t_part = np.repeat(np.zeros(len(tm.faces), np.int32) if part is None else np.asarray(part, np.int32), 3)
+        t_pos, t_nrm, t_col, t_part = _soup(tm, part)
         nv = len(t_pos)
         material = pyrender.Mesh.from_trimesh(tm, smooth=False).primitives[0].material  # as the other levels
         positions = np.zeros((capacity * nv, 3), np.float32)  # nothing drawn until the kernel writes them
@@ -242,6 +303,17 @@ class SceneRenderer:
         b.template = tuple(wp.array(x, dtype=t, device=self.device) for x, t in ((t_pos, wp.vec3), (t_nrm, wp.vec3),
                                                                                     (t_part, int)))
         return self._add_batch(b)
+
+    def _far_level(self, tm: trimesh.Trimesh, capacity: int, part=None):
+        """The far level of a family as this renderer draws it (see ``far``)."""
+        if self.far == "instanced":
+            return self._batch(tm, capacity)
+        if self.far == "merged":
+            return self._merged(tm, capacity, part)
+        t_pos, t_nrm, t_col, t_part = _soup(tm, part)
+        arrays = [wp.array(x, dtype=t, device=self.device) for x, t in ((t_pos, wp.vec3), (t_nrm, wp.vec3),
+                                                                        (t_col[:, :3], wp.vec3), (t_part, int))]
+        return _Splat(wp.zeros(capacity, dtype=int, device=self.device), tuple(arrays))
 
     def _add_batch(self, b: _Batch) -> _Batch:
         if not self.on_cuda:
@@ -274,8 +346,8 @@ class SceneRenderer:
         n = len(poses)
         radius = float(np.linalg.norm(near.vertices, axis=1).max())
         nb = self._batch(near, n)
-        fb = None if far is None else self._merged(far, n) if self.merge_far else self._batch(far, n)
-        self.flower_nodes += [b.node for b in (nb, fb) if b is not None]
+        fb = None if far is None else self._far_level(far, n)
+        self.flower_nodes += [b.node for b in (nb, fb) if b is not None and not b.splat]
         self._family([[nb], [fb] if fb else None], poses=wp.array(poses.astype(np.float32), dtype=wp.mat44,
                      device=self.device), radius=radius, size=size)
 
@@ -346,12 +418,12 @@ class SceneRenderer:
                 res = assets.WING_RES[lvl]
                 parts = [assets.body_mesh(sp, names[k], lvl), assets.wing_mesh(sp, names[k], +1, res),
                          assets.wing_mesh(sp, names[k], -1, res)]
-                if lvl == "far" and self.merge_far:  # one merged mesh: body and wings, faces tagged with their part
+                if lvl == "far" and self.far != "instanced":  # one template: body and wings, faces tagged by part
                     tag = np.concatenate([np.full(len(tm.faces), j) for j, tm in enumerate(parts)])
-                    levels.append([self._merged(trimesh.util.concatenate(parts), len(members), part=tag)])
+                    levels.append([self._far_level(trimesh.util.concatenate(parts), len(members), part=tag)])
                 else:
                     levels.append([self._batch(tm, len(members)) for tm in parts])
-                self.butterfly_batches += levels[-1]
+                self.butterfly_batches += [b for b in levels[-1] if not b.splat]
             self._family(levels, members=wp.array(members, dtype=int, device=self.device),
                          radius=1.6 * sp.wing_length_cm, size=sp.wing_length_cm)
 
@@ -388,6 +460,7 @@ class SceneRenderer:
         planes = np.array([m[3] + m[0], m[3] - m[0], m[3] + m[1], m[3] - m[1], m[3] + m[2], m[3] - m[2]])
         planes /= np.linalg.norm(planes[:, :3], axis=1, keepdims=True)
         self.view.planes.assign(planes.astype(np.float32))
+        self._view_proj = m.astype(np.float32)
         self.view.eye = wp.vec3(*pose[:3, 3].astype(np.float32))
 
     def upload_poses(self) -> None:
@@ -408,28 +481,30 @@ class SceneRenderer:
         else:  # keep the static families' counts from the last culling
             for f in todo:
                 self.counts[f.count_at:f.count_at + len(f.levels)].zero_()
-        batches = [b for f in todo for lv in f.levels if lv for b in lv]
+        batches = [b for f in todo for lv in f.levels if lv for b in lv if not b.splat]
         if not self.interop:
             for b in batches:
                 self._staging(b)
         outs = {id(b): (b.gl.map(dtype=float, shape=b.shape) if self.interop else b.dev) for b in batches}
         for f in todo:
             if f.members is not None:
-                merged = f.levels[2][0] if f.levels[2] and f.levels[2][0].merged else None
-                inst = [lv if lv and not lv[0].merged else None for lv in f.levels]
+                far = f.levels[2][0] if f.levels[2] else None
+                merged = far if far is not None and far.merged else None
+                inst = [lv if lv and not lv[0].merged and not lv[0].splat else None for lv in f.levels]
                 arrays = [outs[id(b)] if lv else self._dummy(16) for lv in inst for b in (lv or [None] * 3)]
                 tmpl = merged.template if merged else self._dummy_template()
                 wp.launch(butterfly_instances, f.n, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, f.members,
-                          self.root, f.size, f.radius, self.view, px_high, px_low, f.count_at, *tmpl], outputs=arrays + [outs[id(merged)] if merged else
-                          self._dummy(10), int(merged is not None)], device=self.device)
+                          self.root, f.size, f.radius, self.view, px_high, px_low, f.count_at, *tmpl[:3]],
+                          outputs=arrays + [outs[id(merged)] if merged else self._dummy(10), self._far_ids(far),
+                                            self.far_mode], device=self.device)
             else:
                 near = outs[id(f.levels[0][0])]
                 far = f.levels[1][0] if f.levels[1] else None
                 tmpl = far.template if far and far.merged else self._dummy_template()
                 wp.launch(static_instances, f.n, inputs=[f.poses, f.radius, f.size, self.view, math.inf, FLOWER_PX,
                           f.count_at], outputs=[near, tmpl[0], tmpl[1],
-                          outs[id(far)] if far else self._dummy(10), int(far is not None),
-                          int(far is not None and far.merged)], device=self.device)
+                          outs[id(far)] if far is not None and not far.splat else self._dummy(10),
+                          self._far_ids(far), int(far is not None), self.far_mode], device=self.device)
         if self.interop:
             for b in batches:
                 b.gl.unmap()
@@ -459,6 +534,14 @@ class SceneRenderer:
             setattr(self, key, wp.zeros((1, width), dtype=float, device=self.device))
         return getattr(self, key)
 
+    def _far_ids(self, far):
+        """The far level's index list (splat), else a one-entry placeholder."""
+        if far is not None and far.splat:
+            return far.ids
+        if getattr(self, "_no_ids", None) is None:
+            self._no_ids = wp.zeros(1, dtype=int, device=self.device)
+        return self._no_ids
+
     def _dummy_template(self):
         if getattr(self, "_no_template", None) is None:
             self._no_template = (wp.zeros(1, dtype=wp.vec3, device=self.device),
@@ -486,14 +569,119 @@ class SceneRenderer:
             self.upload_poses()
         self.renderer._platform.make_current()
         inner = self.renderer._renderer
-        if color_only and inner is not None:
-            inner._read_main_framebuffer = _read_color_only.__get__(inner)
-        elif inner is not None and "_read_main_framebuffer" in vars(inner):
-            del inner._read_main_framebuffer
         f = pyrender.RenderFlags.NONE if flags is None else flags
+        special = pyrender.RenderFlags.SEG | pyrender.RenderFlags.DEPTH_ONLY | pyrender.RenderFlags.RGBA
+        if self.far == "splat" and not f & special:  # segmentation shows GL's meshes only (no splatted level)
+            inner._read_main_framebuffer = lambda scene, fl: self._read_splat(inner, color_only)
+        elif color_only:
+            inner._read_main_framebuffer = _read_color_only.__get__(inner)
+        elif "_read_main_framebuffer" in vars(inner):
+            del inner._read_main_framebuffer
         if self.shadows:
             f |= pyrender.RenderFlags.SHADOWS_DIRECTIONAL
         return self.renderer.render(self.scene, flags=f, seg_node_map=seg_node_map)
+
+    # ------------------------------------------------------------------ the splatted far level
+    def _splat_frame(self) -> SimpleNamespace:
+        """The arrays a splatted frame is composed in, made on the first read: on CUDA with interop two GL
+        pixel-buffer objects (colour, depth) registered with CUDA, so the frame never leaves the GPU before the
+        final copy to the host; otherwise host arrays (and on CUDA device copies)."""
+        if self._frame is not None:
+            return self._frame
+        h, w, dev = self.height, self.width, self.device
+        fr = SimpleNamespace(pbo=None, pbo_gl=None)
+        fr.host_color = wp.zeros((h, w, 3), dtype=wp.uint8, device="cpu", pinned=self.on_cuda)
+        fr.host_depth = wp.zeros((h, w), dtype=float, device="cpu", pinned=self.on_cuda)
+        fr.zbuf = wp.zeros((h, w), dtype=float, device=dev)
+        if self.on_cuda:
+            fr.color = wp.zeros((h, w, 3), dtype=wp.uint8, device=dev)
+            fr.depth = wp.zeros((h, w), dtype=float, device=dev)
+        else:
+            fr.color, fr.depth = fr.host_color, fr.host_depth
+        if self.on_cuda and self.use_interop:
+            try:
+                ids = [int(b) for b in np.atleast_1d(GL.glGenBuffers(2))]
+                for buf, size in zip(ids, (w * h * 3, w * h * 4)):
+                    GL.glBindBuffer(GL.GL_PIXEL_PACK_BUFFER, buf)
+                    GL.glBufferData(GL.GL_PIXEL_PACK_BUFFER, size, None, GL.GL_STREAM_READ)
+                GL.glBindBuffer(GL.GL_PIXEL_PACK_BUFFER, 0)
+                fr.pbo = ids
+                fr.pbo_gl = [wp.RegisteredGLBuffer(b, dev, flags=wp.RegisteredGLBuffer.NONE) for b in ids]
+                self.readback_interop = True
+            except Exception as err:  # noqa: BLE001 (no interop for pixel buffers here: read through the host)
+                GL.glBindBuffer(GL.GL_PIXEL_PACK_BUFFER, 0)
+                fr.pbo = fr.pbo_gl = None
+                self.interop_error = (self.interop_error + "; " if self.interop_error else "") + \
+                    f"splat read-back: {type(err).__name__}: {err}"
+        self._frame = fr
+        return fr
+
+    def _read_splat(self, inner, color_only: bool):
+        """pyrender's framebuffer read, with the far level splatted into the frame (bound to the pyrender
+        Renderer by :meth:`draw`): resolve colour and depth, read both, run kernels/splat.py, copy the frame to
+        the host. Returns (colour (H, W, 3) uint8, depth [cm] or None with ``color_only``); the depth is GL's
+        (splatted instances do not write it)."""
+        w, h = inner._main_fb_dims[0], inner._main_fb_dims[1]
+        fr = self._splat_frame()
+        GL.glFinish()  # the drawing is done here
+        t0 = time.perf_counter()
+        _blit(inner, depth=True)
+        GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+        if fr.pbo:
+            for buf, fmt, typ in zip(fr.pbo, (GL.GL_RGB, GL.GL_DEPTH_COMPONENT), (GL.GL_UNSIGNED_BYTE, GL.GL_FLOAT)):
+                GL.glBindBuffer(GL.GL_PIXEL_PACK_BUFFER, buf)
+                GL.glReadPixels(0, 0, w, h, fmt, typ, 0)  # into the bound pixel buffer, offset 0
+            GL.glBindBuffer(GL.GL_PIXEL_PACK_BUFFER, 0)
+            color = fr.pbo_gl[0].map(dtype=wp.uint8, shape=(h, w, 3))
+            depth = fr.pbo_gl[1].map(dtype=float, shape=(h, w))
+        else:
+            GL.glReadPixels(0, 0, w, h, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, fr.host_color.numpy())
+            GL.glReadPixels(0, 0, w, h, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT, fr.host_depth.numpy())
+            if self.on_cuda:
+                wp.copy(fr.color, fr.host_color)
+                wp.copy(fr.depth, fr.host_depth)
+            color, depth = fr.color, fr.depth
+        wp.synchronize_device(self.device)
+        t1 = time.perf_counter()
+        self._splat(color, depth, fr.zbuf)
+        wp.synchronize_device(self.device)
+        t2 = time.perf_counter()
+        if self.on_cuda:
+            wp.copy(fr.host_color, color)
+            if not color_only:
+                wp.copy(fr.host_depth, depth)
+        if fr.pbo:
+            for g in fr.pbo_gl:
+                g.unmap()
+        wp.synchronize_device(self.device)
+        image = np.flip(fr.host_color.numpy(), axis=0).copy()  # the host buffer is reused by the next frame
+        dep = None if color_only else linear_depth(fr.host_depth.numpy(), self.cam.znear, self.cam.zfar)
+        inner.warpfly_readback_s = getattr(inner, "warpfly_readback_s", 0.0) + (t1 - t0) + (time.perf_counter() - t2)
+        self.splat_s += t2 - t1
+        return image, dep
+
+    def _splat(self, color, depth, zbuf) -> None:
+        """kernels/splat.py for every splatted far level: pass 0 (nearest depths) for all, then pass 1 (colour)."""
+        wp.copy(zbuf, depth)
+        r = Raster()
+        r.color, r.depth, r.zbuf = color, depth, zbuf
+        r.view_proj = wp.mat44(*self._view_proj.ravel())
+        r.width, r.height = self.width, self.height
+        sun = np.asarray(SUN_FROM, dtype=np.float32)
+        r.light = wp.vec3(*(sun / np.linalg.norm(sun)))
+        r.light_color = wp.vec3(*SUN_COLOR)
+        r.ambient, r.diffuse = AMBIENT, SPLAT_DIFFUSE
+        s = self.world.swarm.state
+        jobs = [(f, f.levels[-1][0]) for f in self.families if f.levels[-1] and f.levels[-1][0].splat
+                and f.levels[-1][0].count]
+        for write in (0, 1):
+            for f, far in jobs:
+                if f.members is not None:
+                    wp.launch(splat_butterflies, far.count, inputs=[far.ids, s.pos, s.yaw, s.pitch, s.flap,
+                              s.feather, self.root, *far.template, r, write], device=self.device)
+                else:
+                    wp.launch(splat_static, far.count, inputs=[far.ids, f.poses, *far.template, r, write],
+                              device=self.device)
 
     def butterfly_nodes(self):
         return [b.node for b in self.butterfly_batches]
@@ -516,13 +704,15 @@ class RenderTimes:
     simulation: float = 0.0
     poses: float = 0.0
     draw: float = 0.0  # drawing, up to the finished frame
-    readback: float = 0.0  # colour buffer to the host
+    splat: float = 0.0  # the far level rasterised by kernels/splat.py into the frame (far = "splat")
+    readback: float = 0.0  # colour (and for the splat, depth) buffer read, and the frame to the host
     encode: float = 0.0  # waiting for the encoder (it runs on its own thread, overlapping the next frames)
     frames: int = 0
 
     def per_frame_ms(self) -> dict[str, float]:
         n = max(self.frames, 1)
-        return {k: 1000.0 * getattr(self, k) / n for k in ("simulation", "poses", "draw", "readback", "encode")}
+        return {k: 1000.0 * getattr(self, k) / n for k in ("simulation", "poses", "draw", "splat", "readback",
+                                                            "encode")}
 
     def frame(self, world: World, renderer: SceneRenderer, sink, step: bool = True) -> None:
         """One video frame, each stage timed: simulate (unless ``step`` is False: the first frame shows the
@@ -537,15 +727,16 @@ class RenderTimes:
         renderer.upload_poses()
         wp.synchronize_device(dev)
         t2 = time.perf_counter()
-        rb0 = renderer.readback_s
+        rb0, sp0 = renderer.readback_s, renderer.splat_s
         color, _ = renderer.draw(upload=False, color_only=True)
         t3 = time.perf_counter()
         sink.write(color)
         t4 = time.perf_counter()
-        rb = renderer.readback_s - rb0
+        rb, sp = renderer.readback_s - rb0, renderer.splat_s - sp0
         self.simulation += t1 - t0
         self.poses += t2 - t1
-        self.draw += t3 - t2 - rb
+        self.draw += t3 - t2 - rb - sp
+        self.splat += sp
         self.readback += rb
         self.encode += t4 - t3
         self.frames += 1
@@ -603,6 +794,8 @@ def render_job(loaded, out, *, device: str = "cpu", frames: int | None = None, q
             "gl_renderer": renderer.gl_renderer,
             "pose_upload": "cuda-gl-interop" if renderer.interop else "host-copy",
             "pose_upload_note": renderer.interop_error,
+            "far_level": renderer.far,
+            "frame_readback": "cuda-gl-interop" if renderer.readback_interop else "host",
             "detail": renderer.detail,
             "samples": renderer.samples,
             "drawn_last_frame": renderer.drawn(),

@@ -142,6 +142,9 @@ class Render(_Strict):
     seconds: float = Field(10.0, gt=0, le=36000)
     shadows: bool = False
     detail: Literal["auto", "high", "low"] = "auto"  # butterfly meshes; auto: level of detail by size on screen
+    # how the far level (butterflies and flowers a few pixels wide) is drawn: "splat" (rasterised by a Warp kernel into
+    # the frame GL drew), "merged" (one GL mesh written by the kernel), "instanced"; auto: splat on CUDA, else instanced
+    far: Literal["auto", "instanced", "merged", "splat"] = "auto"
     # multisample anti-aliasing: samples per pixel (0: off; on a software renderer 4x costs ~1.7x the draw time)
     samples: Literal[0, 2, 4, 8] = 4
     # H.264 encoder (libx264): constant rate factor (lower = better, 18-28 usual) and speed preset; the encoder

@@ -1,0 +1,173 @@
+"""The far level drawn by Warp kernels into the frame GL drew ("splatting"), instead of by GL.
+
+Far butterflies and flower parts are a few pixels wide: at 1e5 butterflies GL spends most of a frame setting up
+millions of sub-pixel triangles (on H100/H200 only a few units of the chip do graphics), while a kernel on the
+compute units rasterises them in well under a millisecond. After GL has drawn the near levels and the ground,
+the colour and depth buffers are read (on CUDA into pixel-buffer objects mapped through CUDA-OpenGL interop, so
+the frame stays on the GPU); then, for every far instance, a thread transforms the far template's triangles
+(the same meshes the GL far level uses), and rasterises each with 4 coverage samples per pixel in the rotated-
+grid pattern of 4x multisampling, depth-tested against GL's depth:
+
+1. pass 0: the nearest splat depth per pixel (``atomic_min`` into ``zbuf``, which starts as GL's depth);
+2. pass 1: the triangle that owns that depth blends its flat-shaded colour over the pixel with
+   alpha = covered samples / 4 (sub-pixel triangles fade in as multisampling would show them).
+
+Images are GL's: bottom row first, window depth in [0, 1]. On the CPU launches are sequential, so the frame is
+deterministic; on CUDA only exact depth ties between different triangles can race.
+"""
+
+import warp as wp
+
+from .poses import butterfly_matrices
+
+wp.set_module_options({"enable_backward": False})
+
+MAX_SPAN = wp.constant(96)  # a far triangle's bounding box is clamped to this many pixels per side
+
+
+@wp.struct
+class Raster:
+    """The frame being composed and the camera that drew it."""
+
+    color: wp.array3d(dtype=wp.uint8)  # (H, W, 3), GL's colour buffer, bottom row first
+    depth: wp.array2d(dtype=float)  # (H, W), GL's window depth in [0, 1]
+    zbuf: wp.array2d(dtype=float)  # (H, W), nearest splat depth; a copy of ``depth`` before pass 0
+    view_proj: wp.mat44  # world -> clip (projection x view)
+    width: int
+    height: int
+    light: wp.vec3  # unit vector towards the sun
+    light_color: wp.vec3
+    ambient: float  # shade = (colour * (ambient + diffuse light_color max(n . light, 0)))^(1/2.2), as pyrender's
+    diffuse: float  # shader lights a one-sided, rough, dielectric surface (no specular term)
+
+
+@wp.func
+def to_screen(r: Raster, x: wp.vec3):
+    """Window coordinates (pixels, y up; depth in [0, 1]) of a world point, and the clip w (> 0: in front)."""
+    q = r.view_proj * wp.vec4(x[0], x[1], x[2], 1.0)
+    w = q[3]
+    inv = 1.0 / wp.where(w > 1.0e-6, w, 1.0e-6)
+    return wp.vec3((q[0] * inv * 0.5 + 0.5) * float(r.width), (q[1] * inv * 0.5 + 0.5) * float(r.height),
+                   q[2] * inv * 0.5 + 0.5), w
+
+
+@wp.func
+def edge(a: wp.vec3, b: wp.vec3, x: float, y: float):
+    return (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0])
+
+
+@wp.func
+def sample_offset(k: int):
+    """Sample k of the 4x rotated grid inside a pixel (as GL's 4x multisampling places them)."""
+    if k == 0:
+        return wp.vec2(0.375, 0.125)
+    if k == 1:
+        return wp.vec2(0.875, 0.375)
+    if k == 2:
+        return wp.vec2(0.125, 0.625)
+    return wp.vec2(0.625, 0.875)
+
+
+@wp.func
+def raster_triangle(r: Raster, a: wp.vec3, b: wp.vec3, c: wp.vec3, shade: wp.vec3, write: int):
+    """Pass 0 (``write`` = 0): the triangle's depth into ``zbuf`` where it covers a sample and lies in front of
+    GL's geometry; pass 1: blends ``shade`` (RGB in [0, 255]) where it owns the nearest depth."""
+    area = edge(a, b, c[0], c[1])
+    if area < 1.0e-12:
+        return  # back face (clockwise on screen) or degenerate: culled, as pyrender's GL_BACK culling does
+    inv_area = 1.0 / area
+    x0 = wp.max(int(wp.floor(wp.min(wp.min(a[0], b[0]), c[0]))), 0)
+    x1 = wp.min(int(wp.floor(wp.max(wp.max(a[0], b[0]), c[0]))), wp.min(r.width - 1, x0 + MAX_SPAN - 1))
+    y0 = wp.max(int(wp.floor(wp.min(wp.min(a[1], b[1]), c[1]))), 0)
+    y1 = wp.min(int(wp.floor(wp.max(wp.max(a[1], b[1]), c[1]))), wp.min(r.height - 1, y0 + MAX_SPAN - 1))
+    for y in range(y0, y1 + 1):
+        for x in range(x0, x1 + 1):
+            cover = int(0)
+            for k in range(4):
+                o = sample_offset(k)
+                sx = float(x) + o[0]
+                sy = float(y) + o[1]
+                w0 = edge(b, c, sx, sy) * inv_area
+                w1 = edge(c, a, sx, sy) * inv_area
+                w2 = edge(a, b, sx, sy) * inv_area
+                if w0 >= 0.0 and w1 >= 0.0 and w2 >= 0.0:
+                    cover += 1
+            if cover == 0:
+                continue
+            cx = float(x) + 0.5
+            cy = float(y) + 0.5
+            z = (edge(b, c, cx, cy) * a[2] + edge(c, a, cx, cy) * b[2] + edge(a, b, cx, cy) * c[2]) * inv_area
+            z = wp.clamp(z, wp.min(wp.min(a[2], b[2]), c[2]), wp.max(wp.max(a[2], b[2]), c[2]))
+            if z >= r.depth[y, x]:
+                continue  # behind what GL drew
+            if write == 0:
+                wp.atomic_min(r.zbuf, y, x, z)
+            elif z <= r.zbuf[y, x]:
+                alpha = float(cover) * 0.25
+                for ch in range(3):
+                    old = float(r.color[y, x, ch])
+                    r.color[y, x, ch] = wp.uint8(int(old + (shade[ch] - old) * alpha + 0.5))
+
+
+@wp.func
+def splat_mesh(r: Raster, m0: wp.mat44, m1: wp.mat44, m2: wp.mat44, t_pos: wp.array(dtype=wp.vec3),
+               t_nrm: wp.array(dtype=wp.vec3), t_col: wp.array(dtype=wp.vec3), t_part: wp.array(dtype=int),
+               write: int):
+    """Every triangle of a far template (triangle soup; ``t_part`` picks m0 / m1 / m2 per vertex)."""
+    for t in range(t_pos.shape[0] // 3):
+        j = 3 * t
+        m = m0
+        if t_part[j] == 1:
+            m = m1
+        elif t_part[j] == 2:
+            m = m2
+        a, wa = to_screen(r, wp.transform_point(m, t_pos[j]))
+        b, wb = to_screen(r, wp.transform_point(m, t_pos[j + 1]))
+        c, wc = to_screen(r, wp.transform_point(m, t_pos[j + 2]))
+        if wa <= 0.0 or wb <= 0.0 or wc <= 0.0:
+            continue  # (far instances lie in front of the camera; this guards the projection)
+        shade = wp.vec3(0.0)
+        if write != 0:
+            n = wp.normalize(wp.transform_vector(m, t_nrm[j]))
+            base = (t_col[j] + t_col[j + 1] + t_col[j + 2]) * (1.0 / 3.0)  # GL interpolates vertex colours
+            lit = wp.vec3(r.ambient) + r.light_color * (r.diffuse * wp.max(wp.dot(n, r.light), 0.0))
+            g = 1.0 / 2.2
+            shade = wp.vec3(wp.pow(wp.min(base[0] * lit[0], 1.0), g), wp.pow(wp.min(base[1] * lit[1], 1.0), g),
+                            wp.pow(wp.min(base[2] * lit[2], 1.0), g)) * 255.0
+        raster_triangle(r, a, b, c, shade, write)
+
+
+@wp.kernel
+def splat_butterflies(
+    ids: wp.array(dtype=int),  # the far butterflies (written by kernels/poses.butterfly_instances)
+    pos: wp.array(dtype=wp.vec3),
+    yaw: wp.array(dtype=float),
+    pitch: wp.array(dtype=float),
+    flap: wp.array(dtype=float),
+    feather: wp.array(dtype=float),
+    root: wp.array(dtype=wp.vec3),
+    t_pos: wp.array(dtype=wp.vec3),
+    t_nrm: wp.array(dtype=wp.vec3),
+    t_col: wp.array(dtype=wp.vec3),
+    t_part: wp.array(dtype=int),
+    r: Raster,
+    write: int,
+):
+    i = ids[wp.tid()]
+    body, left, right = butterfly_matrices(pos[i], yaw[i], pitch[i], flap[i], feather[i], root[i])
+    splat_mesh(r, body, left, right, t_pos, t_nrm, t_col, t_part, write)
+
+
+@wp.kernel
+def splat_static(
+    ids: wp.array(dtype=int),  # the far instances (written by kernels/poses.static_instances)
+    poses: wp.array(dtype=wp.mat44),
+    t_pos: wp.array(dtype=wp.vec3),
+    t_nrm: wp.array(dtype=wp.vec3),
+    t_col: wp.array(dtype=wp.vec3),
+    t_part: wp.array(dtype=int),
+    r: Raster,
+    write: int,
+):
+    m = poses[ids[wp.tid()]]
+    splat_mesh(r, m, m, m, t_pos, t_nrm, t_col, t_part, write)
