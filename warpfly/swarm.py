@@ -149,7 +149,7 @@ class Swarm:
             self.kernel = flight_fast.advance
         else:
             self.kernel = flight.advance
-        self.block_dim = 256  # CUDA threads per block of the flight launch (Warp's default)
+        self.block_dim = 128  # CUDA threads per block of the flight launch (BENCHMARKS.md: occupancy)
         self.species = list(species)
         sid = _per_butterfly(species_id, np.asarray(species_id).size, "species_id", np.int32)
         n = self.n = int(sid.size)
