@@ -143,6 +143,65 @@ def occupancy(n=1_000_000, sub=200):
         print(f"{r:8d} {block:6d} {v:11.3g}")
 
 
+def readback(n=100_000, w=1920, h=1080):
+    """Where the splatted frame's read-back time goes (1e5, 1080p): resolve, colour and depth reads into the
+    pixel buffers (RGB, RGBA), map, splat, copy to the host, flip."""
+    import time
+
+    from OpenGL import GL
+
+    from warpfly.render import SceneRenderer, _blit
+    from warpfly.world import World
+
+    world = World(bench_scene(n), device=dev, fps=60)
+    r = SceneRenderer(world, w, h, far="splat")
+    r.draw(color_only=True)
+    inner = r.renderer._renderer
+    fr = r._splat_frame()
+    rows = []
+
+    def step(label, fn, reps=10):
+        GL.glFinish()
+        wp.synchronize_device(dev)
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            fn()
+        GL.glFinish()
+        wp.synchronize_device(dev)
+        rows.append((label, 1000 * (time.perf_counter() - t0) / reps))
+
+    step("resolve colour", lambda: _blit(inner, depth=False))
+    step("resolve colour + depth", lambda: _blit(inner, depth=True))
+
+    def read(fmt, typ, buf):
+        GL.glBindBuffer(GL.GL_PIXEL_PACK_BUFFER, buf)
+        GL.glReadPixels(0, 0, w, h, fmt, typ, 0)
+        GL.glBindBuffer(GL.GL_PIXEL_PACK_BUFFER, 0)
+
+    GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+    step("read RGB -> PBO", lambda: read(GL.GL_RGB, GL.GL_UNSIGNED_BYTE, fr.pbo[0]))
+    step("read DEPTH float -> PBO", lambda: read(GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT, fr.pbo[1]))
+    step("read RGBA -> PBO (depth's)", lambda: read(GL.GL_RGBA, GL.GL_UNSIGNED_BYTE, fr.pbo[1]))
+    step("read DEPTH uint -> PBO", lambda: read(GL.GL_DEPTH_COMPONENT, GL.GL_UNSIGNED_INT, fr.pbo[1]))
+
+    def mapping():
+        for g in fr.pbo_gl:
+            g.map(dtype=wp.uint8, shape=(h * w * 3,))
+        for g in fr.pbo_gl:
+            g.unmap()
+    step("map + unmap both", mapping)
+    step("copy frame to host", lambda: wp.copy(fr.host_color, fr.color))
+    step("flip + copy on host", lambda: np.flip(fr.host_color.numpy(), axis=0).copy())
+    rb0, sp0 = r.readback_s, r.splat_s
+    step("whole draw", lambda: r.draw(color_only=True))
+    print(f"read-back {1000 * (r.readback_s - rb0) / 10:.2f} ms, splat {1000 * (r.splat_s - sp0) / 10:.2f} ms per draw")
+    for label, ms in rows:
+        print(f"{label:28s} {ms:8.2f} ms")
+    r.close()
+
+
+if "readback" in what:
+    readback()
 if "flight" in what:
     flight()
 if "occupancy" in what:

@@ -434,14 +434,19 @@ class SceneRenderer:
         if self._gl_ready:
             return
         self.renderer._platform.make_current()
-        # pyrender creates its framebuffers in this first render with 4x multisampling hard-coded: ask for ours
-        create = pyrender.renderer.glRenderbufferStorageMultisample
-        pyrender.renderer.glRenderbufferStorageMultisample = lambda target, _samples, fmt, w, h: create(
-            target, self.samples, fmt, w, h)
+        # pyrender creates its framebuffers in this first render with 4x multisampling hard-coded: ask for ours;
+        # and for the splat, whose kernels read the depth buffer every frame, a float depth buffer (reading a
+        # 24-bit one as floats took 6.6 ms per 1080p frame on an H100, a conversion off the fast path)
+        create_ms, create = pyrender.renderer.glRenderbufferStorageMultisample, pyrender.renderer.glRenderbufferStorage
+        depth_fmt = lambda fmt: GL.GL_DEPTH_COMPONENT32F if self.far == "splat" and fmt == GL.GL_DEPTH_COMPONENT24 else fmt  # noqa: E731
+        pyrender.renderer.glRenderbufferStorageMultisample = lambda target, _samples, fmt, w, h: create_ms(
+            target, self.samples, depth_fmt(fmt), w, h)
+        pyrender.renderer.glRenderbufferStorage = lambda target, fmt, w, h: create(target, depth_fmt(fmt), w, h)
         try:
             self.renderer.render(self.scene, flags=pyrender.RenderFlags.NONE)
         finally:
-            pyrender.renderer.glRenderbufferStorageMultisample = create
+            pyrender.renderer.glRenderbufferStorageMultisample = create_ms
+            pyrender.renderer.glRenderbufferStorage = create
         self._gl_ready = True
         self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
         if self.on_cuda and self.use_interop:
