@@ -177,6 +177,7 @@ class _Batch:
 
     def set_count(self, count: int) -> None:
         self.count = count
+        self.mesh.is_visible = count > 0  # pyrender skips it: no per-primitive Python and GL state work for nothing
         prim = self.mesh.primitives[0]
         if self.merged:
             prim._positions = self.full[:count * self.nv]  # glDrawArrays(len(positions))
