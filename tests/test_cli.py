@@ -60,3 +60,14 @@ def test_scenes_lists_and_prints_shipped_scenes(tmp_path):
     assert load_scene(tmp_path / "mine.toml").scene.name == "meadow"
     r = warpfly("scenes", "nope", cwd=tmp_path)
     assert r.returncode == 2 and "not a shipped scene" in r.stderr
+
+
+def test_render_options_reach_the_sidecar(tmp_path):
+    """`warpfly render` options on the command line: the far level drawn by the splat kernel, frames, size."""
+    out = tmp_path / "clip.mp4"
+    r = warpfly("render", "--far", "splat", "--frames", "3", "--width", "96", "--height", "64", "--samples", "0",
+                "-q", "--out", str(out), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    side = json.loads((tmp_path / "clip.json").read_text())
+    assert side["far_level"] == "splat" and side["frame_readback"] == "host" and side["samples"] == 0
+    assert side["frames"] == 3 and (side["width"], side["height"]) == (96, 64) and out.stat().st_size > 0

@@ -140,13 +140,15 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
               "(the ground and the flower field grow with them, keeping the scene's density)")
 @click.option("--keep-world", is_flag=True, help="with --butterflies: keep the scene's world and flowers (denser swarm)")
 @click.option("--samples", type=click.Choice(["0", "2", "4", "8"]), help="anti-aliasing samples per pixel, 0 = off (scene's render.samples)")
+@click.option("--far", "far_level", type=click.Choice(["auto", "instanced", "merged", "splat"]),
+              help="how butterflies and flowers a few pixels wide are drawn (scene's render.far; auto: splat on CUDA)")
 @click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow"]), help="camera mode")
 @click.option("--camera-position", nargs=3, type=float, help="fixed camera position X Y Z [cm]")
 @click.option("--look-at", nargs=3, type=float, help="camera target X Y Z [cm]")
 @click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
 @click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, camera_mode,
+def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, far_level, camera_mode,
            camera_position, look_at, follow_index, device, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from .render import render_job
@@ -160,7 +162,7 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
     device = resolve_device(device)
     over: dict = {}
     rnd = {k: v for k, v in (("width", width), ("height", height), ("fps", fps), ("seconds", seconds),
-                             ("samples", None if samples is None else int(samples))) if v is not None}
+                             ("samples", None if samples is None else int(samples)), ("far", far_level)) if v is not None}
     if rnd:
         over["render"] = rnd
     if seed is not None:
