@@ -27,7 +27,7 @@ probe-render)  # where a 1e5 frame's draw time goes (far level merged vs instanc
   timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
   ;;
 occupancy)  # register caps and block sizes of the flight kernel
-  timeout ${T_OCC:-150} python3 benchmarks/gpu_probe.py occupancy 2>&1 | grep -v "^$" | tail -28 | tee "$OUT/occupancy.txt"
+  timeout ${T_OCC:-150} python3 benchmarks/gpu_probe.py occupancy 2>&1 | grep -v "^$" | tail -40 | tee "$OUT/occupancy.txt"
   ;;
 quick)  # registers, where a 1e5 frame's draw time goes
   timeout ${T_REGS:-60} python3 benchmarks/gpu_probe.py regs 2>&1 | grep -v "^$" | grep -A3 "^kernel" | tee "$OUT/regs.txt"

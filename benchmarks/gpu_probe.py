@@ -113,15 +113,15 @@ def occupancy(n=1_000_000, sub=200):
 
     from warpfly.kernels import flight
 
-    caps = (0, 168, 128, 96, 80, 64)
+    caps = [(True, r) for r in (0, 168, 128, 96, 80, 64)] + [(False, 0), (False, 128)]
     kernels = {}
-    for r in caps:  # one module per variant (a module shares its options)
-        name = f"warpfly_probe_flight_r{r}"
+    for fast, r in caps:  # one module per variant (a module shares its options)
+        name = f"warpfly_probe_flight_{'fast' if fast else 'precise'}_r{r}"
         sys.modules[name] = types.ModuleType(name)
         mod = wp.get_module(name)
-        mod.options.update({"enable_backward": False, "fast_math": True})
-        kernels[r] = wp.Kernel(flight.advance.func, key=f"advance_fast_r{r}", module=mod,
-                               options={"cuda_max_registers": r} if r else {})
+        mod.options.update({"enable_backward": False, "fast_math": fast})
+        kernels[(fast, r)] = wp.Kernel(flight.advance.func, key=f"advance_{'fast' if fast else 'precise'}_r{r}",
+                                       module=mod, options={"cuda_max_registers": r} if r else {})
     names = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
     rng = np.random.default_rng(0)
     pos = rng.uniform(-500, 500, (n, 3))
@@ -132,15 +132,15 @@ def occupancy(n=1_000_000, sub=200):
     sw = Swarm([get_species(x) for x in names], np.arange(n) % 4, pos, device=dev, fast_math=True,
                control_points=pts, loop=True)
     rows = []
-    for r, k in kernels.items():
+    for (fast, r), k in kernels.items():
         for block in (64, 128, 256):
             sw.kernel, sw.block_dim = k, block
             t = timed(lambda: sw.advance(sub, check=False), 5)
-            rows.append((r, block, n * sub / t))
+            rows.append(("fast" if fast else "precise", r, block, n * sub / t))
     resources(list(kernels.values()))
-    print(f"{'reg cap':>8s} {'block':>6s} {'substeps/s':>11s}  (flight alone, fast math, N={n})")
-    for r, block, v in rows:
-        print(f"{r:8d} {block:6d} {v:11.3g}")
+    print(f"{'math':8s} {'reg cap':>8s} {'block':>6s} {'substeps/s':>11s}  (flight alone, N={n})")
+    for m, r, block, v in rows:
+        print(f"{m:8s} {r:8d} {block:6d} {v:11.3g}")
 
 
 def readback(n=100_000, w=1920, h=1080):
