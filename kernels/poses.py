@@ -129,6 +129,7 @@ def butterfly_instances(
     far_out: wp.array2d(dtype=float),
     far_ids: wp.array(dtype=int),  # splatted far level: the far butterflies' indices
     far_mode: int,  # the far level: FAR_INSTANCED (b2, l2, r2), FAR_MERGED (far_out) or FAR_SPLAT (far_ids)
+    count_only: int,  # 1: only count the instances per level (to map just the buffers that will be written)
 ):
     """Frustum culling and level of detail for one species group: every visible butterfly's three matrices go
     to the next free row of its level's instance buffers; a far butterfly's template vertices into the far
@@ -140,6 +141,8 @@ def butterfly_instances(
     if level < 0:
         return
     slot = wp.atomic_add(view.counts, count_at + level, 1)
+    if count_only != 0:
+        return
     if level == 2 and far_mode == FAR_SPLAT:
         far_ids[slot] = i
         return
@@ -183,6 +186,7 @@ def static_instances(
     far_ids: wp.array(dtype=int),  # splatted: the far instances' indices
     has_far: int,
     far_mode: int,  # FAR_INSTANCED, FAR_MERGED or FAR_SPLAT
+    count_only: int,  # 1: only count the instances per level
 ):
     """Culling and two levels (near: 0-1, far: 2) for static instances; a mesh without a far version is not
     drawn at the far level (leaves)."""
@@ -192,6 +196,12 @@ def static_instances(
                wp.length(wp.vec3(m[0, 2], m[1, 2], m[2, 2])))
     level = view_level(c, radius * s, view, size, px_high, px_low)
     if level < 0:
+        return
+    if count_only != 0:
+        if level < 2:
+            wp.atomic_add(view.counts, count_at, 1)
+        elif has_far != 0:
+            wp.atomic_add(view.counts, count_at + 1, 1)
         return
     if level < 2:
         write_cm(near_out, wp.atomic_add(view.counts, count_at, 1), m)

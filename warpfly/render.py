@@ -479,38 +479,23 @@ class SceneRenderer:
         self.scene.set_pose(self.cam_node, pose)
         static = self._static_view is None or not np.array_equal(pose, self._static_view)
         self._view(pose)
-        s = self.world.swarm.state
-        px_high, px_low = BUTTERFLY_PX[self.detail]
         todo = [f for f in self.families if f.members is not None or static]
-        if static:
-            self.counts.zero_()
-        else:  # keep the static families' counts from the last culling
-            for f in todo:
-                self.counts[f.count_at:f.count_at + len(f.levels)].zero_()
         batches = [b for f in todo for lv in f.levels if lv for b in lv if not b.splat]
-        if not self.interop:
+        if self.interop:
+            # count first, then map only the GL buffers that will be written (every map / unmap synchronises with
+            # GL, and an overview leaves most levels empty)
+            self._cull(todo, static, {}, count_only=True)
+            wp.copy(self.counts_host, self.counts)
+            wp.synchronize_device(self.device)
+            counts = self.counts_host.numpy()
+            level_of = {id(b): f.count_at + k for f in todo for k, lv in enumerate(f.levels) if lv for b in lv}
+            batches = [b for b in batches if counts[level_of[id(b)]] > 0]
+            outs = {id(b): b.gl.map(dtype=float, shape=b.shape) for b in batches}
+        else:
             for b in batches:
                 self._staging(b)
-        outs = {id(b): (b.gl.map(dtype=float, shape=b.shape) if self.interop else b.dev) for b in batches}
-        for f in todo:
-            if f.members is not None:
-                far = f.levels[2][0] if f.levels[2] else None
-                merged = far if far is not None and far.merged else None
-                inst = [lv if lv and not lv[0].merged and not lv[0].splat else None for lv in f.levels]
-                arrays = [outs[id(b)] if lv else self._dummy(16) for lv in inst for b in (lv or [None] * 3)]
-                tmpl = merged.template if merged else self._dummy_template()
-                wp.launch(butterfly_instances, f.n, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, f.members,
-                          self.root, f.size, f.radius, self.view, px_high, px_low, f.count_at, *tmpl[:3]],
-                          outputs=arrays + [outs[id(merged)] if merged else self._dummy(10), self._far_ids(far),
-                                            self.far_mode], device=self.device)
-            else:
-                near = outs[id(f.levels[0][0])]
-                far = f.levels[1][0] if f.levels[1] else None
-                tmpl = far.template if far and far.merged else self._dummy_template()
-                wp.launch(static_instances, f.n, inputs=[f.poses, f.radius, f.size, self.view, math.inf, FLOWER_PX,
-                          f.count_at], outputs=[near, tmpl[0], tmpl[1],
-                          outs[id(far)] if far is not None and not far.splat else self._dummy(10),
-                          self._far_ids(far), int(far is not None), self.far_mode], device=self.device)
+            outs = {id(b): b.dev for b in batches}
+        self._cull(todo, static, outs, count_only=False)
         if self.interop:
             for b in batches:
                 b.gl.unmap()
@@ -532,6 +517,38 @@ class SceneRenderer:
             GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
         if static:
             self._static_view = pose
+
+    def _cull(self, todo, static: bool, outs: dict, count_only: bool) -> None:
+        """The pose kernels for the families in ``todo``: culling, levels, and (unless ``count_only``) the instance
+        data into ``outs`` (per batch: the mapped GL buffer or the staging array; a batch not in ``outs`` gets a
+        placeholder: it has no instance this frame)."""
+        if static:
+            self.counts.zero_()
+        else:  # keep the static families' counts from the last culling
+            for f in todo:
+                self.counts[f.count_at:f.count_at + len(f.levels)].zero_()
+        s = self.world.swarm.state
+        px_high, px_low = BUTTERFLY_PX[self.detail]
+        out = lambda b, width: outs.get(id(b), self._dummy(width))  # noqa: E731
+        for f in todo:
+            if f.members is not None:
+                far = f.levels[2][0] if f.levels[2] else None
+                merged = far if far is not None and far.merged else None
+                inst = [lv if lv and not lv[0].merged and not lv[0].splat else None for lv in f.levels]
+                arrays = [out(b, 16) if lv else self._dummy(16) for lv in inst for b in (lv or [None] * 3)]
+                tmpl = merged.template if merged else self._dummy_template()
+                wp.launch(butterfly_instances, f.n, inputs=[s.pos, s.yaw, s.pitch, s.flap, s.feather, f.members,
+                          self.root, f.size, f.radius, self.view, px_high, px_low, f.count_at, *tmpl[:3]],
+                          outputs=arrays + [out(merged, 10) if merged else self._dummy(10), self._far_ids(far),
+                                            self.far_mode, int(count_only)], device=self.device)
+            else:
+                far = f.levels[1][0] if f.levels[1] else None
+                tmpl = far.template if far and far.merged else self._dummy_template()
+                wp.launch(static_instances, f.n, inputs=[f.poses, f.radius, f.size, self.view, math.inf, FLOWER_PX,
+                          f.count_at], outputs=[out(f.levels[0][0], 16), tmpl[0], tmpl[1],
+                          out(far, 10) if far is not None and not far.splat else self._dummy(10),
+                          self._far_ids(far), int(far is not None), self.far_mode, int(count_only)],
+                          device=self.device)
 
     def _dummy(self, width: int):
         """A one-row output for a level that is not drawn (its kernel branch never runs)."""
