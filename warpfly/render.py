@@ -594,7 +594,8 @@ class SceneRenderer:
         inner = self.renderer._renderer
         f = pyrender.RenderFlags.NONE if flags is None else flags
         special = pyrender.RenderFlags.SEG | pyrender.RenderFlags.DEPTH_ONLY | pyrender.RenderFlags.RGBA
-        if self.far == "splat" and not f & special:  # segmentation shows GL's meshes only (no splatted level)
+        splat = any(lv and lv[0].splat for fam in self.families for lv in fam.levels)  # (none with detail high/low)
+        if splat and not f & special:  # segmentation shows GL's meshes only (no splatted level)
             inner._read_main_framebuffer = lambda scene, fl: self._read_splat(inner, color_only)
         elif color_only:
             inner._read_main_framebuffer = _read_color_only.__get__(inner)
