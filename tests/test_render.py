@@ -73,11 +73,13 @@ def count_blobs(mask):
     return ndimage.label(ndimage.binary_dilation(mask, iterations=2))[1]
 
 
-def test_butterflies_and_flowers_are_visible(tmp_path):
-    """The segmentation shows butterflies where they are and flower heads on their stems."""
+@pytest.mark.parametrize("far", ["instanced", "splat"])
+def test_butterflies_and_flowers_are_visible(tmp_path, far):
+    """The segmentation shows butterflies where they are and flower heads on their stems; the depth image puts
+    them at their distance (also when the frame is read for the splat, from its float depth buffer)."""
     world = World(small_scene(tmp_path))
     place(world, [[-15, 0, 40], [15, 0, 40], [0, 0, 55], [0, 0, 25]])
-    r = render.SceneRenderer(world, W, H)
+    r = render.SceneRenderer(world, W, H, far=far)
     mask = butterfly_mask(r)
     assert count_blobs(mask) == 4
     flowers = seg(r, {n: (0, 255, 0) for n in r.flower_nodes})
