@@ -189,7 +189,7 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
         t = meta["ms_per_frame"]
         click.echo(f"wrote {meta['output']}: {meta['frames']} frames {meta['width']}x{meta['height']} at {meta['fps']:g} fps, "
                    f"{meta['butterflies']} butterflies, {meta['flowers']} flowers ({meta['gl_renderer']}); ms/frame: "
-                   + ", ".join(f"{k} {v:.1f}" for k, v in t.items()))
+                   + ", ".join(f"{k} {v:.1f}" for k, v in t.items() if k != "splat" or meta["far_level"] == "splat"))
 
 
 @main.command()
