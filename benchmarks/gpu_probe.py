@@ -49,20 +49,24 @@ def resources(kernels):
         print(f"{k.key:28s} " + " ".join(f"{x:17d}" for x in vals))
 
 
-def flight(n=1_000_000, sub=200):
+def probe_swarm(n, fast, coeff=None):
+    """n butterflies of the four species spread over 10 m, each looping over two random control points."""
     names = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
-    sp = [get_species(x) for x in names]
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(-500, 500, (n, 3))
+    pos[:, 2] = 100.0
+    pts = rng.uniform(-500, 500, (n, 2, 4))
+    pts[..., 2] = np.abs(pts[..., 2]) * 0.3 + 50
+    pts[..., 3] = 30.0
+    return Swarm([get_species(x) for x in names], np.arange(n) % 4, pos, device=dev, fast_math=fast,
+                 coefficients=coeff, control_points=pts, loop=True)
+
+
+def flight(n=1_000_000, sub=200):
     rows = []
     for fast in (False, True):
         for coeff in ("dickinson1999", "wang2004"):
-            rng = np.random.default_rng(0)
-            pos = rng.uniform(-500, 500, (n, 3))
-            pos[:, 2] = 100.0
-            pts = rng.uniform(-500, 500, (n, 2, 4))
-            pts[..., 2] = np.abs(pts[..., 2]) * 0.3 + 50
-            pts[..., 3] = 30.0
-            sw = Swarm(sp, np.arange(n) % 4, pos, device=dev, fast_math=fast, coefficients=coeff,
-                       control_points=pts, loop=True)
+            sw = probe_swarm(n, fast, coeff)
             t = timed(lambda: sw.advance(sub, check=False), 5)
             rows.append((("fast" if fast else "precise"), coeff, n * sub / t))
     from warpfly.kernels import flight, flight_fast
@@ -122,15 +126,7 @@ def occupancy(n=1_000_000, sub=200):
         mod.options.update({"enable_backward": False, "fast_math": fast})
         kernels[(fast, r)] = wp.Kernel(flight.advance.func, key=f"advance_{'fast' if fast else 'precise'}_r{r}",
                                        module=mod, options={"cuda_max_registers": r} if r else {})
-    names = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
-    rng = np.random.default_rng(0)
-    pos = rng.uniform(-500, 500, (n, 3))
-    pos[:, 2] = 100.0
-    pts = rng.uniform(-500, 500, (n, 2, 4))
-    pts[..., 2] = np.abs(pts[..., 2]) * 0.3 + 50
-    pts[..., 3] = 30.0
-    sw = Swarm([get_species(x) for x in names], np.arange(n) % 4, pos, device=dev, fast_math=True,
-               control_points=pts, loop=True)
+    sw = probe_swarm(n, True)
     rows = []
     for (fast, r), k in kernels.items():
         for block in (64, 128, 256):

@@ -157,6 +157,7 @@ class _Batch:
     count: int = 0
     node: object = None
     template: tuple = ()  # merged: (t_pos, t_nrm, t_part) device arrays
+    counter: int = 0  # its level's entry of SceneRenderer.counts (set by SceneRenderer._family)
 
     splat = False
 
@@ -193,6 +194,7 @@ class _Splat:
     ids: object  # wp.array(int) of capacity
     template: tuple  # (t_pos, t_nrm, t_col, t_part) device arrays
     count: int = 0
+    counter: int = 0  # its level's entry of SceneRenderer.counts
     splat = True
     merged = False
 
@@ -261,6 +263,8 @@ class SceneRenderer:
         self.flower_nodes = []
         self._build_static(world)
         self._build_butterflies(world)
+        # the families whose far level kernels/splat.py draws (none with detail high / low)
+        self.splat_families = [(f, f.levels[-1][0]) for f in self.families if f.levels[-1] and f.levels[-1][0].splat]
         self.counts = wp.zeros(max(self._n_counts, 1), dtype=int, device=self.device)
         self.counts_host = wp.zeros(max(self._n_counts, 1), dtype=int, device="cpu", pinned=self.on_cuda)
         self.view = View()
@@ -338,6 +342,9 @@ class SceneRenderer:
 
     def _family(self, levels, **kw) -> _Family:
         fam = _Family(levels, self._n_counts, **kw)
+        for k, lv in enumerate(levels):
+            for b in lv or ():
+                b.counter = fam.count_at + k
         self._n_counts += len(levels)
         self.families.append(fam)
         return fam
@@ -488,8 +495,7 @@ class SceneRenderer:
             wp.copy(self.counts_host, self.counts)
             wp.synchronize_device(self.device)
             counts = self.counts_host.numpy()
-            level_of = {id(b): f.count_at + k for f in todo for k, lv in enumerate(f.levels) if lv for b in lv}
-            batches = [b for b in batches if counts[level_of[id(b)]] > 0]
+            batches = [b for b in batches if counts[b.counter] > 0]
             outs = {id(b): b.gl.map(dtype=float, shape=b.shape) for b in batches}
         else:
             for b in batches:
@@ -594,8 +600,7 @@ class SceneRenderer:
         inner = self.renderer._renderer
         f = pyrender.RenderFlags.NONE if flags is None else flags
         special = pyrender.RenderFlags.SEG | pyrender.RenderFlags.DEPTH_ONLY | pyrender.RenderFlags.RGBA
-        splat = any(lv and lv[0].splat for fam in self.families for lv in fam.levels)  # (none with detail high/low)
-        if splat and not f & special:  # segmentation shows GL's meshes only (no splatted level)
+        if self.splat_families and not f & special:  # segmentation shows GL's meshes only (no splatted level)
             inner._read_main_framebuffer = lambda scene, fl: self._read_splat(inner, color_only)
         elif color_only:
             inner._read_main_framebuffer = _read_color_only.__get__(inner)
@@ -617,6 +622,12 @@ class SceneRenderer:
         fr.host_color = wp.zeros((h, w, 3), dtype=wp.uint8, device="cpu", pinned=self.on_cuda)
         fr.host_depth = wp.zeros((h, w), dtype=float, device="cpu", pinned=self.on_cuda)
         fr.zbuf = wp.zeros((h, w), dtype=float, device=dev)
+        fr.raster = r = Raster()  # what stays the same from frame to frame; the arrays and camera are set per frame
+        r.width, r.height = w, h
+        sun = np.asarray(SUN_FROM, dtype=np.float32)
+        r.light = wp.vec3(*(sun / np.linalg.norm(sun)))
+        r.light_color = wp.vec3(*SUN_COLOR)
+        r.ambient, r.diffuse = AMBIENT, SPLAT_DIFFUSE
         if self.on_cuda:
             fr.color = wp.zeros((h, w, 3), dtype=wp.uint8, device=dev)
             fr.depth = wp.zeros((h, w), dtype=float, device=dev)
@@ -667,7 +678,7 @@ class SceneRenderer:
             color, depth = fr.color, fr.depth
         wp.synchronize_device(self.device)
         t1 = time.perf_counter()
-        self._splat(color, depth, fr.zbuf)
+        self._splat(fr.raster, color, depth, fr.zbuf)
         wp.synchronize_device(self.device)
         t2 = time.perf_counter()
         if self.on_cuda:
@@ -684,20 +695,13 @@ class SceneRenderer:
         self.splat_s += t2 - t1
         return image, dep
 
-    def _splat(self, color, depth, zbuf) -> None:
+    def _splat(self, r: Raster, color, depth, zbuf) -> None:
         """kernels/splat.py for every splatted far level: pass 0 (nearest depths) for all, then pass 1 (colour)."""
         wp.copy(zbuf, depth)
-        r = Raster()
         r.color, r.depth, r.zbuf = color, depth, zbuf
         r.view_proj = wp.mat44(*self._view_proj.ravel())
-        r.width, r.height = self.width, self.height
-        sun = np.asarray(SUN_FROM, dtype=np.float32)
-        r.light = wp.vec3(*(sun / np.linalg.norm(sun)))
-        r.light_color = wp.vec3(*SUN_COLOR)
-        r.ambient, r.diffuse = AMBIENT, SPLAT_DIFFUSE
         s = self.world.swarm.state
-        jobs = [(f, f.levels[-1][0]) for f in self.families if f.levels[-1] and f.levels[-1][0].splat
-                and f.levels[-1][0].count]
+        jobs = [(f, far) for f, far in self.splat_families if far.count]
         for write in (0, 1):
             for f, far in jobs:
                 if f.members is not None:
