@@ -13,6 +13,8 @@ wp.set_module_options({"enable_backward": False})
 
 RHO_AIR = wp.constant(1.2e-3)  # air density [g/cm^3]
 DEG = wp.constant(57.2957795130823)  # degrees per radian
+DICKINSON_CL_OFFSET = wp.constant(7.20 / 57.2957795130823)  # 7.20 deg [rad]
+DICKINSON_CD_OFFSET = wp.constant(9.82 / 57.2957795130823)  # 9.82 deg [rad]
 
 COEFF_DICKINSON1999 = wp.constant(0)
 COEFF_WANG2004 = wp.constant(1)
@@ -28,10 +30,9 @@ def coefficients(alpha: float, model: int, table_cl: wp.array(dtype=float), tabl
     cl = float(0.0)
     cd = float(0.0)
     if model == COEFF_DICKINSON1999:
-        # Dickinson, Lehmann & Sane 1999, alpha in degrees: offsets 7.20 and 9.82 are degrees
-        ad = a * DEG
-        cl = 0.225 + 1.58 * wp.sin((2.13 * ad - 7.20) / DEG)
-        cd = 1.92 - 1.55 * wp.cos((2.04 * ad - 9.82) / DEG)
+        # Dickinson, Lehmann & Sane 1999: C_l = 0.225 + 1.58 sin(2.13 a - 7.20 deg), C_d = 1.92 - 1.55 cos(2.04 a - 9.82 deg)
+        cl = 0.225 + 1.58 * wp.sin(2.13 * a - DICKINSON_CL_OFFSET)
+        cd = 1.92 - 1.55 * wp.cos(2.04 * a - DICKINSON_CD_OFFSET)
     elif model == COEFF_WANG2004:
         cl = 1.2 * wp.sin(2.0 * a)
         cd = 1.4 - wp.cos(2.0 * a)
@@ -76,7 +77,7 @@ def wing_force(
     q = 0.5 * RHO_AIR * speed2 * area
     drag = vhat * (q * cd)  # (3), along v_r
     lift_dir = normal - vhat * s_alpha  # perpendicular to v_r, towards the upper side; length cos(alpha)
-    cos_alpha2 = wp.dot(lift_dir, lift_dir)
+    cos_alpha2 = 1.0 - s_alpha * s_alpha  # = |lift_dir|^2 (normal and vhat are unit vectors)
     lift = wp.vec3(0.0)
     if cos_alpha2 > 1.0e-12:
         lift = lift_dir * (q * cl / wp.sqrt(cos_alpha2))  # (2)

@@ -295,20 +295,21 @@ def advance(
         left = wp.vec3(-sy, cy, 0.0)
         upv = wp.vec3(-st * cy, -st * sy, ct)
 
-        # ---- 3. forces on both wings (section 3.2.2)
+        # ---- 3. forces on both wings (section 3.2.2), in the body frame: v is turned into it once and the sum
+        # of the two wings' forces back once (eq. 1-5 hold in any frame; this saves two frame changes per wing)
         cphi = wp.cos(phi)
         sphi = wp.sin(phi)
         cb = wp.cos(beta)
         sb = wp.sin(beta)
-        f = wp.vec3(0.0, 0.0, weight)  # f_g
+        v_b = wp.vec3(wp.dot(v, fwd), wp.dot(v, left), wp.dot(v, upv))
+        f_b = wp.vec3(0.0)
         for side in range(2):
             s = 1.0 - 2.0 * float(side)  # +1 left, -1 right
             n0 = wp.vec3(0.0, -s * sphi, cphi)
             n_b = n0 * cb - wp.vec3(sb, 0.0, 0.0)
-            normal = body_to_world(fwd, left, upv, n_b)
-            v_wing = body_to_world(fwd, left, upv, n0 * (lp * omega))  # (5)
-            force, alpha = wing_force(v, v_wing, normal, sp.wing_area, coeff_model, table_cl, table_cd)
-            f += force  # (7)
+            force, alpha = wing_force(v_b, n0 * (lp * omega), n_b, sp.wing_area, coeff_model, table_cl, table_cd)  # (5)
+            f_b += force
+        f = body_to_world(fwd, left, upv, f_b) + wp.vec3(0.0, 0.0, weight)  # (7): F_r + F_l + M g
 
         # ---- 4. explicit Euler (8)(9)
         p = p + v * dt  # (9) uses v(t)

@@ -37,8 +37,9 @@ FLOPS_PER_SUBSTEP = {
     "kinematics: half-stroke phase, flapping easing": 22,
     "kinematics: feathering, pitching": 16,
     "body frame (fwd, left, up)": 8,
-    "wings x2: normal, flapping velocity, frame changes": 2 * 40,
-    "wings x2: v_r, |v_r|, alpha, C_l/C_d, lift and drag": 2 * 52,
+    "body frame: v into it, the wings' force out of it": 31,
+    "wings x2: normal, flapping velocity (body frame)": 2 * 10,
+    "wings x2: v_r, |v_r|, alpha, C_l/C_d, lift and drag": 2 * 45,
     "forces, Euler (8)(9), ground/blow-up checks, phase": 24,
 }
 SPECIAL_PER_SUBSTEP = {  # sqrt, sin, cos, asin, atan2, pow, floor
