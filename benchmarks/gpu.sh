@@ -7,6 +7,9 @@
 #   bench:        `warpfly bench --device cuda --json` (everything, default sizes)
 #   bench-render: rendering only (RENDER_SIZES, default 1e4,1e5,1e6; T_RENDER seconds)
 #   bench-sim:    simulation + behaviours only (SIM_SIZES, default 1e5,1e6,4e6; T_SIM seconds)
+#   pipeline:     the full per-frame pipeline at 1e6 and 4e6 and its parts (flight, behaviours + grid); with an older
+#                 checkout's warpfly package in .device/old/warpfly, the same for it (an A/B in one session)
+#   tests:        the CUDA half of the test suite
 #   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
 # e.g. `bash benchmarks/gpu.sh probe bench-render bench-sim`. Logs under $OUT.
 set -uo pipefail
@@ -49,6 +52,17 @@ bench-sim)  # simulation and behaviours only
     --sizes ${SIM_SIZES:-100000,1000000,4000000} --behaviour-sizes 100000,1000000 > "$OUT/bench_sim.json" 2> "$OUT/bench_sim.err"
   python3 -c "import json; from warpfly.bench import format_results; print(format_results(json.load(open('$OUT/bench_sim.json'))))" | tee "$OUT/bench_sim.txt"
   tail -3 "$OUT/bench_sim.err"
+  ;;
+pipeline)
+  timeout ${T_PIPE:-240} python3 benchmarks/gpu_probe.py pipeline 2>&1 | grep -v "^$" | tail -5 | tee "$OUT/pipeline.txt"
+  if [ -d .device/old/warpfly ]; then
+    here=$PWD
+    (cd /tmp && PYTHONPATH="$here/.device/old:${PYTHONPATH:-}" timeout ${T_PIPE:-240} python3 "$here/benchmarks/gpu_probe.py" pipeline) \
+      2>&1 | grep -v "^$" | tail -5 | tee "$OUT/pipeline_old.txt"
+  fi
+  ;;
+tests)
+  timeout ${T_TESTS:-300} python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
   ;;
 render)
   (cd "$OUT" && timeout 150 python3 -m warpfly.cli render --device cuda --butterflies 100000 --width 1920 --height 1080 \

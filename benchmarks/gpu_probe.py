@@ -196,6 +196,32 @@ def readback(n=100_000, w=1920, h=1080):
     r.close()
 
 
+def pipeline(sizes=(1_000_000, 4_000_000), sub=200):
+    """The full per-frame pipeline (graph, fast math) of the bench scene and its parts, for the warpfly that is
+    imported (run it with PYTHONPATH at an older checkout for an A/B in one session)."""
+    import warpfly
+    from warpfly.world import World
+
+    print(f"warpfly from {warpfly.__file__}")
+    print(f"{'N':>9s} {'frame ms':>9s} {'substeps/s':>11s} {'flight ms':>10s} {'flight/s':>10s} {'behave+grid ms':>15s} {'grid ms':>8s}")
+    for n in sizes:
+        world = World(bench_scene(n), device=dev, fps=bench.FPS, fast_math=True)
+        for _ in range(5):  # past the first frames (everybody choosing a flower)
+            world.step_frame()
+        world.capture()
+        t_frame = timed(world.step_frame, 10)
+        sw, b = world.swarm, world.behaviour
+        t_flight = timed(lambda: sw.advance(sub, check=False), 5)
+        t_beh = timed(b.update, 5)
+        build = (lambda: b.grid.build(sw.state.pos)) if not hasattr(b, "grid_cell") else (lambda: b.grid.build(sw.state.pos, b.grid_cell))
+        t_grid = timed(build, 5)
+        print(f"{n:9d} {1e3 * t_frame:9.2f} {n * world.substeps_per_frame / t_frame:11.3g} {1e3 * t_flight:10.2f} {n * sub / t_flight:10.3g} "
+              f"{1e3 * t_beh:15.2f} {1e3 * t_grid:8.2f}")
+        del world, sw, b
+
+
+if "pipeline" in what:
+    pipeline()
 if "readback" in what:
     readback()
 if "flight" in what:

@@ -3,7 +3,7 @@ obstacle and bounds avoidance (the paper's future work, MODEL.md section 9).
 
 Behaviours only choose each butterfly's current control point, its radius and a speed limit (and, on a
 flower, perch it); the flight kernel's physics and the paper's controller do all the moving. One thread per
-butterfly per frame; neighbours come from a ``wp.HashGrid`` rebuilt each frame, flowers from a static grid,
+butterfly per frame; neighbours come from a column grid (kernels/grid.py) rebuilt each frame, flowers from a static one,
 so a frame costs O(N), never O(N^2).
 """
 
@@ -12,6 +12,7 @@ import warp as wp
 from warpfly.modes import Behaviour
 
 from .flight import SwarmControl, SwarmState, WorldBounds
+from .grid import ColumnGrid, query_columns, row_range
 
 wp.set_module_options({"enable_backward": False})
 
@@ -83,8 +84,8 @@ def behave(
     prm: BehaviourParams,
     frame: wp.array(dtype=int),  # frame counter (a device array, so captured graphs see it advance)
     species_id: wp.array(dtype=int),
-    grid: wp.uint64,
-    flower_grid: wp.uint64,
+    grid: ColumnGrid,  # the butterflies, this frame
+    flower_grid: ColumnGrid,
     fl: Flowers,
     bounds: WorldBounds,  # the swarm's obstacles (the flight kernel's hard contacts), steered around here
     # Data in/out:
@@ -92,7 +93,7 @@ def behave(
     state: SwarmState,
     ctl: SwarmControl,
 ):
-    i = wp.hash_grid_point_id(grid, wp.tid())  # in grid-cell order: neighbours share cache lines
+    i = grid.ids[wp.tid()]  # in column order: neighbours share cache lines
     if state.status[i] != 0:
         return
     rng = wp.rand_init(prm.seed, frame[0] * 7919 + i * 104729)
@@ -100,26 +101,28 @@ def behave(
     st = b.state[i]
     sid = species_id[i]
 
-    # ---- neighbours (hash grid): nearest flying butterfly, same-species centroid, a partner candidate
+    # ---- neighbours (column grid): nearest flying butterfly, same-species centroid, a partner candidate
     nearest = int(-1)
     nearest_d = float(1.0e9)
     centroid = wp.vec3(0.0)
     n_same = int(0)
     candidate = int(-1)
-    query = wp.hash_grid_query(grid, p, prm.neighbour_radius)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j != i and ctl.perch[j] == 0:
-            d = wp.length(state.pos[j] - p)
-            if d < prm.neighbour_radius:
-                if d < nearest_d:
-                    nearest_d = d
-                    nearest = j
-                if species_id[j] == sid:
-                    centroid += state.pos[j]
-                    n_same += 1
-                    if candidate < 0 and b.state[j] != int(Behaviour.FEEDING):
-                        candidate = j
+    cx0, cx1, cy0, cy1 = query_columns(grid, p, prm.neighbour_radius)
+    for cy in range(cy0, cy1 + 1):
+        k_begin, k_end = row_range(grid, cy, cx0, cx1)
+        for k in range(k_begin, k_end):
+            j = grid.ids[k]
+            if j != i and ctl.perch[j] == 0:
+                d = wp.length(state.pos[j] - p)
+                if d < prm.neighbour_radius:
+                    if d < nearest_d:
+                        nearest_d = d
+                        nearest = j
+                    if species_id[j] == sid:
+                        centroid += state.pos[j]
+                        n_same += 1
+                        if candidate < 0 and b.state[j] != int(Behaviour.FEEDING):
+                            candidate = j
 
     target = p
     radius = float(5.0)
@@ -187,14 +190,16 @@ def behave(
     if st == int(Behaviour.SEARCH):
         best = int(-1)
         best_s = float(1.0e9)
-        fq = wp.hash_grid_query(flower_grid, p, prm.flower_search)
-        k = int(0)
-        while wp.hash_grid_query_next(fq, k):
-            if can_take(fl, b, i, k):
-                s = flower_score(b, fl, i, k, p, wp.randf(rng))
-                if s < best_s:
-                    best_s = s
-                    best = k
+        fx0, fx1, fy0, fy1 = query_columns(flower_grid, p, prm.flower_search)
+        for fy in range(fy0, fy1 + 1):
+            f_begin, f_end = row_range(flower_grid, fy, fx0, fx1)
+            for kk in range(f_begin, f_end):
+                k = flower_grid.ids[kk]
+                if can_take(fl, b, i, k):
+                    s = flower_score(b, fl, i, k, p, wp.randf(rng))
+                    if s < best_s:
+                        best_s = s
+                        best = k
         if best < 0 and fl.count > 0:  # none near: try a few anywhere
             for _t in range(8):
                 k = wp.randi(rng, 0, fl.count)
@@ -242,14 +247,16 @@ def behave(
                 out = dv / wp.max(wp.length(dv), 1.0e-3)
                 target = p + out * 50.0 + wp.vec3(0.0, 0.0, 20.0)
         # stems: do not fly through a stem below its flower (the flower being approached excepted)
-        sq = wp.hash_grid_query(flower_grid, p, 12.0)
-        k2 = int(0)
-        while wp.hash_grid_query_next(sq, k2):
-            if k2 != f and p[2] < fl.stem_top[k2] + 3.0:
-                ds = p - fl.head[k2]
-                ds = wp.vec3(ds[0], ds[1], 0.0)
-                if wp.length(ds) < 8.0:
-                    target = p + ds / wp.max(wp.length(ds), 1.0e-3) * 30.0 + wp.vec3(0.0, 0.0, 25.0)
+        sx0, sx1, sy0, sy1 = query_columns(flower_grid, p, 12.0)
+        for sy in range(sy0, sy1 + 1):
+            s_begin, s_end = row_range(flower_grid, sy, sx0, sx1)
+            for ks in range(s_begin, s_end):
+                k2 = flower_grid.ids[ks]
+                if k2 != f and p[2] < fl.stem_top[k2] + 3.0:
+                    ds = p - fl.head[k2]
+                    ds = wp.vec3(ds[0], ds[1], 0.0)
+                    if wp.length(ds) < 8.0:
+                        target = p + ds / wp.max(wp.length(ds), 1.0e-3) * 30.0 + wp.vec3(0.0, 0.0, 25.0)
         # bounds: stay in the world, off the ground
         he = prm.half_extent
         if st != int(Behaviour.APPROACH):

@@ -1,6 +1,6 @@
 """Swarm behaviours (flower visits, dancing, separation, obstacles): the Python side of kernels/behaviour.py.
 
-Allocates every array once; :meth:`Behaviours.update` runs once per video frame: rebuild the neighbour hash
+Allocates every array once; :meth:`Behaviours.update` runs once per video frame: rebuild the neighbour column
 grid over the butterflies, then one launch of :func:`warpfly.kernels.behaviour.behave`.
 """
 
@@ -12,15 +12,43 @@ import numpy as np
 import warp as wp
 
 from .kernels.behaviour import BehaviourData, BehaviourParams, Flowers, behave, tick
+from .kernels.grid import ColumnGrid, column_keys, column_starts
 from .modes import Behaviour
 
 
-def grid_for(size_cm, cell: float, device: str) -> wp.HashGrid:
-    """A hash grid whose cells cover the world once (no aliasing of distant cells into one bucket, which
-    would make a query's cost grow with the population)."""
-    dims = [int(np.clip(math.ceil(size_cm[0] / cell), 8, 512)), int(np.clip(math.ceil(size_cm[1] / cell), 8, 512)),
-            int(np.clip(math.ceil(size_cm[2] / cell), 2, 32))]
-    return wp.HashGrid(*dims, device=device)
+FLOWER_COLUMN_CM = 50.0  # flower queries: 12 cm (stems) and the flower search radius
+
+
+class ColumnGrids:
+    """Builds a :class:`warpfly.kernels.grid.ColumnGrid` over ``n`` points, arrays allocated once.
+
+    Columns are at least ``min_cell`` wide (a query of that radius then reads at most 3 x 3 columns, as 3 row
+    ranges); wider where the world would otherwise need more than ``max_columns`` of them (a sparse world's
+    queries test more points per column instead of clearing and scanning empty ones).
+    """
+
+    def __init__(self, size_cm, n: int, min_cell: float, device: str, max_columns: int | None = None):
+        sx, sy = float(size_cm[0]), float(size_cm[1])
+        max_columns = max_columns or max(4 * n, 4096)
+        cell = max(float(min_cell), math.sqrt(sx * sy / max_columns), 1.0e-3)
+        g = self.grid = ColumnGrid()
+        g.origin_x, g.origin_y = -0.5 * sx, -0.5 * sy
+        g.inv_cell = 1.0 / cell
+        g.nx, g.ny = max(1, math.ceil(sx / cell)), max(1, math.ceil(sy / cell))
+        self.cell = cell
+        self.n = n
+        g.ids = wp.zeros(2 * max(n, 1), dtype=int, device=device)
+        g.keys = wp.zeros(2 * max(n, 1), dtype=int, device=device)
+        g.first = wp.zeros(g.nx * g.ny + 1, dtype=int, device=device)
+        self._bits = max(1, int(g.nx * g.ny).bit_length())  # the sort looks at these key bits only
+        self.device = device
+
+    def build(self, points: wp.array) -> None:
+        """Sorts the points into their columns (no host synchronisation: capturable in a CUDA graph)."""
+        g = self.grid
+        wp.launch(column_keys, self.n, inputs=[points, g], device=self.device)
+        wp.utils.radix_sort_pairs(g.keys, g.ids, self.n, end_bit=self._bits)
+        wp.launch(column_starts, self.n + 1, inputs=[g, self.n], device=self.device)
 
 
 class Behaviours:
@@ -50,8 +78,8 @@ class Behaviours:
         f.capacity = wp.array(fl["capacity"].astype(np.int32) if nf else np.zeros(1, np.int32), dtype=int, device=dev)
         f.occupancy = wp.zeros(max(nf, 1), dtype=int, device=dev)
         f.count = nf
-        self.flower_grid = grid_for(sc.world.size_cm, 50.0, dev)
-        self.flower_grid.build(f.head, 50.0)
+        self.flower_grid = ColumnGrids(sc.world.size_cm, nf, FLOWER_COLUMN_CM, dev)
+        self.flower_grid.build(f.head)  # flowers do not move: once
 
         b = self.data = BehaviourData()
         names = world.loaded.species_names
@@ -89,16 +117,15 @@ class Behaviours:
         p.dance_probability = bh.dance_probability
         p.attraction = bh.attraction
         p.feed_min, p.feed_max = bh.feed_seconds
-        self.grid_cell = max(bh.neighbour_radius_cm, 1.0)
-        self.grid = grid_for(sc.world.size_cm, self.grid_cell, dev)
+        self.grid = ColumnGrids(sc.world.size_cm, n, max(bh.neighbour_radius_cm, 1.0), dev)
         self.frame = wp.zeros(1, dtype=int, device=dev)
 
     def update(self) -> None:
         """One frame of behaviour: neighbour grid, then the behaviour kernel (all butterflies at once)."""
         sw = self.world.swarm
-        self.grid.build(sw.state.pos, self.grid_cell)
+        self.grid.build(sw.state.pos)
         wp.launch(behave, self.n,
-                  inputs=[self.params, self.frame, sw.species_id, self.grid.id, self.flower_grid.id, self.flowers,
+                  inputs=[self.params, self.frame, sw.species_id, self.grid.grid, self.flower_grid.grid, self.flowers,
                           sw.bounds, self.data, sw.state, sw.control],
                   device=sw.device)
         wp.launch(tick, 1, inputs=[self.frame], device=sw.device)
@@ -108,4 +135,4 @@ class Behaviours:
                 "feeds": self.data.feeds.numpy().copy(), "occupancy": self.flowers.occupancy.numpy().copy()}
 
 
-__all__ = ["Behaviours"]
+__all__ = ["Behaviours", "ColumnGrids"]

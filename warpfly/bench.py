@@ -207,7 +207,7 @@ def behaviour_cost(n: int, device: str, frames: int = 5) -> dict:
     world = World(bench_scene(n), device=device, fps=FPS)
     b, sw = world.behaviour, world.swarm
     world.step_frame()
-    grid = timed(lambda: b.grid.build(sw.state.pos, b.grid_cell), frames, device)
+    grid = timed(lambda: b.grid.build(sw.state.pos), frames, device)
     both = timed(b.update, frames, device)
     return {"n": n, "grid_ms": 1000 * grid, "behaviour_ms": 1000 * (both - grid), "total_ms": 1000 * both,
             "ns_per_butterfly": 1e9 * both / n}

@@ -1,0 +1,77 @@
+"""Neighbour search for the behaviours: points bucketed into square columns of the ground plane.
+
+Butterflies fly in a layer a few metres thick over a field hundreds of metres wide, and flowers stand on the
+ground, so the grid is two-dimensional: column (cx, cy) holds every point with x, y in that square, at any height
+(the queries test the 3D distance). Columns are numbered row by row (c = cy * nx + cx) and the points are sorted
+by column, stably (by index within a column), so the columns cx0..cx1 of one row are *one contiguous range* of
+the sorted ids: a query of radius r with columns of width >= r reads at most 3 ranges (2 x 2 loads) and tests
+the points in them. ``wp.HashGrid``, used before, visits 27 cubes per such query, each found by three integer
+modulos through a hash (BENCHMARKS.md, fourth pass, has the cost of both).
+
+Points outside the grid's rectangle are clamped into its border columns, and queries clamp their column range
+the same way, so no point is ever missed. Building (warpfly.behaviour.ColumnGrid.build) is a key kernel, a
+stable radix sort and a kernel writing each column's first index: no host synchronisation, so it can be
+captured in a CUDA graph with the rest of the frame.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.struct
+class ColumnGrid:
+    origin_x: float  # corner of the rectangle the columns tile [cm]
+    origin_y: float
+    inv_cell: float  # 1 / column width [1/cm]
+    nx: int
+    ny: int
+    ids: wp.array(dtype=int)  # point indices sorted by column (2n long: the radix sort's scratch half behind)
+    keys: wp.array(dtype=int)  # the column of ids[k] (sorted), same layout
+    first: wp.array(dtype=int)  # first[c]: position in ids of column c's first point; first[nx * ny] = n
+
+
+@wp.func
+def column_of(g: ColumnGrid, x: float, y: float):
+    cx = wp.clamp(int(wp.floor((x - g.origin_x) * g.inv_cell)), 0, g.nx - 1)
+    cy = wp.clamp(int(wp.floor((y - g.origin_y) * g.inv_cell)), 0, g.ny - 1)
+    return cx, cy
+
+
+@wp.func
+def query_columns(g: ColumnGrid, p: wp.vec3, radius: float):
+    """The column rectangle cx0..cx1 x cy0..cy1 that covers the disc of ``radius`` around p (clamped)."""
+    cx0, cy0 = column_of(g, p[0] - radius, p[1] - radius)
+    cx1, cy1 = column_of(g, p[0] + radius, p[1] + radius)
+    return cx0, cx1, cy0, cy1
+
+
+@wp.func
+def row_range(g: ColumnGrid, cy: int, cx0: int, cx1: int):
+    """[begin, end) in g.ids of the points in columns cx0..cx1 of row cy."""
+    row = cy * g.nx
+    return g.first[row + cx0], g.first[row + cx1 + 1]
+
+
+@wp.kernel
+def column_keys(points: wp.array(dtype=wp.vec3), g: ColumnGrid):
+    i = wp.tid()
+    p = points[i]
+    cx, cy = column_of(g, p[0], p[1])
+    g.keys[i] = cy * g.nx + cx
+    g.ids[i] = i
+
+
+@wp.kernel
+def column_starts(g: ColumnGrid, n: int):
+    """Thread k (0 <= k <= n) writes first[c] = k for the columns c after the previous point's and up to its own
+    (k = n: up to the end), so every column gets the index of its first point, empty columns that of the next."""
+    k = wp.tid()
+    lo = int(0)
+    if k > 0:
+        lo = g.keys[k - 1] + 1
+    hi = g.nx * g.ny
+    if k < n:
+        hi = g.keys[k]
+    for c in range(lo, hi + 1):
+        g.first[c] = k
