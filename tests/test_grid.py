@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpfly.behaviour import ColumnGrids
+from warpfly.behaviour import ColumnGridBuilder
 from warpfly.kernels.grid import ColumnGrid, query_columns, row_range
 
 
@@ -34,7 +34,7 @@ def test_queries_match_brute_force(device, n):
     pts = pts.astype(np.float32)
     queries = np.vstack([pts[: min(n, 300)], rng.uniform(-260, 260, (100, 3)) * [1, 0.75, 0.2]]).astype(np.float32)
     radius = 30.0
-    grids = ColumnGrids(size, n, radius, device)
+    grids = ColumnGridBuilder(size, n, radius, device)
     points = wp.array(pts if n else np.zeros((1, 3), np.float32), dtype=wp.vec3, device=device)
     grids.build(points)
     first = grids.grid.first.numpy()
@@ -55,7 +55,7 @@ def test_queries_match_brute_force(device, n):
 def test_sorted_stably_by_column(device):
     """Within a column the points stay in index order (a deterministic iteration order for the behaviours)."""
     pts = np.array([[5, 5, 0], [-150, 0, 0], [6, 6, 0], [7, 4, 50], [-151, 1, 0]], np.float32)
-    grids = ColumnGrids((400.0, 400.0), len(pts), 40.0, device)
+    grids = ColumnGridBuilder((400.0, 400.0), len(pts), 40.0, device)
     grids.build(wp.array(pts, dtype=wp.vec3, device=device))
     ids = grids.grid.ids.numpy()[: len(pts)].tolist()
     keys = grids.grid.keys.numpy()[: len(pts)]

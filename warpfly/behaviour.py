@@ -19,7 +19,7 @@ from .modes import Behaviour
 FLOWER_COLUMN_CM = 50.0  # flower queries: 12 cm (stems) and the flower search radius
 
 
-class ColumnGrids:
+class ColumnGridBuilder:
     """Builds a :class:`warpfly.kernels.grid.ColumnGrid` over ``n`` points, arrays allocated once.
 
     Columns are at least ``min_cell`` wide (a query of that radius then reads at most 3 x 3 columns, as 3 row
@@ -78,7 +78,7 @@ class Behaviours:
         f.capacity = wp.array(fl["capacity"].astype(np.int32) if nf else np.zeros(1, np.int32), dtype=int, device=dev)
         f.occupancy = wp.zeros(max(nf, 1), dtype=int, device=dev)
         f.count = nf
-        self.flower_grid = ColumnGrids(sc.world.size_cm, nf, FLOWER_COLUMN_CM, dev)
+        self.flower_grid = ColumnGridBuilder(sc.world.size_cm, nf, FLOWER_COLUMN_CM, dev)
         self.flower_grid.build(f.head)  # flowers do not move: once
 
         b = self.data = BehaviourData()
@@ -117,7 +117,7 @@ class Behaviours:
         p.dance_probability = bh.dance_probability
         p.attraction = bh.attraction
         p.feed_min, p.feed_max = bh.feed_seconds
-        self.grid = ColumnGrids(sc.world.size_cm, n, max(bh.neighbour_radius_cm, 1.0), dev)
+        self.grid = ColumnGridBuilder(sc.world.size_cm, n, max(bh.neighbour_radius_cm, 1.0), dev)
         self.frame = wp.zeros(1, dtype=int, device=dev)
 
     def update(self) -> None:
@@ -135,4 +135,4 @@ class Behaviours:
                 "feeds": self.data.feeds.numpy().copy(), "occupancy": self.flowers.occupancy.numpy().copy()}
 
 
-__all__ = ["Behaviours", "ColumnGrids"]
+__all__ = ["Behaviours", "ColumnGridBuilder"]
