@@ -10,7 +10,7 @@ modulos through a hash (BENCHMARKS.md, fourth pass, has the cost of both).
 
 Points outside the grid's rectangle are clamped into its border columns, and queries clamp their column range
 the same way, so no point is ever missed. Building (warpfly.behaviour.ColumnGrid.build) is a key kernel, a
-stable radix sort and a kernel writing each column's first index: no host synchronisation, so it can be
+stable radix sort and a kernel writing each column's first index (per point on the CPU, per column on CUDA): no host synchronisation, so it can be
 captured in a CUDA graph with the rest of the frame.
 """
 
@@ -63,8 +63,10 @@ def column_keys(points: wp.array(dtype=wp.vec3), g: ColumnGrid):
 
 
 @wp.kernel
-def column_starts(g: ColumnGrid, n: int):
-    """Thread k (0 <= k <= n) writes first[c] = k for the columns c after the previous point's and up to its own
+def column_starts_by_point(g: ColumnGrid, n: int):
+    """first[] from the sorted keys, one thread per point (O(n + columns) work in all: the CPU's way).
+
+    Thread k (0 <= k <= n) writes first[c] = k for the columns c after the previous point's and up to its own
     (k = n: up to the end), so every column gets the index of its first point, empty columns that of the next."""
     k = wp.tid()
     lo = int(0)
@@ -75,3 +77,19 @@ def column_starts(g: ColumnGrid, n: int):
         hi = g.keys[k]
     for c in range(lo, hi + 1):
         g.first[c] = k
+
+
+@wp.kernel
+def column_starts_by_column(g: ColumnGrid, n: int):
+    """first[] from the sorted keys, one thread per column by binary search (the GPU's way: the per-point kernel
+    leaves a run of empty columns, e.g. the empty rows beyond the population, to one thread: 2.2 ms at 1e6)."""
+    c = wp.tid()
+    lo = int(0)
+    hi = n
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if g.keys[mid] < c:
+            lo = mid + 1
+        else:
+            hi = mid
+    g.first[c] = lo

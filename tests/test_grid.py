@@ -24,8 +24,9 @@ def count_near(points: wp.array(dtype=wp.vec3), queries: wp.array(dtype=wp.vec3)
                 id_sum[q] += j
 
 
+@pytest.mark.parametrize("by_column", [False, True])
 @pytest.mark.parametrize("n", [0, 1, 700])
-def test_queries_match_brute_force(device, n):
+def test_queries_match_brute_force(device, n, by_column):
     rng = np.random.default_rng(n)
     size = (400.0, 300.0, 100.0)
     # a tenth of the points outside the grid's rectangle (clamped into its border columns) and some on one spot
@@ -35,6 +36,7 @@ def test_queries_match_brute_force(device, n):
     queries = np.vstack([pts[: min(n, 300)], rng.uniform(-260, 260, (100, 3)) * [1, 0.75, 0.2]]).astype(np.float32)
     radius = 30.0
     grids = ColumnGridBuilder(size, n, radius, device)
+    grids.by_column = by_column  # both ways of finding each column's first point, on every device
     points = wp.array(pts if n else np.zeros((1, 3), np.float32), dtype=wp.vec3, device=device)
     grids.build(points)
     first = grids.grid.first.numpy()

@@ -12,7 +12,7 @@ import numpy as np
 import warp as wp
 
 from .kernels.behaviour import BehaviourData, BehaviourParams, Flowers, behave, tick
-from .kernels.grid import ColumnGrid, column_keys, column_starts
+from .kernels.grid import ColumnGrid, column_keys, column_starts_by_column, column_starts_by_point
 from .modes import Behaviour
 
 
@@ -42,13 +42,17 @@ class ColumnGridBuilder:
         g.first = wp.zeros(g.nx * g.ny + 1, dtype=int, device=device)
         self._bits = max(1, int(g.nx * g.ny).bit_length())  # the sort looks at these key bits only
         self.device = device
+        self.by_column = wp.get_device(device).is_cuda  # how first[] is found (kernels/grid.py)
 
     def build(self, points: wp.array) -> None:
         """Sorts the points into their columns (no host synchronisation: capturable in a CUDA graph)."""
         g = self.grid
         wp.launch(column_keys, self.n, inputs=[points, g], device=self.device)
         wp.utils.radix_sort_pairs(g.keys, g.ids, self.n, end_bit=self._bits)
-        wp.launch(column_starts, self.n + 1, inputs=[g, self.n], device=self.device)
+        if self.by_column:
+            wp.launch(column_starts_by_column, g.nx * g.ny + 1, inputs=[g, self.n], device=self.device)
+        else:
+            wp.launch(column_starts_by_point, self.n + 1, inputs=[g, self.n], device=self.device)
 
 
 class Behaviours:
