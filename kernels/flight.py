@@ -136,7 +136,7 @@ def body_to_world(fwd: wp.vec3, left: wp.vec3, up: wp.vec3, b: wp.vec3):
     return fwd * b[0] + left * b[1] + up * b[2]
 
 
-@wp.kernel
+@wp.kernel(cuda_max_registers=128)  # sm_90: 194 -> 128 registers, 1.25e10 -> 1.78e10 substeps/s (flight alone, 1e6, H100; BENCHMARKS.md)
 def advance(
     # Model:
     species: wp.array(dtype=SpeciesParams),
