@@ -220,6 +220,28 @@ def pipeline(sizes=(1_000_000, 4_000_000), sub=200):
         del world, sw, b
 
 
+def smem(n=1_000_000, sub=200):
+    """The fast-math flight kernel capped at 128 registers with and without spilling to shared memory
+    (``enable_cuda_smem_spilling``) instead of local memory."""
+    import types
+
+    from warpfly.kernels import flight
+
+    sw = probe_swarm(n, True)
+    print(f"{'variant':28s} {'substeps/s':>11s}  (flight alone, fast math, N={n}, block {sw.block_dim})")
+    for spill in (False, True, False, True):
+        name = f"warpfly_probe_flight_smem{int(spill)}"
+        if name not in sys.modules:
+            sys.modules[name] = types.ModuleType(name)
+            wp.get_module(name).options.update({"enable_backward": False, "fast_math": True})
+        opts = {"cuda_max_registers": 128} | ({"enable_cuda_smem_spilling": True} if spill else {})
+        sw.kernel = wp.Kernel(flight.advance.func, key=f"advance_smem{int(spill)}", module=wp.get_module(name), options=opts)
+        t = timed(lambda: sw.advance(sub, check=False), 5)
+        print(f"{'cap 128' + (' + smem spilling' if spill else ''):28s} {n * sub / t:11.3g}")
+
+
+if "smem" in what:
+    smem()
 if "pipeline" in what:
     pipeline()
 if "readback" in what:

@@ -147,6 +147,10 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
         out["numpy"] = n * numpy_substeps / (time.perf_counter() - t0)
         out["fused_over_numpy"] = out["flight_fused"] / out["numpy"]
     out["realtime_butterflies_fused"] = out["fused"] / 12000.0
+    # the fastest variant of the full pipeline (on CUDA: the captured frame with fast math, warpfly's default there)
+    out["best_variant"] = max(("fused", "graph", "graph_fast_math"), key=lambda k: out.get(k, 0.0))
+    out["ms_per_frame_best"] = 1000.0 * n * SUBSTEPS / out[out["best_variant"]]
+    out["realtime_butterflies_best"] = out[out["best_variant"]] / 12000.0
     return out
 
 
@@ -235,14 +239,15 @@ def format_results(res: dict) -> str:
              f"~{res['flops_per_substep']} FLOP + {res['special_functions_per_substep']} special functions per substep"]
     head = (f"{'N':>9} | {'fused':>9} {'per-substep':>11} {'graph':>9} {'graph fast':>10} | {'flight fused':>12} {'numpy':>9} {'fused/numpy':>11} "
             f"| {'ms/frame':>8} {'realtime N':>10} {'%peak':>6}")
-    lines += ["simulation, butterfly-substeps/s:", head, "-" * len(head)]
+    lines += ["simulation, butterfly-substeps/s (ms/frame, realtime N: the fastest variant):", head, "-" * len(head)]
     f = lambda x: "-" if x is None else f"{x:9.3g}"  # noqa: E731
     ratio = lambda r: f"{r['fused_over_numpy']:.1f}x" if "fused_over_numpy" in r else "-"  # noqa: E731
     for r in res["simulation"]:
         pk = r.get("fraction_of_fp32_peak")
         lines.append(f"{r['n']:>9} | {f(r['fused'])} {f(r['per_substep']):>11} {f(r.get('graph')):>9} {f(r.get('graph_fast_math')):>10} | "
                      f"{f(r['flight_fused']):>12} {f(r.get('numpy')):>9} {ratio(r):>11} | "
-                     f"{r['ms_per_frame_fused']:8.2f} {r['realtime_butterflies_fused']:10.0f} {('-' if pk is None else f'{100 * pk:5.1f}'):>6}")
+                     f"{r.get('ms_per_frame_best', r['ms_per_frame_fused']):8.2f} "
+                     f"{r.get('realtime_butterflies_best', r['realtime_butterflies_fused']):10.0f} {('-' if pk is None else f'{100 * pk:5.1f}'):>6}")
     if res.get("behaviour"):
         head = f"{'N':>9} | {'grid ms':>8} {'behaviour ms':>12} {'total ms':>9} {'ns/butterfly':>12}"
         lines += ["behaviours + neighbours, per frame:", head, "-" * len(head)]
