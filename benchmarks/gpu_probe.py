@@ -7,6 +7,9 @@ Run on the GPU machine (benchmarks/gpu.sh probe). Prints short tables; nothing h
    fast-math modules and for each lift/drag model (Wang's needs no asin/sin/cos of alpha).
 2. Rendering at 1e5 (bench scene, 1080p): draw time with everything, butterflies only, flowers only, ground
    only; the pyrender Python time per frame (cProfile); the read-back.
+3. ``occupancy``: register caps x block sizes of the flight kernel; ``smem``: spilling to shared memory;
+   ``pipeline``: the full per-frame pipeline at 1e6 and 4e6 and its parts, for whichever warpfly is imported
+   (an older checkout through PYTHONPATH gives an A/B in one session: benchmarks/gpu.sh pipeline).
 """
 
 import sys
