@@ -7,7 +7,7 @@ Run on the GPU machine (benchmarks/gpu.sh probe). Prints short tables; nothing h
    fast-math modules and for each lift/drag model (Wang's needs no asin/sin/cos of alpha).
 2. Rendering at 1e5 (bench scene, 1080p): draw time with everything, butterflies only, flowers only, ground
    only; the pyrender Python time per frame (cProfile); the read-back.
-3. ``occupancy``: register caps x block sizes of the flight kernel; ``smem``: spilling to shared memory;
+3. ``occupancy``: register caps x block sizes of the flight kernel; ``smem``: spilling to shared memory; ``behave``: the behaviour kernel's math and register cap;
    ``pipeline``: the full per-frame pipeline at 1e6 and 4e6 and its parts, for whichever warpfly is imported
    (an older checkout through PYTHONPATH gives an A/B in one session: benchmarks/gpu.sh pipeline).
 """
@@ -243,6 +243,34 @@ def smem(n=1_000_000, sub=200):
         print(f"{'cap 128' + (' + smem spilling' if spill else ''):28s} {n * sub / t:11.3g}")
 
 
+def behave(n=1_000_000):
+    """The behaviour kernel at 1e6 (bench scene, after 5 frames) compiled with and without fast math and with
+    register caps: behaviours + grid per frame [ms]."""
+    import types
+
+    import warpfly.behaviour as wb
+    from warpfly.kernels import behaviour as kb
+    from warpfly.world import World
+
+    world = World(bench_scene(n), device=dev, fps=bench.FPS, fast_math=True)
+    for _ in range(5):
+        world.step_frame()
+    b = world.behaviour
+    print(f"{'variant':24s} {'ms':>6s}  (behaviours + grid per frame, N={n})")
+    for fast, cap in ((False, 0), (True, 0), (True, 96), (True, 64), (False, 64), (False, 0)):
+        name = f"warpfly_probe_behave_{int(fast)}_{cap}"
+        if name not in sys.modules:
+            sys.modules[name] = types.ModuleType(name)
+            wp.get_module(name).options.update({"enable_backward": False, "fast_math": fast})
+        wb.behave = wp.Kernel(kb.behave.func, key=f"behave_{int(fast)}_{cap}", module=wp.get_module(name),
+                              options={"cuda_max_registers": cap} if cap else {})
+        t = timed(b.update, 10)
+        print(f"{('fast' if fast else 'precise') + (f' cap {cap}' if cap else ''):24s} {1e3 * t:6.3f}")
+    wb.behave = kb.behave
+
+
+if "behave" in what:
+    behave()
 if "smem" in what:
     smem()
 if "pipeline" in what:
