@@ -78,7 +78,9 @@ def can_take(fl: Flowers, b: BehaviourData, i: int, f: int):
     return fl.occupancy[f] < fl.capacity[f] and f != b.last_flower[i]
 
 
-@wp.kernel
+# At most 64 registers on CUDA (112 uncapped): behaviours + grid at 1e6 0.93-0.96 -> 0.82 ms per frame on an H200
+# (benchmarks/gpu_probe.py behave; fast math gained less: 0.92 uncapped, 0.80 with the cap).
+@wp.kernel(cuda_max_registers=64)
 def behave(
     # Model:
     prm: BehaviourParams,
