@@ -7,7 +7,7 @@
 #   bench:        `warpfly bench --device cuda --json` (everything, default sizes)
 #   bench-render: rendering only (RENDER_SIZES, default 1e4,1e5,1e6; T_RENDER seconds)
 #   bench-sim:    simulation + behaviours only (SIM_SIZES, default 1e5,1e6,4e6; T_SIM seconds)
-#   pipeline:     the full per-frame pipeline at 1e6 and 4e6 and its parts (flight, behaviours + grid); with an older
+#   pipeline:     the full per-frame pipeline at PIPE_SIZES (default 1e6,4e6) and its parts (flight, behaviours + grid); with an older
 #                 checkout's warpfly package in .device/old/warpfly, the same for it (an A/B in one session)
 #   tests:        the CUDA half of the test suite
 #   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)

@@ -199,12 +199,15 @@ def readback(n=100_000, w=1920, h=1080):
     r.close()
 
 
-def pipeline(sizes=(1_000_000, 4_000_000), sub=200):
+def pipeline(sizes=None, sub=200):
     """The full per-frame pipeline (graph, fast math) of the bench scene and its parts, for the warpfly that is
     imported (run it with PYTHONPATH at an older checkout for an A/B in one session)."""
     import warpfly
     from warpfly.world import World
 
+    import os
+
+    sizes = sizes or [int(x) for x in os.environ.get("PIPE_SIZES", "1000000,4000000").split(",")]
     print(f"warpfly from {warpfly.__file__}")
     print(f"{'N':>9s} {'frame ms':>9s} {'substeps/s':>11s} {'flight ms':>10s} {'flight/s':>10s} {'behave+grid ms':>15s} {'grid ms':>8s}")
     for n in sizes:
