@@ -1,0 +1,93 @@
+"""Registers, spills and instruction counts of warpfly's CUDA kernels for sm_90 (H100/H200), without a GPU.
+
+Warp compiles the modules ahead of time through NVRTC (bundled with warp-lang, no driver needed); cuobjdump reads
+the cubins. cuobjdump comes from the CUDA toolkit or from PyPI: ``pip install nvidia-cuda-cuobjdump``.
+
+    python benchmarks/sass_sm90.py [MODULE ...] [--cap N ...]
+
+Default modules: warpfly.kernels.flight_fast, warpfly.kernels.flight, warpfly.kernels.behaviour. With ``--cap``,
+the fast-math flight kernel is also compiled under each register cap. Useful before spending device time: the
+register count, the spills ("STACK") and the size of the substep loop move with code changes; speed does not
+follow them one to one (BENCHMARKS.md, fourth pass), so measure on the GPU before keeping a change.
+"""
+
+import argparse
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import types
+from pathlib import Path
+
+import warp as wp
+
+
+def cuobjdump() -> str:
+    found = shutil.which("cuobjdump")
+    if found:
+        return found
+    try:
+        import nvidia  # the nvidia-cuda-cuobjdump wheel installs nvidia/cu*/bin/cuobjdump
+
+        for root in nvidia.__path__:
+            for p in sorted(Path(root).glob("cu*/bin/cuobjdump")):
+                return str(p)
+    except ImportError:
+        pass
+    sys.exit("cuobjdump not found: install the CUDA toolkit or `pip install nvidia-cuda-cuobjdump`")
+
+
+def loops(sass: str) -> int:
+    """Instructions of the largest inner loop (a backward branch's body) other than the kernel's grid-stride loop."""
+    ins = [(int(m.group(1), 16), m.group(2), m.group(3)) for m in
+           re.finditer(r"/\*([0-9a-f]{4,})\*/\s+(?:@!?U?P\w+\s+)?([A-Z][A-Z0-9_.]*)\s*([^;]*);", sass)]
+    spans = sorted((int(t.group(1), 16), a) for a, op, args in ins if op.startswith("BRA")
+                   for t in [re.search(r"0x([0-9a-f]+)", args)] if t and int(t.group(1), 16) < a)
+    sizes = sorted((sum(1 for x in ins if lo <= x[0] <= hi) for lo, hi in spans), reverse=True)
+    return sizes[1] if len(sizes) > 1 else (sizes[0] if sizes else 0)
+
+
+def report(module, tool: str, out: Path) -> None:
+    for cubin in wp.compile_aot_module(module, arch=90, module_dir=str(out / str(module).replace(" ", "_")), use_ptx=False):
+        res = subprocess.run([tool, "-res-usage", str(cubin)], capture_output=True, text=True).stdout
+        sass = subprocess.run([tool, "-sass", str(cubin)], capture_output=True, text=True).stdout
+        name = ""
+        for line in res.splitlines():
+            if "Function" in line:
+                name = line.split("Function")[1].strip(" :").split("_cuda_kernel")[0]
+            elif "REG" in line and name:
+                regs = re.search(r"REG:(\d+)", line).group(1)
+                stack = re.search(r"STACK:(\d+)", line).group(1)
+                print(f"{name:40s} registers {regs:>4s}  spills/stack {stack:>4s} B")
+        print(f"{'':40s} SASS {sass.count(';')} instructions, largest inner loop {loops(sass)}; "
+              f"LDL {sass.count('LDL')} STL {sass.count('STL')}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("modules", nargs="*", default=["warpfly.kernels.flight_fast", "warpfly.kernels.flight",
+                                                    "warpfly.kernels.behaviour"])
+    ap.add_argument("--cap", type=int, action="append", default=[], help="register cap for the fast flight kernel")
+    args = ap.parse_args()
+    wp.config.quiet = True
+    wp.init()
+    tool = cuobjdump()
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in args.modules:
+            __import__(name)
+            report(name, tool, Path(tmp))
+        if args.cap:
+            from warpfly.kernels import flight
+
+            for cap in args.cap:
+                name = f"sass_probe_flight_fast_r{cap}"
+                sys.modules[name] = types.ModuleType(name)
+                mod = wp.get_module(name)
+                mod.options.update({"enable_backward": False, "fast_math": True})
+                wp.Kernel(flight.advance.func, key=f"advance_fast_r{cap}", module=mod, options={"cuda_max_registers": cap})
+                report(mod, tool, Path(tmp))
+
+
+if __name__ == "__main__":
+    main()
