@@ -12,7 +12,9 @@ Run on the GPU machine (benchmarks/gpu.sh probe). Prints short tables; nothing h
    (an older checkout through PYTHONPATH gives an A/B in one session: benchmarks/gpu.sh pipeline).
 """
 
+import os
 import sys
+import types
 
 import numpy as np
 import warp as wp
@@ -25,6 +27,16 @@ from warpfly.species import get_species
 what = sys.argv[1:] or ["flight", "render"]
 dev = "cuda:0" if wp.is_cuda_available() else "cpu"
 
+
+
+def variant(func, key, fast, options=None):
+    """A kernel of ``func`` compiled in a module of its own (a module shares its options): fast math or not, and
+    kernel options such as ``cuda_max_registers``."""
+    name = f"warpfly_probe_{key}"
+    if name not in sys.modules:
+        sys.modules[name] = types.ModuleType(name)
+        wp.get_module(name).options.update({"enable_backward": False, "fast_math": fast})
+    return wp.Kernel(func, key=key, module=wp.get_module(name), options=options or {})
 
 
 def timed(fn, reps=5):
@@ -116,19 +128,11 @@ def render(n=100_000):
 def occupancy(n=1_000_000, sub=200):
     """The fast-math flight kernel at 1e6 compiled with a register cap (``cuda_max_registers``; 0 = none, the
     compiler's choice) and launched with several block sizes: what register pressure and occupancy cost."""
-    import types
-
     from warpfly.kernels import flight
 
     caps = [(True, r) for r in (0, 168, 128, 96, 80, 64)] + [(False, 0), (False, 128)]
-    kernels = {}
-    for fast, r in caps:  # one module per variant (a module shares its options)
-        name = f"warpfly_probe_flight_{'fast' if fast else 'precise'}_r{r}"
-        sys.modules[name] = types.ModuleType(name)
-        mod = wp.get_module(name)
-        mod.options.update({"enable_backward": False, "fast_math": fast})
-        kernels[(fast, r)] = wp.Kernel(flight.advance.func, key=f"advance_{'fast' if fast else 'precise'}_r{r}",
-                                       module=mod, options={"cuda_max_registers": r} if r else {})
+    kernels = {(fast, r): variant(flight.advance.func, f"advance_{'fast' if fast else 'precise'}_r{r}", fast,
+                                  {"cuda_max_registers": r} if r else None) for fast, r in caps}
     sw = probe_swarm(n, True)
     rows = []
     for (fast, r), k in kernels.items():
@@ -205,8 +209,6 @@ def pipeline(sizes=None, sub=200):
     import warpfly
     from warpfly.world import World
 
-    import os
-
     sizes = sizes or [int(x) for x in os.environ.get("PIPE_SIZES", "1000000,4000000").split(",")]
     print(f"warpfly from {warpfly.__file__}")
     print(f"{'N':>9s} {'frame ms':>9s} {'substeps/s':>11s} {'flight ms':>10s} {'flight/s':>10s} {'behave+grid ms':>15s} {'grid ms':>8s}")
@@ -229,19 +231,13 @@ def pipeline(sizes=None, sub=200):
 def smem(n=1_000_000, sub=200):
     """The fast-math flight kernel capped at 128 registers with and without spilling to shared memory
     (``enable_cuda_smem_spilling``) instead of local memory."""
-    import types
-
     from warpfly.kernels import flight
 
     sw = probe_swarm(n, True)
     print(f"{'variant':28s} {'substeps/s':>11s}  (flight alone, fast math, N={n}, block {sw.block_dim})")
     for spill in (False, True, False, True):
-        name = f"warpfly_probe_flight_smem{int(spill)}"
-        if name not in sys.modules:
-            sys.modules[name] = types.ModuleType(name)
-            wp.get_module(name).options.update({"enable_backward": False, "fast_math": True})
         opts = {"cuda_max_registers": 128} | ({"enable_cuda_smem_spilling": True} if spill else {})
-        sw.kernel = wp.Kernel(flight.advance.func, key=f"advance_smem{int(spill)}", module=wp.get_module(name), options=opts)
+        sw.kernel = variant(flight.advance.func, f"advance_smem{int(spill)}", True, opts)
         t = timed(lambda: sw.advance(sub, check=False), 5)
         print(f"{'cap 128' + (' + smem spilling' if spill else ''):28s} {n * sub / t:11.3g}")
 
@@ -249,8 +245,6 @@ def smem(n=1_000_000, sub=200):
 def behave(n=1_000_000):
     """The behaviour kernel at 1e6 (bench scene, after 5 frames) compiled with and without fast math and with
     register caps: behaviours + grid per frame [ms]."""
-    import types
-
     import warpfly.behaviour as wb
     from warpfly.kernels import behaviour as kb
     from warpfly.world import World
@@ -261,30 +255,15 @@ def behave(n=1_000_000):
     b = world.behaviour
     print(f"{'variant':24s} {'ms':>6s}  (behaviours + grid per frame, N={n})")
     for fast, cap in ((False, 0), (True, 0), (True, 96), (True, 64), (False, 64), (False, 0)):
-        name = f"warpfly_probe_behave_{int(fast)}_{cap}"
-        if name not in sys.modules:
-            sys.modules[name] = types.ModuleType(name)
-            wp.get_module(name).options.update({"enable_backward": False, "fast_math": fast})
-        wb.behave = wp.Kernel(kb.behave.func, key=f"behave_{int(fast)}_{cap}", module=wp.get_module(name),
-                              options={"cuda_max_registers": cap} if cap else {})
+        wb.behave = variant(kb.behave.func, f"behave_{int(fast)}_{cap}", fast, {"cuda_max_registers": cap} if cap else None)
         t = timed(b.update, 10)
         print(f"{('fast' if fast else 'precise') + (f' cap {cap}' if cap else ''):24s} {1e3 * t:6.3f}")
     wb.behave = kb.behave
 
 
-if "behave" in what:
-    behave()
-if "smem" in what:
-    smem()
-if "pipeline" in what:
-    pipeline()
-if "readback" in what:
-    readback()
-if "flight" in what:
-    flight()
-if "occupancy" in what:
-    occupancy()
-if "regs" in what:  # compile both variants on a small swarm, then ask the driver
-    flight(n=1000, sub=10)
-if "render" in what:
-    render()
+STEPS = {"behave": behave, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
+         "occupancy": occupancy, "regs": lambda: flight(n=1000, sub=10),  # regs: compile both variants, ask the driver
+         "render": render}
+for step in what:
+    if step in STEPS:
+        STEPS[step]()

@@ -4,12 +4,12 @@ Butterflies fly in a layer a few metres thick over a field hundreds of metres wi
 ground, so the grid is two-dimensional: column (cx, cy) holds every point with x, y in that square, at any height
 (the queries test the 3D distance). Columns are numbered row by row (c = cy * nx + cx) and the points are sorted
 by column, stably (by index within a column), so the columns cx0..cx1 of one row are *one contiguous range* of
-the sorted ids: a query of radius r with columns of width >= r reads at most 3 ranges (2 x 2 loads) and tests
+the sorted ids: a query of radius r with columns of width >= r reads at most 3 ranges (2 loads each) and tests
 the points in them. ``wp.HashGrid``, used before, visits 27 cubes per such query, each found by three integer
 modulos through a hash (BENCHMARKS.md, fourth pass, has the cost of both).
 
 Points outside the grid's rectangle are clamped into its border columns, and queries clamp their column range
-the same way, so no point is ever missed. Building (warpfly.behaviour.ColumnGrid.build) is a key kernel, a
+the same way, so no point is ever missed. Building (warpfly.behaviour.ColumnGridBuilder.build) is a key kernel, a
 stable radix sort and a kernel writing each column's first index (per point on the CPU, per column on CUDA): no host synchronisation, so it can be
 captured in a CUDA graph with the rest of the frame.
 """

@@ -35,7 +35,6 @@ class ColumnGridBuilder:
         g.origin_x, g.origin_y = -0.5 * sx, -0.5 * sy
         g.inv_cell = 1.0 / cell
         g.nx, g.ny = max(1, math.ceil(sx / cell)), max(1, math.ceil(sy / cell))
-        self.cell = cell
         self.n = n
         g.ids = wp.zeros(2 * max(n, 1), dtype=int, device=device)
         g.keys = wp.zeros(2 * max(n, 1), dtype=int, device=device)

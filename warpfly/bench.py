@@ -225,7 +225,7 @@ def run(device: str, sizes_sim, sizes_render, frames: int = 3, sizes_behaviour=(
            "peak_fp32_flops": peak, "peak_fp32_basis": how, "simulation": [], "rendering": []}
     for n in sizes_sim:
         r = simulation(n, device, frames=frames)
-        best = max(r.get("graph", 0.0), r.get("graph_fast_math", 0.0), r["fused"])
+        best = r[r["best_variant"]]
         r["fraction_of_fp32_peak"] = best * flops_per_substep() / peak if math.isfinite(peak) else None
         res["simulation"].append(r)
     for n in sizes_render:
