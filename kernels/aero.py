@@ -9,17 +9,39 @@ positive when the air hits the lower surface; lift points to the wing's upper si
 
 import warp as wp
 
+from warpfly.coefficients import DICKINSON1999_CD_POLY, DICKINSON1999_CL_POLY
+
 wp.set_module_options({"enable_backward": False})
 
 RHO_AIR = wp.constant(1.2e-3)  # air density [g/cm^3]
 DEG = wp.constant(57.2957795130823)  # degrees per radian
-DICKINSON_CL_OFFSET = wp.constant(7.20 / 57.2957795130823)  # 7.20 deg [rad]
-DICKINSON_CD_OFFSET = wp.constant(9.82 / 57.2957795130823)  # 9.82 deg [rad]
+QUARTER_PI = wp.constant(0.785398163397448)
+CL_POLY = wp.constant(wp.types.vector(length=11, dtype=float)(*DICKINSON1999_CL_POLY))
+CD_POLY = wp.constant(wp.types.vector(length=10, dtype=float)(*DICKINSON1999_CD_POLY))
 
 COEFF_DICKINSON1999 = wp.constant(0)
 COEFF_WANG2004 = wp.constant(1)
 COEFF_TABLE = wp.constant(2)
 TABLE_SIZE = wp.constant(91)  # user tables are resampled onto alpha = 0, 1, ..., 90 degrees
+
+
+@wp.func
+def dickinson1999(a: float):
+    """Dickinson, Lehmann & Sane 1999 at |alpha| = a in [0, pi/2] [rad]: C_l = 0.225 + 1.58 sin(2.13 a - 7.20 deg),
+    C_d = 1.92 - 1.55 cos(2.04 a - 9.82 deg), as polynomials of degree 10 and 9 in t = a - pi/4
+    (warpfly.coefficients.DICKINSON1999_*_POLY: the formula to float32 rounding), evaluated by Estrin's scheme:
+    5 dependent multiply-adds on the force chain instead of a sine or cosine each (BENCHMARKS.md, fifth pass)."""
+    t = a - QUARTER_PI
+    t2 = t * t
+    t4 = t2 * t2
+    t8 = t4 * t4
+    l = CL_POLY
+    cl = ((l[0] + l[1] * t) + (l[2] + l[3] * t) * t2) + ((l[4] + l[5] * t) + (l[6] + l[7] * t) * t2) * t4 + (
+        (l[8] + l[9] * t) + l[10] * t2) * t8
+    m = CD_POLY
+    cd = ((m[0] + m[1] * t) + (m[2] + m[3] * t) * t2) + ((m[4] + m[5] * t) + (m[6] + m[7] * t) * t2) * t4 + (
+        m[8] + m[9] * t) * t8
+    return cl, cd
 
 
 @wp.func
@@ -30,9 +52,7 @@ def coefficients(alpha: float, model: int, table_cl: wp.array(dtype=float), tabl
     cl = float(0.0)
     cd = float(0.0)
     if model == COEFF_DICKINSON1999:
-        # Dickinson, Lehmann & Sane 1999: C_l = 0.225 + 1.58 sin(2.13 a - 7.20 deg), C_d = 1.92 - 1.55 cos(2.04 a - 9.82 deg)
-        cl = 0.225 + 1.58 * wp.sin(2.13 * a - DICKINSON_CL_OFFSET)
-        cd = 1.92 - 1.55 * wp.cos(2.04 * a - DICKINSON_CD_OFFSET)
+        cl, cd = dickinson1999(a)
     elif model == COEFF_WANG2004:
         cl = 1.2 * wp.sin(2.0 * a)
         cd = 1.4 - wp.cos(2.0 * a)

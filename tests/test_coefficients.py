@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpfly.coefficients import PRESETS, get_coefficients
+from warpfly.coefficients import (DICKINSON1999_CD_POLY, DICKINSON1999_CL_POLY, PRESETS, dickinson1999,
+                                  fit_dickinson1999, get_coefficients)
 from warpfly.errors import ConfigError
 from warpfly.kernels.aero import coefficients
 
@@ -35,6 +36,25 @@ def test_dickinson_check_values(device):
     np.testing.assert_allclose([cl[0], cd[1], cd[2]], [1.805, 0.393, 3.461], atol=1.5e-3)
     kcl, kcd = kernel_coefficients(m, np.array([45.0, 0.0, 90.0]), device)
     np.testing.assert_allclose([kcl[0], kcd[1], kcd[2]], [1.805, 0.393, 3.461], atol=1.5e-3)
+
+
+def test_dickinson_polynomials_are_the_formula_to_float32(device):
+    """The kernel evaluates Dickinson 1999 by polynomials (kernels/aero.py): on a dense grid of +-0..90 degrees
+    they agree with the float64 formula to 5e-7 (the formula itself evaluated in float32, with float32 sines,
+    is off by up to 3.9e-7 in C_l and 4.7e-7 in C_d on this grid: the rounding of 2.04 alpha near 3.2), keep
+    C_l odd and C_d even, and their coefficients are what fit_dickinson1999 gives (refit them when the formula
+    changes)."""
+    cl_fit, cd_fit = fit_dickinson1999()
+    np.testing.assert_allclose(DICKINSON1999_CL_POLY, cl_fit, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(DICKINSON1999_CD_POLY, cd_fit, rtol=1e-9, atol=1e-12)
+    m = PRESETS["dickinson1999"]
+    alpha = np.degrees(np.linspace(-np.pi / 2, np.pi / 2, 4000).astype(np.float32).astype(np.float64))  # no 0: C_l jumps
+    kcl, kcd = kernel_coefficients(m, alpha, device)
+    cl, cd = dickinson1999(alpha)
+    np.testing.assert_allclose(kcl, np.sign(alpha) * cl, rtol=0, atol=5e-7)
+    np.testing.assert_allclose(kcd, cd, rtol=0, atol=5e-7)
+    np.testing.assert_array_equal(kcl[::-1], -kcl)
+    np.testing.assert_array_equal(kcd[::-1], kcd)
 
 
 def test_wang_check_values_and_symmetry(device):

@@ -19,6 +19,43 @@ from .modes import Coefficients
 GRID_DEG = np.arange(91, dtype=np.float64)  # the kernels' table grid: 0, 1, ..., 90 degrees
 
 
+def dickinson1999(alpha_deg):
+    """Dickinson, Lehmann & Sane 1999 at |alpha| [deg] (float64): C_l = 0.225 + 1.58 sin(2.13 a - 7.20 deg),
+    C_d = 1.92 - 1.55 cos(2.04 a - 9.82 deg)."""
+    a = np.abs(np.asarray(alpha_deg, dtype=np.float64))
+    return 0.225 + 1.58 * np.sin(np.radians(2.13 * a - 7.20)), 1.92 - 1.55 * np.cos(np.radians(2.04 * a - 9.82))
+
+
+# The kernels evaluate dickinson1999 as two polynomials in t = |alpha| - pi/4 [rad] over 0 <= |alpha| <= pi/2
+# (kernels/aero.py; no sin, cos or range reduction on the lift/drag chain; BENCHMARKS.md, fifth pass).
+# Power-basis coefficients, constant term first, from fit_dickinson1999(); tests/test_coefficients.py refits
+# them and checks the float32 evaluation against the formula (<= 5e-7, as close as the formula evaluated in float32).
+DICKINSON1999_CL_POLY = (
+    1.8045614392281812, 0.0792880300225521, -3.58315608262656, -0.05995355613949061, 1.3547004337820645,
+    0.013599309800084917, -0.20486176928884878, -0.0014656491837711973, 0.016565469925382888,
+    8.658760435176244e-05, -0.0007871911470381871,
+)
+DICKINSON1999_CD_POLY = (
+    1.703745928693671, 3.131073765185246, 0.44998071984397026, -2.1717104997389525, -0.15604273462465132,
+    0.45186747790178444, 0.021594737644148484, -0.044686759619760076, -0.001503309328369301,
+    0.002434184033275857,
+)
+
+
+def fit_dickinson1999(deg_cl: int = 10, deg_cd: int = 9, samples: int = 20001) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares Chebyshev fits of dickinson1999 on 0..pi/2, as power series in t = |alpha| - pi/4 [rad]."""
+    from numpy.polynomial import chebyshev
+
+    h = np.pi / 4
+    a = np.linspace(0.0, 2 * h, samples)
+    cl, cd = dickinson1999(np.degrees(a))
+    out = []
+    for y, deg in ((cl, deg_cl), (cd, deg_cd)):
+        c = chebyshev.cheb2poly(chebyshev.chebfit((a - h) / h, y, deg))  # in (a - h) / h
+        out.append(c / h ** np.arange(deg + 1))
+    return out[0], out[1]
+
+
 @dataclass(frozen=True)
 class CoefficientModel:
     """A characteristic-function model: analytic (Dickinson 1999, Wang 2004) or a table on GRID_DEG."""
@@ -34,8 +71,7 @@ class CoefficientModel:
         a = np.abs(np.asarray(alpha_deg, dtype=np.float64))
         sgn = np.sign(np.asarray(alpha_deg, dtype=np.float64))
         if self.kind == Coefficients.DICKINSON1999:
-            cl = 0.225 + 1.58 * np.sin(np.radians(2.13 * a - 7.20))
-            cd = 1.92 - 1.55 * np.cos(np.radians(2.04 * a - 9.82))
+            cl, cd = dickinson1999(a)
         elif self.kind == Coefficients.WANG2004:
             cl = 1.2 * np.sin(np.radians(2.0 * a))
             cd = 1.4 - np.cos(np.radians(2.0 * a))
