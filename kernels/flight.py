@@ -205,7 +205,7 @@ def advance(
 
     blown = int(0)
 
-    cy = wp.cos(yaw)  # heading of the previous substep, reused by the controller
+    cy = wp.cos(yaw)  # the heading's cosine and sine, recomputed when it turns
     sy = wp.sin(yaw)
 
     # the controller's last decision (re-evaluated every CONTROL_INTERVAL substeps and whenever a point is reached)
@@ -264,7 +264,10 @@ def advance(
                 remaining = wp.max((d - tau) / f_cur, dt)
                 rate = wp.max(rate, wp.abs(phi_h) / remaining)
             step = wp.clamp(phi_h, -rate * dt, rate * dt)
-            yaw = wrap_angle(yaw + step)
+            if step != 0.0:
+                yaw = wrap_angle(yaw + step)
+                cy = wp.cos(yaw)
+                sy = wp.sin(yaw)
             phi_h -= step  # the target's bearing after this turn (refreshed with the decision)
         else:  # manual inputs, read where they are used (not held in registers through the substeps)
             up = ctl.up[i]
@@ -274,7 +277,11 @@ def advance(
             hold = ctl.hold[i]
             hold_angle = ctl.hold_angle[i]
             mode = int(Mode.MANUAL)
-            yaw = ctl.yaw[i]
+            yaw_in = ctl.yaw[i]
+            if yaw_in != yaw:  # a manual heading is set per launch: its cosine and sine are kept while it holds
+                yaw = yaw_in
+                cy = wp.cos(yaw)
+                sy = wp.sin(yaw)
         offset += wp.clamp(offset_target - offset, -max_offset_step, max_offset_step)
 
         # ---- 2. wing and body kinematics (section 3.2.1)
@@ -287,8 +294,6 @@ def advance(
         beta = feathering(tau, d, inv_d, inv_up, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
         theta = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
 
-        cy = wp.cos(yaw)
-        sy = wp.sin(yaw)
         ct = wp.cos(theta)
         st = wp.sin(theta)
         fwd = wp.vec3(ct * cy, ct * sy, st)
