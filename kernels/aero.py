@@ -9,15 +9,17 @@ positive when the air hits the lower surface; lift points to the wing's upper si
 
 import warp as wp
 
-from warpfly.coefficients import DICKINSON1999_CD_POLY, DICKINSON1999_CL_POLY
+from warpfly.coefficients import DICKINSON1999_CD_G, DICKINSON1999_CD_H, DICKINSON1999_CL_G, DICKINSON1999_CL_H
 
 wp.set_module_options({"enable_backward": False})
 
 RHO_AIR = wp.constant(1.2e-3)  # air density [g/cm^3]
 DEG = wp.constant(57.2957795130823)  # degrees per radian
-QUARTER_PI = wp.constant(0.785398163397448)
-CL_POLY = wp.constant(wp.types.vector(length=11, dtype=float)(*DICKINSON1999_CL_POLY))
-CD_POLY = wp.constant(wp.types.vector(length=10, dtype=float)(*DICKINSON1999_CD_POLY))
+vec10 = wp.types.vector(length=10, dtype=float)
+CL_H = wp.constant(vec10(*DICKINSON1999_CL_H))
+CL_G = wp.constant(vec10(*DICKINSON1999_CL_G))
+CD_H = wp.constant(vec10(*DICKINSON1999_CD_H))
+CD_G = wp.constant(vec10(*DICKINSON1999_CD_G))
 
 COEFF_DICKINSON1999 = wp.constant(0)
 COEFF_WANG2004 = wp.constant(1)
@@ -26,40 +28,49 @@ TABLE_SIZE = wp.constant(91)  # user tables are resampled onto alpha = 0, 1, ...
 
 
 @wp.func
-def dickinson1999(a: float):
-    """Dickinson, Lehmann & Sane 1999 at |alpha| = a in [0, pi/2] [rad]: C_l = 0.225 + 1.58 sin(2.13 a - 7.20 deg),
-    C_d = 1.92 - 1.55 cos(2.04 a - 9.82 deg), as polynomials of degree 10 and 9 in t = a - pi/4
-    (warpfly.coefficients.DICKINSON1999_*_POLY: the formula to float32 rounding), evaluated by Estrin's scheme:
-    5 dependent multiply-adds on the force chain instead of a sine or cosine each (BENCHMARKS.md, fifth pass)."""
-    t = a - QUARTER_PI
-    t2 = t * t
-    t4 = t2 * t2
-    t8 = t4 * t4
-    l = CL_POLY
-    cl = ((l[0] + l[1] * t) + (l[2] + l[3] * t) * t2) + ((l[4] + l[5] * t) + (l[6] + l[7] * t) * t2) * t4 + (
-        (l[8] + l[9] * t) + l[10] * t2) * t8
-    m = CD_POLY
-    cd = ((m[0] + m[1] * t) + (m[2] + m[3] * t) * t2) + ((m[4] + m[5] * t) + (m[6] + m[7] * t) * t2) * t4 + (
-        m[8] + m[9] * t) * t8
+def poly9(c: vec10, x: float):
+    """c[0] + c[1] u + ... + c[9] u^9 at u = x - 1/4, by Estrin's scheme (5 dependent multiply-adds, not 9)."""
+    u = x - 0.25
+    u2 = u * u
+    u4 = u2 * u2
+    return ((c[0] + c[1] * u) + (c[2] + c[3] * u) * u2) + ((c[4] + c[5] * u) + (c[6] + c[7] * u) * u2) * u4 + (
+        c[8] + c[9] * u) * (u4 * u4)
+
+
+@wp.func
+def dickinson1999(x: float):
+    """Dickinson, Lehmann & Sane 1999 (C_l = 0.225 + 1.58 sin(2.13 a - 7.20 deg), C_d = 1.92 - 1.55 cos(2.04 a -
+    9.82 deg)) at x = |sin alpha| in [0, 1], without asin, sin or cos: polynomials of x up to 1/2, of
+    w = sqrt((1 - x) / 2) above (warpfly.coefficients.DICKINSON1999_*: the formula to float32 rounding)."""
+    cl = float(0.0)
+    cd = float(0.0)
+    if x <= 0.5:
+        cl = poly9(CL_H, x)
+        cd = poly9(CD_H, x)
+    else:
+        w = wp.sqrt(0.5 * (1.0 - x))
+        cl = poly9(CL_G, w)
+        cd = poly9(CD_G, w)
     return cl, cd
 
 
 @wp.func
-def coefficients(alpha: float, model: int, table_cl: wp.array(dtype=float), table_cd: wp.array(dtype=float)):
-    """C_l(alpha), C_d(alpha) for alpha in [-pi/2, pi/2] [rad]; C_l odd and C_d even by construction."""
-    a = wp.abs(alpha)
-    sgn = wp.sign(alpha)
+def coefficients(s_alpha: float, model: int, table_cl: wp.array(dtype=float), table_cd: wp.array(dtype=float)):
+    """C_l, C_d at the angle of attack alpha in [-pi/2, pi/2] given as s_alpha = sin(alpha); C_l odd and C_d even
+    by construction. Wang 2004 is exact from s (sin 2a = 2 s cos a, cos 2a = 1 - 2 s^2); tables take asin."""
+    x = wp.abs(s_alpha)
+    sgn = wp.sign(s_alpha)
     cl = float(0.0)
     cd = float(0.0)
     if model == COEFF_DICKINSON1999:
-        cl, cd = dickinson1999(a)
+        cl, cd = dickinson1999(x)
     elif model == COEFF_WANG2004:
-        cl = 1.2 * wp.sin(2.0 * a)
-        cd = 1.4 - wp.cos(2.0 * a)
+        cl = 2.4 * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))  # 1.2 sin(2a)
+        cd = 0.4 + 2.0 * x * x  # 1.4 - cos(2a)
     else:
-        x = wp.min(a * DEG, 90.0)
-        i = wp.min(int(x), TABLE_SIZE - 2)
-        w = x - float(i)
+        a = wp.min(wp.asin(x) * DEG, 90.0)
+        i = wp.min(int(a), TABLE_SIZE - 2)
+        w = a - float(i)
         cl = table_cl[i] * (1.0 - w) + table_cl[i + 1] * w
         cd = table_cd[i] * (1.0 - w) + table_cd[i + 1] * w
     return sgn * cl, cd
@@ -83,17 +94,16 @@ def wing_force(
         normal: unit normal of the wing's upper surface.
         area: wing area S [cm^2].
     Returns:
-        (force, alpha): F = L + D [dyn] and the angle of attack [rad].
+        F = L + D [dyn].
     """
     vr = -(v_body + v_wing)  # (4)
     speed2 = wp.dot(vr, vr)
     if speed2 < 1.0e-12:
-        return wp.vec3(0.0), 0.0
+        return wp.vec3(0.0)
     inv_speed = 1.0 / wp.sqrt(speed2)
     vhat = vr * inv_speed
     s_alpha = wp.clamp(wp.dot(vhat, normal), -1.0, 1.0)  # > 0: air hits the lower surface
-    alpha = wp.asin(s_alpha)
-    cl, cd = coefficients(alpha, model, table_cl, table_cd)
+    cl, cd = coefficients(s_alpha, model, table_cl, table_cd)
     q = 0.5 * RHO_AIR * speed2 * area
     drag = vhat * (q * cd)  # (3), along v_r
     lift_dir = normal - vhat * s_alpha  # perpendicular to v_r, towards the upper side; length cos(alpha)
@@ -101,4 +111,4 @@ def wing_force(
     lift = wp.vec3(0.0)
     if cos_alpha2 > 1.0e-12:
         lift = lift_dir * (q * cl / wp.sqrt(cos_alpha2))  # (2)
-    return lift + drag, alpha
+    return lift + drag

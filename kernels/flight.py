@@ -312,7 +312,7 @@ def advance(
             s = 1.0 - 2.0 * float(side)  # +1 left, -1 right
             n0 = wp.vec3(0.0, -s * sphi, cphi)
             n_b = n0 * cb - wp.vec3(sb, 0.0, 0.0)
-            force, alpha = wing_force(v_b, n0 * (lp * omega), n_b, sp.wing_area, coeff_model, table_cl, table_cd)  # (5)
+            force = wing_force(v_b, n0 * (lp * omega), n_b, sp.wing_area, coeff_model, table_cl, table_cd)  # (5)
             f_b += force
         f = body_to_world(fwd, left, upv, f_b) + wp.vec3(0.0, 0.0, weight)  # (7): F_r + F_l + M g
 

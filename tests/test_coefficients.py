@@ -4,23 +4,24 @@ import numpy as np
 import pytest
 import warp as wp
 
-from warpfly.coefficients import (DICKINSON1999_CD_POLY, DICKINSON1999_CL_POLY, PRESETS, dickinson1999,
-                                  fit_dickinson1999, get_coefficients)
+import warpfly.coefficients as coefficients_module
+from warpfly.coefficients import PRESETS, dickinson1999, fit_dickinson1999, get_coefficients
 from warpfly.errors import ConfigError
 from warpfly.kernels.aero import coefficients
 
 
 @wp.kernel
-def _eval(alpha: wp.array(dtype=float), model: int, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float),
+def _eval(s_alpha: wp.array(dtype=float), model: int, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float),
           cl: wp.array(dtype=float), cd: wp.array(dtype=float)):
     i = wp.tid()
-    a, b = coefficients(alpha[i], model, tcl, tcd)
+    a, b = coefficients(s_alpha[i], model, tcl, tcd)
     cl[i] = a
     cd[i] = b
 
 
 def kernel_coefficients(model, alpha_deg, device):
-    a = wp.array(np.radians(alpha_deg).astype(np.float32), dtype=float, device=device)
+    """The kernel's C_l, C_d at angles of attack [deg] (it takes sin(alpha), rounded to float32 here)."""
+    a = wp.array(np.sin(np.radians(alpha_deg)).astype(np.float32), dtype=float, device=device)
     cl = wp.zeros(len(alpha_deg), dtype=float, device=device)
     cd = wp.zeros(len(alpha_deg), dtype=float, device=device)
     tcl = wp.array(model.cl_table.astype(np.float32), dtype=float, device=device)
@@ -39,16 +40,16 @@ def test_dickinson_check_values(device):
 
 
 def test_dickinson_polynomials_are_the_formula_to_float32(device):
-    """The kernel evaluates Dickinson 1999 by polynomials (kernels/aero.py): on a dense grid of +-0..90 degrees
-    they agree with the float64 formula to 5e-7 (the formula itself evaluated in float32, with float32 sines,
-    is off by up to 3.9e-7 in C_l and 4.7e-7 in C_d on this grid: the rounding of 2.04 alpha near 3.2), keep
-    C_l odd and C_d even, and their coefficients are what fit_dickinson1999 gives (refit them when the formula
-    changes)."""
-    cl_fit, cd_fit = fit_dickinson1999()
-    np.testing.assert_allclose(DICKINSON1999_CL_POLY, cl_fit, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(DICKINSON1999_CD_POLY, cd_fit, rtol=1e-9, atol=1e-12)
+    """The kernel evaluates Dickinson 1999 from sin(alpha) by polynomials (kernels/aero.py): on a dense grid of
+    sin(alpha) over -1..1 they agree with the float64 formula at asin(s) to 5e-7 (the formula itself evaluated in
+    float32, with float32 sines, is off by up to 3.9e-7 in C_l and 4.7e-7 in C_d: the rounding of 2.04 alpha near
+    3.2), keep C_l odd and C_d even, and their coefficients are what fit_dickinson1999 gives (refit them when the
+    formula changes)."""
+    for key, fitted in fit_dickinson1999().items():
+        np.testing.assert_allclose(getattr(coefficients_module, f"DICKINSON1999_{key}"), fitted, rtol=1e-9, atol=1e-12)
     m = PRESETS["dickinson1999"]
-    alpha = np.degrees(np.linspace(-np.pi / 2, np.pi / 2, 4000).astype(np.float32).astype(np.float64))  # no 0: C_l jumps
+    s = np.linspace(-1.0, 1.0, 4000).astype(np.float32)  # no 0: C_l jumps there (the odd extension of C_l(0) > 0)
+    alpha = np.degrees(np.arcsin(s.astype(np.float64)))
     kcl, kcd = kernel_coefficients(m, alpha, device)
     cl, cd = dickinson1999(alpha)
     np.testing.assert_allclose(kcl, np.sign(alpha) * cl, rtol=0, atol=5e-7)

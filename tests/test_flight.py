@@ -103,8 +103,7 @@ def test_free_fall_with_wings_held_is_exact_euler(device):
 def _force(vb: wp.array(dtype=wp.vec3), vw: wp.array(dtype=wp.vec3), nrm: wp.array(dtype=wp.vec3),
            area: float, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float), out: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    f, a = wing_force(vb[i], vw[i], nrm[i], area, 0, tcl, tcd)
-    out[i] = f
+    out[i] = wing_force(vb[i], vw[i], nrm[i], area, 0, tcl, tcd)
 
 
 def eval_force(vb, vw, nrm, device, area=10.0):

@@ -26,34 +26,42 @@ def dickinson1999(alpha_deg):
     return 0.225 + 1.58 * np.sin(np.radians(2.13 * a - 7.20)), 1.92 - 1.55 * np.cos(np.radians(2.04 * a - 9.82))
 
 
-# The kernels evaluate dickinson1999 as two polynomials in t = |alpha| - pi/4 [rad] over 0 <= |alpha| <= pi/2
-# (kernels/aero.py; no sin, cos or range reduction on the lift/drag chain; BENCHMARKS.md, fifth pass).
-# Power-basis coefficients, constant term first, from fit_dickinson1999(); tests/test_coefficients.py refits
-# them and checks the float32 evaluation against the formula (<= 5e-7, as close as the formula evaluated in float32).
-DICKINSON1999_CL_POLY = (
-    1.8045614392281812, 0.0792880300225521, -3.58315608262656, -0.05995355613949061, 1.3547004337820645,
-    0.013599309800084917, -0.20486176928884878, -0.0014656491837711973, 0.016565469925382888,
-    8.658760435176244e-05, -0.0007871911470381871,
+# The kernels evaluate dickinson1999 from s = sin(alpha), the quantity the force computation has, without asin,
+# sin or cos (kernels/aero.py; BENCHMARKS.md, fifth pass): with x = |s| <= 1/2 as polynomials H of x, above it as
+# polynomials G of w = sqrt((1 - x) / 2) (|alpha| = pi/2 - 2 asin(w), analytic in w), all of degree 9 in
+# x - 1/4 or w - 1/4 on [0, 1/2]. Power-basis coefficients, constant term first, from fit_dickinson1999();
+# tests/test_coefficients.py refits them and checks the float32 evaluation against the formula (<= 5e-7, as close
+# as the formula evaluated in float32 with float32 sines).
+DICKINSON1999_CL_H = (
+    0.8584888713345468, 3.184164510573257, -1.1082839445653536, -2.297685697874476, -0.7131601550685549,
+    -0.8133986403612803, -0.6085139187089772, -0.6697544025528255, -0.8004213143262577, -0.9187066221981647,
 )
-DICKINSON1999_CD_POLY = (
-    1.703745928693671, 3.131073765185246, 0.44998071984397026, -2.1717104997389525, -0.15604273462465132,
-    0.45186747790178444, 0.021594737644148484, -0.044686759619760076, -0.001503309328369301,
-    0.002434184033275857,
+DICKINSON1999_CL_G = (
+    1.5527097248870665, 3.768337110217864, -12.348089519456975, -14.780465712087217, 10.602220681168498,
+    11.169848755987974, 3.6332898200350057, 3.4419485010569346, 3.212784302734583, 3.371778077901445,
+)
+DICKINSON1999_CD_H = (
+    0.46084950890475823, 1.10160976052561, 3.3854948858163456, 0.28362512986432614, 0.04592662096095072,
+    0.09035816531256724, 0.054725902472090075, 0.06994147079293493, 0.07799954447942015, 0.09356420396638268,
+)
+DICKINSON1999_CD_G = (
+    2.5679827424842596, -5.933269669039658, -6.54394441833739, 14.758827427388404, 12.275702415287082,
+    -1.4359924102446024, -0.8510495041812859, -0.6560153736806446, -0.7041978514484629, -0.7071320226028776,
 )
 
 
-def fit_dickinson1999(deg_cl: int = 10, deg_cd: int = 9, samples: int = 20001) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares Chebyshev fits of dickinson1999 on 0..pi/2, as power series in t = |alpha| - pi/4 [rad]."""
+def fit_dickinson1999(deg: int = 9, samples: int = 20001) -> dict[str, np.ndarray]:
+    """Least-squares Chebyshev fits of dickinson1999 as functions of x = |sin alpha| on [0, 1/2] (H) and of
+    w = sqrt((1 - x) / 2) on [0, 1/2] (G), as power series in x - 1/4 and w - 1/4; keys "CL_H", "CL_G", "CD_H", "CD_G"."""
     from numpy.polynomial import chebyshev
 
-    h = np.pi / 4
-    a = np.linspace(0.0, 2 * h, samples)
-    cl, cd = dickinson1999(np.degrees(a))
-    out = []
-    for y, deg in ((cl, deg_cl), (cd, deg_cd)):
-        c = chebyshev.cheb2poly(chebyshev.chebfit((a - h) / h, y, deg))  # in (a - h) / h
-        out.append(c / h ** np.arange(deg + 1))
-    return out[0], out[1]
+    x = np.linspace(0.0, 0.5, samples)
+    out = {}
+    for idx, q in ((0, "CL"), (1, "CD")):
+        for part, alpha in (("H", np.arcsin(x)), ("G", np.pi / 2 - 2 * np.arcsin(x))):
+            y = dickinson1999(np.degrees(alpha))[idx]
+            out[f"{q}_{part}"] = chebyshev.cheb2poly(chebyshev.chebfit((x - 0.25) / 0.25, y, deg)) / 0.25 ** np.arange(deg + 1)
+    return out
 
 
 @dataclass(frozen=True)
