@@ -40,6 +40,7 @@ lowest at ``tau = pitch_lag``, highest half a period later.  All shape parameter
 
 import warp as wp
 
+from .special import cos_pi, sin_pi
 
 wp.set_module_options({"enable_backward": False})
 
@@ -71,8 +72,8 @@ def half_stroke_phase(tau: float, d: float, inv_d: float, inv_up: float):
 def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
     """Flapping angle and angular velocity [rad, rad/s] within a half stroke from a0 to a1 (see module doc);
     w = flap_cycloid blends the cosine easing (w = 0) with the cycloid (w = 1)."""
-    c = wp.cos(PI * u)
-    s = wp.sin(PI * u)
+    c = -sin_pi(u - 0.5)  # cos(pi u), u in [0, 1]
+    s = cos_pi(u - 0.5)  # sin(pi u)
     s2 = 2.0 * s * c  # sin(2 pi u)
     ease = (1.0 - w) * 0.5 * (1.0 - c) + w * (u - s2 / (2.0 * PI))
     rate = (1.0 - w) * 0.5 * PI * s + w * (2.0 * s * s)  # d ease / du; 1 - cos(2 pi u) = 2 sin^2(pi u)
@@ -89,10 +90,12 @@ def feathering(tau: float, d: float, inv_d: float, inv_up: float, lead: float, s
     first_half = t < d  # one sine and one power for both half strokes (no divergent branches on the GPU)
     x = wp.where(first_half, t * inv_d, (t - d) * inv_up)
     sgn = wp.where(first_half, -1.0, 1.0)
-    return mid + sgn * half * wp.pow(wp.max(wp.sin(PI * x), 0.0), sharpness)
+    return mid + sgn * half * wp.pow(wp.max(cos_pi(x - 0.5), 0.0), sharpness)  # sin(pi x), x in [0, 1]
 
 
 @wp.func
 def pitching(tau: float, lag: float, hi: float, lo: float):
     """Body pitching about the offset angle [rad], + = head up (see module doc)."""
-    return lo + (hi - lo) * 0.5 * (1.0 - wp.cos(2.0 * PI * (tau - lag)))
+    y = wrap_phase(tau - lag + 0.5) - 0.5  # in [-1/2, 1/2): (1 - cos(2 pi y)) / 2 = sin(pi y)^2
+    s = sin_pi(y)
+    return lo + (hi - lo) * s * s
