@@ -9,7 +9,12 @@ positive when the air hits the lower surface; lift points to the wing's upper si
 
 import warp as wp
 
-from warpfly.coefficients import DICKINSON1999_CD_G, DICKINSON1999_CD_H, DICKINSON1999_CL_G, DICKINSON1999_CL_H
+from warpfly.coefficients import (
+    DICKINSON1999_CD_G,
+    DICKINSON1999_CD_H,
+    DICKINSON1999_CL_G,
+    DICKINSON1999_CL_H,
+)
 
 wp.set_module_options({"enable_backward": False})
 

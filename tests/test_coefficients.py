@@ -3,11 +3,16 @@
 import numpy as np
 import pytest
 import warp as wp
+from warpfly.kernels.aero import coefficients
 
 import warpfly.coefficients as coefficients_module
-from warpfly.coefficients import PRESETS, dickinson1999, fit_dickinson1999, get_coefficients
+from warpfly.coefficients import (
+    PRESETS,
+    dickinson1999,
+    fit_dickinson1999,
+    get_coefficients,
+)
 from warpfly.errors import ConfigError
-from warpfly.kernels.aero import coefficients
 
 
 @wp.kernel

@@ -2,7 +2,6 @@
 
 import numpy as np
 import warp as wp
-
 from warpfly.kernels.special import cos_pi, sin_pi
 
 
