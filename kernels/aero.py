@@ -105,15 +105,18 @@ def wing_force(
     speed2 = wp.dot(vr, vr)
     if speed2 < 1.0e-12:
         return wp.vec3(0.0)
-    inv_speed = 1.0 / wp.sqrt(speed2)
-    vhat = vr * inv_speed
-    s_alpha = wp.clamp(wp.dot(vhat, normal), -1.0, 1.0)  # > 0: air hits the lower surface
+    speed = wp.sqrt(speed2)
+    inv_speed = 1.0 / speed
+    s_alpha = wp.clamp(wp.dot(vr, normal) * inv_speed, -1.0, 1.0)  # sin(alpha) > 0: air hits the lower surface
     cl, cd = coefficients(s_alpha, model, table_cl, table_cd)
-    q = 0.5 * RHO_AIR * speed2 * area
-    drag = vhat * (q * cd)  # (3), along v_r
-    lift_dir = normal - vhat * s_alpha  # perpendicular to v_r, towards the upper side; length cos(alpha)
-    cos_alpha2 = 1.0 - s_alpha * s_alpha  # = |lift_dir|^2 (normal and vhat are unit vectors)
-    lift = wp.vec3(0.0)
+    # With q = rho |v_r|^2 S / 2 and the unit flow direction u = v_r / |v_r|: drag q C_d u (3), along v_r; lift
+    # q C_l (n - s u) / cos(alpha) (2), perpendicular to v_r towards the upper side (|n - s u| = cos(alpha), n and
+    # u unit vectors; no lift where the air meets the wing head-on, cos(alpha) = 0). Their sum, written in v_r
+    # and n (no unit vectors formed): F = k (C_d - C_l s / cos) v_r + k |v_r| (C_l / cos) n, k = rho S |v_r| / 2.
+    cos_alpha2 = 1.0 - s_alpha * s_alpha
+    inv_cos = float(0.0)
     if cos_alpha2 > 1.0e-12:
-        lift = lift_dir * (q * cl / wp.sqrt(cos_alpha2))  # (2)
-    return lift + drag
+        inv_cos = 1.0 / wp.sqrt(cos_alpha2)
+    k = 0.5 * RHO_AIR * area * speed
+    cl_cos = cl * inv_cos
+    return vr * (k * (cd - cl_cos * s_alpha)) + normal * (k * speed * cl_cos)  # (1) = (2) + (3)
