@@ -9,6 +9,7 @@
 #   bench-sim:    simulation + behaviours only (SIM_SIZES, default 1e5,1e6,4e6; T_SIM seconds)
 #   pipeline:     the full per-frame pipeline at PIPE_SIZES (default 1e6,4e6) and its parts (flight, behaviours + grid); with an older
 #                 checkout's warpfly package in .device/old/warpfly, the same for it (an A/B in one session)
+#   specials:     the flight kernel with polynomial or libm/hardware sines, cosines and lift/drag coefficients
 #   tests:        the CUDA half of the test suite
 #   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
 # e.g. `bash benchmarks/gpu.sh probe bench-render bench-sim`. Logs under $OUT.
@@ -60,6 +61,9 @@ pipeline)
     (cd /tmp && PYTHONPATH="$here/.device/old:${PYTHONPATH:-}" timeout ${T_PIPE:-240} python3 "$here/benchmarks/gpu_probe.py" pipeline) \
       2>&1 | grep -v "^$" | tail -5 | tee "$OUT/pipeline_old.txt"
   fi
+  ;;
+specials)  # polynomials or libm/hardware functions in the flight kernel, fast math and precise
+  timeout ${T_SPEC:-240} python3 benchmarks/gpu_probe.py specials 2>&1 | grep -v "^$" | tail -10 | tee "$OUT/specials.txt"
   ;;
 tests)
   timeout ${T_TESTS:-300} python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"

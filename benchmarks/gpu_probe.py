@@ -261,7 +261,25 @@ def behave(n=1_000_000):
     wb.behave = kb.behave
 
 
-STEPS = {"behave": behave, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
+def specials(n=1_000_000, sub=200):
+    """The flight kernel alone with the phase functions' sines and cosines and Dickinson's coefficients from
+    polynomials (kernels/special.py, kernels/aero.py) or from libm / the hardware's functions, fast math and
+    precise, on one swarm each (flight.advance_function's two switches)."""
+    from warpfly.kernels import flight
+
+    print(f"{'math':8s} {'phase':7s} {'force':7s} {'substeps/s':>11s}  (flight alone, N={n}, cap 128)")
+    for fast in (True, False):
+        sw = probe_swarm(n, fast)
+        for pp, fp in ((False, False), (True, False), (False, True), (True, True)):
+            key = f"advance_sp{int(fast)}{int(pp)}{int(fp)}"
+            sw.kernel = variant(flight.advance_function(pp, fp), key, fast, {"cuda_max_registers": 128})
+            t = timed(lambda: sw.advance(sub, check=False), 5)
+            label = lambda poly: "poly" if poly else "libm"  # noqa: E731
+            print(f"{'fast' if fast else 'precise':8s} {label(pp):7s} {label(fp):7s} {n * sub / t:11.3g}")
+        del sw
+
+
+STEPS = {"behave": behave, "specials": specials, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
          "occupancy": occupancy, "regs": lambda: flight(n=1000, sub=10),  # regs: compile both variants, ask the driver
          "render": render}
 for step in what:

@@ -7,6 +7,8 @@ positive when the air hits the lower surface; lift points to the wing's upper si
 (C_l odd in alpha, C_d even).
 """
 
+import functools
+
 import warp as wp
 
 from warpfly.coefficients import (
@@ -21,6 +23,8 @@ wp.set_module_options({"enable_backward": False})
 RHO_AIR = wp.constant(1.2e-3)  # air density [g/cm^3]
 DEG = wp.constant(57.2957795130823)  # degrees per radian
 vec10 = wp.types.vector(length=10, dtype=float)
+DICKINSON_CL_OFFSET = wp.constant(7.20 / 57.2957795130823)  # 7.20 deg [rad]
+DICKINSON_CD_OFFSET = wp.constant(9.82 / 57.2957795130823)  # 9.82 deg [rad]
 CL_H = wp.constant(vec10(*DICKINSON1999_CL_H))
 CL_G = wp.constant(vec10(*DICKINSON1999_CL_G))
 CD_H = wp.constant(vec10(*DICKINSON1999_CD_H))
@@ -60,63 +64,81 @@ def dickinson1999(x: float):
 
 
 @wp.func
-def coefficients(s_alpha: float, model: int, table_cl: wp.array(dtype=float), table_cd: wp.array(dtype=float)):
-    """C_l, C_d at the angle of attack alpha in [-pi/2, pi/2] given as s_alpha = sin(alpha); C_l odd and C_d even
-    by construction. Wang 2004 is exact from s (sin 2a = 2 s cos a, cos 2a = 1 - 2 s^2); tables take asin."""
-    x = wp.abs(s_alpha)
-    sgn = wp.sign(s_alpha)
-    cl = float(0.0)
-    cd = float(0.0)
-    if model == COEFF_DICKINSON1999:
-        cl, cd = dickinson1999(x)
-    elif model == COEFF_WANG2004:
-        cl = 2.4 * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))  # 1.2 sin(2a)
-        cd = 0.4 + 2.0 * x * x  # 1.4 - cos(2a)
-    else:
-        a = wp.min(wp.asin(x) * DEG, 90.0)
-        i = wp.min(int(a), TABLE_SIZE - 2)
-        w = a - float(i)
-        cl = table_cl[i] * (1.0 - w) + table_cl[i + 1] * w
-        cd = table_cd[i] * (1.0 - w) + table_cd[i + 1] * w
-    return sgn * cl, cd
+def dickinson1999_libm(x: float):
+    """The same from the formula itself: asin, sin and cos (the fast-math CUDA kernel, where sin and cos are single
+    hardware instructions; BENCHMARKS.md, fifth pass)."""
+    a = wp.asin(x)
+    return 0.225 + 1.58 * wp.sin(2.13 * a - DICKINSON_CL_OFFSET), 1.92 - 1.55 * wp.cos(2.04 * a - DICKINSON_CD_OFFSET)
 
 
-@wp.func
-def wing_force(
-    v_body: wp.vec3,
-    v_wing: wp.vec3,
-    normal: wp.vec3,
-    area: float,
-    model: int,
-    table_cl: wp.array(dtype=float),
-    table_cd: wp.array(dtype=float),
-):
-    """Lift + drag on one wing [dyn], eq. (1)-(4), world frame.
+@functools.cache
+def force_functions(polynomials: bool = True):
+    """``coefficients`` and ``wing_force`` (below), with Dickinson 1999 from its polynomials (``polynomials=True``:
+    the CPU and the precise CUDA kernel) or from asin, sin and cos (the fast-math CUDA kernel)."""
+    dickinson = dickinson1999 if polynomials else dickinson1999_libm
 
-    Args:
-        v_body: body velocity v [cm/s].
-        v_wing: velocity of the representative point p from flapping, v_w [cm/s] (eq. 5).
-        normal: unit normal of the wing's upper surface.
-        area: wing area S [cm^2].
-    Returns:
-        F = L + D [dyn].
-    """
-    vr = -(v_body + v_wing)  # (4)
-    speed2 = wp.dot(vr, vr)
-    if speed2 < 1.0e-12:
-        return wp.vec3(0.0)
-    speed = wp.sqrt(speed2)
-    inv_speed = 1.0 / speed
-    s_alpha = wp.clamp(wp.dot(vr, normal) * inv_speed, -1.0, 1.0)  # sin(alpha) > 0: air hits the lower surface
-    cl, cd = coefficients(s_alpha, model, table_cl, table_cd)
-    # With q = rho |v_r|^2 S / 2 and the unit flow direction u = v_r / |v_r|: drag q C_d u (3), along v_r; lift
-    # q C_l (n - s u) / cos(alpha) (2), perpendicular to v_r towards the upper side (|n - s u| = cos(alpha), n and
-    # u unit vectors; no lift where the air meets the wing head-on, cos(alpha) = 0). Their sum, written in v_r
-    # and n (no unit vectors formed): F = k (C_d - C_l s / cos) v_r + k |v_r| (C_l / cos) n, k = rho S |v_r| / 2.
-    cos_alpha2 = 1.0 - s_alpha * s_alpha
-    inv_cos = float(0.0)
-    if cos_alpha2 > 1.0e-12:
-        inv_cos = 1.0 / wp.sqrt(cos_alpha2)
-    k = 0.5 * RHO_AIR * area * speed
-    cl_cos = cl * inv_cos
-    return vr * (k * (cd - cl_cos * s_alpha)) + normal * (k * speed * cl_cos)  # (1) = (2) + (3)
+    @wp.func
+    def coefficients(s_alpha: float, model: int, table_cl: wp.array(dtype=float), table_cd: wp.array(dtype=float)):
+        """C_l, C_d at the angle of attack alpha in [-pi/2, pi/2] given as s_alpha = sin(alpha); C_l odd and C_d even
+        by construction. Wang 2004 is exact from s (sin 2a = 2 s cos a, cos 2a = 1 - 2 s^2); tables take asin."""
+        x = wp.abs(s_alpha)
+        sgn = wp.sign(s_alpha)
+        cl = float(0.0)
+        cd = float(0.0)
+        if model == COEFF_DICKINSON1999:
+            cl, cd = dickinson(x)
+        elif model == COEFF_WANG2004:
+            cl = 2.4 * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))  # 1.2 sin(2a)
+            cd = 0.4 + 2.0 * x * x  # 1.4 - cos(2a)
+        else:
+            a = wp.min(wp.asin(x) * DEG, 90.0)
+            i = wp.min(int(a), TABLE_SIZE - 2)
+            w = a - float(i)
+            cl = table_cl[i] * (1.0 - w) + table_cl[i + 1] * w
+            cd = table_cd[i] * (1.0 - w) + table_cd[i + 1] * w
+        return sgn * cl, cd
+
+    @wp.func
+    def wing_force(
+        v_body: wp.vec3,
+        v_wing: wp.vec3,
+        normal: wp.vec3,
+        area: float,
+        model: int,
+        table_cl: wp.array(dtype=float),
+        table_cd: wp.array(dtype=float),
+    ):
+        """Lift + drag on one wing [dyn], eq. (1)-(4), world frame.
+
+        Args:
+            v_body: body velocity v [cm/s].
+            v_wing: velocity of the representative point p from flapping, v_w [cm/s] (eq. 5).
+            normal: unit normal of the wing's upper surface.
+            area: wing area S [cm^2].
+        Returns:
+            F = L + D [dyn].
+        """
+        vr = -(v_body + v_wing)  # (4)
+        speed2 = wp.dot(vr, vr)
+        if speed2 < 1.0e-12:
+            return wp.vec3(0.0)
+        speed = wp.sqrt(speed2)
+        inv_speed = 1.0 / speed
+        s_alpha = wp.clamp(wp.dot(vr, normal) * inv_speed, -1.0, 1.0)  # sin(alpha) > 0: air hits the lower surface
+        cl, cd = coefficients(s_alpha, model, table_cl, table_cd)
+        # With q = rho |v_r|^2 S / 2 and the unit flow direction u = v_r / |v_r|: drag q C_d u (3), along v_r; lift
+        # q C_l (n - s u) / cos(alpha) (2), perpendicular to v_r towards the upper side (|n - s u| = cos(alpha), n and
+        # u unit vectors; no lift where the air meets the wing head-on, cos(alpha) = 0). Their sum, written in v_r
+        # and n (no unit vectors formed): F = k (C_d - C_l s / cos) v_r + k |v_r| (C_l / cos) n, k = rho S |v_r| / 2.
+        cos_alpha2 = 1.0 - s_alpha * s_alpha
+        inv_cos = float(0.0)
+        if cos_alpha2 > 1.0e-12:
+            inv_cos = 1.0 / wp.sqrt(cos_alpha2)
+        k = 0.5 * RHO_AIR * area * speed
+        cl_cos = cl * inv_cos
+        return vr * (k * (cd - cl_cos * s_alpha)) + normal * (k * speed * cl_cos)  # (1) = (2) + (3)
+
+    return coefficients, wing_force
+
+
+coefficients, wing_force = force_functions(True)

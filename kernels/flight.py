@@ -23,9 +23,9 @@ import warp as wp
 
 from warpfly.modes import Mode
 
-from .aero import wing_force
+from .aero import force_functions
 from .control import SpeciesParams, altitude_mode, mode_command, target_angles, wrap_angle
-from .kinematics import feathering, flapping, half_stroke_phase, pitching
+from .kinematics import half_stroke_phase, phase_functions
 
 wp.set_module_options({"enable_backward": False})
 
@@ -136,259 +136,272 @@ def body_to_world(fwd: wp.vec3, left: wp.vec3, up: wp.vec3, b: wp.vec3):
     return fwd * b[0] + left * b[1] + up * b[2]
 
 
-@wp.kernel(cuda_max_registers=128)  # sm_90: 194 -> 128 registers, 1.25e10 -> 1.78e10 substeps/s (flight alone, 1e6, H100; BENCHMARKS.md)
-def advance(
-    # Model:
-    species: wp.array(dtype=SpeciesParams),
-    species_id: wp.array(dtype=int),
-    coeff_model: int,
-    table_cl: wp.array(dtype=float),
-    table_cd: wp.array(dtype=float),
-    dt: float,
-    n_substeps: int,
-    first: int,  # this launch covers butterflies first .. first + dim - 1 (CPU threads split the swarm)
-    step0: int,  # global index of this launch's first substep (modulo CONTROL_INTERVAL)
-    # Control in:
-    ctl: SwarmControl,
-    bounds: WorldBounds,
-    # State in/out:
-    state: SwarmState,
-    # Out:
-    blowup_count: wp.array(dtype=int),
-):
-    i = wp.tid() + first
-    if state.status[i] != 0:
-        return
-    sid = species_id[i]
-    sp = species[sid]
-    d = sp.downstroke_fraction
-    inv_d = 1.0 / d  # divisions hoisted out of the substep loop
-    inv_up = 1.0 / (1.0 - d)
-    dt_over_m = dt / sp.mass
-    weight = -sp.mass * GRAVITY
-    max_offset_step = sp.offset_rate * dt
-    lp = sp.wing_length * sp.k_p  # distance of the representative point p from the root [cm]
+def advance_function(phase_polynomials: bool = True, force_polynomials: bool = True):
+    """The Python function of the fused kernel, with the phase functions' sines and cosines and Dickinson's
+    coefficients from polynomials (kernels/special.py, kernels/aero.py) or from libm / the hardware's functions:
+    one source for :data:`advance` (polynomials: faster on the CPU, BENCHMARKS.md, fifth pass) and the fast-math
+    CUDA kernel of kernels/flight_fast.py (hardware sine and cosine)."""
+    flapping, feathering, pitching = phase_functions(phase_polynomials)
+    _, wing_force = force_functions(force_polynomials)
 
-    p = state.pos[i]
-    v = state.vel[i]
-    tau = state.phase[i]
-    a0 = state.stroke_from[i]
-    a1 = state.stroke_to[i]
-    f_cur = state.stroke_freq[i]
-    held = state.held[i]
-    yaw = state.yaw[i]
-    offset = state.offset[i]
-    mode = state.mode[i]
-    sharp = state.sharp[i]
-    cp_i = state.cp_index[i]
-    passed = state.cp_passed[i]
+    def advance(
+        # Model:
+        species: wp.array(dtype=SpeciesParams),
+        species_id: wp.array(dtype=int),
+        coeff_model: int,
+        table_cl: wp.array(dtype=float),
+        table_cd: wp.array(dtype=float),
+        dt: float,
+        n_substeps: int,
+        first: int,  # this launch covers butterflies first .. first + dim - 1 (CPU threads split the swarm)
+        step0: int,  # global index of this launch's first substep (modulo CONTROL_INTERVAL)
+        # Control in:
+        ctl: SwarmControl,
+        bounds: WorldBounds,
+        # State in/out:
+        state: SwarmState,
+        # Out:
+        blowup_count: wp.array(dtype=int),
+    ):
+        i = wp.tid() + first
+        if state.status[i] != 0:
+            return
+        sid = species_id[i]
+        sp = species[sid]
+        d = sp.downstroke_fraction
+        inv_d = 1.0 / d  # divisions hoisted out of the substep loop
+        inv_up = 1.0 / (1.0 - d)
+        dt_over_m = dt / sp.mass
+        weight = -sp.mass * GRAVITY
+        max_offset_step = sp.offset_rate * dt
+        lp = sp.wing_length * sp.k_p  # distance of the representative point p from the root [cm]
 
-    if ctl.perch[i] != 0:  # standing: no flight; wings held at the angle the behaviour animates
-        state.vel[i] = wp.vec3(0.0)
-        a = ctl.hold_angle[i]
-        state.stroke_from[i] = a
-        state.stroke_to[i] = a
-        state.held[i] = 1
-        state.phase[i] = 0.0
-        state.mode[i] = int(Mode.PERCHED)
-        state.flap[i] = a
-        state.feather[i] = 0.0
-        state.pitch[i] = 0.0
-        state.offset[i] = 0.0
-        state.sharp[i] = 0
-        return
+        p = state.pos[i]
+        v = state.vel[i]
+        tau = state.phase[i]
+        a0 = state.stroke_from[i]
+        a1 = state.stroke_to[i]
+        f_cur = state.stroke_freq[i]
+        held = state.held[i]
+        yaw = state.yaw[i]
+        offset = state.offset[i]
+        mode = state.mode[i]
+        sharp = state.sharp[i]
+        cp_i = state.cp_index[i]
+        passed = state.cp_passed[i]
 
-    n_cp = ctl.cp_count[i]
-    speed_limit = ctl.speed_limit[i]
-    cp0 = ctl.cp_start[i]
-    loop = ctl.cp_loop[i]
+        if ctl.perch[i] != 0:  # standing: no flight; wings held at the angle the behaviour animates
+            state.vel[i] = wp.vec3(0.0)
+            a = ctl.hold_angle[i]
+            state.stroke_from[i] = a
+            state.stroke_to[i] = a
+            state.held[i] = 1
+            state.phase[i] = 0.0
+            state.mode[i] = int(Mode.PERCHED)
+            state.flap[i] = a
+            state.feather[i] = 0.0
+            state.pitch[i] = 0.0
+            state.offset[i] = 0.0
+            state.sharp[i] = 0
+            return
 
-    blown = int(0)
+        n_cp = ctl.cp_count[i]
+        speed_limit = ctl.speed_limit[i]
+        cp0 = ctl.cp_start[i]
+        loop = ctl.cp_loop[i]
 
-    cy = wp.cos(yaw)  # the heading's cosine and sine, recomputed when it turns
-    sy = wp.sin(yaw)
+        blown = int(0)
 
-    # the controller's last decision (re-evaluated every CONTROL_INTERVAL substeps and whenever a point is reached)
-    cmd = state.cmd[i]
-    c_up = cmd[0]
-    c_down = cmd[1]
-    c_freq = cmd[2]
-    c_offset = cmd[3]
-    c_hold = state.cmd_hold[i]
-    c_hold_angle = state.cmd_hold_angle[i]
-    phi_h = state.bearing[i]
-    c = wp.vec4(0.0)  # the current control point, reloaded only when it changes
-    if n_cp > 0:
-        c = ctl.cp_points[cp0 + cp_i]
+        cy = wp.cos(yaw)  # the heading's cosine and sine, recomputed when it turns
+        sy = wp.sin(yaw)
 
-    for k in range(n_substeps):
-        # ---- 1. behaviour control (section 4.1)
-        up = c_up
-        down = c_down
-        freq = c_freq
-        offset_target = c_offset
-        hold = c_hold
-        hold_angle = c_hold_angle
+        # the controller's last decision (re-evaluated every CONTROL_INTERVAL substeps and whenever a point is reached)
+        cmd = state.cmd[i]
+        c_up = cmd[0]
+        c_down = cmd[1]
+        c_freq = cmd[2]
+        c_offset = cmd[3]
+        c_hold = state.cmd_hold[i]
+        c_hold_angle = state.cmd_hold_angle[i]
+        phi_h = state.bearing[i]
+        c = wp.vec4(0.0)  # the current control point, reloaded only when it changes
         if n_cp > 0:
-            centre = wp.vec3(c[0], c[1], c[2])
-            to_c = p - centre
-            refresh = (step0 + k) % CONTROL_INTERVAL == 0 or c_hold < 0
-            if wp.dot(to_c, to_c) < c[3] * c[3]:  # inside the control point's sphere: next one
-                passed += 1
-                if cp_i + 1 < n_cp:
-                    cp_i += 1
-                elif loop != 0:
-                    cp_i = 0
-                c = ctl.cp_points[cp0 + cp_i]
-                centre = wp.vec3(c[0], c[1], c[2])
-                refresh = True
-            if refresh:
-                speed = wp.length(v)
-                psi_v = float(0.0)
-                phi_h, psi_v = target_angles(p, cy, sy, centre)
-                spr = species[sid]  # loaded here, not kept in registers through the substeps
-                mode = altitude_mode(spr, psi_v, speed, mode)
-                c_up, c_down, c_freq, c_offset, c_hold, c_hold_angle = mode_command(spr, mode, psi_v)
-                if speed_limit > 0.0:  # speed control near targets (the paper's future work): head up to brake
-                    over = speed / speed_limit - 1.0
-                    c_offset += BRAKE_GAIN * wp.clamp(over, 0.0, 1.0)
+            c = ctl.cp_points[cp0 + cp_i]
+
+        for k in range(n_substeps):
+            # ---- 1. behaviour control (section 4.1)
             up = c_up
             down = c_down
             freq = c_freq
             offset_target = c_offset
             hold = c_hold
             hold_angle = c_hold_angle
-            rate = sp.turn_rate
-            if sharp != 0 and held == 0 and tau < d and f_cur > 0.0:
-                # sharp turn: face the target by the end of this downstroke (section 2, observation 2)
-                remaining = wp.max((d - tau) / f_cur, dt)
-                rate = wp.max(rate, wp.abs(phi_h) / remaining)
-            step = wp.clamp(phi_h, -rate * dt, rate * dt)
-            if step != 0.0:
-                yaw = wrap_angle(yaw + step)
-                cy = wp.cos(yaw)
-                sy = wp.sin(yaw)
-            phi_h -= step  # the target's bearing after this turn (refreshed with the decision)
-        else:  # manual inputs, read where they are used (not held in registers through the substeps)
-            up = ctl.up[i]
-            down = ctl.down[i]
-            freq = ctl.freq[i]
-            offset_target = ctl.offset[i]
-            hold = ctl.hold[i]
-            hold_angle = ctl.hold_angle[i]
-            mode = int(Mode.MANUAL)
-            yaw_in = ctl.yaw[i]
-            if yaw_in != yaw:  # a manual heading is set per launch: its cosine and sine are kept while it holds
-                yaw = yaw_in
-                cy = wp.cos(yaw)
-                sy = wp.sin(yaw)
-        offset += wp.clamp(offset_target - offset, -max_offset_step, max_offset_step)
+            if n_cp > 0:
+                centre = wp.vec3(c[0], c[1], c[2])
+                to_c = p - centre
+                refresh = (step0 + k) % CONTROL_INTERVAL == 0 or c_hold < 0
+                if wp.dot(to_c, to_c) < c[3] * c[3]:  # inside the control point's sphere: next one
+                    passed += 1
+                    if cp_i + 1 < n_cp:
+                        cp_i += 1
+                    elif loop != 0:
+                        cp_i = 0
+                    c = ctl.cp_points[cp0 + cp_i]
+                    centre = wp.vec3(c[0], c[1], c[2])
+                    refresh = True
+                if refresh:
+                    speed = wp.length(v)
+                    psi_v = float(0.0)
+                    phi_h, psi_v = target_angles(p, cy, sy, centre)
+                    spr = species[sid]  # loaded here, not kept in registers through the substeps
+                    mode = altitude_mode(spr, psi_v, speed, mode)
+                    c_up, c_down, c_freq, c_offset, c_hold, c_hold_angle = mode_command(spr, mode, psi_v)
+                    if speed_limit > 0.0:  # speed control near targets (the paper's future work): head up to brake
+                        over = speed / speed_limit - 1.0
+                        c_offset += BRAKE_GAIN * wp.clamp(over, 0.0, 1.0)
+                up = c_up
+                down = c_down
+                freq = c_freq
+                offset_target = c_offset
+                hold = c_hold
+                hold_angle = c_hold_angle
+                rate = sp.turn_rate
+                if sharp != 0 and held == 0 and tau < d and f_cur > 0.0:
+                    # sharp turn: face the target by the end of this downstroke (section 2, observation 2)
+                    remaining = wp.max((d - tau) / f_cur, dt)
+                    rate = wp.max(rate, wp.abs(phi_h) / remaining)
+                step = wp.clamp(phi_h, -rate * dt, rate * dt)
+                if step != 0.0:
+                    yaw = wrap_angle(yaw + step)
+                    cy = wp.cos(yaw)
+                    sy = wp.sin(yaw)
+                phi_h -= step  # the target's bearing after this turn (refreshed with the decision)
+            else:  # manual inputs, read where they are used (not held in registers through the substeps)
+                up = ctl.up[i]
+                down = ctl.down[i]
+                freq = ctl.freq[i]
+                offset_target = ctl.offset[i]
+                hold = ctl.hold[i]
+                hold_angle = ctl.hold_angle[i]
+                mode = int(Mode.MANUAL)
+                yaw_in = ctl.yaw[i]
+                if yaw_in != yaw:  # a manual heading is set per launch: its cosine and sine are kept while it holds
+                    yaw = yaw_in
+                    cy = wp.cos(yaw)
+                    sy = wp.sin(yaw)
+            offset += wp.clamp(offset_target - offset, -max_offset_step, max_offset_step)
 
-        # ---- 2. wing and body kinematics (section 3.2.1)
-        u, inv_half = half_stroke_phase(tau, d, inv_d, inv_up)
-        omega = float(0.0)
-        if held != 0:
-            phi = a1
-        else:
-            phi, omega = flapping(a0, a1, u, f_cur * inv_half, sp.flap_cycloid)
-        beta = feathering(tau, d, inv_d, inv_up, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
-        theta = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
+            # ---- 2. wing and body kinematics (section 3.2.1)
+            u, inv_half = half_stroke_phase(tau, d, inv_d, inv_up)
+            omega = float(0.0)
+            if held != 0:
+                phi = a1
+            else:
+                phi, omega = flapping(a0, a1, u, f_cur * inv_half, sp.flap_cycloid)
+            beta = feathering(tau, d, inv_d, inv_up, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
+            theta = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
 
-        ct = wp.cos(theta)
-        st = wp.sin(theta)
-        fwd = wp.vec3(ct * cy, ct * sy, st)
-        left = wp.vec3(-sy, cy, 0.0)
-        upv = wp.vec3(-st * cy, -st * sy, ct)
+            ct = wp.cos(theta)
+            st = wp.sin(theta)
+            fwd = wp.vec3(ct * cy, ct * sy, st)
+            left = wp.vec3(-sy, cy, 0.0)
+            upv = wp.vec3(-st * cy, -st * sy, ct)
 
-        # ---- 3. forces on both wings (section 3.2.2), in the body frame: v is turned into it once and the sum
-        # of the two wings' forces back once (eq. 1-5 hold in any frame; this saves two frame changes per wing)
-        cphi = wp.cos(phi)
-        sphi = wp.sin(phi)
-        cb = wp.cos(beta)
-        sb = wp.sin(beta)
-        v_b = wp.vec3(wp.dot(v, fwd), wp.dot(v, left), wp.dot(v, upv))
-        f_b = wp.vec3(0.0)
-        for side in range(2):
-            s = 1.0 - 2.0 * float(side)  # +1 left, -1 right
-            n0 = wp.vec3(0.0, -s * sphi, cphi)
-            n_b = n0 * cb - wp.vec3(sb, 0.0, 0.0)
-            force = wing_force(v_b, n0 * (lp * omega), n_b, sp.wing_area, coeff_model, table_cl, table_cd)  # (5)
-            f_b += force
-        f = body_to_world(fwd, left, upv, f_b) + wp.vec3(0.0, 0.0, weight)  # (7): F_r + F_l + M g
+            # ---- 3. forces on both wings (section 3.2.2), in the body frame: v is turned into it once and the sum
+            # of the two wings' forces back once (eq. 1-5 hold in any frame; this saves two frame changes per wing)
+            cphi = wp.cos(phi)
+            sphi = wp.sin(phi)
+            cb = wp.cos(beta)
+            sb = wp.sin(beta)
+            v_b = wp.vec3(wp.dot(v, fwd), wp.dot(v, left), wp.dot(v, upv))
+            f_b = wp.vec3(0.0)
+            for side in range(2):
+                s = 1.0 - 2.0 * float(side)  # +1 left, -1 right
+                n0 = wp.vec3(0.0, -s * sphi, cphi)
+                n_b = n0 * cb - wp.vec3(sb, 0.0, 0.0)
+                force = wing_force(v_b, n0 * (lp * omega), n_b, sp.wing_area, coeff_model, table_cl, table_cd)  # (5)
+                f_b += force
+            f = body_to_world(fwd, left, upv, f_b) + wp.vec3(0.0, 0.0, weight)  # (7): F_r + F_l + M g
 
-        # ---- 4. explicit Euler (8)(9)
-        p = p + v * dt  # (9) uses v(t)
-        v = v + f * dt_over_m  # (8)
-        p, v = push_out(p, v, bounds)
+            # ---- 4. explicit Euler (8)(9)
+            p = p + v * dt  # (9) uses v(t)
+            v = v + f * dt_over_m  # (8)
+            p, v = push_out(p, v, bounds)
 
-        # ---- 5. beat phase and half-stroke latching
-        if held != 0:
-            if hold == 0:  # release: start the next half stroke from the held angle
-                held = 0
-                a0 = a1
-                f_cur = freq
-                if tau < d:
-                    a1 = down
-                else:
-                    a1 = up
-        else:
-            tau_new = tau + f_cur * dt
-            boundary = int(0)
-            if tau < d and tau_new >= d:  # bottom: the upstroke begins
-                boundary = 1
-                tau_new = wp.max(tau_new, d)
-                a0 = a1
-                a1 = up
-                sharp = 0
-            elif tau_new >= 1.0:  # top: the next downstroke begins
-                boundary = 1
-                tau_new = tau_new - 1.0
-                if tau_new >= d:
-                    tau_new = 0.0
-                a0 = a1
-                a1 = down
-                sharp = int(wp.abs(phi_h) >= sp.phi_max and n_cp > 0)
-            if boundary != 0:
-                if hold != 0:
-                    a1 = hold_angle
-                    if a0 == hold_angle:  # arrived: freeze at this boundary
-                        held = 1
-                        a1 = a0
-                        tau_new = wp.where(tau_new < d, 0.0, d)
-                else:
+            # ---- 5. beat phase and half-stroke latching
+            if held != 0:
+                if hold == 0:  # release: start the next half stroke from the held angle
+                    held = 0
+                    a0 = a1
                     f_cur = freq
-            tau = tau_new
+                    if tau < d:
+                        a1 = down
+                    else:
+                        a1 = up
+            else:
+                tau_new = tau + f_cur * dt
+                boundary = int(0)
+                if tau < d and tau_new >= d:  # bottom: the upstroke begins
+                    boundary = 1
+                    tau_new = wp.max(tau_new, d)
+                    a0 = a1
+                    a1 = up
+                    sharp = 0
+                elif tau_new >= 1.0:  # top: the next downstroke begins
+                    boundary = 1
+                    tau_new = tau_new - 1.0
+                    if tau_new >= d:
+                        tau_new = 0.0
+                    a0 = a1
+                    a1 = down
+                    sharp = int(wp.abs(phi_h) >= sp.phi_max and n_cp > 0)
+                if boundary != 0:
+                    if hold != 0:
+                        a1 = hold_angle
+                        if a0 == hold_angle:  # arrived: freeze at this boundary
+                            held = 1
+                            a1 = a0
+                            tau_new = wp.where(tau_new < d, 0.0, d)
+                    else:
+                        f_cur = freq
+                tau = tau_new
 
-        if not (wp.dot(v, v) < MAX_SPEED * MAX_SPEED):  # also catches NaN
-            blown = 1
-            break
+            if not (wp.dot(v, v) < MAX_SPEED * MAX_SPEED):  # also catches NaN
+                blown = 1
+                break
 
-    state.pos[i] = p
-    state.vel[i] = v
-    state.phase[i] = tau
-    state.stroke_from[i] = a0
-    state.stroke_to[i] = a1
-    state.stroke_freq[i] = f_cur
-    state.held[i] = held
-    state.yaw[i] = yaw
-    state.offset[i] = offset
-    state.mode[i] = mode
-    state.sharp[i] = sharp
-    state.cp_index[i] = cp_i
-    state.cp_passed[i] = passed
-    state.cmd[i] = wp.vec4(c_up, c_down, c_freq, c_offset)
-    state.cmd_hold[i] = c_hold
-    state.cmd_hold_angle[i] = c_hold_angle
-    state.bearing[i] = phi_h
-    # the angles of the state as it now is (also for n_substeps = 0, which initialises them)
-    u_end, inv_end = half_stroke_phase(tau, d, inv_d, inv_up)
-    phi_end, omega_end = flapping(a0, a1, u_end, 0.0, sp.flap_cycloid)
-    if held != 0:
-        phi_end = a1
-    state.flap[i] = phi_end
-    state.feather[i] = feathering(tau, d, inv_d, inv_up, sp.feather_lead, sp.feather_sharpness, sp.feather_up,
-                                  sp.feather_down)
-    state.pitch[i] = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
-    if blown != 0:
-        state.status[i] = 1
-        wp.atomic_add(blowup_count, 0, 1)
+        state.pos[i] = p
+        state.vel[i] = v
+        state.phase[i] = tau
+        state.stroke_from[i] = a0
+        state.stroke_to[i] = a1
+        state.stroke_freq[i] = f_cur
+        state.held[i] = held
+        state.yaw[i] = yaw
+        state.offset[i] = offset
+        state.mode[i] = mode
+        state.sharp[i] = sharp
+        state.cp_index[i] = cp_i
+        state.cp_passed[i] = passed
+        state.cmd[i] = wp.vec4(c_up, c_down, c_freq, c_offset)
+        state.cmd_hold[i] = c_hold
+        state.cmd_hold_angle[i] = c_hold_angle
+        state.bearing[i] = phi_h
+        # the angles of the state as it now is (also for n_substeps = 0, which initialises them)
+        u_end, inv_end = half_stroke_phase(tau, d, inv_d, inv_up)
+        phi_end, omega_end = flapping(a0, a1, u_end, 0.0, sp.flap_cycloid)
+        if held != 0:
+            phi_end = a1
+        state.flap[i] = phi_end
+        state.feather[i] = feathering(tau, d, inv_d, inv_up, sp.feather_lead, sp.feather_sharpness, sp.feather_up,
+                                      sp.feather_down)
+        state.pitch[i] = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
+        if blown != 0:
+            state.status[i] = 1
+            wp.atomic_add(blowup_count, 0, 1)
+
+    return advance
+
+
+# sm_90: 194 -> 128 registers, 1.25e10 -> 1.78e10 substeps/s (flight alone, 1e6, H100; BENCHMARKS.md)
+advance = wp.kernel(advance_function(True, True), cuda_max_registers=128)

@@ -38,9 +38,11 @@ lowest at ``tau = pitch_lag``, highest half a period later.  All shape parameter
 (``[species.NAME.shape]`` in the presets), so calibration changes them without touching kernels.
 """
 
+import functools
+
 import warp as wp
 
-from .special import cos_pi, sin_pi
+from . import special
 
 wp.set_module_options({"enable_backward": False})
 
@@ -68,34 +70,45 @@ def half_stroke_phase(tau: float, d: float, inv_d: float, inv_up: float):
     return (tau - d) * inv_up, inv_up
 
 
-@wp.func
-def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
-    """Flapping angle and angular velocity [rad, rad/s] within a half stroke from a0 to a1 (see module doc);
-    w = flap_cycloid blends the cosine easing (w = 0) with the cycloid (w = 1)."""
-    c = -sin_pi(u - 0.5)  # cos(pi u), u in [0, 1]
-    s = cos_pi(u - 0.5)  # sin(pi u)
-    s2 = 2.0 * s * c  # sin(2 pi u)
-    ease = (1.0 - w) * 0.5 * (1.0 - c) + w * (u - s2 / (2.0 * PI))
-    rate = (1.0 - w) * 0.5 * PI * s + w * (2.0 * s * s)  # d ease / du; 1 - cos(2 pi u) = 2 sin^2(pi u)
-    return a0 + (a1 - a0) * ease, (a1 - a0) * rate * f_over_dhalf
+@functools.cache
+def phase_functions(polynomials: bool = True):
+    """The flapping, feathering and pitching functions (see module doc), with sin(pi v) and cos(pi v) from the
+    polynomials of kernels/special.py (``polynomials=True``: the CPU and the precise CUDA kernel) or from wp.sin /
+    wp.cos (the fast-math CUDA kernel, where they are single hardware instructions; BENCHMARKS.md, fifth pass)."""
+    sin_pi = special.sin_pi if polynomials else special.sin_pi_libm
+    cos_pi = special.cos_pi if polynomials else special.cos_pi_libm
+
+    @wp.func
+    def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
+        """Flapping angle and angular velocity [rad, rad/s] within a half stroke from a0 to a1 (see module doc);
+        w = flap_cycloid blends the cosine easing (w = 0) with the cycloid (w = 1)."""
+        c = -sin_pi(u - 0.5)  # cos(pi u), u in [0, 1]
+        s = cos_pi(u - 0.5)  # sin(pi u)
+        s2 = 2.0 * s * c  # sin(2 pi u)
+        ease = (1.0 - w) * 0.5 * (1.0 - c) + w * (u - s2 / (2.0 * PI))
+        rate = (1.0 - w) * 0.5 * PI * s + w * (2.0 * s * s)  # d ease / du; 1 - cos(2 pi u) = 2 sin^2(pi u)
+        return a0 + (a1 - a0) * ease, (a1 - a0) * rate * f_over_dhalf
+
+    @wp.func
+    def feathering(tau: float, d: float, inv_d: float, inv_up: float, lead: float, sharpness: float, up: float,
+                   down: float):
+        """Feathering angle [rad], + = leading edge up (see module doc); inv_d = 1 / d, inv_up = 1 / (1 - d)."""
+        t = wrap_phase(tau + lead)
+        mid = 0.5 * (up + down)
+        half = 0.5 * (up - down)
+        first_half = t < d  # one sine and one power for both half strokes (no divergent branches on the GPU)
+        x = wp.where(first_half, t * inv_d, (t - d) * inv_up)
+        sgn = wp.where(first_half, -1.0, 1.0)
+        return mid + sgn * half * wp.pow(wp.max(cos_pi(x - 0.5), 0.0), sharpness)  # sin(pi x), x in [0, 1]
+
+    @wp.func
+    def pitching(tau: float, lag: float, hi: float, lo: float):
+        """Body pitching about the offset angle [rad], + = head up (see module doc)."""
+        y = wrap_phase(tau - lag + 0.5) - 0.5  # in [-1/2, 1/2): (1 - cos(2 pi y)) / 2 = sin(pi y)^2
+        s = sin_pi(y)
+        return lo + (hi - lo) * s * s
+
+    return flapping, feathering, pitching
 
 
-@wp.func
-def feathering(tau: float, d: float, inv_d: float, inv_up: float, lead: float, sharpness: float, up: float,
-               down: float):
-    """Feathering angle [rad], + = leading edge up (see module doc); inv_d = 1 / d, inv_up = 1 / (1 - d)."""
-    t = wrap_phase(tau + lead)
-    mid = 0.5 * (up + down)
-    half = 0.5 * (up - down)
-    first_half = t < d  # one sine and one power for both half strokes (no divergent branches on the GPU)
-    x = wp.where(first_half, t * inv_d, (t - d) * inv_up)
-    sgn = wp.where(first_half, -1.0, 1.0)
-    return mid + sgn * half * wp.pow(wp.max(cos_pi(x - 0.5), 0.0), sharpness)  # sin(pi x), x in [0, 1]
-
-
-@wp.func
-def pitching(tau: float, lag: float, hi: float, lo: float):
-    """Body pitching about the offset angle [rad], + = head up (see module doc)."""
-    y = wrap_phase(tau - lag + 0.5) - 0.5  # in [-1/2, 1/2): (1 - cos(2 pi y)) / 2 = sin(pi y)^2
-    s = sin_pi(y)
-    return lo + (hi - lo) * s * s
+flapping, feathering, pitching = phase_functions(True)

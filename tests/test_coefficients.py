@@ -49,9 +49,9 @@ def test_dickinson_polynomials_are_the_formula_to_float32(device):
     sin(alpha) over -1..1 they agree with the float64 formula at asin(s) to 5e-7 (the formula itself evaluated in
     float32, with float32 sines, is off by up to 3.9e-7 in C_l and 4.7e-7 in C_d: the rounding of 2.04 alpha near
     3.2), keep C_l odd and C_d even, and their coefficients are what fit_dickinson1999 gives (refit them when the
-    formula changes)."""
+    formula changes; the fit's last digits vary with the machine's LAPACK, a changed formula moves them far more)."""
     for key, fitted in fit_dickinson1999().items():
-        np.testing.assert_allclose(getattr(coefficients_module, f"DICKINSON1999_{key}"), fitted, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(getattr(coefficients_module, f"DICKINSON1999_{key}"), fitted, rtol=1e-5, atol=1e-8)
     m = PRESETS["dickinson1999"]
     s = np.linspace(-1.0, 1.0, 4000).astype(np.float32)  # no 0: C_l jumps there (the odd extension of C_l(0) > 0)
     alpha = np.degrees(np.arcsin(s.astype(np.float64)))
