@@ -122,8 +122,8 @@ def force_functions(polynomials: bool = True):
         speed2 = wp.dot(vr, vr)
         if speed2 < 1.0e-12:
             return wp.vec3(0.0)
-        speed = wp.sqrt(speed2)
-        inv_speed = 1.0 / speed
+        inv_speed = 1.0 / wp.sqrt(speed2)  # one reciprocal square root on CUDA
+        speed = speed2 * inv_speed
         s_alpha = wp.clamp(wp.dot(vr, normal) * inv_speed, -1.0, 1.0)  # sin(alpha) > 0: air hits the lower surface
         cl, cd = coefficients(s_alpha, model, table_cl, table_cd)
         # With q = rho |v_r|^2 S / 2 and the unit flow direction u = v_r / |v_r|: drag q C_d u (3), along v_r; lift

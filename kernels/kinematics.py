@@ -42,7 +42,7 @@ import functools
 
 import warp as wp
 
-from . import special
+from .special import cos_pi, sin_pi
 
 wp.set_module_options({"enable_backward": False})
 
@@ -70,20 +70,57 @@ def half_stroke_phase(tau: float, d: float, inv_d: float, inv_up: float):
     return (tau - d) * inv_up, inv_up
 
 
+# sin/cos of pi times a phase, two ways (phase_functions chooses): polynomials on [-1/2, 1/2] (kernels/special.py;
+# faster on the CPU) or wp.sin / wp.cos (single hardware instructions under CUDA fast math)
+@wp.func
+def cos_sin_pi_poly(u: float):
+    """(cos(pi u), sin(pi u)) for u in [0, 1]."""
+    return -sin_pi(u - 0.5), cos_pi(u - 0.5)
+
+
+@wp.func
+def cos_sin_pi_libm(u: float):
+    return wp.cos(PI * u), wp.sin(PI * u)
+
+
+@wp.func
+def sin_pi_unit_poly(x: float):
+    """sin(pi x) for x in [0, 1]."""
+    return cos_pi(x - 0.5)
+
+
+@wp.func
+def sin_pi_unit_libm(x: float):
+    return wp.sin(PI * x)
+
+
+@wp.func
+def half_versine_poly(y: float):
+    """(1 - cos(2 pi y)) / 2 = sin(pi y)^2 for any y (wrapped into [-1/2, 1/2))."""
+    s = sin_pi(wrap_phase(y + 0.5) - 0.5)
+    return s * s
+
+
+@wp.func
+def half_versine_libm(y: float):
+    return 0.5 * (1.0 - wp.cos(2.0 * PI * y))
+
+
 @functools.cache
 def phase_functions(polynomials: bool = True):
-    """The flapping, feathering and pitching functions (see module doc), with sin(pi v) and cos(pi v) from the
-    polynomials of kernels/special.py (``polynomials=True``: the CPU and the precise CUDA kernel) or from wp.sin /
-    wp.cos (the fast-math CUDA kernel, where they are single hardware instructions; BENCHMARKS.md, fifth pass)."""
-    sin_pi = special.sin_pi if polynomials else special.sin_pi_libm
-    cos_pi = special.cos_pi if polynomials else special.cos_pi_libm
+    """The flapping, feathering and pitching functions (see module doc), with the sines and cosines of the phase
+    from the polynomials of kernels/special.py (``polynomials=True``: the CPU and the precise CUDA kernel) or from
+    wp.sin / wp.cos (the fast-math CUDA kernel, where they are single hardware instructions; BENCHMARKS.md, fifth
+    pass)."""
+    cos_sin_pi = cos_sin_pi_poly if polynomials else cos_sin_pi_libm
+    sin_pi_unit = sin_pi_unit_poly if polynomials else sin_pi_unit_libm
+    half_versine = half_versine_poly if polynomials else half_versine_libm
 
     @wp.func
     def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
         """Flapping angle and angular velocity [rad, rad/s] within a half stroke from a0 to a1 (see module doc);
         w = flap_cycloid blends the cosine easing (w = 0) with the cycloid (w = 1)."""
-        c = -sin_pi(u - 0.5)  # cos(pi u), u in [0, 1]
-        s = cos_pi(u - 0.5)  # sin(pi u)
+        c, s = cos_sin_pi(u)
         s2 = 2.0 * s * c  # sin(2 pi u)
         ease = (1.0 - w) * 0.5 * (1.0 - c) + w * (u - s2 / (2.0 * PI))
         rate = (1.0 - w) * 0.5 * PI * s + w * (2.0 * s * s)  # d ease / du; 1 - cos(2 pi u) = 2 sin^2(pi u)
@@ -99,14 +136,12 @@ def phase_functions(polynomials: bool = True):
         first_half = t < d  # one sine and one power for both half strokes (no divergent branches on the GPU)
         x = wp.where(first_half, t * inv_d, (t - d) * inv_up)
         sgn = wp.where(first_half, -1.0, 1.0)
-        return mid + sgn * half * wp.pow(wp.max(cos_pi(x - 0.5), 0.0), sharpness)  # sin(pi x), x in [0, 1]
+        return mid + sgn * half * wp.pow(wp.max(sin_pi_unit(x), 0.0), sharpness)
 
     @wp.func
     def pitching(tau: float, lag: float, hi: float, lo: float):
         """Body pitching about the offset angle [rad], + = head up (see module doc)."""
-        y = wrap_phase(tau - lag + 0.5) - 0.5  # in [-1/2, 1/2): (1 - cos(2 pi y)) / 2 = sin(pi y)^2
-        s = sin_pi(y)
-        return lo + (hi - lo) * s * s
+        return lo + (hi - lo) * half_versine(tau - lag)
 
     return flapping, feathering, pitching
 

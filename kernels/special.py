@@ -33,17 +33,3 @@ def cos_pi(v: float):
     return ((0.9999999998457044 - 4.934802152346891 * z) + (4.058709712534128 - 1.3352188882816178 * z) * z2
             + (0.23497183496816526 - 0.0244562660725103 * z) * (z2 * z2))
 
-
-PI = wp.constant(3.14159265358979)
-
-
-@wp.func
-def sin_pi_libm(v: float):
-    """sin(pi v) by wp.sin (on CUDA with fast math: the hardware's approximate sine)."""
-    return wp.sin(PI * v)
-
-
-@wp.func
-def cos_pi_libm(v: float):
-    """cos(pi v) by wp.cos."""
-    return wp.cos(PI * v)
