@@ -271,10 +271,9 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
                     remaining = wp.max((d - tau) / f_cur, dt)
                     rate = wp.max(rate, wp.abs(phi_h) / remaining)
                 step = wp.clamp(phi_h, -rate * dt, rate * dt)
-                if step != 0.0:
-                    yaw = wrap_angle(yaw + step)
-                    cy = wp.cos(yaw)
-                    sy = wp.sin(yaw)
+                yaw = wrap_angle(yaw + step)
+                cy = wp.cos(yaw)
+                sy = wp.sin(yaw)
                 phi_h -= step  # the target's bearing after this turn (refreshed with the decision)
             else:  # manual inputs, read where they are used (not held in registers through the substeps)
                 up = ctl.up[i]
