@@ -29,7 +29,10 @@ FPS = 60.0
 SUBSTEPS = 200  # 12000 / 60
 
 # Floating-point work of one substep of one butterfly in kernels/flight.py (autopilot), counted from the code
-# (+, -, *, / and comparisons-free arithmetic; an FMA counts as 2; special functions separately).
+# (+, -, *, / and comparisons-free arithmetic; an FMA counts as 2; special functions separately), for the
+# fast-math CUDA kernel (sin, cos, asin from the hardware/libm: the variant whose fraction of peak is reported).
+# The precise kernel (the CPU's) replaces the phase's 4 sines/cosines and each wing's asin, sin and cos by
+# polynomials: roughly 130 FLOP more and 10 special functions fewer per substep.
 FLOPS_PER_SUBSTEP = {
     "control: target vector, reach test, phi_h, psi_v": 24,
     "control: altitude mode and command (10)-(14)": 16,
