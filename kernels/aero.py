@@ -108,7 +108,8 @@ def force_functions(polynomials: bool = True):
         table_cl: wp.array(dtype=float),
         table_cd: wp.array(dtype=float),
     ):
-        """Lift + drag on one wing [dyn], eq. (1)-(4), world frame.
+        """Lift + drag on one wing [dyn], eq. (1)-(4), in whichever frame the vectors are given (the flight kernel:
+        the body frame).
 
         Args:
             v_body: body velocity v [cm/s].
