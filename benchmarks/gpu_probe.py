@@ -131,7 +131,7 @@ def occupancy(n=1_000_000, sub=200):
     from warpfly.kernels import flight
 
     caps = [(True, r) for r in (0, 168, 128, 96, 80, 64)] + [(False, 0), (False, 128)]
-    kernels = {(fast, r): variant(flight.advance.func, f"advance_{'fast' if fast else 'precise'}_r{r}", fast,
+    kernels = {(fast, r): variant(flight.advance_function(not fast, not fast), f"advance_{'fast' if fast else 'precise'}_r{r}", fast,
                                   {"cuda_max_registers": r} if r else None) for fast, r in caps}
     sw = probe_swarm(n, True)
     rows = []
@@ -237,7 +237,7 @@ def smem(n=1_000_000, sub=200):
     print(f"{'variant':28s} {'substeps/s':>11s}  (flight alone, fast math, N={n}, block {sw.block_dim})")
     for spill in (False, True, False, True):
         opts = {"cuda_max_registers": 128} | ({"enable_cuda_smem_spilling": True} if spill else {})
-        sw.kernel = variant(flight.advance.func, f"advance_smem{int(spill)}", True, opts)
+        sw.kernel = variant(flight.advance_function(False, False), f"advance_smem{int(spill)}", True, opts)
         t = timed(lambda: sw.advance(sub, check=False), 5)
         print(f"{'cap 128' + (' + smem spilling' if spill else ''):28s} {n * sub / t:11.3g}")
 

@@ -85,7 +85,8 @@ def main() -> None:
                 sys.modules[name] = types.ModuleType(name)
                 mod = wp.get_module(name)
                 mod.options.update({"enable_backward": False, "fast_math": True})
-                wp.Kernel(flight.advance.func, key=f"advance_fast_r{cap}", module=mod, options={"cuda_max_registers": cap})
+                wp.Kernel(flight.advance_function(False, False), key=f"advance_fast_r{cap}", module=mod,
+                          options={"cuda_max_registers": cap})
                 report(mod, tool, Path(tmp))
 
 

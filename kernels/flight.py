@@ -403,4 +403,4 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
 
 
 # sm_90: 194 -> 128 registers, 1.25e10 -> 1.78e10 substeps/s (flight alone, 1e6, H100; BENCHMARKS.md)
-advance = wp.kernel(advance_function(True, True), cuda_max_registers=128)
+advance = wp.kernel(advance_function(True, True), name="advance", cuda_max_registers=128)
