@@ -100,12 +100,19 @@ def timed(fn, repeats: int, device: str) -> float:
     return (time.perf_counter() - t0) / repeats
 
 
+def repeats_for(fn, frames: int, device: str, min_seconds: float = 0.5, most: int = 100) -> int:
+    """How many calls of ``fn`` to time: at least ``frames``, and enough for ``min_seconds`` of work (one call
+    timed here), so that small, fast cases are not a handful of milliseconds at the mercy of a noisy machine."""
+    t = timed(fn, 1, device)
+    return max(frames, min(most, math.ceil(min_seconds / max(t, 1e-9))))
+
+
 def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20) -> dict:
     """Butterfly-substeps per second of each variant at population n (same run, same swarm)."""
     out: dict = {"n": n}
     world = World(bench_scene(n), device=device, fps=FPS, fast_math=False)  # precise: the fast-math variant is below
     world.step_frame()  # compile, warm up
-    t = timed(world.step_frame, frames, device)
+    t = timed(world.step_frame, repeats_for(world.step_frame, frames, device), device)
     out["fused"] = n * SUBSTEPS / t
 
     sw = world.swarm
@@ -141,7 +148,8 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
     manual = Swarm(species, sid % len(species), rng.uniform(-100, 100, (n, 3)), yaw_deg=rng.uniform(-180, 180, n),
                    phase=rng.uniform(0, 1, n), device=device, fast_math=False)  # vs NumPy: precise
     manual.advance(SUBSTEPS)
-    t = timed(lambda: manual.advance(SUBSTEPS), frames, device)
+    step = lambda: manual.advance(SUBSTEPS)  # noqa: E731
+    t = timed(step, repeats_for(step, frames, device), device)
     out["flight_fused"] = n * SUBSTEPS / t
     if n <= 200_000:
         P, st, ctl = ref.from_swarm(manual)
