@@ -245,7 +245,7 @@ def scenes(name):
 @click.option("--sizes", default=None, help="populations for the simulation, comma-separated (CPU 100,1000,10000; CUDA 10000,...,4000000)")
 @click.option("--render-sizes", default=None, help="populations for rendering (CPU 100,1000,10000; CUDA 10000,100000,1000000); 0 = none")
 @click.option("--behaviour-sizes", default=None, help="populations for the behaviour/neighbour cost (CPU 1000,10000,100000; CUDA 10000,100000,1000000); 0 = none")
-@click.option("--frames", type=click.IntRange(min=1), default=3, show_default=True, help="timed frames per measurement")
+@click.option("--frames", type=click.IntRange(min=1), default=3, show_default=True, help="timed frames per measurement (at least; simulation cases run for >= 0.5 s)")
 @click.option("--e2e-frames", type=click.IntRange(min=1), default=40, show_default=True,
               help="timed end-to-end frames per rendering size (after 10 to start the encoder)")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document")
