@@ -267,6 +267,7 @@ def specials(n=1_000_000, sub=200):
     precise, on one swarm each (flight.advance_function's two switches)."""
     from warpfly.kernels import flight
 
+    label = lambda poly: "poly" if poly else "libm"  # noqa: E731
     print(f"{'math':8s} {'phase':7s} {'force':7s} {'substeps/s':>11s}  (flight alone, N={n}, cap 128)")
     for fast in (True, False):
         sw = probe_swarm(n, fast)
@@ -274,7 +275,6 @@ def specials(n=1_000_000, sub=200):
             key = f"advance_sp{int(fast)}{int(pp)}{int(fp)}"
             sw.kernel = variant(flight.advance_function(pp, fp), key, fast, {"cuda_max_registers": 128})
             t = timed(lambda: sw.advance(sub, check=False), 5)
-            label = lambda poly: "poly" if poly else "libm"  # noqa: E731
             print(f"{'fast' if fast else 'precise':8s} {label(pp):7s} {label(fp):7s} {n * sub / t:11.3g}")
         del sw
 

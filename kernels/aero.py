@@ -12,8 +12,10 @@ import functools
 import warp as wp
 
 from warpfly.coefficients import (
+    DICKINSON1999_CD,
     DICKINSON1999_CD_G,
     DICKINSON1999_CD_H,
+    DICKINSON1999_CL,
     DICKINSON1999_CL_G,
     DICKINSON1999_CL_H,
 )
@@ -23,8 +25,10 @@ wp.set_module_options({"enable_backward": False})
 RHO_AIR = wp.constant(1.2e-3)  # air density [g/cm^3]
 DEG = wp.constant(57.2957795130823)  # degrees per radian
 vec10 = wp.types.vector(length=10, dtype=float)
-DICKINSON_CL_OFFSET = wp.constant(7.20 / 57.2957795130823)  # 7.20 deg [rad]
-DICKINSON_CD_OFFSET = wp.constant(9.82 / 57.2957795130823)  # 9.82 deg [rad]
+CL_0, CL_1, CL_K = (wp.constant(float(x)) for x in DICKINSON1999_CL[:3])
+CL_OFFSET = wp.constant(DICKINSON1999_CL[3] / 57.2957795130823)  # [rad]
+CD_0, CD_1, CD_K = (wp.constant(float(x)) for x in DICKINSON1999_CD[:3])
+CD_OFFSET = wp.constant(DICKINSON1999_CD[3] / 57.2957795130823)  # [rad]
 CL_H = wp.constant(vec10(*DICKINSON1999_CL_H))
 CL_G = wp.constant(vec10(*DICKINSON1999_CL_G))
 CD_H = wp.constant(vec10(*DICKINSON1999_CD_H))
@@ -68,7 +72,7 @@ def dickinson1999_libm(x: float):
     """The same from the formula itself: asin, sin and cos (the fast-math CUDA kernel, where sin and cos are single
     hardware instructions; BENCHMARKS.md, fifth pass)."""
     a = wp.asin(x)
-    return 0.225 + 1.58 * wp.sin(2.13 * a - DICKINSON_CL_OFFSET), 1.92 - 1.55 * wp.cos(2.04 * a - DICKINSON_CD_OFFSET)
+    return CL_0 + CL_1 * wp.sin(CL_K * a - CL_OFFSET), CD_0 - CD_1 * wp.cos(CD_K * a - CD_OFFSET)
 
 
 @functools.cache

@@ -19,11 +19,18 @@ from .modes import Coefficients
 GRID_DEG = np.arange(91, dtype=np.float64)  # the kernels' table grid: 0, 1, ..., 90 degrees
 
 
+# Dickinson, Lehmann & Sane 1999: C_l = a + b sin(c alpha - d deg), C_d = a - b cos(c alpha - d deg) with (a, b, c, d)
+# below; the one source of these numbers (dickinson1999 here, kernels/aero.py's formula and its polynomials' fit)
+DICKINSON1999_CL = (0.225, 1.58, 2.13, 7.20)
+DICKINSON1999_CD = (1.92, 1.55, 2.04, 9.82)
+
+
 def dickinson1999(alpha_deg):
     """Dickinson, Lehmann & Sane 1999 at |alpha| [deg] (float64): C_l = 0.225 + 1.58 sin(2.13 a - 7.20 deg),
     C_d = 1.92 - 1.55 cos(2.04 a - 9.82 deg)."""
     a = np.abs(np.asarray(alpha_deg, dtype=np.float64))
-    return 0.225 + 1.58 * np.sin(np.radians(2.13 * a - 7.20)), 1.92 - 1.55 * np.cos(np.radians(2.04 * a - 9.82))
+    (l0, l1, lk, ld), (d0, d1, dk, dd) = DICKINSON1999_CL, DICKINSON1999_CD
+    return l0 + l1 * np.sin(np.radians(lk * a - ld)), d0 - d1 * np.cos(np.radians(dk * a - dd))
 
 
 # The kernels evaluate dickinson1999 from s = sin(alpha), the quantity the force computation has, without asin,
