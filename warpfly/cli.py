@@ -221,6 +221,52 @@ def experiment(name, seconds, plot, as_json, device):
 
 
 @main.command()
+@click.argument("objective")
+@click.option("--out", "out", default=None, help="species TOML to write (default: tuned-SPECIES.toml)")
+@click.option("--name", "name", default=None, help="the species' name in the TOML (default: the objective's species)")
+@click.option("--candidates", type=click.IntRange(min=2), help="candidates per round (objective's search.candidates)")
+@click.option("--rounds", type=click.IntRange(min=1, max=20), help="search rounds (objective's search.rounds)")
+@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), help="simulated time per flight [s] (objective's search.seconds)")
+@click.option("--seed", type=int, help="random seed of the search (objective's search.seed)")
+@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
+@click.option("--json", "as_json", is_flag=True, help="print the best candidate's targets as one JSON document")
+@click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
+def tune(objective, out, name, candidates, rounds, seconds, seed, device, as_json, quiet):
+    """Automatic parameter tuning (the paper's future work): fly thousands of candidate parameter sets of one
+    species as one batch, score them against the targets of OBJECTIVE (an objective TOML file, or a shipped one:
+    ageha, monshiro, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
+    The file format: docs/calibration.md, "warpfly tune"."""
+    import json
+
+    from tqdm import tqdm
+
+    from . import tune as tn
+    from .io import atomic_output, check_output_path
+    from .runtime import resolve_device
+
+    obj = tn.load_objective(objective)
+    over = {k: v for k, v in (("candidates", candidates), ("rounds", rounds), ("seconds", seconds), ("seed", seed))
+            if v is not None}
+    if over:
+        obj = tn.with_search(obj, **over)
+    out_path = check_output_path(out or f"tuned-{name or obj.name}.toml", (".toml",), "--out")
+    device = resolve_device(device)
+    bar = tqdm(total=obj.samples() * obj.search.rounds, unit="sample", disable=quiet or not sys.stderr.isatty(),
+               desc=f"tune {obj.name}: {obj.search.rounds} x {obj.search.candidates} candidates")
+    result = tn.run(obj, device=device, progress=bar.update)
+    bar.close()
+    with atomic_output(out_path) as tmp:
+        tmp.write_text(tn.result_toml(result, name), encoding="utf-8")
+    report = result.report()
+    if as_json:
+        click.echo(json.dumps({"objective": obj.where, "out": str(out_path), "score": float(result.scores[result.best_index]),
+                               "parameters": result.params[result.best_index], "targets": report}, indent=2))
+    elif not quiet:
+        click.echo(tn.format_report(result))
+        click.echo(f"wrote {out_path}")
+
+
+@main.command()
 @click.argument("name", required=False)
 def scenes(name):
     """List the shipped scenes, or print scene NAME (to copy and change: warpfly scenes meadow > mine.toml)."""

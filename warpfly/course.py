@@ -1,8 +1,15 @@
-"""Flights on a straight level course, measured: the common harness of the experiments and the tuner.
+"""Flights along +x, measured: the common harness of the experiments and the tuner.
 
-Every butterfly flies along +x at its start height, steered by one control point kept ``lead`` cm ahead on the
-course line (kernels/targets.py), so the paper's controller (section 4.1) holds the height through the
-elevation angle psi_v. Many butterflies (species variants, candidate parameter sets) fly in one launch.
+Two ways to fly (Table 1's two readings, docs/calibration.md):
+
+- :func:`fly_straight`: the paper's controller (section 4.1) on a straight level course: one control point kept
+  ``lead`` cm ahead on the course line (kernels/targets.py), so the controller holds the height through the
+  elevation angle psi_v (eq. 10-14);
+- :func:`fly_fixed`: the controller off: the flapping held at a fixed command (amplitude, frequency, offset), the
+  heading +x; nothing holds the height.
+
+Both start from rest at the top of the stroke (or at given phases). Many butterflies (species variants,
+candidate parameter sets) fly in one launch per sample.
 """
 
 from __future__ import annotations
@@ -13,9 +20,8 @@ import numpy as np
 import warp as wp
 
 from .kernels.targets import lead_targets
-from .kernels.types import Mode
+from .kernels.types import SUBSTEPS_PER_SECOND, Mode
 from .species import Species
-from .kernels.types import SUBSTEPS_PER_SECOND
 from .swarm import Swarm
 
 SAMPLE_HZ = 600  # sampling rate of the measured signals (well above every beat frequency in Table 2)
@@ -80,6 +86,24 @@ class CourseRun:
     def height_drift(self) -> np.ndarray:
         return self.z[-1] - self.z[0]
 
+    def height_excursion(self, start: float = 0.0) -> np.ndarray:
+        """The largest distance of the height from the start height after ``start`` [cm]."""
+        return np.abs(self.z[self.window(start)] - self.z[0]).max(axis=0)
+
+    def speed_at(self, t: float, window_s: float = 0.2) -> np.ndarray:
+        """Forward speed along +x from the positions over the ``window_s`` before ``t`` (averages over the beat:
+        0.2 s spans at least one beat of every Table 2 species) [cm/s]; negative is backwards."""
+        return self.velocity_at(t, window_s)[0]
+
+    def velocity_at(self, t: float, window_s: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+        """Horizontal velocity (x, y) averaged over the ``window_s`` before ``t`` [cm/s]."""
+        i1 = int(np.argmin(np.abs(self.t - t)))
+        i0 = max(0, i1 - int(round(window_s * SAMPLE_HZ)))
+        dt = self.t[i1] - self.t[i0]
+        if dt <= 0:
+            return np.zeros(self.x.shape[1]), np.zeros(self.x.shape[1])
+        return (self.x[i1] - self.x[i0]) / dt, (self.y[i1] - self.y[i0]) / dt
+
 
 def fly_straight(
     species: list[Species],
@@ -90,15 +114,20 @@ def fly_straight(
     device: str = "cpu",
     seed: int = 0,
     strict: bool = True,
+    coefficients=None,
+    phase=None,
+    progress=None,
 ) -> CourseRun:
-    """Flies one butterfly per entry of ``species`` along the course for ``seconds``; all in one launch each
-    1/SAMPLE_HZ s. ``strict``: raise on numerical blow-up (else mark it in ``ok``)."""
+    """Flies one butterfly per entry of ``species`` along the course for ``seconds``, from rest; all in one launch
+    each 1/SAMPLE_HZ s. ``phase``: the initial beat phases (default: random in [0, 0.05) from ``seed``).
+    ``strict``: raise on numerical blow-up (else mark it in ``ok``); ``progress(1)`` after each sample."""
     n = len(species)
-    rng = np.random.default_rng(seed)
+    if phase is None:
+        phase = np.random.default_rng(seed).uniform(0, 0.05, n)
     pos = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, height)])
     cps = [[[lead, 0.0, height, 1.0]] for _ in range(n)]
-    swarm = Swarm(species, np.arange(n), pos, yaw_deg=0.0, phase=rng.uniform(0, 0.05, n), control_points=cps,
-                  device=device)
+    swarm = Swarm(species, np.arange(n), pos, yaw_deg=0.0, phase=phase, control_points=cps,
+                  coefficients=coefficients, device=device)
     course = wp.array(np.tile([height, 0.0, lead, 1.0], (n, 1)).astype(np.float32), dtype=wp.vec4, device=swarm.device)
 
     def steer():
@@ -106,12 +135,42 @@ def fly_straight(
         wp.launch(lead_targets, n, inputs=[s.pos, course, swarm.control.cp_start, swarm.control.cp_points],
                   device=swarm.device)
 
-    return sample_flight(swarm, seconds, before=steer, strict=strict)
+    return sample_flight(swarm, seconds, before=steer, strict=strict, progress=progress)
 
 
-def sample_flight(swarm: Swarm, seconds: float, *, before=None, strict: bool = True) -> CourseRun:
+def fly_fixed(
+    species: list[Species],
+    seconds: float,
+    command,
+    *,
+    height: float = 1000.0,
+    device: str = "cpu",
+    strict: bool = True,
+    coefficients=None,
+    phase=0.0,
+    progress=None,
+) -> CourseRun:
+    """Flies one butterfly per entry of ``species`` with the controller off, from rest at ``height``, heading +x:
+    the flapping held at ``command`` = (up [deg], down [deg], frequency [Hz], offset [deg]), each a scalar or one
+    value per butterfly (:meth:`warpfly.swarm.Swarm.set_manual`). Signals as :func:`fly_straight`'s."""
+    n = len(species)
+    up, down, freq, offset = (np.broadcast_to(np.asarray(c, dtype=np.float64), (n,)) for c in command)
+    pos = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, height)])
+    swarm = Swarm(species, np.arange(n), pos, yaw_deg=0.0, phase=phase, coefficients=coefficients, device=device)
+    swarm.set_manual(up_deg=up, down_deg=down, freq_hz=freq, offset_deg=offset, yaw_deg=0.0)
+    s = swarm.state  # the first half stroke at the command's amplitude and frequency, as every later one
+    d = np.array([sp.shape.downstroke_fraction for sp in species])
+    in_down = swarm.state.phase.numpy() < d
+    s.stroke_from.assign(np.radians(np.where(in_down, up, down)).astype(np.float32))
+    s.stroke_to.assign(np.radians(np.where(in_down, down, up)).astype(np.float32))
+    s.stroke_freq.assign(freq.astype(np.float32))
+    swarm.advance(0)
+    return sample_flight(swarm, seconds, strict=strict, progress=progress)
+
+
+def sample_flight(swarm: Swarm, seconds: float, *, before=None, strict: bool = True, progress=None) -> CourseRun:
     """Advances ``swarm`` for ``seconds``, sampling its signals at SAMPLE_HZ (``before()`` runs before each
-    sample interval, e.g. to move targets)."""
+    sample interval, e.g. to move targets; ``progress(k)`` after each sample)."""
     n = swarm.n
     per = SUBSTEPS_PER_SECOND // SAMPLE_HZ
     samples = int(round(seconds * SAMPLE_HZ))
@@ -136,6 +195,8 @@ def sample_flight(swarm: Swarm, seconds: float, *, before=None, strict: bool = T
             before()
         swarm.advance(per, check=False)
         sample(k)
+        if progress is not None:
+            progress(1)
     if strict:
         swarm.check()
     return CourseRun(t=t, ok=s.status.numpy() == 0, **rec, **ints)

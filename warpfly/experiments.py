@@ -7,21 +7,32 @@ from pathlib import Path
 
 import numpy as np
 
-from .course import CourseRun, fly_straight, sample_flight
+from .coefficients import get_coefficients
+from .course import CourseRun, fly_fixed, fly_straight, sample_flight
+from .errors import ConfigError
 from .kernels.types import Mode
-from .species import PRESETS
+from .species import PRESETS, Species, with_angles
 from .swarm import Swarm
-from .tune import with_angles
 
 SPECIES = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
 
 # Table 1 of the paper: Ageha, speed [cm/s] after 1, 10 and 60 s
 TABLE1 = [
-    {"feathering": None, "pitching": None, "paper": [0, 0, 0]},
-    {"feathering": None, "pitching": (10, -10), "paper": [10, 10, 15]},
-    {"feathering": (20, -20), "pitching": None, "paper": [10, 360, 360]},
-    {"feathering": (20, -20), "pitching": (10, -10), "paper": [10, 360, 400]},
+    {"row": "A", "feathering": None, "pitching": None, "paper": [0, 0, 0]},
+    {"row": "B", "feathering": None, "pitching": (10, -10), "paper": [10, 10, 15]},
+    {"row": "C", "feathering": (20, -20), "pitching": None, "paper": [10, 360, 360]},
+    {"row": "D", "feathering": (20, -20), "pitching": (10, -10), "paper": [10, 360, 400]},
 ]
+TABLE1_ROWS = [row["row"] for row in TABLE1]
+
+TABLE1_PROTOCOLS = {
+    "fixed": "controller off: the flapping held at Table 2's maximum angles and frequency (Ageha: +90/-75 deg, "
+             "15 Hz), offset 0, heading +x; from rest at the top of the stroke",
+    "controlled": "the paper's controller (section 4.1, eq. 10-14) on a straight level course (a control point kept "
+                  "200 cm ahead at the start height); from rest at the top of the stroke",
+}
+"""The two readings of Table 1's "Table 2's Ageha parameters" (docs/calibration.md, "Table 1 protocol")."""
+DEFAULT_PROTOCOL = "fixed"
 
 
 def _plt():
@@ -47,53 +58,88 @@ def _label(angles):
     return "none" if angles is None else f"{angles[0]:+g}, {angles[1]:+g}"
 
 
-def table1(seconds: float = 60.0, *, device: str = "cpu", plot: Path | None = None) -> dict:
-    """Table 1: the four feathering / pitching configurations of Ageha, batched in one swarm (one launch per
-    sample). ``speed_cm_s`` is the forward speed along the course (x), averaged over 0.2 s [cm/s]; negative
-    is backwards. ``horizontal_speed_cm_s`` is the horizontal speed in any direction."""
+def table1_variants(base: Species, rows=TABLE1_ROWS) -> list[Species]:
+    """``base`` with each Table 1 row's feathering and pitching angles ((0, 0) where the row has none)."""
+    by_row = {row["row"]: row for row in TABLE1}
+    return [with_angles(base, by_row[r]["feathering"] or (0, 0), by_row[r]["pitching"] or (0, 0)) for r in rows]
+
+
+def fly_table1(variants: list[Species], seconds: float, protocol: str = DEFAULT_PROTOCOL, *, device: str = "cpu",
+               coefficients=None, strict: bool = True, progress=None) -> CourseRun:
+    """Flies species variants under a Table 1 protocol (:data:`TABLE1_PROTOCOLS`), all in one launch per sample."""
+    if protocol not in TABLE1_PROTOCOLS:
+        raise ConfigError(f"protocol = {protocol!r}: expected one of {', '.join(TABLE1_PROTOCOLS)}")
+    n = len(variants)
+    if protocol == "controlled":
+        return fly_straight(variants, seconds, device=device, coefficients=coefficients, strict=strict,
+                            phase=np.zeros(n), progress=progress)
+    command = ([v.flap_max_up_deg for v in variants], [v.flap_max_down_deg for v in variants],
+               [v.freq_max_hz for v in variants], 0.0)
+    return fly_fixed(variants, seconds, command, device=device, coefficients=coefficients, strict=strict,
+                     progress=progress)
+
+
+def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, device: str = "cpu", plot: Path | None = None,
+           coefficients=None) -> dict:
+    """Table 1: the four feathering / pitching configurations of Ageha under ``protocol`` (:data:`TABLE1_PROTOCOLS`),
+    batched in one swarm (one launch per sample). ``speed_cm_s`` is the forward speed along the course (x),
+    averaged over 0.2 s [cm/s]; negative is backwards. ``horizontal_speed_cm_s`` is the horizontal speed in any
+    direction; ``height_change_cm`` the height at the end minus at the start, ``height_excursion_cm`` the largest
+    distance from the start height."""
     base = PRESETS["ageha"]
-    variants = [with_angles(base, row["feathering"] or (0, 0), row["pitching"] or (0, 0)) for row in TABLE1]
-    run = fly_straight(variants, seconds, device=device)
+    run = fly_table1(table1_variants(base), seconds, protocol, device=device, coefficients=coefficients)
     times = [t for t in (1.0, 10.0, 60.0) if t <= seconds + 1e-9]
+    excursion = run.height_excursion()
     rows = []
     for k, row in enumerate(TABLE1):
-        vel = [_horizontal_velocity(run, t, k) for t in times]
-        rows.append({"feathering_deg": _label(row["feathering"]), "pitching_deg": _label(row["pitching"]),
-                     "times_s": times, "speed_cm_s": [float(v[0]) for v in vel],
+        vel = [[float(c[k]) for c in run.velocity_at(t)] for t in times]
+        rows.append({"row": row["row"], "feathering_deg": _label(row["feathering"]), "pitching_deg": _label(row["pitching"]),
+                     "times_s": times, "speed_cm_s": [v[0] for v in vel],
                      "horizontal_speed_cm_s": [float(np.hypot(*v)) for v in vel],
-                     "paper_cm_s": row["paper"][: len(times)], "height_change_cm": float(run.height_drift()[k])})
+                     "paper_cm_s": row["paper"][: len(times)], "height_change_cm": float(run.height_drift()[k]),
+                     "height_excursion_cm": float(excursion[k])})
     if plot:
         plt = _plt()
         fig, ax = plt.subplots(figsize=(7, 4))
         for k, row in enumerate(rows):
             ax.plot(run.t, run.u[:, k], label=f"feathering {row['feathering_deg']}, pitching {row['pitching_deg']}")
-        _finish(plt, fig, ax, "time [s]", "forward speed [cm/s]", "Table 1: Ageha, effect of feathering and pitching", plot)
-    return {"experiment": "table1", "species": "ageha", "seconds": seconds, "rows": rows}
+        _finish(plt, fig, ax, "time [s]", "forward speed [cm/s]",
+                f"Table 1: Ageha, effect of feathering and pitching ({protocol})", plot)
+    return {"experiment": "table1", "species": "ageha", "seconds": seconds, "protocol": protocol,
+            "protocol_description": TABLE1_PROTOCOLS[protocol], "coefficients": get_coefficients(coefficients).name,
+            "rows": rows}
 
 
-def _horizontal_velocity(run: CourseRun, t: float, k: int):
-    """Horizontal velocity (x, y) from the sampled positions over the 0.2 s before t (averages over the beat)."""
-    i1 = int(np.argmin(np.abs(run.t - t)))
-    i0 = max(0, i1 - int(0.2 * (len(run.t) - 1) / max(run.t[-1], 1e-9)))
-    dt = run.t[i1] - run.t[i0]
-    if dt <= 0:
-        return 0.0, 0.0
-    return (run.x[i1, k] - run.x[i0, k]) / dt, (run.y[i1, k] - run.y[i0, k]) / dt
+FIG14_HEIGHT = 150.0  # [cm]
+FIG14_SPACING = 300.0  # control points every this far along +x [cm]
 
 
-def species(seconds: float = 20.0, *, device: str = "cpu", plot: Path | None = None) -> dict:
-    """Fig. 14: each species on a straight course of control points (every 300 cm along +x at one height,
-    radius 2 cm or the species' Table 2 radius if larger: with Table 2's 1 cm our Monshiro can circle its
-    first point for many seconds; this experiment is about the flight between points). Bobbing (within the beat), glide share, dives, mean speed, and the
-    correlation of the flapping angle with the height (< 0: the body moves opposite to the wings)."""
+def fly_fig14(sps: list[Species], seconds: float, *, device: str = "cpu", coefficients=None, strict: bool = True,
+              progress=None) -> CourseRun:
+    """Fig. 14's flight: each species on a straight course of control points (every FIG14_SPACING cm along +x at
+    FIG14_HEIGHT, radius 2 cm or the species' Table 2 radius if larger: with Table 2's 1 cm our Monshiro can
+    circle its first point for many seconds; this experiment is about the flight between points), from rest."""
+    n = len(sps)
+    pts = [[[FIG14_SPACING * (k + 1), 0.0, FIG14_HEIGHT, max(2.0, sps[i].cp_radius_cm)] for k in range(60)]
+           for i in range(n)]
+    swarm = Swarm(sps, np.arange(n), np.tile([0.0, 0.0, FIG14_HEIGHT], (n, 1)), yaw_deg=0.0, control_points=pts,
+                  coefficients=coefficients, device=device)
+    return sample_flight(swarm, seconds, strict=strict, progress=progress)
+
+
+def fig14_start(seconds: float) -> float:
+    """Fig. 14's measures skip the first 2 s (the start), or half of a shorter run [s]."""
+    return min(2.0, seconds / 2)
+
+
+def species(seconds: float = 20.0, *, device: str = "cpu", plot: Path | None = None, coefficients=None) -> dict:
+    """Fig. 14 (:func:`fly_fig14`): bobbing (within the beat), glide share, dives, mean speed, and the correlation
+    of the flapping angle with the height (< 0: the body moves opposite to the wings) of each species."""
     names = SPECIES
     sps = [PRESETS[n] for n in names]
     n = len(sps)
-    h = 150.0
-    pts = [[[300.0 * (k + 1), 0.0, h, max(2.0, sps[i].cp_radius_cm)] for k in range(60)] for i in range(n)]
-    swarm = Swarm(sps, np.arange(n), np.tile([0.0, 0.0, h], (n, 1)), yaw_deg=0.0, control_points=pts, device=device)
-    run = sample_flight(swarm, seconds)
-    start = min(2.0, seconds / 2)
+    run = fly_fig14(sps, seconds, device=device, coefficients=coefficients)
+    start = fig14_start(seconds)
     bob = run.bobbing(start)
     corr = run.wing_body_correlation(start)
     rows = []
@@ -122,7 +168,8 @@ def species(seconds: float = 20.0, *, device: str = "cpu", plot: Path | None = N
         fig.tight_layout()
         fig.savefig(plot, dpi=110)
         plt.close(fig)
-    return {"experiment": "species", "seconds": seconds, "rows": rows}
+    return {"experiment": "species", "seconds": seconds, "coefficients": get_coefficients(coefficients).name,
+            "rows": rows}
 
 
 COURSE = [(300, 0, 150), (450, 250, 170), (300, 500, 150), (0, 600, 130), (-300, 500, 150), (-450, 250, 170),
@@ -150,22 +197,33 @@ def retries(run: CourseRun, k: int, points: np.ndarray) -> int:
     return count
 
 
-def course(seconds: float = 60.0, *, device: str = "cpu", plot: Path | None = None) -> dict:
-    """Fig. 15: every species flies the eight-point course once (radius as in Table 2); points passed,
-    retries and the time taken."""
-    names = SPECIES
-    sps = [PRESETS[n] for n in names]
+def fly_fig15(sps: list[Species], seconds: float, *, device: str = "cpu", coefficients=None, strict: bool = True,
+              progress=None) -> tuple[CourseRun, np.ndarray]:
+    """Fig. 15's flight: each species flies the eight-point course once (radius as in Table 2), from rest at
+    (0, -100, 140) cm heading 45 deg. Returns the run and the points, shape (N, 8, 4) [cm]."""
     n = len(sps)
     pts = np.array([[[x, y, z, sps[i].cp_radius_cm] for x, y, z in COURSE] for i in range(n)], dtype=np.float64)
     swarm = Swarm(sps, np.arange(n), np.tile([0.0, -100.0, 140.0], (n, 1)), yaw_deg=45.0, control_points=list(pts),
-                  loop=0, device=device)
-    run = sample_flight(swarm, seconds)
+                  loop=0, coefficients=coefficients, device=device)
+    return sample_flight(swarm, seconds, strict=strict, progress=progress), pts
+
+
+def completion_time(run: CourseRun, k: int, n_points: int) -> float | None:
+    """When butterfly k had reached all n_points control points [s], or None."""
+    done = np.flatnonzero(np.minimum(run.cp_passed[:, k], n_points) >= n_points)
+    return float(run.t[done[0]]) if done.size else None
+
+
+def course(seconds: float = 60.0, *, device: str = "cpu", plot: Path | None = None, coefficients=None) -> dict:
+    """Fig. 15 (:func:`fly_fig15`): points passed, retries and the time taken per species."""
+    names = SPECIES
+    sps = [PRESETS[n] for n in names]
+    run, pts = fly_fig15(sps, seconds, device=device, coefficients=coefficients)
     rows = []
     for k, name in enumerate(names):
         passed = np.minimum(run.cp_passed[:, k], len(COURSE))
-        done = np.flatnonzero(passed >= len(COURSE))
         rows.append({"species": name, "points_passed": int(passed[-1]), "of": len(COURSE), "retries": retries(run, k, pts[k]),
-                     "time_s": float(run.t[done[0]]) if done.size else None, "radius_cm": sps[k].cp_radius_cm})
+                     "time_s": completion_time(run, k, len(COURSE)), "radius_cm": sps[k].cp_radius_cm})
     if plot:
         plt = _plt()
         fig, ax = plt.subplots(figsize=(7, 7))
@@ -179,7 +237,8 @@ def course(seconds: float = 60.0, *, device: str = "cpu", plot: Path | None = No
             ax.annotate(str(i + 1), (x, y), textcoords="offset points", xytext=(5, 5))
         ax.set_aspect("equal")
         _finish(plt, fig, ax, "x [cm]", "y [cm]", "Fig. 15: the eight-point course, top view", plot)
-    return {"experiment": "course", "seconds": seconds, "points_cm": [list(p) for p in COURSE], "rows": rows}
+    return {"experiment": "course", "seconds": seconds, "coefficients": get_coefficients(coefficients).name,
+            "points_cm": [list(p) for p in COURSE], "rows": rows}
 
 
 def format_table(result: dict) -> str:
@@ -207,4 +266,4 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["table1", "species", "course", "format_table"]
+__all__ = ["table1", "species", "course", "format_table", "fly_table1", "fly_fig14", "fly_fig15"]

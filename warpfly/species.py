@@ -152,6 +152,21 @@ PRESETS: dict[str, Species] = _load_presets()
 """The paper's Table 2, by name: ``ageha``, ``monshiro``, ``ruri_tateha``, ``ichimonji_seseri``."""
 
 
+def with_shape(sp: Species, **shape) -> Species:
+    """A variant of ``sp`` with some shape parameters changed (validated)."""
+    return sp.model_copy(update={"shape": Shape(**(sp.shape.model_dump() | shape))})
+
+
+def with_angles(sp: Species, feather=None, pitch=None) -> Species:
+    """A variant with other feathering / pitching angles (up, down) [deg]; (0, 0) = none (Table 1)."""
+    upd = {}
+    if feather is not None:
+        upd |= {"feather_up_deg": feather[0], "feather_down_deg": feather[1]}
+    if pitch is not None:
+        upd |= {"pitch_up_deg": pitch[0], "pitch_down_deg": pitch[1]}
+    return sp.model_copy(update=upd)
+
+
 def get_species(name: str, custom: dict[str, Species] | None = None) -> Species:
     """Looks a species up by name among user species (first) and the presets."""
     if custom and name in custom:
