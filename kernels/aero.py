@@ -99,7 +99,7 @@ def force_functions(polynomials: bool = True):
     @wp.func
     def coefficients(s_alpha: float, model: int, table_cl: wp.array(dtype=float), table_cd: wp.array(dtype=float)):
         """C_l, C_d at the angle of attack alpha in [-pi/2, pi/2] given as s_alpha = sin(alpha); C_l odd and C_d even
-        by construction. Wang 2004 is exact from s (sin 2a = 2 s cos a, cos 2a = 1 - 2 s^2); tables take asin."""
+        by construction. The Wang 2004 form is exact from s (sin 2a = 2 s cos a, sin^2 a = s^2); tables take asin."""
         x = wp.abs(s_alpha)
         sgn = wp.sign(s_alpha)
         cl = float(0.0)
@@ -107,8 +107,10 @@ def force_functions(polynomials: bool = True):
         if model == int(Coefficients.DICKINSON1999):
             cl, cd = dickinson(x)
         elif model == int(Coefficients.WANG2004):
-            cl = 2.4 * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))  # 1.2 sin(2a)
-            cd = 0.4 + 2.0 * x * x  # 1.4 - cos(2a)
+            # C_l = A sin 2a, C_d = D0 + (D90 - D0) sin^2 a; the preset's own table holds A = C_l(45 deg),
+            # D0 = C_d(0) and D90 = C_d(90 deg) (Wang 2004: 1.2, 0.4, 2.4)
+            cl = 2.0 * table_cl[45] * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))
+            cd = table_cd[0] + (table_cd[TABLE_SIZE - 1] - table_cd[0]) * x * x
         else:
             a = wp.min(wp.asin(x) * DEG, 90.0)
             i = wp.min(int(a), TABLE_SIZE - 2)

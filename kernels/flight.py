@@ -6,11 +6,12 @@ whole state in registers, and writes it back once. Per substep, each stage a ``@
 1. behaviour control (:func:`reach_next`, :func:`decide`, :func:`turn`; kernels/control.py): control points,
    turn / sharp turn, altitude mode, eq. (10)-(14); butterflies without control points take amplitude,
    frequency, offset and yaw from the manual inputs (:func:`manual_command`);
-2. wing kinematics at the beat phase (kernels/kinematics.py), body orientation prescribed:
-   yaw from the controller, pitch = offset + pitching function;
-3. lift and drag on the right and left wing at the representative point (kernels/aero.py, eq. 1-5);
+2. wing kinematics at the beat phase (kernels/kinematics.py), body orientation: yaw from the controller, pitch
+   = offset + pitching function (the paper), or with the species' dynamic pitch a state driven towards it;
+3. lift and drag on the right and left wing at the representative point (kernels/aero.py, eq. 1-5), and their
+   moment about the centre of mass;
 4. f = F_r + F_l + M g (7), then explicit Euler exactly as (8)(9) (:func:`explicit_euler`), then the ground
-   and obstacle contacts (:func:`push_out`);
+   and obstacle contacts (:func:`push_out`); a dynamic pitch advances by :func:`pitch_dynamics`;
 5. the beat phase advances by the current frequency and wraps; new amplitudes and frequency are latched at
    half-stroke boundaries (:func:`next_phase`), so no angle ever jumps.
 
@@ -79,6 +80,7 @@ def perch(state: SwarmState, ctl: SwarmControl, i: int):
     state.flap[i] = a
     state.feather[i] = 0.0
     state.pitch[i] = 0.0
+    state.pitch_rate[i] = 0.0
     state.offset[i] = 0.0
     state.sharp[i] = 0
 
@@ -153,6 +155,17 @@ def explicit_euler(p: wp.vec3, v: wp.vec3, f: wp.vec3, dt: float, dt_over_m: flo
 
 
 @wp.func
+def pitch_dynamics(theta: float, q: float, theta_drive: float, moment: float, sp: SpeciesParams, dt: float):
+    """The dynamic body pitch (not in the paper, which prescribes it; docs/calibration.md, "Body pitch"):
+    I d2theta/dt2 = M_wings + I omega_n^2 (theta_drive - theta) - I 2 zeta omega_n dtheta/dt, theta_drive = offset +
+    pitching (the prescribed curve, now the target of the thorax-abdomen drive), M_wings the head-up moment of the
+    wing forces about the centre of mass [dyn cm]; semi-implicit Euler. Returns (theta, dtheta/dt) [rad, rad/s]."""
+    acc = sp.pitch_stiffness * (theta_drive - theta) - sp.pitch_damping * q + sp.pitch_inv_inertia * moment
+    q_new = q + acc * dt
+    return theta + q_new * dt, q_new
+
+
+@wp.func
 def next_phase(tau: float, a0: float, a1: float, f_cur: float, held: int, sharp: int, goal: wp.vec4, hold: int,
                hold_angle: float, d: float, dt: float, phi_h: float, phi_max: float, n_cp: int):
     """The beat phase after one substep, with the half-stroke latching: at a half-stroke boundary the next half
@@ -211,7 +224,8 @@ def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = Tr
     def wing_angles(sp: SpeciesParams, tau: float, a0: float, a1: float, f_cur: float, held: int, offset: float,
                     d: float, inv_d: float, inv_up: float, moving: int):
         """Section 3.2.1: the flapping angle and its rate (0 unless ``moving``: the end-of-launch output), the
-        feathering angle and the body pitch (offset + pitching) at beat phase tau [rad, rad/s]."""
+        feathering angle and the prescribed body pitch (offset + pitching; the dynamic pitch's drive) at beat
+        phase tau [rad, rad/s]."""
         u, inv_half = half_stroke_phase(tau, d, inv_d, inv_up)
         omega = float(0.0)
         phi = a1
@@ -222,23 +236,30 @@ def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = Tr
         return phi, omega, beta, theta
 
     @wp.func
-    def wings_force(v: wp.vec3, fwd: wp.vec3, left: wp.vec3, upv: wp.vec3, phi: float, beta: float, v_tip: float,
-                    area: float, coeff_model: int, table_cl: wp.array(dtype=float), table_cd: wp.array(dtype=float)):
+    def wings_force(v: wp.vec3, fwd: wp.vec3, left: wp.vec3, upv: wp.vec3, phi: float, beta: float, lp: float,
+                    omega: float, q: float, arm: float, area: float, coeff_model: int, table_cl: wp.array(dtype=float),
+                    table_cd: wp.array(dtype=float)):
         """Eq. (1)-(5) on both wings, in the body frame: v is turned into it once and the sum of the two wings'
-        forces back once (the equations hold in any frame). ``v_tip`` = l k_p dphi/dt, the flapping speed of the
-        representative point [cm/s]. Returns F_r + F_l in the world frame [dyn]."""
+        forces back once (the equations hold in any frame). The representative point p lies lp = l k_p [cm] out
+        along the span from a root ``arm`` [cm] ahead of the centre of mass; it moves at lp dphi/dt (flapping,
+        eq. 5) and, while the body pitches at ``q`` [rad/s] (dynamic pitch; 0 when prescribed), at q x (its
+        position). Returns F_r + F_l in the world frame [dyn] and their head-up moment about the centre of mass
+        [dyn cm]."""
         cphi = wp.cos(phi)
         sphi = wp.sin(phi)
         cb = wp.cos(beta)
         sb = wp.sin(beta)
-        v_b = wp.vec3(wp.dot(v, fwd), wp.dot(v, left), wp.dot(v, upv))
+        z_p = lp * sphi  # height of p above the root (the same for both wings)
+        v_b = wp.vec3(wp.dot(v, fwd) - q * z_p, wp.dot(v, left), wp.dot(v, upv) + q * arm)
+        v_tip = lp * omega
         f_b = wp.vec3(0.0)
         for side in range(2):
             s = 1.0 - 2.0 * float(side)  # +1 left, -1 right
             n0 = wp.vec3(0.0, -s * sphi, cphi)
             n_b = n0 * cb - wp.vec3(sb, 0.0, 0.0)
             f_b += wing_force(v_b, n0 * v_tip, n_b, area, coeff_model, table_cl, table_cd)  # (5)
-        return fwd * f_b[0] + left * f_b[1] + upv * f_b[2]
+        moment = arm * f_b[2] - z_p * f_b[0]
+        return fwd * f_b[0] + left * f_b[1] + upv * f_b[2], moment
 
     return wing_angles, wings_force
 
@@ -314,6 +335,9 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         cy = wp.cos(yaw)  # the heading's cosine and sine, recomputed when it turns
         sy = wp.sin(yaw)
         blown = int(0)
+        dynamic = sp.pitch_dynamic
+        theta = state.pitch[i]  # the body pitch and its rate (a state only when dynamic)
+        q = state.pitch_rate[i]
 
         for k in range(n_substeps):
             # ---- 1. behaviour control (section 4.1)
@@ -343,16 +367,21 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
             offset += wp.clamp(goal[3] - offset, -max_offset_step, max_offset_step)
 
             # ---- 2. wing and body kinematics (section 3.2.1)
-            phi, omega, beta, theta = wing_angles(sp, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 1)
+            phi, omega, beta, theta_drive = wing_angles(sp, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 1)
+            if dynamic == 0:
+                theta = theta_drive
             fwd, left, upv = body_axes(theta, cy, sy)
 
             # ---- 3. forces on both wings (section 3.2.2), (7): F_r + F_l + M g
-            f = wings_force(v, fwd, left, upv, phi, beta, lp * omega, sp.wing_area, coeff_model, table_cl, table_cd)
+            f, moment = wings_force(v, fwd, left, upv, phi, beta, lp, omega, q, sp.pitch_arm, sp.wing_area,
+                                    coeff_model, table_cl, table_cd)
             f = f + wp.vec3(0.0, 0.0, weight)
 
-            # ---- 4. explicit Euler (8)(9) and the contacts
+            # ---- 4. explicit Euler (8)(9) and the contacts; the dynamic pitch
             p, v = explicit_euler(p, v, f, dt, dt_over_m)
             p, v = push_out(p, v, bounds)
+            if dynamic != 0:
+                theta, q = pitch_dynamics(theta, q, theta_drive, moment, sp, dt)
 
             # ---- 5. beat phase and half-stroke latching
             tau, a0, a1, f_cur, held, sharp = next_phase(tau, a0, a1, f_cur, held, sharp, goal, hold, hold_angle, d,
@@ -383,7 +412,10 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         phi_end, omega_end, beta_end, theta_end = wing_angles(sp, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 0)
         state.flap[i] = phi_end
         state.feather[i] = beta_end
-        state.pitch[i] = theta_end
+        if dynamic == 0:
+            theta = theta_end
+        state.pitch[i] = theta
+        state.pitch_rate[i] = q
         if blown != 0:
             state.status[i] = 1
             wp.atomic_add(blowup_count, 0, 1)

@@ -49,6 +49,13 @@ class Behaviour(enum.IntEnum):
     DANCE = 4  # chasing / spiralling around a partner (courtship dance)
 
 
+class PitchModel(enum.IntEnum):
+    """How the body pitch is found (kernels/flight.py, ``pitch_dynamics``)."""
+
+    PRESCRIBED = 0  # the paper: offset + the pitching function of the beat phase
+    DYNAMIC = 1  # a state: the wings' moment about the centre of mass plus a drive towards offset + pitching
+
+
 class Coefficients(enum.IntEnum):
     """Lift/drag characteristic-function models (kernels/aero.py)."""
 
@@ -92,6 +99,11 @@ class SpeciesParams:
     feather_sharpness: float  # exponent of the feathering plateau [-]
     pitch_lag: float  # [periods]
     offset_rate: float  # slew rate of the offset angle [rad/s]
+    pitch_dynamic: int  # 0: body pitch prescribed (offset + pitching); 1: a state driven by moments (PitchModel)
+    pitch_stiffness: float  # dynamic: omega_n^2 of the pitch drive towards offset + pitching [1/s^2]
+    pitch_damping: float  # dynamic: 2 zeta omega_n [1/s]
+    pitch_arm: float  # dynamic: the wings' force point ahead of the centre of mass along the body axis [cm]
+    pitch_inv_inertia: float  # dynamic: 1 / the body's moment of inertia about the pitch axis [1/(g cm^2)]
 
 
 @wp.struct
@@ -129,8 +141,9 @@ class SwarmState:
     # outputs of the last substep (for trajectories and rendering)
     flap: wp.array(dtype=float)  # flapping angle [rad]
     feather: wp.array(dtype=float)  # feathering angle [rad]
-    pitch: wp.array(dtype=float)  # body pitch, offset + pitching [rad]
+    pitch: wp.array(dtype=float)  # body pitch [rad]: offset + pitching, or (dynamic pitch) the state
     status: wp.array(dtype=int)  # 0 ok, 1 blown up (NaN or speed above MAX_SPEED)
+    pitch_rate: wp.array(dtype=float)  # dynamic pitch: d(pitch)/dt [rad/s] (0 while prescribed)
 
 
 # ---------------------------------------------------------------------- the control (what steers)

@@ -10,10 +10,12 @@ from warpfly import reference as ref
 from warpfly.coefficients import get_coefficients
 from warpfly.kernels.aero import wing_force
 from warpfly.kernels.types import Mode
-from warpfly.species import PRESETS
+from warpfly.species import PRESETS, with_shape
 from warpfly.swarm import DT, Swarm
 
 SPECIES = list(PRESETS.values())
+DYNAMIC_PITCH = {"pitch_model": "dynamic", "pitch_frequency_hz": 15.0, "pitch_damping": 1.0, "pitch_arm_cm": 0.3,
+                 "pitch_gyration_cm": 1.0}
 
 
 def random_manual_case(species, n, seed):
@@ -42,11 +44,12 @@ def test_kernel_matches_float64_reference(device, name, fast_math):
     themselves): 0.03 cm/s for |v| ~ 200 cm/s over 1200 steps. A modelling difference (a wrong sign, angle or
     equation) shows up as a difference of order the flapping force, ~100 cm/s per beat: far above it.
     """
-    from warpfly.tune import SHAPE_RANGES, random_shapes, with_shape
+    from warpfly.tune import SHAPE_RANGES, random_shapes
 
     base = PRESETS[name]
     n = 64
     variants = [base] + [with_shape(base, **sh) for sh in random_shapes(3, seed=11, ranges=SHAPE_RANGES)]
+    variants += [with_shape(v, **DYNAMIC_PITCH) for v in variants[:2]]
     pos, vel, yaw, phase, up, down, freq, offset = random_manual_case(base, n, seed=7)
     swarm = Swarm(variants, np.arange(n) % len(variants), pos, vel=vel, yaw_deg=yaw, phase=phase, device=device,
                   fast_math=fast_math)
@@ -65,8 +68,15 @@ def test_kernel_matches_float64_reference(device, name, fast_math):
     np.testing.assert_allclose(s.vel.numpy(), out.vel, atol=tol_v, rtol=0)
     np.testing.assert_allclose(s.pos.numpy(), out.pos, atol=tol_p, rtol=0)
     np.testing.assert_allclose(s.phase.numpy(), out.phase, atol=2 * steps * eps)  # phase < 1: same bound
-    # the run really flapped: the velocity changed by far more than the tolerance
+    # the dynamic pitch, a state like v; its rate changes by ~1/50 of itself per substep (the drive is stiff),
+    # far faster than v, and each change brings its rounding: allow 4x the bound of v
+    dyn = P.pitch_dynamic
+    tol_q = 4 * steps * eps * np.abs(out.pitch_rate).max()
+    np.testing.assert_allclose(s.pitch_rate.numpy()[dyn], out.pitch_rate[dyn], atol=tol_q, rtol=0)
+    np.testing.assert_allclose(s.pitch.numpy()[dyn], out.pitch[dyn], atol=2 * steps * eps + tol_q * steps * DT, rtol=0)
+    # the run really flapped and pitched: velocity and pitch rate changed by far more than the tolerance
     assert np.abs(out.vel - vel).max() > 10.0
+    assert dyn.sum() >= n // 4 and np.abs(out.pitch_rate[dyn]).max() > 1.0
 
 
 def test_free_fall_with_wings_held_is_exact_euler(device):
@@ -197,3 +207,36 @@ def test_blow_up_is_detected_and_reported(device):
     swarm = Swarm(SPECIES[:1], [0], [[0, 0, 0]], vel=[[6000.0, 0, 0]], device=device)
     with pytest.raises(SimulationError, match="blow-up.*Ageha"):
         swarm.advance(10)
+
+
+def test_dynamic_pitch_with_a_stiff_drive_and_no_arm_follows_the_prescribed_curve(device):
+    """With the wings' force point at the centre of mass (no moment) and a drive far faster than the beat, the
+    dynamic pitch follows the prescribed curve (offset + pitching) to within a few degrees; a softer drive lags."""
+    base = PRESETS["ageha"]
+    stiff = with_shape(base, pitch_model="dynamic", pitch_frequency_hz=500.0, pitch_damping=1.0, pitch_arm_cm=0.0)
+    soft = with_shape(stiff, pitch_frequency_hz=15.0)
+    sw = Swarm([base, stiff, soft], [0, 1, 2], np.zeros((3, 3)), device=device)
+    sw.advance(6000)  # the dynamic ones start level: let the start pass
+    err_stiff, err_soft = [], []
+    for _ in range(60):
+        sw.advance(20)
+        p = np.degrees(sw.state.pitch.numpy())
+        err_stiff.append(abs(p[1] - p[0]))
+        err_soft.append(abs(p[2] - p[0]))
+    assert max(err_stiff) < 3.0
+    assert max(err_soft) > 10.0
+
+
+def test_an_upward_force_ahead_of_the_centre_of_mass_pitches_the_head_up(device):
+    """Wings held level, the body sinking: the air from below pushes the wings up; with the wings' force point
+    ahead of the centre of mass the head goes up, behind it down (the moment's sign), and the drive brings it back."""
+    base = with_shape(PRESETS["ageha"], pitch_model="dynamic", pitch_frequency_hz=2.0, pitch_damping=1.0)
+    ahead, behind = with_shape(base, pitch_arm_cm=0.5), with_shape(base, pitch_arm_cm=-0.5)
+    sw = Swarm([ahead, behind], [0, 1], np.zeros((2, 3)), vel=[0.0, 0.0, -100.0], device=device)
+    sw.set_manual(hold=1, hold_angle_deg=0.0, offset_deg=0.0)
+    for a in (sw.state.stroke_from, sw.state.stroke_to):
+        a.zero_()
+    sw.state.held.fill_(1)
+    sw.advance(120)
+    pitch = np.degrees(sw.state.pitch.numpy())
+    assert pitch[0] > 0.5 and pitch[1] < -0.5

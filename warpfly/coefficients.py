@@ -68,8 +68,9 @@ class CoefficientModel:
         if self.kind == Coefficients.DICKINSON1999:
             cl, cd = dickinson1999(a)
         elif self.kind == Coefficients.WANG2004:
-            cl = 1.2 * np.sin(np.radians(2.0 * a))
-            cd = 1.4 - np.cos(np.radians(2.0 * a))
+            cl_max, cd_0, cd_90 = self.cl_table[45], self.cd_table[0], self.cd_table[90]
+            cl = cl_max * np.sin(np.radians(2.0 * a))
+            cd = cd_0 + (cd_90 - cd_0) * np.sin(np.radians(a)) ** 2
         else:
             x = np.minimum(a, 90.0)
             cl = np.interp(x, GRID_DEG, self.cl_table)
@@ -106,12 +107,25 @@ def _load_presets() -> dict[str, CoefficientModel]:
         if kind == "table":
             m = table_model(name, entry["alpha_deg"], entry["cl"], entry["cd"], "presets/coefficients.toml")
             out[name] = CoefficientModel(name, m.kind, m.cl_table, m.cd_table, entry.get("description", ""))
+        elif kind == "wang2004":
+            out[name] = wang_form(name, entry.get("cl_max", 1.2), entry.get("cd_0", 0.4), entry.get("cd_90", 2.4),
+                                  entry.get("description", ""))
         else:
             k = Coefficients[kind.upper()]
             probe = CoefficientModel(name, k, np.zeros(91), np.zeros(91))
             cl, cd = probe(GRID_DEG)
             out[name] = CoefficientModel(name, k, cl, cd, entry.get("description", ""))
     return out
+
+
+def wang_form(name: str, cl_max: float, cd_0: float, cd_90: float, description: str = "") -> CoefficientModel:
+    """The form of Wang, Birch & Dickinson 2004: C_l = cl_max sin(2 alpha), C_d = cd_0 + (cd_90 - cd_0) sin^2(alpha)
+    (Wang 2004 itself: 1.2, 0.4, 2.4, i.e. C_d = 1.4 - cos(2 alpha)). Its chordwise force C_d cos - C_l sin =
+    cos(alpha) (cd_0 + (cd_90 - cd_0 - 2 cl_max) sin^2 alpha) is a drag at every alpha when cd_0 >= 0 and
+    cd_90 >= 2 cl_max. The kernel reads the three numbers back from the tables (C_l(45), C_d(0), C_d(90))."""
+    r = np.radians(GRID_DEG)
+    return CoefficientModel(name, Coefficients.WANG2004, cl_max * np.sin(2 * r), cd_0 + (cd_90 - cd_0) * np.sin(r) ** 2,
+                            description)
 
 
 PRESETS: dict[str, CoefficientModel] = _load_presets()

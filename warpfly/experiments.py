@@ -178,14 +178,17 @@ COURSE = [(300, 0, 150), (450, 250, 170), (300, 500, 150), (0, 600, 130), (-300,
 
 
 def retries(run: CourseRun, k: int, points: np.ndarray) -> int:
-    """Approaches that missed: the butterfly comes near its current control point (within 4 radii + 30 cm)
-    and leaves that neighbourhood again (beyond 1.5 times it) without having reached the point."""
+    """Approaches that missed, until the course is done: the butterfly comes near its current control point (within
+    4 radii + 30 cm) and leaves that neighbourhood again (beyond 1.5 times it) without having reached the point.
+    (After the last point the target stays there, and circling it is not a retry.)"""
     pos = np.column_stack([run.x[:, k], run.y[:, k], run.z[:, k]])
     idx = np.minimum(run.cp_index[:, k], len(points) - 1)
     d = np.linalg.norm(pos - points[idx, :3], axis=1)
     near_r = 4 * points[idx, 3] + 30.0
+    done = np.flatnonzero(run.cp_passed[:, k] >= len(points))
+    end = int(done[0]) if done.size else len(d)
     count, near = 0, False
-    for t in range(1, len(d)):
+    for t in range(1, end):
         if idx[t] != idx[t - 1]:  # reached: a new point, a new approach
             near = False
             continue
@@ -246,10 +249,12 @@ def format_table(result: dict) -> str:
     rows = result["rows"]
     if result["experiment"] == "table1":
         head = f"{'feathering':>12} {'pitching':>10} | " + " | ".join(f"{t:>4g} s: warpfly / paper" for t in rows[0]["times_s"])
-        lines = [head, "-" * len(head)]
+        head += " | height change cm"
+        lines = [f"protocol {result['protocol']}: {result['protocol_description']}; lift/drag {result['coefficients']}",
+                 head, "-" * len(head)]
         for r in rows:
             cells = " | ".join(f"{v:>9.0f} / {p:<7.0f}  " for v, p in zip(r["speed_cm_s"], r["paper_cm_s"]))
-            lines.append(f"{r['feathering_deg']:>12} {r['pitching_deg']:>10} | {cells}")
+            lines.append(f"{r['feathering_deg']:>12} {r['pitching_deg']:>10} | {cells} | {r['height_change_cm']:>17.0f}")
         return "\n".join(lines)
     if result["experiment"] == "species":
         head = f"{'species':<18} {'speed cm/s':>10} {'bob cm':>7} {'glide':>6} {'dives':>5} {'wing-body r':>11} {'passed':>6}"

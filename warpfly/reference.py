@@ -41,6 +41,11 @@ class RefParams:
     feather_sharpness: np.ndarray
     pitch_lag: np.ndarray
     offset_rate: np.ndarray
+    pitch_dynamic: np.ndarray  # bool: the body pitch is a state (warpfly.species.Shape.pitch_model)
+    pitch_omega: np.ndarray  # natural frequency of the pitch drive [rad/s]
+    pitch_zeta: np.ndarray  # its damping ratio [-]
+    pitch_arm: np.ndarray  # wing root ahead of the centre of mass [cm]
+    pitch_inertia: np.ndarray  # moment of inertia about the pitch axis [g cm^2]
 
     @classmethod
     def from_species(cls, species: list[Species], species_id: np.ndarray) -> "RefParams":
@@ -63,6 +68,11 @@ class RefParams:
             feather_sharpness=col(lambda s: s.shape.feather_sharpness),
             pitch_lag=col(lambda s: s.shape.pitch_lag),
             offset_rate=col(lambda s: r(s.shape.offset_rate_deg_s)),
+            pitch_dynamic=col(lambda s: s.shape.pitch_model == "dynamic").astype(bool),
+            pitch_omega=col(lambda s: 2 * math.pi * s.shape.pitch_frequency_hz),
+            pitch_zeta=col(lambda s: s.shape.pitch_damping),
+            pitch_arm=col(lambda s: s.shape.pitch_arm_cm),
+            pitch_inertia=col(lambda s: s.mass_g * s.shape.pitch_gyration_cm**2),
         )
 
 
@@ -79,6 +89,8 @@ class RefState:
     held: np.ndarray
     yaw: np.ndarray
     offset: np.ndarray
+    pitch: np.ndarray  # body pitch [rad] (a state where P.pitch_dynamic)
+    pitch_rate: np.ndarray  # [rad/s]
 
     def copy(self) -> "RefState":
         return RefState(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
@@ -125,16 +137,22 @@ def wing_angles(P: RefParams, st: RefState):
     return phi, dphi, beta, pitch
 
 
-def wing_forces(P: RefParams, st: RefState, coeff: CoefficientModel, phi, dphi, beta, theta):
-    """(F_left, F_right) [dyn] in the world frame, eq. (1)-(5), from explicit rotation matrices."""
+def wing_forces(P: RefParams, st: RefState, coeff: CoefficientModel, phi, dphi, beta, theta, pitch_rate=None):
+    """(F_left, F_right) [dyn] in the world frame, eq. (1)-(5), from explicit rotation matrices, and the head-up
+    moment of both about the centre of mass [dyn cm]. With ``pitch_rate`` (the dynamic pitch) the body turns about
+    its centre of mass, which the wing root lies P.pitch_arm ahead of, and its rotation moves the point p too."""
     R_body = rot_z(st.yaw) @ rot_y(-theta)
+    left_axis = R_body[..., :, 1]
+    w_body = -left_axis * (0.0 if pitch_rate is None else pitch_rate)[..., None]  # head up = about -left
+    root = R_body[..., :, 0] * P.pitch_arm[:, None]
     out = []
+    moment = np.zeros_like(P.mass)
     for s in (1.0, -1.0):  # left, right
         R_wing = R_body @ rot_x(s * phi) @ rot_y(-beta)
         normal = R_wing[..., :, 2]  # the wing's upper-surface normal (rest frame z)
         r_p = (R_body @ rot_x(s * phi))[..., :, 1] * (s * P.k_p * P.length)[:, None]  # point p, from the root
         omega = (R_body[..., :, 0]) * (s * dphi)[:, None]  # flapping about the body x axis
-        v_w = np.cross(omega, r_p)  # (5): |v_w| = l k_p |omega|
+        v_w = np.cross(omega, r_p) + np.cross(w_body, root + r_p)  # (5): |v_w| = l k_p |omega|; body rotation
         v_r = -(st.vel + v_w)  # (4)
         speed = np.linalg.norm(v_r, axis=-1)
         vhat = v_r / np.maximum(speed, 1e-300)[:, None]
@@ -145,8 +163,10 @@ def wing_forces(P: RefParams, st: RefState, coeff: CoefficientModel, phi, dphi, 
         norm = np.linalg.norm(lift_dir, axis=-1)
         lift_dir = np.where(norm[:, None] > 1e-6, lift_dir / np.maximum(norm, 1e-300)[:, None], 0.0)
         F = (q * cl)[:, None] * lift_dir + (q * cd)[:, None] * vhat  # (1)-(3)
-        out.append(np.where(speed[:, None] > 1e-6, F, 0.0))
-    return out[0], out[1]
+        F = np.where(speed[:, None] > 1e-6, F, 0.0)
+        out.append(F)
+        moment -= np.sum(np.cross(root + r_p, F) * left_axis, -1)
+    return out[0], out[1], moment
 
 
 def substep(P: RefParams, st: RefState, ctl: dict, coeff: CoefficientModel, dt: float) -> RefState:
@@ -159,10 +179,19 @@ def substep(P: RefParams, st: RefState, ctl: dict, coeff: CoefficientModel, dt: 
     tmp = st.copy()
     tmp.yaw, tmp.offset = new.yaw, new.offset
     phi, dphi, beta, pitch = wing_angles(P, tmp)
-    F_l, F_r = wing_forces(P, tmp, coeff, phi, dphi, beta, new.offset + pitch)
+    drive = new.offset + pitch
+    theta = np.where(P.pitch_dynamic, st.pitch, drive)
+    rate = np.where(P.pitch_dynamic, st.pitch_rate, 0.0)
+    F_l, F_r, moment = wing_forces(P, tmp, coeff, phi, dphi, beta, theta, rate)
     f = F_l + F_r + np.stack([np.zeros_like(P.mass), np.zeros_like(P.mass), -P.mass * G], -1)  # (7)
     new.pos = st.pos + st.vel * dt  # (9)
     new.vel = st.vel + f / P.mass[:, None] * dt  # (8)
+    # dynamic pitch: I theta'' = M + I w^2 (drive - theta) - 2 zeta w I theta', semi-implicit Euler
+    w = P.pitch_omega
+    acc = w * w * (drive - st.pitch) - 2.0 * P.pitch_zeta * w * st.pitch_rate + moment / P.pitch_inertia
+    new_rate = st.pitch_rate + acc * dt
+    new.pitch_rate = np.where(P.pitch_dynamic, new_rate, 0.0)
+    new.pitch = np.where(P.pitch_dynamic, st.pitch + new_rate * dt, drive)
 
     # phase and half-stroke latching (see kernels/flight.py step 5)
     hold = ctl["hold"] != 0
@@ -201,7 +230,8 @@ def from_swarm(swarm) -> tuple[RefParams, RefState, dict]:
     f64 = lambda a: a.numpy().astype(np.float64)  # noqa: E731
     P = RefParams.from_species(swarm.species, swarm.species_id_np)
     st = RefState(pos=f64(s.pos), vel=f64(s.vel), phase=f64(s.phase), a0=f64(s.stroke_from), a1=f64(s.stroke_to),
-                  freq=f64(s.stroke_freq), held=s.held.numpy().copy(), yaw=f64(s.yaw), offset=f64(s.offset))
+                  freq=f64(s.stroke_freq), held=s.held.numpy().copy(), yaw=f64(s.yaw), offset=f64(s.offset),
+                  pitch=f64(s.pitch), pitch_rate=f64(s.pitch_rate))
     ctl = {k: f64(getattr(c, k)) for k in ("up", "down", "freq", "offset", "yaw", "hold_angle")}
     ctl["hold"] = c.hold.numpy().copy()
     return P, st, ctl

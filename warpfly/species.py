@@ -39,6 +39,12 @@ class Shape(BaseModel):
     feather_sharpness: float = Field(1.0, ge=0.2, le=3.0, description="exponent of the feathering curve: < 1 gives plateaus [-]")
     pitch_lag: float = Field(0.0, ge=-0.5, le=0.5, description="phase of the lowest body pitch after the top of the stroke [periods]")
     offset_rate_deg_s: float = Field(180.0, gt=0, description="slew rate of the offset angle, so the body never snaps [deg/s]")
+    pitch_model: Literal["prescribed", "dynamic"] = Field(
+        "prescribed", description="body pitch: prescribed (offset + pitching function) or dynamic (driven by moments)")
+    pitch_frequency_hz: float = Field(20.0, gt=0, le=500, description="dynamic pitch: natural frequency of the drive [Hz]")
+    pitch_damping: float = Field(1.0, ge=0, le=20, description="dynamic pitch: damping ratio of the drive [-]")
+    pitch_arm_cm: float = Field(0.0, ge=-5, le=5, description="dynamic pitch: wings' force point ahead of the centre of mass [cm]")
+    pitch_gyration_cm: float = Field(1.0, gt=0, le=10, description="dynamic pitch: radius of gyration about the pitch axis [cm]")
 
 
 class Species(BaseModel):

@@ -15,7 +15,7 @@ import warp as wp
 
 from ..coefficients import CoefficientModel, get_coefficients
 from ..errors import ConfigError
-from ..kernels.types import DT, SpeciesParams
+from ..kernels.types import DT, PitchModel, SpeciesParams
 from ..runtime import resolve_device
 from ..species import Species
 
@@ -54,6 +54,13 @@ def pack_species(sp: Species) -> SpeciesParams:
     p.feather_sharpness = sp.shape.feather_sharpness
     p.pitch_lag = sp.shape.pitch_lag
     p.offset_rate = r(sp.shape.offset_rate_deg_s)
+    sh = sp.shape
+    w_n = 2.0 * math.pi * sh.pitch_frequency_hz
+    p.pitch_dynamic = int(PitchModel[sh.pitch_model.upper()])
+    p.pitch_stiffness = w_n * w_n
+    p.pitch_damping = 2.0 * sh.pitch_damping * w_n
+    p.pitch_arm = sh.pitch_arm_cm
+    p.pitch_inv_inertia = 1.0 / (sp.mass_g * sh.pitch_gyration_cm**2)
     return p
 
 

@@ -60,6 +60,7 @@ def initial_state(model: Model, pos, *, vel=None, yaw_deg=0.0, phase=0.0) -> Swa
     s.feather = wp.zeros(n, dtype=float, device=dev)
     s.pitch = wp.zeros(n, dtype=float, device=dev)
     s.status = wp.zeros(n, dtype=int, device=dev)
+    s.pitch_rate = wp.zeros(n, dtype=float, device=dev)  # a dynamic pitch starts level and at rest
     return s
 
 
