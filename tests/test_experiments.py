@@ -89,3 +89,52 @@ def test_experiment_command_json_matches_table(tmp_path):
     first = doc["rows"][2]["speed_cm_s"][0]
     assert f"{first:.0f}" in t.stdout
     assert np.isfinite(first)
+
+
+def test_fixed_protocol_row_a_stays_exactly_still():
+    """Table 1, protocol fixed: without feathering and pitching every wing force lies in the body's y-z plane and
+    the body is level, so the butterfly never moves along the course (exactly 0, by symmetry); pitching alone
+    (row B) breaks the symmetry."""
+    from warpfly.experiments import fly_table1, table1_variants
+
+    run = fly_table1(table1_variants(PRESETS["ageha"], ["A", "B"]), 1.0, "fixed")
+    assert np.all(run.x[:, 0] == 0.0) and np.all(run.y[:, 0] == 0.0)
+    assert np.abs(run.x[:, 1]).max() > 0.1
+
+
+def test_fixed_protocol_holds_table2_maximum_flapping_from_the_first_beat():
+    """Protocol fixed: the controller is off (manual mode), and from the first stroke the wings beat between
+    Table 2's maximum angles (Ageha +90 / -75 deg) at its maximum frequency (15 Hz: the top every 40 samples)."""
+    from warpfly.experiments import fly_table1, table1_variants
+
+    run = fly_table1(table1_variants(PRESETS["ageha"], ["C"]), 0.25, "fixed")
+    flap = run.flap[:, 0]
+    assert np.all(run.mode[1:] == int(Mode.MANUAL))
+    assert flap.max() == pytest.approx(90.0, abs=0.5) and flap.min() == pytest.approx(-75.0, abs=0.5)
+    assert flap[: len(flap) // 3].min() == pytest.approx(-75.0, abs=0.5)  # the first downstroke goes all the way
+    tops = np.flatnonzero((flap[1:-1] > flap[:-2]) & (flap[1:-1] >= flap[2:]) & (flap[1:-1] > 80))
+    np.testing.assert_array_equal(tops + 1, [40, 80, 120])
+
+
+def test_controlled_protocol_flies_with_the_controller():
+    """Protocol controlled: the paper's controller decides (cruise or climb modes, never manual)."""
+    from warpfly.experiments import fly_table1, table1_variants
+
+    run = fly_table1(table1_variants(PRESETS["ageha"], ["C"]), 0.5, "controlled")
+    assert not np.any(run.mode == int(Mode.MANUAL))
+    assert np.all(np.isin(run.mode[1:], [int(Mode.CRUISE), int(Mode.CLIMB), int(Mode.DESCEND)]))
+
+
+def test_experiment_command_offers_both_table1_protocols(tmp_path):
+    """`warpfly experiment table1 --protocol controlled` flies the other reading and says so in its JSON; --help
+    documents both; --protocol with another experiment is a one-line error."""
+    cmd = [sys.executable, "-m", "warpfly.cli", "experiment"]
+    r = subprocess.run(cmd + ["table1", "--protocol", "controlled", "--seconds", "1", "--json", "--plot",
+                              str(tmp_path / "p.png")], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc["protocol"] == "controlled" and "controller" in doc["protocol_description"]
+    h = subprocess.run(cmd + ["--help"], capture_output=True, text=True, timeout=60)
+    assert "fixed" in h.stdout and "controlled" in h.stdout and "Table 2's maximum" in h.stdout
+    e = subprocess.run(cmd + ["species", "--protocol", "fixed"], capture_output=True, text=True, timeout=60)
+    assert e.returncode == 2 and "--protocol" in e.stderr and "Traceback" not in e.stderr

@@ -193,24 +193,41 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
 @main.command()
 @click.argument("name", type=click.Choice(["table1", "species", "course"]))
 @click.option("--seconds", type=click.FloatRange(min=0.1), help="simulated time (table1 60, species 20, course 60)")
+@click.option("--protocol", type=click.Choice(["fixed", "controlled"]), default=None,
+              help="table1 only: how the four configurations fly (default fixed; see above)")
 @click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document instead of a table")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
-def experiment(name, seconds, plot, as_json, device):
+def experiment(name, seconds, protocol, plot, as_json, device):
     """Reproduce the paper's experiments: table1 (feathering/pitching, Table 1), species (Fig. 14: straight
-    course per species), course (Fig. 15: eight control points)."""
+    course per species), course (Fig. 15: eight control points).
+
+    \b
+    table1 flies Table 2's Ageha with each row's feathering and pitching angles, from rest at the top of the
+    stroke, for --seconds; speeds are along the course (+x), averaged over 0.2 s. The paper says only "Table 2's
+    Ageha parameters"; --protocol picks the reading:
+      fixed       (default) the controller off: flapping held at Table 2's maximum angles and frequency
+                  (+90/-75 deg, 15 Hz), offset 0, heading +x: the motions compared alone
+      controlled  the paper's controller on a straight level course (a control point kept 200 cm ahead at the
+                  start height): the controller's climb offset joins in
+    (docs/calibration.md, "Table 1 protocol")."""
     import json
 
     from . import experiments
+    from .errors import ConfigError
     from .io import check_output_path
     from .runtime import resolve_device
 
+    if protocol is not None and name != "table1":
+        raise ConfigError(f"--protocol = {protocol!r}: applies to table1 only, not {name}")
     plot_path = check_output_path(plot or f"warpfly-{name}.png", (".png",), "--plot")
     device = resolve_device(device)
     fn = getattr(experiments, name)
     kwargs = {"device": device, "plot": plot_path}
     if seconds is not None:
         kwargs["seconds"] = seconds
+    if protocol is not None:
+        kwargs["protocol"] = protocol
     result = fn(**kwargs)
     result["plot"] = str(plot_path)
     if as_json:
