@@ -358,24 +358,41 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
 @main.command()
 @click.argument("name", type=click.Choice(["table1", "species", "course"]))
 @click.option("--seconds", type=click.FloatRange(min=0.1), help="simulated time (table1 60, species 20, course 60)")
+@click.option("--protocol", type=click.Choice(["fixed", "controlled"]), default=None,
+              help="table1 only: how the four configurations fly (default fixed; see above)")
 @click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document instead of a table")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
-def experiment(name, seconds, plot, as_json, device):
+def experiment(name, seconds, protocol, plot, as_json, device):
     """Reproduce the paper's experiments: table1 (feathering/pitching, Table 1), species (Fig. 14: straight
-    course per species), course (Fig. 15: eight control points)."""
+    course per species), course (Fig. 15: eight control points).
+
+    \b
+    table1 flies Table 2's Ageha with each row's feathering and pitching angles, from rest at the top of the
+    stroke, for --seconds; speeds are along the course (+x), averaged over 0.2 s. The paper says only "Table 2's
+    Ageha parameters"; --protocol picks the reading:
+      fixed       (default) the controller off: flapping held at Table 2's maximum angles and frequency
+                  (+90/-75 deg, 15 Hz), offset 0, heading +x: the motions compared alone
+      controlled  the paper's controller on a straight level course (a control point kept 200 cm ahead at the
+                  start height): the controller's climb offset joins in
+    (docs/calibration.md, "Table 1 protocol")."""
     import json
 
     from . import experiments
+    from .errors import ConfigError
     from .io import check_output_path
     from .runtime import resolve_device
 
+    if protocol is not None and name != "table1":
+        raise ConfigError(f"--protocol = {protocol!r}: applies to table1 only, not {name}")
     plot_path = check_output_path(plot or f"warpfly-{name}.png", (".png",), "--plot")
     device = resolve_device(device)
     fn = getattr(experiments, name)
     kwargs = {"device": device, "plot": plot_path}
     if seconds is not None:
         kwargs["seconds"] = seconds
+    if protocol is not None:
+        kwargs["protocol"] = protocol
     result = fn(**kwargs)
     result["plot"] = str(plot_path)
     if as_json:
@@ -383,6 +400,52 @@ def experiment(name, seconds, plot, as_json, device):
     else:
         click.echo(experiments.format_table(result))
         click.echo(f"plot: {plot_path}")
+
+
+@main.command()
+@click.argument("objective")
+@click.option("--out", "out", default=None, help="species TOML to write (default: tuned-SPECIES.toml)")
+@click.option("--name", "name", default=None, help="the species' name in the TOML (default: the objective's species)")
+@click.option("--candidates", type=click.IntRange(min=2), help="candidates per round (objective's search.candidates)")
+@click.option("--rounds", type=click.IntRange(min=1, max=20), help="search rounds (objective's search.rounds)")
+@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), help="simulated time per flight [s] (objective's search.seconds)")
+@click.option("--seed", type=int, help="random seed of the search (objective's search.seed)")
+@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
+@click.option("--json", "as_json", is_flag=True, help="print the best candidate's targets as one JSON document")
+@click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
+def tune(objective, out, name, candidates, rounds, seconds, seed, device, as_json, quiet):
+    """Automatic parameter tuning (the paper's future work): fly thousands of candidate parameter sets of one
+    species as one batch, score them against the targets of OBJECTIVE (an objective TOML file, or a shipped one:
+    ageha, monshiro, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
+    The file format: docs/calibration.md, "warpfly tune"."""
+    import json
+
+    from tqdm import tqdm
+
+    from . import tune as tn
+    from .io import atomic_output, check_output_path
+    from .runtime import resolve_device
+
+    obj = tn.load_objective(objective)
+    over = {k: v for k, v in (("candidates", candidates), ("rounds", rounds), ("seconds", seconds), ("seed", seed))
+            if v is not None}
+    if over:
+        obj = tn.with_search(obj, **over)
+    out_path = check_output_path(out or f"tuned-{name or obj.name}.toml", (".toml",), "--out")
+    device = resolve_device(device)
+    bar = tqdm(total=obj.samples() * obj.search.rounds, unit="sample", disable=quiet or not sys.stderr.isatty(),
+               desc=f"tune {obj.name}: {obj.search.rounds} x {obj.search.candidates} candidates")
+    result = tn.run(obj, device=device, progress=bar.update)
+    bar.close()
+    with atomic_output(out_path) as tmp:
+        tmp.write_text(tn.result_toml(result, name), encoding="utf-8")
+    report = result.report()
+    if as_json:
+        click.echo(json.dumps({"objective": obj.where, "out": str(out_path), "score": float(result.scores[result.best_index]),
+                               "parameters": result.params[result.best_index], "targets": report}, indent=2))
+    elif not quiet:
+        click.echo(tn.format_report(result))
+        click.echo(f"wrote {out_path}")
 
 
 @main.command()
