@@ -71,16 +71,24 @@ def resources(kernels):
         print(f"{k.key:28s} " + " ".join(f"{x:17d}" for x in vals))
 
 
-def probe_swarm(n, fast, coeff=None):
-    """n butterflies of the four species spread over 10 m, each looping over two random control points."""
+def probe_swarm(n, fast, coeff=None, dynamic_pitch=None):
+    """n butterflies of the four species spread over 10 m, each looping over two random control points; with
+    ``dynamic_pitch`` True or False every species' body pitch made dynamic or prescribed."""
     names = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
+    species = [get_species(x) for x in names]
+    if dynamic_pitch is not None:
+        from warpfly.species import with_shape
+
+        shape = ({"pitch_model": "dynamic", "pitch_frequency_hz": 15.0, "pitch_damping": 1.0, "pitch_arm_cm": 0.3,
+                  "pitch_gyration_cm": 1.0} if dynamic_pitch else {"pitch_model": "prescribed"})
+        species = [with_shape(s, **shape) for s in species]
     rng = np.random.default_rng(0)
     pos = rng.uniform(-500, 500, (n, 3))
     pos[:, 2] = 100.0
     pts = rng.uniform(-500, 500, (n, 2, 4))
     pts[..., 2] = np.abs(pts[..., 2]) * 0.3 + 50
     pts[..., 3] = 30.0
-    return Swarm([get_species(x) for x in names], np.arange(n) % 4, pos, device=dev, fast_math=fast,
+    return Swarm(species, np.arange(n) % 4, pos, device=dev, fast_math=fast,
                  coefficients=coeff, control_points=pts, loop=True)
 
 
@@ -287,6 +295,56 @@ def specials(n=1_000_000, sub=200):
         del sw
 
 
+def variant_kernels():
+    """The flight-kernel variants of the ``variants`` step: label -> (kernel, pitch model of the swarm's species).
+    Also compiled ahead of time by benchmarks/precompile_sm90.py."""
+    from warpfly.kernels import flight, flight_fast
+    from warpfly.kernels.types import Coefficients as C, ControlKind as K, PitchModel as P
+
+    d, w, pts = int(C.DICKINSON1999), int(C.WANG2004), int(K.POINTS)
+    pre, dyn = int(P.PRESCRIBED), int(P.DYNAMIC)
+    spec = flight.specialised
+    return {
+        "fast generic (dickinson)": (flight_fast.advance, pre, "dickinson1999"),
+        "fast dickinson points prescribed": (spec(True, d, pts, pre), pre, "dickinson1999"),
+        "fast dickinson points prescribed r96": (spec(True, d, pts, pre, 96), pre, "dickinson1999"),
+        "fast dickinson points prescribed r168": (spec(True, d, pts, pre, 168), pre, "dickinson1999"),
+        "fast dickinson points prescribed lean": (spec(True, d, pts, pre, 128, False), pre, "dickinson1999"),
+        "fast generic (wang)": (flight_fast.advance, pre, "wang2004"),
+        "fast wang points prescribed": (spec(True, w, pts, pre), pre, "wang2004"),
+        "fast generic (wang, dynamic pitch)": (flight_fast.advance, dyn, "wang2004"),
+        "fast wang points dynamic": (spec(True, w, pts, dyn), dyn, "wang2004"),
+        "precise generic (dickinson)": (flight.advance, pre, "dickinson1999"),
+        "precise dickinson points prescribed": (spec(False, d, pts, pre), pre, "dickinson1999"),
+    }
+
+
+def variants(n=None, sub=200):
+    """The flight kernel alone, generic against compiled for the swarm (warpfly.kernels.flight.specialised: one
+    lift/drag model, control points for all, one pitch model), under register caps and the lean launch (no grid-
+    stride loop), at N = 1e6 and 4e6 (VARIANT_SIZES); each row in the same session."""
+    sizes = [int(x) for x in os.environ.get("VARIANT_SIZES", "1000000,4000000").split(",")] if n is None else [n]
+    table = variant_kernels()
+    rows = []
+    for size in sizes:
+        swarms = {}
+        for label, (kernel, pitch, coeff) in table.items():
+            key = (pitch, coeff, "precise" not in label)
+            if key not in swarms:
+                swarms.clear()
+                swarms[key] = probe_swarm(size, key[2], coeff, dynamic_pitch=bool(pitch))
+            sw = swarms[key]
+            sw.kernel = kernel
+            t = timed(lambda: sw.advance(sub, check=False), 7)
+            rows.append((size, label, size * sub / t))
+        swarms.clear()
+    if dev != "cpu":
+        resources([k for k, _, _ in table.values()])
+    print(f"{'N':>8s} {'variant':40s} {'substeps/s':>11s}  (flight alone, control points, {sub} substeps a launch)")
+    for size, label, v in rows:
+        print(f"{size:8d} {label:40s} {v:11.3g}")
+
+
 def profile(n=1_000_000, sub=200):
     """One warm-up and two launches of each flight kernel (fast math, precise) at 1e6, for Nsight Compute to
     profile (benchmarks/gpu.sh ncu: the launches after the warm-up)."""
@@ -299,9 +357,10 @@ def profile(n=1_000_000, sub=200):
         del sw
 
 
-STEPS = {"behave": behave, "profile": profile, "specials": specials, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
+STEPS = {"variants": variants, "behave": behave, "profile": profile, "specials": specials, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
          "occupancy": occupancy, "regs": lambda: flight(n=1000, sub=10),  # regs: compile both variants, ask the driver
          "render": render}
-for step in what:
-    if step in STEPS:
-        STEPS[step]()
+if __name__ == "__main__":
+    for step in what:
+        if step in STEPS:
+            STEPS[step]()

@@ -5,12 +5,14 @@
 Warp's NVRTC compiles without a driver; the cubins land in the cache under the names Warp looks for at run time,
 so a GPU machine started with the same WARP_CACHE_PATH (the folder carried there) loads them instead of spending
 its device time compiling. Default modules: every kernel module of warpfly.kernels, and the flight-kernel
-variants the stepper makes on CUDA (warpfly.sim.stepper.cuda_variants, where it exists).
+variants the stepper makes on CUDA (warpfly.sim.stepper.cuda_variants, where it exists) and those
+benchmarks/gpu_probe.py's `variants` step measures (leave them out with --no-probe).
 """
 
 import importlib
 import sys
 import time
+from pathlib import Path
 
 import warp as wp
 
@@ -21,7 +23,7 @@ DEFAULT = ["warpfly.kernels.flight", "warpfly.kernels.flight_fast", "warpfly.ker
 def main() -> None:
     wp.config.log_level = wp.LOG_WARNING
     wp.init()
-    names = sys.argv[1:] or DEFAULT
+    names = [a for a in sys.argv[1:] if not a.startswith("--")] or DEFAULT
     modules = []
     for name in names:
         try:
@@ -35,6 +37,11 @@ def main() -> None:
         modules += [k.module for k in getattr(stepper, "cuda_variants", lambda: [])()]
     except ImportError:
         pass
+    if "--no-probe" not in sys.argv:  # the variants benchmarks/gpu_probe.py's `variants` step measures
+        sys.path.insert(0, str(Path(__file__).parent))
+        import gpu_probe
+
+        modules += [k.module for k, _, _ in gpu_probe.variant_kernels().values()]
     from warpfly.sim.stepper import BLOCK_DIM
 
     for m in modules:

@@ -91,10 +91,14 @@ def dickinson1999_libm(x: float):
 
 
 @functools.cache
-def force_functions(polynomials: bool = True):
+def force_functions(polynomials: bool = True, model: int | None = None):
     """``coefficients`` and ``wing_force`` (below), with Dickinson 1999 from its polynomials (``polynomials=True``:
-    the CPU and the precise CUDA kernel) or from asin, sin and cos (the fast-math CUDA kernel)."""
+    the CPU and the precise CUDA kernel) or from asin, sin and cos (the fast-math CUDA kernel). ``model`` compiles
+    one :class:`Coefficients` model in (the others' code left out); None: the ``model`` argument chooses."""
     dickinson = dickinson1999 if polynomials else dickinson1999_libm
+    any_model = model is None
+    dickinson_only = model == int(Coefficients.DICKINSON1999)
+    wang_only = model == int(Coefficients.WANG2004)
 
     @wp.func
     def coefficients(s_alpha: float, model: int, table_cl: wp.array(dtype=float), table_cd: wp.array(dtype=float)):
@@ -104,9 +108,9 @@ def force_functions(polynomials: bool = True):
         sgn = wp.sign(s_alpha)
         cl = float(0.0)
         cd = float(0.0)
-        if model == int(Coefficients.DICKINSON1999):
+        if wp.static(dickinson_only) or (wp.static(any_model) and model == int(Coefficients.DICKINSON1999)):
             cl, cd = dickinson(x)
-        elif model == int(Coefficients.WANG2004):
+        elif wp.static(wang_only) or (wp.static(any_model) and model == int(Coefficients.WANG2004)):
             # C_l = A sin 2a, C_d = D0 + (D90 - D0) sin^2 a; the preset's own table holds A = C_l(45 deg),
             # D0 = C_d(0) and D90 = C_d(90 deg) (Wang 2004: 1.2, 0.4, 2.4)
             cl = 2.0 * table_cl[45] * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))

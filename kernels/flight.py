@@ -28,7 +28,8 @@ import warp as wp
 from .aero import force_functions
 from .control import altitude_mode, mode_command, target_angles, wrap_angle
 from .kinematics import half_stroke_phase, phase_functions
-from .types import BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, Mode, SpeciesParams, SwarmControl, SwarmState, WorldBounds
+from .types import (BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, ControlKind, Mode, SpeciesParams, SwarmControl,
+                    SwarmState, WorldBounds)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -214,11 +215,11 @@ def next_phase(tau: float, a0: float, a1: float, f_cur: float, held: int, sharp:
 
 
 @functools.cache
-def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = True):
+def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = True, coefficients: int | None = None):
     """The stages that differ between the kernel's variants (see :func:`advance_function`):
     ``wing_angles`` and ``wings_force``."""
     flapping, feathering, pitching = phase_functions(phase_polynomials)
-    _, wing_force = force_functions(force_polynomials)
+    _, wing_force = force_functions(force_polynomials, coefficients)
 
     @wp.func
     def wing_angles(sp: SpeciesParams, tau: float, a0: float, a1: float, f_cur: float, held: int, offset: float,
@@ -264,12 +265,21 @@ def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = Tr
     return wing_angles, wings_force
 
 
-def advance_function(phase_polynomials: bool = True, force_polynomials: bool = True):
+def advance_function(phase_polynomials: bool = True, force_polynomials: bool = True, coefficients: int | None = None,
+                     control: int | None = None, pitch: int | None = None):
     """The Python function of the fused kernel, with the phase functions' sines and cosines and Dickinson's
     coefficients from polynomials (kernels/special.py, kernels/aero.py) or from libm / the hardware's functions:
     one source for :data:`advance` (polynomials: the CPU and the precise CUDA kernel) and the fast-math CUDA
-    kernel of kernels/flight_fast.py (hardware sine and cosine)."""
-    wing_angles, wings_force = stage_functions(phase_polynomials, force_polynomials)
+    kernel of kernels/flight_fast.py (hardware sine and cosine).
+
+    The other three arguments specialise the kernel at compile time, leaving out the code a swarm does not use
+    (:func:`specialised`): ``coefficients`` one :class:`Coefficients` model (the ``coeff_model`` argument is then
+    ignored), ``control`` one :class:`ControlKind` (POINTS or MANUAL) for every butterfly, ``pitch`` one :class:`PitchModel` for every
+    species. None: chosen per launch, per butterfly and per species at run time (the generic kernel)."""
+    wing_angles, wings_force = stage_functions(phase_polynomials, force_polynomials, coefficients)
+    points_only = control == int(ControlKind.POINTS)
+    manual_only = control == int(ControlKind.MANUAL)
+    pitch_fixed = -1 if pitch is None else int(pitch)
 
     def advance(
         # Model:
@@ -336,6 +346,8 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         sy = wp.sin(yaw)
         blown = int(0)
         dynamic = sp.pitch_dynamic
+        if wp.static(pitch_fixed >= 0):
+            dynamic = wp.static(pitch_fixed)
         theta = state.pitch[i]  # the body pitch and its rate (a state only when dynamic)
         q = state.pitch_rate[i]
 
@@ -344,7 +356,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
             goal = cmd
             hold = c_hold
             hold_angle = c_hold_angle
-            if n_cp > 0:
+            if wp.static(points_only) or (not wp.static(manual_only) and n_cp > 0):
                 refresh = (step0 + k) % CONTROL_INTERVAL == 0 or c_hold < 0
                 reached = False
                 c, cp_i, passed, reached = reach_next(c, p, cp_i, passed, n_cp, loop, cp0, ctl)
@@ -424,3 +436,17 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
 
 
 advance = wp.kernel(advance_function(True, True), name="advance", cuda_max_registers=128)
+
+
+@functools.cache
+def specialised(fast_math: bool, coefficients: int | None = None, control: int | None = None,
+                pitch: int | None = None, max_registers: int = 128, grid_stride: bool | None = None) -> wp.Kernel:
+    """The flight kernel compiled for one swarm's configuration (see :func:`advance_function`), fast math (hardware
+    sines, kernels/flight_fast.py) or precise, in a module of its own so that each variant compiles only when a
+    swarm first needs it. Every variant computes what the generic kernel computes (tests/test_flight.py)."""
+    tag = "".join("x" if v is None else str(int(v)) for v in (coefficients, control, pitch))
+    return wp.kernel(advance_function(not fast_math, not fast_math, coefficients, control, pitch),
+                     name=f"advance_{'fast_math' if fast_math else 'precise'}_{tag}_r{max_registers}",
+                     cuda_max_registers=max_registers or None, grid_stride=grid_stride, module="unique",
+                     module_options={"enable_backward": False, "fast_math": fast_math})
+

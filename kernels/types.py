@@ -56,6 +56,14 @@ class PitchModel(enum.IntEnum):
     DYNAMIC = 1  # a state: the wings' moment about the centre of mass plus a drive towards offset + pitching
 
 
+class ControlKind(enum.IntEnum):
+    """What steers a swarm's butterflies (warpfly.sim.Control.kind): the flight kernel is specialised on it."""
+
+    POINTS = 0  # every butterfly follows its control points (section 4.1)
+    MANUAL = 1  # none has control points: amplitude, frequency, offset and yaw from the caller
+    MIXED = 2  # some of each
+
+
 class Coefficients(enum.IntEnum):
     """Lift/drag characteristic-function models (kernels/aero.py)."""
 

@@ -240,3 +240,49 @@ def test_an_upward_force_ahead_of_the_centre_of_mass_pitches_the_head_up(device)
     sw.advance(120)
     pitch = np.degrees(sw.state.pitch.numpy())
     assert pitch[0] > 0.5 and pitch[1] < -0.5
+
+
+SPECIALISED_CASES = {  # lift/drag preset, control, pitch of the swarm's species
+    "dickinson-points-prescribed": ("dickinson1999", "points", False),
+    "wang-manual-dynamic": ("wang2004", "manual", True),
+    "table-mixed-both": ("flat_plate", "mixed", None),
+}
+
+
+@pytest.mark.parametrize("case", list(SPECIALISED_CASES))
+def test_specialised_kernels_compute_what_the_generic_kernel_computes(device, case):
+    """The flight kernel compiled for one lift/drag model, control kind and pitch model (what CUDA launches) gives
+    the generic kernel's trajectory: bit for bit on the CPU, to float32 rounding on CUDA (another compilation)."""
+    from warpfly.kernels.types import ControlKind
+
+    coeff, control, dynamic = SPECIALISED_CASES[case]
+    n = 48
+    rng = np.random.default_rng(2)
+    species = [with_shape(s, **DYNAMIC_PITCH) if dynamic or (dynamic is None and k % 2) else s
+               for k, s in enumerate(SPECIES)]
+    pos = rng.uniform(-200, 200, (n, 3))
+    pts = rng.uniform(-400, 400, (n, 3, 4))
+    pts[..., 3] = 40.0
+    if control == "manual":
+        pts = None
+    elif control == "mixed":
+        pts = [list(p) if k % 3 else None for k, p in enumerate(pts)]
+    runs = {}
+    for specialise in (False, True):
+        sw = Swarm(species, np.arange(n) % 4, pos, yaw_deg=30.0, control_points=pts,
+                   loop=True, coefficients=coeff, device=device, fast_math=False)
+        sw.stepper.specialise = specialise
+        sw.set_manual(freq_hz=9.0, offset_deg=5.0)
+        sw.advance(2400)  # 0.2 s: several beats and control decisions
+        runs[specialise] = (sw.state.pos.numpy(), sw.state.vel.numpy(), sw.state.pitch.numpy(), sw.state.mode.numpy())
+        kernel = sw.kernel
+    assert kernel.key.startswith("advance_precise_")  # the specialised one ran
+    assert sw.controls.kind == {"points": ControlKind.POINTS, "manual": ControlKind.MANUAL,
+                                "mixed": ControlKind.MIXED}[control]
+    for generic, special in zip(runs[False], runs[True]):
+        if device == "cpu":
+            np.testing.assert_array_equal(special, generic)
+        else:
+            np.testing.assert_allclose(special, generic, rtol=1e-4, atol=1e-2)
+    assert np.abs(runs[True][1]).max() > 10.0  # they flew
+

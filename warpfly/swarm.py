@@ -105,7 +105,8 @@ class Swarm:
 
     @property
     def kernel(self):
-        return self.stepper.kernel
+        """The flight kernel this swarm's launches use."""
+        return self.stepper.kernel_for(self.controls.kind)
 
     @kernel.setter
     def kernel(self, k) -> None:  # benchmarks swap in kernel variants
@@ -136,7 +137,7 @@ class Swarm:
     # ------------------------------------------------------------------ stepping
     def advance(self, n_substeps: int, *, check: bool = True) -> None:
         """Advances every butterfly by ``n_substeps`` steps of DT in one launch (see :meth:`Stepper.step`)."""
-        self.stepper.step(self.state, self.control, self.bounds, n_substeps, self.steps)
+        self.stepper.step(self.state, self.control, self.bounds, n_substeps, self.steps, self.controls.kind)
         self.steps += int(n_substeps)
         if check:
             self.check()

@@ -13,14 +13,15 @@ import numpy as np
 import warp as wp
 
 from ..errors import ConfigError
-from ..kernels.types import SwarmControl, WorldBounds
+from ..kernels.types import ControlKind, SwarmControl, WorldBounds
 from .model import Model, per_butterfly
 
 
 class Control:
     """Owns a swarm's :class:`SwarmControl` (``self.data``): the control points (see :meth:`set_control_points`)
     and manual inputs, which default to full-amplitude, maximum-frequency level flight along the initial heading
-    ``yaw_deg`` [deg]."""
+    ``yaw_deg`` [deg]. ``kind`` says whether every butterfly, none or some follow control points
+    (:class:`~warpfly.kernels.types.ControlKind`; the stepper compiles the flight kernel for it on CUDA)."""
 
     def __init__(self, model: Model, yaw_deg=0.0, control_points: Sequence | None = None, loop=False):
         n, dev = model.n, model.device
@@ -64,6 +65,8 @@ class Control:
         c.cp_points = wp.array(pts.astype(np.float32), dtype=wp.vec4, device=dev)
         c.cp_start = wp.array(start, dtype=int, device=dev)
         c.cp_count = wp.array(counts, dtype=int, device=dev)
+        self.kind = (ControlKind.POINTS if counts.all() else ControlKind.MANUAL if not counts.any()
+                     else ControlKind.MIXED)
         c.cp_loop = wp.array(per_butterfly(loop, n, "loop", np.int32), dtype=int, device=dev)
 
     def _set_point_array(self, pts: np.ndarray, loop) -> None:
@@ -79,6 +82,7 @@ class Control:
         c.cp_points = wp.array(pts.reshape(-1, 4).astype(np.float32), dtype=wp.vec4, device=dev)
         c.cp_start = wp.array(np.arange(n, dtype=np.int32) * k, dtype=int, device=dev)
         c.cp_count = wp.full(n, k, dtype=int, device=dev)
+        self.kind = ControlKind.POINTS
         c.cp_loop = wp.array(per_butterfly(loop, n, "loop", np.int32), dtype=int, device=dev)
 
     def update_control_points(self, points) -> None:

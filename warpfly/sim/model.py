@@ -110,6 +110,12 @@ class Model:
         self.table_cl = wp.array(self.coefficients.cl_table.astype(np.float32), dtype=float, device=dev)
         self.table_cd = wp.array(self.coefficients.cd_table.astype(np.float32), dtype=float, device=dev)
 
+    @property
+    def pitch_kind(self) -> PitchModel | None:
+        """The :class:`PitchModel` of every butterfly's species, None where the swarm mixes both."""
+        kinds = {PitchModel[self.species[k].shape.pitch_model.upper()] for k in np.unique(self.species_id_np)}
+        return kinds.pop() if len(kinds) == 1 else None
+
     def column(self, f) -> np.ndarray:
         """``f(species)`` for every butterfly, float32, shape (N,)."""
         table = np.array([f(s) for s in self.species], dtype=np.float32)
