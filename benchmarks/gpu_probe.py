@@ -240,7 +240,14 @@ def pipeline(sizes=None, sub=200):
         build = (lambda: b.grid.build(sw.state.pos)) if not hasattr(b, "grid_cell") else (lambda: b.grid.build(sw.state.pos, b.grid_cell))
         t_grid = timed(build, 5)
         print(f"{n:9d} {1e3 * t_frame:9.2f} {n * world.substeps_per_frame / t_frame:11.3g} {1e3 * t_flight:10.2f} {n * sub / t_flight:10.3g} "
-              f"{1e3 * t_beh:15.2f} {1e3 * t_grid:8.2f}")
+              f"{1e3 * t_beh:15.2f} {1e3 * t_grid:8.2f}  {getattr(sw.kernel, 'key', '')}")
+        if getattr(sw.stepper, "specialise", False):  # the same world with the generic kernel: an A/B in one run
+            sw.stepper.specialise = False
+            world.capture()
+            t_frame = timed(world.step_frame, 10)
+            t_flight = timed(lambda: sw.advance(sub, check=False), 5)
+            print(f"{n:9d} {1e3 * t_frame:9.2f} {n * world.substeps_per_frame / t_frame:11.3g} {1e3 * t_flight:10.2f} "
+                  f"{n * sub / t_flight:10.3g} {'':15s} {'':8s}  {sw.kernel.key} (generic)")
         del world, sw, b
 
 
