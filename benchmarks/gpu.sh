@@ -9,9 +9,10 @@
 #   bench-sim:    simulation + behaviours only (SIM_SIZES, default 1e5,1e6,4e6; T_SIM seconds)
 #   pipeline:     the full per-frame pipeline at PIPE_SIZES (default 1e6,4e6) and its parts (flight, behaviours + grid); with an older
 #                 checkout's warpfly package in .device/old/warpfly, the same for it (an A/B in one session)
+#   variants:     the flight kernel alone, generic against compiled for the swarm (specialised), caps, lean launch
 #   specials:     the flight kernel with polynomial or libm/hardware sines, cosines and lift/drag coefficients
 #   tests:        the CUDA half of the test suite
-#   ncu:          Nsight Compute on the fast-math and precise flight kernels at 1e6 (occupancy, warp stalls, pipes)
+#   ncu:          Nsight Compute on the fast-math and precise flight kernels (as the stepper picks them) at 1e6 (occupancy, warp stalls, pipes)
 #   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
 # e.g. `bash benchmarks/gpu.sh probe bench-render bench-sim`. Logs under $OUT.
 set -uo pipefail
@@ -63,12 +64,15 @@ pipeline)
       2>&1 | grep -v "^$" | tail -5 | tee "$OUT/pipeline_old.txt"
   fi
   ;;
+variants)  # generic against specialised flight kernels, register caps, lean launch (VARIANT_SIZES, default 1e6,4e6)
+  timeout ${T_VAR:-240} python3 benchmarks/gpu_probe.py variants 2>&1 | grep -v "^$" | tail -40 | tee "$OUT/variants.txt"
+  ;;
 specials)  # polynomials or libm/hardware functions in the flight kernel, fast math and precise
   timeout ${T_SPEC:-240} python3 benchmarks/gpu_probe.py specials 2>&1 | grep -v "^$" | tail -10 | tee "$OUT/specials.txt"
   ;;
 ncu)
   sections="--section SpeedOfLight --section Occupancy --section LaunchStats --section WarpStateStats --section SchedulerStats --section ComputeWorkloadAnalysis --section InstructionStats"
-  for k in "advance_fast_math" "advance_[0-9a-f]+_cuda"; do
+  for k in "advance_fast_math" "advance_precise"; do
     timeout ${T_NCU:-200} ncu --clock-control none -k "regex:^${k}" --launch-skip 2 --launch-count 1 $sections \
       python3 benchmarks/gpu_probe.py profile > "$OUT/ncu_${k%%_\[*}.txt" 2>&1
     grep -E "Registers Per|Achieved Occupancy|Theoretical Occupancy|Block Limit Registers|Warp Cycles Per Issued|Issue Slots Busy|Executed Ipc Active|Compute \(SM\) Throughput|Memory Throughput|Duration|Local|Stall|No Eligible|Active Warps Per" "$OUT/ncu_${k%%_\[*}.txt" | head -40
