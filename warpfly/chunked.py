@@ -73,7 +73,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
                    ray_address: str | None = None, workers: int | None = None, gpus_per_chunk: float = 0.0,
                    max_retries: int = 2, quiet: bool = False) -> dict:
     """Renders ``loaded`` to ``out`` (.mp4 or PNG folder) in ``chunks`` windows on Ray; returns the sidecar."""
-    from .sweep import import_ray
+    from .cluster import import_ray, ray_session
 
     ray = import_ray("warpfly render --chunks")
     from tqdm import tqdm
@@ -105,35 +105,28 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
             starts.append(path.read_bytes())
     del world
     t_sim = time.perf_counter() - t0
-    started_here = not ray.is_initialized()
-    if started_here:
-        if ray_address:
-            ray.init(address=ray_address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
-    task = ray.remote(num_cpus=1, num_gpus=gpus_per_chunk, max_retries=max_retries,
-                      retry_exceptions=False)(_render_window)
-    text = to_toml(sc)
-    refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count, kind, device,
-                        sc.render.fps) for (first, count), ck in zip(wins, starts)]
-    bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
-    pieces = {}
-    try:
-        pending = list(refs)
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            for ref in ready:
-                piece = ray.get(ref)
-                pieces[piece["start"]] = piece
-                bar.update(1)
-    except BaseException:
-        for ref in refs:
-            ray.cancel(ref, force=True)
-        raise
-    finally:
-        bar.close()
-        if started_here:
-            ray.shutdown()
+    with ray_session("warpfly render --chunks", ray_address, workers):
+        task = ray.remote(num_cpus=1, num_gpus=gpus_per_chunk, max_retries=max_retries,
+                          retry_exceptions=False)(_render_window)
+        text = to_toml(sc)
+        refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count, kind, device,
+                            sc.render.fps) for (first, count), ck in zip(wins, starts)]
+        bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
+        pieces = {}
+        try:
+            pending = list(refs)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                for ref in ready:
+                    piece = ray.get(ref)
+                    pieces[piece["start"]] = piece
+                    bar.update(1)
+        except BaseException:
+            for ref in refs:
+                ray.cancel(ref, force=True)
+            raise
+        finally:
+            bar.close()
     t_render = time.perf_counter() - t0 - t_sim
     ordered = [pieces[first] for first, _ in wins]
     _join(ordered, out, kind, concat_mp4)

@@ -411,18 +411,27 @@ def experiment(name, seconds, protocol, plot, as_json, device):
 @click.option("--seconds", type=click.FloatRange(min=0, min_open=True), help="simulated time per flight [s] (objective's search.seconds)")
 @click.option("--seed", type=int, help="random seed of the search (objective's search.seed)")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="fly each round as this many slices, Ray tasks on a local Ray of as many CPUs")
+@click.option("--ray", "ray_address", default=None, help="fly each round's slices on the Ray cluster at ADDRESS")
+@click.option("--gpus-per-task", type=click.FloatRange(min=0), default=0.0, show_default=True,
+              help="with --workers/--ray: GPUs per slice (with --device cuda)")
 @click.option("--json", "as_json", is_flag=True, help="print the best candidate's targets as one JSON document")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def tune(objective, out, name, candidates, rounds, seconds, seed, device, as_json, quiet):
+def tune(objective, out, name, candidates, rounds, seconds, seed, device, workers, ray_address, gpus_per_task,
+         as_json, quiet):
     """Automatic parameter tuning (the paper's future work): fly thousands of candidate parameter sets of one
     species as one batch, score them against the targets of OBJECTIVE (an objective TOML file, or a shipped one:
     ageha, monshiro, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
-    The file format: docs/calibration.md, "warpfly tune"."""
+    With --workers or --ray each round's candidates are split into slices flown as Ray tasks (pip install
+    "warpfly[cluster]"); the result is the same as one batch's. The file format: docs/calibration.md,
+    "warpfly tune"."""
     import json
 
     from tqdm import tqdm
 
     from . import tune as tn
+    from .errors import ConfigError
     from .io import atomic_output, check_output_path
     from .runtime import resolve_device
 
@@ -435,8 +444,22 @@ def tune(objective, out, name, candidates, rounds, seconds, seed, device, as_jso
     device = resolve_device(device)
     bar = tqdm(total=obj.samples() * obj.search.rounds, unit="sample", disable=quiet or not sys.stderr.isatty(),
                desc=f"tune {obj.name}: {obj.search.rounds} x {obj.search.candidates} candidates")
-    result = tn.run(obj, device=device, progress=bar.update)
-    bar.close()
+    if gpus_per_task and not (workers or ray_address):
+        raise ConfigError(f"--gpus-per-task {gpus_per_task}: only with --workers or --ray")
+    if gpus_per_task and not device.startswith("cuda"):
+        raise ConfigError(f"--gpus-per-task {gpus_per_task}: the slices fly on the CPU (--device {device})")
+    if workers or ray_address:
+        from .cluster import import_ray, tune_on_ray
+
+        import_ray("warpfly tune --workers")  # before any work: a clear error if Ray is missing
+        try:
+            result = tune_on_ray(obj, address=ray_address, workers=workers, slices=workers, gpus_per_task=gpus_per_task,
+                                 device=device, progress=bar.update)
+        finally:
+            bar.close()
+    else:
+        result = tn.run(obj, device=device, progress=bar.update)
+        bar.close()
     with atomic_output(out_path) as tmp:
         tmp.write_text(tn.result_toml(result, name), encoding="utf-8")
     report = result.report()

@@ -29,24 +29,13 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from .cluster import ray_session
 from .errors import ConfigError, SimulationError
 from .io import atomic_output
 
 METRICS = ("mean_speed", "flower_visits", "dance_time", "nearest_neighbour", "blowups", "wall_time")
 SAMPLE_HZ = 10.0  # metrics sample the swarm this often [1/s]
 NN_SAMPLE = 4096  # nearest-neighbour distances from at most this many butterflies per sample
-
-
-def cluster_missing(command: str) -> ConfigError:
-    return ConfigError(f"{command} needs Ray, which is not installed: pip install \"warpfly[cluster]\"")
-
-
-def import_ray(command: str = "warpfly sweep"):
-    try:
-        import ray
-    except ImportError:
-        raise cluster_missing(command) from None
-    return ray
 
 
 class Resources(BaseModel):
@@ -272,9 +261,6 @@ def write_json(path: Path, doc) -> None:
 def run_sweep(sweep: Sweep, out: Path, *, ray_address: str | None = None, workers: int | None = None,
               retry_failed: bool = False, progress: bool = True) -> dict:
     """Runs every run of ``sweep`` not yet in ``out`` on Ray and gathers the table; returns a summary."""
-    ray = import_ray()
-    from tqdm import tqdm
-
     check_out_dir(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     spec = sweep.spec
@@ -284,45 +270,46 @@ def run_sweep(sweep: Sweep, out: Path, *, ray_address: str | None = None, worker
     summary = {"runs": len(sweep.runs), "skipped": len(sweep.runs) - len(todo), "ran": 0, "failed": 0,
                "interrupted": False, "out": str(out)}
     if todo:
-        started_here = not ray.is_initialized()
-        if started_here:
-            if ray_address:
-                ray.init(address=ray_address, log_to_driver=False)
-            else:
-                ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
-        res = spec.resources
-        task = ray.remote(num_cpus=res.num_cpus, num_gpus=res.num_gpus, max_retries=res.max_retries,
-                          retry_exceptions=False)(run_one)
-        threads = max(1, int(res.num_cpus))
-        pending = {task.remote(sweep.scene_text, sweep.scene_where, sweep.where, r.model_dump(), spec.seconds,
-                               spec.fps, spec.device, list(spec.metrics), threads): r for r in todo}
-        bar = tqdm(total=len(todo), unit="run", desc="warpfly sweep", disable=not progress)
-        try:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                for ref in ready:
-                    run = pending.pop(ref)
-                    try:
-                        result = ray.get(ref)
-                    except Exception as err:  # noqa: BLE001 (a run that raised: reported, the sweep goes on)
-                        result = {"run": run.id, **{f"axis.{k}": v for k, v in run.key.items()}, "status": "failed",
-                                  "error": f"{type(err).__name__}: {err}".splitlines()[0]}
-                    write_json(out / "runs" / f"{run.id}.json", result)
-                    summary["ran"] += 1
-                    summary["failed"] += result["status"] != "ok"
-                    bar.update(1)
-        except KeyboardInterrupt:
-            summary["interrupted"] = True
-            for ref in pending:
-                ray.cancel(ref, force=True)
-        finally:
-            bar.close()
-            if started_here:
-                ray.shutdown()
+        with ray_session("warpfly sweep", ray_address, workers) as ray:
+            _run_todo(ray, sweep, todo, out, summary, progress)
     results = [r for r in finished(out).values() if r["run"] in {x.id for x in sweep.runs}]
     write_table(results, out, list(sweep.spec.axes))
     summary["table"] = str(out / "results.csv")
     return summary
+
+
+def _run_todo(ray, sweep: Sweep, todo: list, out: Path, summary: dict, progress: bool) -> None:
+    """The runs ``todo`` as Ray tasks, each result written as it arrives (a failed run recorded, Ctrl-C stops)."""
+    from tqdm import tqdm
+
+    spec = sweep.spec
+    res = spec.resources
+    task = ray.remote(num_cpus=res.num_cpus, num_gpus=res.num_gpus, max_retries=res.max_retries,
+                      retry_exceptions=False)(run_one)
+    threads = max(1, int(res.num_cpus))
+    pending = {task.remote(sweep.scene_text, sweep.scene_where, sweep.where, r.model_dump(), spec.seconds,
+                           spec.fps, spec.device, list(spec.metrics), threads): r for r in todo}
+    bar = tqdm(total=len(todo), unit="run", desc="warpfly sweep", disable=not progress)
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                run = pending.pop(ref)
+                try:
+                    result = ray.get(ref)
+                except Exception as err:  # noqa: BLE001 (a run that raised: reported, the sweep goes on)
+                    result = {"run": run.id, **{f"axis.{k}": v for k, v in run.key.items()}, "status": "failed",
+                              "error": f"{type(err).__name__}: {err}".splitlines()[0]}
+                write_json(out / "runs" / f"{run.id}.json", result)
+                summary["ran"] += 1
+                summary["failed"] += result["status"] != "ok"
+                bar.update(1)
+    except KeyboardInterrupt:
+        summary["interrupted"] = True
+        for ref in pending:
+            ray.cancel(ref, force=True)
+    finally:
+        bar.close()
 
 
 def write_table(results: list[dict], out: Path, axes: list[str]) -> None:

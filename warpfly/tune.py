@@ -412,10 +412,11 @@ def _round4(params: list[dict[str, float]]) -> list[dict[str, float]]:
     return [{k: round(float(v), 4) for k, v in p.items()} for p in params]
 
 
-def run(objective: Objective, *, device: str = "cpu", progress=None) -> TuneResult:
+def run(objective: Objective, *, device: str = "cpu", progress=None, evaluate_batch=None) -> TuneResult:
     """The search: ``rounds`` batches of ``candidates``; round 1 uniform in the ranges, each later round normal
     around the elite of all candidates so far (their mean and spread per parameter, clipped to the ranges).
-    Parameter values are rounded to 4 decimals before they fly, so the written result is what was flown."""
+    Parameter values are rounded to 4 decimals before they fly, so the written result is what was flown.
+    ``evaluate_batch`` flies a round in place of :func:`evaluate` (same signature; warpfly.cluster: on Ray)."""
     s = objective.search
     rng = np.random.default_rng(s.seed)
     names = list(objective.ranges)
@@ -437,7 +438,7 @@ def run(objective: Objective, *, device: str = "cpu", progress=None) -> TuneResu
             spread = np.maximum(ex.std(axis=0), 0.02 * (hi - lo))
             x = np.clip(rng.normal(ex.mean(axis=0), spread, (s.candidates, len(names))), lo, hi)
         params = _round4([dict(zip(names, row)) for row in x])
-        scores, values = evaluate(objective, params, device=device, progress=progress)
+        scores, values = (evaluate_batch or evaluate)(objective, params, device=device, progress=progress)
         all_params += params
         all_scores = np.concatenate([all_scores, scores])
         for k, v in values.items():

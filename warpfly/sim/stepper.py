@@ -51,7 +51,8 @@ class Stepper:
         self._on_cpu = on_cpu
         # its host copy for the per-frame check (pinned, allocated once; the same memory on the CPU)
         self._blowup_host = self.blowup_count if on_cpu else wp.zeros(1, dtype=int, device="cpu", pinned=True)
-        self.cpu_threads = min(os.cpu_count() or 1, 8)  # CPU: slices launched at once (settable)
+        # CPU: slices launched at once (settable; WARPFLY_CPU_THREADS caps it, e.g. in a Ray task of one CPU)
+        self.cpu_threads = min(int(os.environ.get("WARPFLY_CPU_THREADS") or 0) or os.cpu_count() or 1, 8)
         self._pool: ThreadPoolExecutor | None = None
         self._pool_size = 0
         self._warm = None  # the kernel that has been launched once (its module loaded)
