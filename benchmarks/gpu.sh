@@ -10,6 +10,7 @@
 #   pipeline:     the full per-frame pipeline at PIPE_SIZES (default 1e6,4e6) and its parts (flight, behaviours + grid); with an older
 #                 checkout's warpfly package in .device/old/warpfly, the same for it (an A/B in one session)
 #   variants:     the flight kernel alone, generic against compiled for the swarm (specialised), caps, lean launch
+#   scale:        memory per butterfly (device, host), pipeline substeps/s and 1080p end to end at 1e6 and 1e7
 #   specials:     the flight kernel with polynomial or libm/hardware sines, cosines and lift/drag coefficients
 #   tests:        the CUDA half of the test suite
 #   ncu:          Nsight Compute on the fast-math and precise flight kernels (as the stepper picks them) at 1e6 (occupancy, warp stalls, pipes)
@@ -66,6 +67,10 @@ pipeline)
   ;;
 variants)  # generic against specialised flight kernels, register caps, lean launch (VARIANT_SIZES, default 1e6,4e6)
   timeout ${T_VAR:-240} python3 benchmarks/gpu_probe.py variants 2>&1 | grep -v "^$" | tail -40 | tee "$OUT/variants.txt"
+  ;;
+scale)  # memory per butterfly, pipeline and end-to-end 1080p video at SCALE_SIZES (default 1e6,1e7); SCALE_ARGS e.g. --encoder h264_nvenc
+  timeout ${T_SCALE:-500} python3 benchmarks/scale.py --sizes ${SCALE_SIZES:-1000000,10000000} --frames ${SCALE_FRAMES:-30} \
+    ${SCALE_ARGS:-} --json "$OUT/scale${SCALE_TAG:-}.json" 2>&1 | grep -v "^$" | tail -4 | tee "$OUT/scale${SCALE_TAG:-}.txt"
   ;;
 specials)  # polynomials or libm/hardware functions in the flight kernel, fast math and precise
   timeout ${T_SPEC:-240} python3 benchmarks/gpu_probe.py specials 2>&1 | grep -v "^$" | tail -10 | tee "$OUT/specials.txt"
