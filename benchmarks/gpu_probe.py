@@ -61,7 +61,11 @@ def resources(kernels):
     attrs = {"regs": 4, "local B": 3, "const B": 2, "max threads/block": 0}
     print(f"{'kernel':28s} " + " ".join(f"{k:>17s}" for k in attrs))
     for k in kernels:
-        hooks = k.module.get_kernel_hooks(k, device)
+        try:
+            hooks = k.module.get_kernel_hooks(k, device)
+        except RuntimeError as err:  # a module not loaded under this object (e.g. a unique module's first name)
+            print(f"{k.key:28s} {err}")
+            continue
         f = ctypes.c_void_p(hooks.forward)
         vals = []
         for code in attrs.values():

@@ -89,6 +89,7 @@ class Model:
         species_id: wp.array(int), shape (N,); ``species_id_np`` its host copy.
         table_cl, table_cd: wp.array(float), C_l and C_d on alpha = 0..90 deg (the table model; filled for all).
         dt: the paper's time step [s].
+        pitch_kind: the :class:`PitchModel` of every butterfly's species, None where the swarm has both.
     """
 
     def __init__(self, species: Sequence[Species], species_id, *, coefficients: str | dict | CoefficientModel | None = None,
@@ -109,12 +110,8 @@ class Model:
         self.species_id = wp.array(sid, dtype=int, device=dev)
         self.table_cl = wp.array(self.coefficients.cl_table.astype(np.float32), dtype=float, device=dev)
         self.table_cd = wp.array(self.coefficients.cd_table.astype(np.float32), dtype=float, device=dev)
-
-    @property
-    def pitch_kind(self) -> PitchModel | None:
-        """The :class:`PitchModel` of every butterfly's species, None where the swarm mixes both."""
-        kinds = {PitchModel[self.species[k].shape.pitch_model.upper()] for k in np.unique(self.species_id_np)}
-        return kinds.pop() if len(kinds) == 1 else None
+        used = {PitchModel[self.species[k].shape.pitch_model.upper()] for k in np.unique(sid)}
+        self.pitch_kind: PitchModel | None = used.pop() if len(used) == 1 else None  # None: the swarm mixes both
 
     def column(self, f) -> np.ndarray:
         """``f(species)`` for every butterfly, float32, shape (N,)."""
