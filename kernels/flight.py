@@ -358,8 +358,10 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
             tau, a0, a1, f_cur, held, sharp = next_phase(tau, a0, a1, f_cur, held, sharp, goal, hold, hold_angle, d,
                                                          dt, phi_h, sp.phi_max, n_cp)
 
-            if not (wp.dot(v, v) < MAX_SPEED * MAX_SPEED):  # also catches NaN
-                blown = 1
+            lim = bounds.limit  # a NaN fails every comparison: caught too
+            if not (wp.dot(v, v) < MAX_SPEED * MAX_SPEED and wp.abs(p[0]) <= lim and wp.abs(p[1]) <= lim
+                    and wp.abs(p[2]) <= lim):
+                blown = k + 1
                 break
 
         state.pos[i] = p
@@ -386,6 +388,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         state.pitch[i] = theta_end
         if blown != 0:
             state.status[i] = 1
+            state.blowup_substep[i] = blown
             wp.atomic_add(blowup_count, 0, 1)
 
     return advance

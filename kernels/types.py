@@ -102,6 +102,7 @@ class WorldBounds:
     obstacles: wp.array(dtype=wp.vec4)  # centre [cm] (cylinders: centre of the base), radius [cm]
     obstacle_height: wp.array(dtype=float)  # cylinders: height above the base [cm]; spheres: < 0
     n_obstacles: int
+    limit: float  # |x|, |y| or |z| beyond this is numerical blow-up, not flight [cm]
 
 
 # ---------------------------------------------------------------------- the state (what changes)
@@ -130,7 +131,8 @@ class SwarmState:
     flap: wp.array(dtype=float)  # flapping angle [rad]
     feather: wp.array(dtype=float)  # feathering angle [rad]
     pitch: wp.array(dtype=float)  # body pitch, offset + pitching [rad]
-    status: wp.array(dtype=int)  # 0 ok, 1 blown up (NaN or speed above MAX_SPEED)
+    status: wp.array(dtype=int)  # 0 ok, 1 blown up (NaN, speed above MAX_SPEED or position beyond bounds.limit)
+    blowup_substep: wp.array(dtype=int)  # the substep of its launch (1-based) after which it blew up; 0: none
 
 
 # ---------------------------------------------------------------------- the control (what steers)

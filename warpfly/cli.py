@@ -6,18 +6,38 @@ import sys
 
 import click
 
-from .errors import WarpflyError
+from .errors import Terminated, WarpflyError
+from .options import SEED_MAX, FiniteFloat
+
+SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
 
 
 class _Group(click.Group):
-    """Prints user errors (bad scene, bad option, blow-up) as one clear message, never a traceback."""
+    """Prints user errors (bad scene, bad option, blow-up, a failed write) as one clear line, never a traceback,
+    and exits with the error's code (warpfly.errors); a signal (Ctrl-C, SIGTERM, SIGHUP) exits with 128 + its
+    number once every temporary file is gone."""
 
     def invoke(self, ctx):
+        from . import signals
+
+        signals.install()
         try:
             return super().invoke(ctx)
         except WarpflyError as err:
-            click.echo(f"warpfly: error: {err}", err=True)
-            sys.exit(2)
+            click.echo(f"warpfly: error: {'; '.join(str(err).splitlines())}", err=True)
+            sys.exit(err.exit_code)
+        except click.UsageError as err:  # a bad option value or name: one line too, with where to look
+            hint = f" ({err.ctx.command_path} -h for help)" if err.ctx is not None else ""
+            click.echo(f"warpfly: error: {err.format_message()}{hint}", err=True)
+            sys.exit(err.exit_code)
+        except OSError as err:  # the environment failed us (a read or write the code did not expect to fail)
+            where = f": {err.filename}" if err.filename else ""
+            click.echo(f"warpfly: error: {err.strerror or err}{where}", err=True)
+            sys.exit(1)
+        except KeyboardInterrupt as err:
+            signum = err.signum if isinstance(err, Terminated) else 2
+            click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
+            sys.exit(128 + signum)
 
 
 def parse_mix(text: str) -> list[tuple[str, int]]:
@@ -34,8 +54,8 @@ def parse_mix(text: str) -> list[tuple[str, int]]:
             k = int(count) if count else 1
         except ValueError:
             raise ConfigError(f"--species {text!r}: count {count!r} of {name!r} is not a whole number") from None
-        if k < 1:
-            raise ConfigError(f"--species {text!r}: count of {name!r} must be at least 1, got {k}")
+        if not 1 <= k <= SPECIES_COUNT_MAX:
+            raise ConfigError(f"--species {text!r}: count of {name!r} must be from 1 to {SPECIES_COUNT_MAX}, got {k}")
         out.append((name.strip(), k))
     if not out:
         raise ConfigError(f"--species {text!r}: name at least one species")
@@ -55,9 +75,10 @@ def main():
 @click.option("--scene", "scene", default=None, help="simulate a scene file or shipped scene (behaviours included) instead of --species")
 @click.option("--species", "mix", default="ageha:1,monshiro:1,ruri_tateha:1,ichimonji_seseri:1", show_default=True,
               help="species mix, NAME[:COUNT],... (Table 2 presets: ageha, monshiro, ruri_tateha, ichimonji_seseri)")
-@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True, help="simulated time [s]")
-@click.option("--fps", type=click.FloatRange(min=1, max=12000), default=60.0, show_default=True, help="recorded frames per second")
-@click.option("--seed", type=int, default=None, help="random seed of the initial placement (default 0, or the scene's)")
+@click.option("--seconds", type=FiniteFloat(min=0, min_open=True), default=1.0, show_default=True, help="simulated time [s]")
+@click.option("--fps", type=FiniteFloat(min=1, max=12000), default=60.0, show_default=True, help="recorded frames per second")
+@click.option("--seed", type=click.IntRange(0, SEED_MAX), default=None,
+              help="random seed of the initial placement (default 0, or the scene's)")
 @click.option("--coefficients", default="dickinson1999", show_default=True, help="lift/drag preset")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
 @click.option("--out", "out", default="trajectory.npz", show_default=True, help="output .npz file")
@@ -103,15 +124,16 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
     """`simulate --scene`: a scene's world (behaviours included), recorded per frame."""
     from tqdm import tqdm
 
+    from .options import load_with_options
     from .runtime import resolve_device
-    from .scene import load_scene
     from .trajectory import save_npz
     from .trajectory import simulate as run
     from .world import World
 
     device = resolve_device(device)
+    given = {"--fps": ("render.fps", fps)} | ({"--seed": ("population.seed", seed)} if seed is not None else {})
     over = {"render": {"fps": fps}} | ({"population": {"seed": seed}} if seed is not None else {})
-    loaded = load_scene(scene, over)
+    loaded = load_with_options(scene, over, given)
     seed = loaded.scene.population.seed
     world = World(loaded, device=device, fps=fps)
     bar = tqdm(total=max(1, round(seconds * fps)), unit="frame", disable=quiet or not sys.stderr.isatty())
@@ -130,10 +152,10 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
               help="output: a .mp4 file (H.264, yuv420p) or a folder for a PNG sequence")
 @click.option("--width", type=int, help="frame width [px] (scene's render.width)")
 @click.option("--height", type=int, help="frame height [px] (scene's render.height)")
-@click.option("--fps", type=float, help="frames per second (scene's render.fps)")
-@click.option("--seconds", type=float, help="clip length [s] (scene's render.seconds)")
+@click.option("--fps", type=FiniteFloat(), help="frames per second (scene's render.fps)")
+@click.option("--seconds", type=FiniteFloat(), help="clip length [s] (scene's render.seconds)")
 @click.option("--frames", type=click.IntRange(min=1), help="number of frames (instead of --seconds)")
-@click.option("--seed", type=int, help="population seed (scene's population.seed)")
+@click.option("--seed", type=click.IntRange(0, SEED_MAX), help="population seed (scene's population.seed)")
 @click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies "
               "(the ground and the flower field grow with them, keeping the scene's density)")
 @click.option("--keep-world", is_flag=True, help="with --butterflies: keep the scene's world and flowers (denser swarm)")
@@ -141,8 +163,8 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
 @click.option("--far", "far_level", type=click.Choice(["auto", "instanced", "merged", "splat"]),
               help="how butterflies and flowers a few pixels wide are drawn (scene's render.far; auto: splat on CUDA)")
 @click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow"]), help="camera mode")
-@click.option("--camera-position", nargs=3, type=float, help="fixed camera position X Y Z [cm]")
-@click.option("--look-at", nargs=3, type=float, help="camera target X Y Z [cm]")
+@click.option("--camera-position", nargs=3, type=FiniteFloat(), help="fixed camera position X Y Z [cm]")
+@click.option("--look-at", nargs=3, type=FiniteFloat(), help="camera target X Y Z [cm]")
 @click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
 @click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
@@ -151,37 +173,36 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from pathlib import Path
 
+    from .options import load_with_options
     from .render import render_job
     from .runtime import resolve_device
-    from .scene import load_scene, scale_population
+    from .scene import scale_population
     from .video import check_output
 
     check_output(Path(out))
     device = resolve_device(device)
+    # option -> (the scene field it sets, its value): checked as options, blamed as options
+    given = {"--width": ("render.width", width), "--height": ("render.height", height), "--fps": ("render.fps", fps),
+             "--seconds": ("render.seconds", seconds), "--samples": ("render.samples", None if samples is None else int(samples)),
+             "--far": ("render.far", far_level), "--seed": ("population.seed", seed),
+             "--follow": ("camera.follow_index", follow_index), "--camera": ("camera.mode", camera_mode),
+             "--camera-position": ("camera.position_cm", list(camera_position) if camera_position else None),
+             "--look-at": ("camera.look_at_cm", list(look_at) if look_at else None)}
+    given = {k: v for k, v in given.items() if v[1] is not None}
     over: dict = {}
-    rnd = {k: v for k, v in (("width", width), ("height", height), ("fps", fps), ("seconds", seconds),
-                             ("samples", None if samples is None else int(samples)), ("far", far_level)) if v is not None}
-    if rnd:
-        over["render"] = rnd
-    if seed is not None:
-        over["population"] = {"seed": seed}
-    cam = {}
+    for _, (path, value) in given.items():
+        table, _, field = path.partition(".")
+        over.setdefault(table, {})[field] = value
     if follow_index is not None:
-        cam |= {"mode": "follow", "follow_index": follow_index}
-    if camera_mode:
-        cam["mode"] = camera_mode
-    if camera_position:
-        cam["position_cm"] = list(camera_position)
-    if look_at:
-        cam["look_at_cm"] = list(look_at)
-    if cam:
-        over["camera"] = cam
-    loaded = load_scene(scene)
+        over["camera"].setdefault("mode", "follow")
+    loaded = load_with_options(scene, {}, given)
+    derived = {}
     if butterflies is not None:
+        derived["--butterflies"] = butterflies
         for key, value in scale_population(loaded.scene, butterflies, keep_density=not keep_world).items():
             over[key] = over.get(key, {}) | value
     if over:
-        loaded = load_scene(scene, over)
+        loaded = load_with_options(scene, over, given, derived)
     meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet)
     if not quiet:
         t = meta["ms_per_frame"]
@@ -192,7 +213,7 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
 
 @main.command()
 @click.argument("name", type=click.Choice(["table1", "species", "course"]))
-@click.option("--seconds", type=click.FloatRange(min=0.1), help="simulated time (table1 60, species 20, course 60)")
+@click.option("--seconds", type=FiniteFloat(min=0.1), help="simulated time (table1 60, species 20, course 60)")
 @click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document instead of a table")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
@@ -202,16 +223,17 @@ def experiment(name, seconds, plot, as_json, device):
     import json
 
     from . import experiments
-    from .io import check_output_path
+    from .io import atomic_output, check_output_path
     from .runtime import resolve_device
 
     plot_path = check_output_path(plot or f"warpfly-{name}.png", (".png",), "--plot")
     device = resolve_device(device)
     fn = getattr(experiments, name)
-    kwargs = {"device": device, "plot": plot_path}
+    kwargs = {"device": device}
     if seconds is not None:
         kwargs["seconds"] = seconds
-    result = fn(**kwargs)
+    with atomic_output(plot_path) as tmp:  # the plot replaces an earlier one only once it is complete
+        result = fn(**kwargs, plot=tmp)
     result["plot"] = str(plot_path)
     if as_json:
         click.echo(json.dumps(result, indent=2))

@@ -2,20 +2,57 @@
 
 from __future__ import annotations
 
+import os
+import sys
+import tempfile
+
 import warp as wp
 
 from .errors import ConfigError
 
+_quiet = False  # set by quiet_warp(): Warp's start-up messages are held back
+CUDA_NOTE = ""  # what Warp said at start-up about CUDA (held back by quiet_warp; told when CUDA is asked for)
+
 
 def quiet_warp() -> None:
-    """No start-up banner or per-module compile lines from Warp (the CLI's default; a library user's Warp
-    configuration is left alone unless they call this)."""
+    """No start-up banner or per-module compile lines from Warp, and no "Could not find or load the NVIDIA CUDA
+    driver" on a machine without one (the CLI's default; a library user's Warp configuration is left alone
+    unless they call this)."""
+    global _quiet
     wp.config.log_level = wp.LOG_WARNING
+    _quiet = True
+
+
+def _init_holding_cuda_note() -> None:
+    """wp.init() with the process's stderr (Warp's native code prints there) caught: the CUDA driver line is kept
+    in CUDA_NOTE, anything else is passed on."""
+    global CUDA_NOTE
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as caught:
+        os.dup2(caught.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+        caught.seek(0)
+        lines = [ln for ln in caught.read().decode(errors="replace").splitlines() if ln.strip()]
+    note = [ln for ln in lines if "CUDA driver" in ln]
+    if note:  # (a second init prints nothing: keep what the first said)
+        CUDA_NOTE = " ".join(ln.removeprefix("Warp CUDA warning: ") for ln in note)
+    rest = [ln for ln in lines if ln not in note]
+    if rest:
+        sys.stderr.write("\n".join(rest) + "\n")
 
 
 def init_warp() -> None:
     """Initialises Warp once."""
-    wp.init()
+    if _quiet:
+        _init_holding_cuda_note()
+    else:
+        wp.init()
 
 
 def resolve_device(device: str | None) -> str:
@@ -23,7 +60,8 @@ def resolve_device(device: str | None) -> str:
     init_warp()
     device = device or "cpu"
     if device.startswith("cuda") and not wp.is_cuda_available():
-        raise ConfigError(f"device = {device!r}: no CUDA device is available on this machine (use --device cpu)")
+        why = f"; Warp: {CUDA_NOTE}" if CUDA_NOTE else ""
+        raise ConfigError(f"device = {device!r}: no CUDA device is available on this machine (use --device cpu){why}")
     if device not in ("cpu",) and not device.startswith("cuda"):
         raise ConfigError(f"device = {device!r}: must be 'cpu', 'cuda' or 'cuda:N'")
     if device.startswith("cuda:"):

@@ -19,10 +19,15 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .assets import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
 from .errors import ConfigError
+from .options import SEED_MAX
 from .species import PRESETS, Species, format_validation_error
 
 DEFAULT_SCENE = "meadow"
 
+WORLD_MIN_CM, WORLD_MAX_CM = 10.0, 1.0e6  # a world from 10 cm to 10 km a side
+NUMBER_MAX = 1.0e12  # no number in a scene means more (float32, what the kernels compute in, overflows at 3.4e38)
+CAMERA_REACH = 2.0  # world diagonals: a camera farther from the world's centre sees nothing but sky
+Seed = Annotated[int, Field(ge=0, le=SEED_MAX)]
 Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 Vec2 = Annotated[list[float], Field(min_length=2, max_length=2)]
 Color = Annotated[list[Annotated[float, Field(ge=0, le=1)]], Field(min_length=3, max_length=3)]
@@ -30,7 +35,8 @@ Range = Annotated[list[float], Field(min_length=2, max_length=2)]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: no number read from a boolean or a string; finite: no NaN or infinity anywhere
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 def _check_range(name: str, r: list[float], lo: float | None = None):
@@ -43,15 +49,10 @@ def _check_range(name: str, r: list[float], lo: float | None = None):
 class World(_Strict):
     """The world box: x in [-size_x/2, size_x/2], y likewise, z in [0, size_z] (the ground is z = 0) [cm]."""
 
-    size_cm: Vec3 = [1000.0, 1000.0, 400.0]
+    size_cm: Annotated[list[Annotated[float, Field(ge=WORLD_MIN_CM, le=WORLD_MAX_CM)]],
+                       Field(min_length=3, max_length=3)] = [1000.0, 1000.0, 400.0]
     sky_color: Color = [0.62, 0.78, 0.95]
     ground_color: Color = [0.36, 0.55, 0.22]
-
-    @model_validator(mode="after")
-    def _positive(self):
-        if min(self.size_cm) <= 0:
-            raise ValueError(f"size_cm = {self.size_cm}: every size must be positive")
-        return self
 
 
 class Flower(_Strict):
@@ -66,7 +67,7 @@ class FlowerField(_Strict):
     """A procedural field of flowers (uniform over an area, seeded), and/or an explicit list."""
 
     count: int = Field(0, ge=0, le=1_000_000)
-    seed: int = 0
+    seed: Seed = 0
     area_cm: Vec2 | None = None  # default: 90 % of the world
     kinds: list[Literal[FLOWER_KINDS]] = list(FLOWER_KINDS)  # type: ignore[valid-type]
     colors: list[Color] | None = None  # a palette to draw from (default: each kind's own colour)
@@ -88,7 +89,7 @@ class Population(_Strict):
     """Who flies: counts per species (presets or the scene's own [species.*]), where they start."""
 
     mix: dict[str, Annotated[int, Field(ge=0, le=100_000_000)]] = {"ageha": 10}
-    seed: int = 0
+    seed: Seed = 0
     area_cm: Vec2 | None = None  # initial horizontal spread (default: 80 % of the world)
     height_cm: Range = [60.0, 200.0]
 
@@ -97,6 +98,8 @@ class Population(_Strict):
         if sum(self.mix.values()) <= 0:
             raise ValueError(f"mix = {self.mix}: the population needs at least one butterfly")
         _check_range("height_cm", self.height_cm, lo=1.0)
+        if self.area_cm is not None and min(self.area_cm) <= 0:
+            raise ValueError(f"area_cm = {self.area_cm}: must be positive")
         return self
 
 
@@ -148,7 +151,7 @@ class Camera(_Strict):
     position_cm: Vec3 = [0.0, -700.0, 250.0]  # fixed
     look_at_cm: Vec3 = [0.0, 0.0, 60.0]  # fixed and orbit
     fov_deg: float = Field(50.0, gt=1, lt=170)
-    orbit_radius_cm: float = Field(650.0, gt=0)
+    orbit_radius_cm: float = Field(650.0, ge=1.0)
     orbit_height_cm: float = 220.0
     orbit_period_s: float = Field(40.0, gt=0)
     follow_index: int = Field(0, ge=0)
@@ -241,10 +244,14 @@ def layout_flowers(scene: Scene, where: str) -> dict[str, np.ndarray]:
 
 
 def scale_mix(mix: dict[str, int], n: int) -> dict[str, int]:
-    """A species mix rescaled to n butterflies in the same proportions (the rounding remainder goes to the first)."""
+    """A species mix rescaled to n butterflies in the same proportions, by largest remainder (exactly n, none
+    negative; with fewer butterflies than species, the smallest shares get none)."""
     total = sum(mix.values())
-    scaled = {k: max(0, round(v * n / total)) for k, v in mix.items()}
-    scaled[next(iter(scaled))] += n - sum(scaled.values())
+    exact = {k: v * n / total for k, v in mix.items()}
+    scaled = {k: math.floor(x) for k, x in exact.items()}
+    by_remainder = sorted(mix, key=lambda k: (-(exact[k] - scaled[k]), list(mix).index(k)))
+    for k in by_remainder[:n - sum(scaled.values())]:
+        scaled[k] += 1
     return scaled
 
 
@@ -271,7 +278,61 @@ def scale_population(scene: Scene, n: int, keep_density: bool = True) -> dict:
     return over
 
 
+def check_numbers(data, where: str, path: str = "") -> None:
+    """Every number of a scene's raw data (custom species and coefficient tables included) is finite and at most
+    NUMBER_MAX in size; the error names the field by its dotted path."""
+    if isinstance(data, dict):
+        for k, v in data.items():
+            check_numbers(v, where, f"{path}.{k}" if path else str(k))
+    elif isinstance(data, list):
+        for k, v in enumerate(data):
+            check_numbers(v, where, f"{path}.{k}")
+    elif isinstance(data, float) and not math.isfinite(data):
+        raise ConfigError(f"{where}: {path} = {data}: not a finite number")
+    elif isinstance(data, (int, float)) and not isinstance(data, bool) and abs(data) > NUMBER_MAX:
+        raise ConfigError(f"{where}: {path} = {data}: out of range (no number in a scene may exceed {NUMBER_MAX:g})")
+
+
+def check_fits_world(scene: Scene, where: str) -> None:
+    """What must lie in the world does: the start area and heights, the obstacles, the camera (which sees 4 world
+    diagonals far: farther than CAMERA_REACH diagonals from the centre it would show only sky)."""
+    sx, sy, sz = scene.world.size_cm
+    diag = math.sqrt(sx * sx + sy * sy + sz * sz)
+    pop = scene.population
+    if pop.area_cm is not None and (pop.area_cm[0] > sx or pop.area_cm[1] > sy):
+        raise ConfigError(f"{where}: population.area_cm = {pop.area_cm}: larger than the world {[sx, sy]}")
+    if pop.height_cm[1] > sz:
+        raise ConfigError(f"{where}: population.height_cm = {pop.height_cm}: above the world's height {sz}")
+    for i, ob in enumerate(scene.behaviour.obstacles):
+        x, y, z = ob.center_cm
+        if abs(x) > sx / 2 or abs(y) > sy / 2 or not -sz <= z <= sz:
+            raise ConfigError(f"{where}: behaviour.obstacles.{i}.center_cm = {ob.center_cm}: outside the world (x "
+                              f"within +-{sx / 2}, y within +-{sy / 2}, z within +-{sz})")
+        if ob.radius_cm > diag:
+            raise ConfigError(f"{where}: behaviour.obstacles.{i}.radius_cm = {ob.radius_cm}: larger than the world "
+                              f"(its diagonal is {diag:.0f} cm)")
+        if ob.height_cm is not None and ob.height_cm > WORLD_MAX_CM:
+            raise ConfigError(f"{where}: behaviour.obstacles.{i}.height_cm = {ob.height_cm}: out of range (at most "
+                              f"{WORLD_MAX_CM:g})")
+    cam = scene.camera
+    centre = np.array([0.0, 0.0, sz / 2])
+    reach = CAMERA_REACH * diag
+    for name, point in (("position_cm", cam.position_cm), ("look_at_cm", cam.look_at_cm)):
+        if np.linalg.norm(np.asarray(point) - centre) > reach:
+            raise ConfigError(f"{where}: camera.{name} = {point}: too far from the world (more than {CAMERA_REACH:g} "
+                              f"world diagonals, {reach:.0f} cm, from its centre: the camera would see only sky)")
+    if cam.mode == "fixed" and np.linalg.norm(np.subtract(cam.position_cm, cam.look_at_cm)) < 1.0:
+        raise ConfigError(f"{where}: camera.position_cm = {cam.position_cm}: the camera must be at least 1 cm from "
+                          f"camera.look_at_cm = {cam.look_at_cm}")
+    for name in ("orbit_radius_cm", "orbit_height_cm", "follow_distance_cm"):
+        value = getattr(cam, name)
+        if abs(value) > reach:
+            raise ConfigError(f"{where}: camera.{name} = {value}: too far from the world (more than "
+                              f"{CAMERA_REACH:g} world diagonals, {reach:.0f} cm)")
+
+
 def _validate(data: dict, where: str) -> LoadedScene:
+    check_numbers(data, where)
     try:
         scene = Scene.model_validate(data)
     except ValidationError as err:
@@ -298,6 +359,7 @@ def _validate(data: dict, where: str) -> LoadedScene:
     for i, ob in enumerate(scene.behaviour.obstacles):
         if ob.shape == "cylinder" and ob.height_cm is None:
             raise ConfigError(f"{where}: behaviour.obstacles.{i}.height_cm: missing field (cylinders need a height)")
+    check_fits_world(scene, where)
     if scene.render.width % 2 or scene.render.height % 2:
         raise ConfigError(f"{where}: render.width/height = {scene.render.width}x{scene.render.height}: "
                           "must be even (H.264 with yuv420p)")
@@ -321,8 +383,15 @@ def read_scene_text(path_or_name: str | Path | None = None) -> tuple[str, str]:
     shipped = resources.files("warpfly.scenes")
     if p.suffix != ".toml" and shipped.joinpath(f"{p.name}.toml").is_file():
         return shipped.joinpath(f"{p.name}.toml").read_text(encoding="utf-8"), f"{p.name}.toml"
+    if p.is_dir():
+        raise ConfigError(f"scene {str(path_or_name)!r}: is a folder, not a scene file")
     if p.is_file():
-        return p.read_text(encoding="utf-8"), str(p)
+        try:
+            return p.read_text(encoding="utf-8"), str(p)
+        except UnicodeDecodeError as err:
+            raise ConfigError(f"{p}: not a text file in UTF-8 (byte {err.start} is {err.object[err.start]:#04x})") from None
+        except OSError as err:
+            raise ConfigError(f"scene {str(path_or_name)!r}: cannot be read: {err.strerror or err}") from None
     names = sorted(x.name.removesuffix(".toml") for x in shipped.iterdir() if x.name.endswith(".toml"))
     raise ConfigError(f"scene {str(path_or_name)!r}: no such file, and not a shipped scene ({', '.join(names)})")
 

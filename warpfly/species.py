@@ -31,31 +31,31 @@ class Shape(BaseModel):
     These are not in the paper (its Fig. 9 curves are missing); they are calibrated.
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
     downstroke_fraction: float = Field(0.5, gt=0.05, lt=0.95, description="share of the beat period spent in the downstroke [-]")
     flap_cycloid: float = Field(0.0, ge=0.0, le=1.0, description="flapping easing: 0 cosine, 1 cycloid [-]")
     feather_lead: float = Field(0.0, ge=-0.5, le=0.5, description="phase lead of feathering over the flapping velocity [periods]")
     feather_sharpness: float = Field(1.0, ge=0.2, le=3.0, description="exponent of the feathering curve: < 1 gives plateaus [-]")
     pitch_lag: float = Field(0.0, ge=-0.5, le=0.5, description="phase of the lowest body pitch after the top of the stroke [periods]")
-    offset_rate_deg_s: float = Field(180.0, gt=0, description="slew rate of the offset angle, so the body never snaps [deg/s]")
+    offset_rate_deg_s: float = Field(180.0, gt=0, le=36000, description="slew rate of the offset angle, so the body never snaps [deg/s]")
 
 
 class Species(BaseModel):
     """One species' parameters, Table 2 fields, degrees and CGS units as named."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
     common_name: str = ""
     flight_type: Literal["fluttering", "gliding", "darting"]
-    mass_g: float = Field(gt=0, description="body mass [g]")
-    wing_area_cm2: float = Field(gt=0, description="area of one wing [cm^2]")
-    wing_length_cm: float = Field(gt=0, description="wing length, root to tip [cm]")
+    mass_g: float = Field(gt=0, le=1000, description="body mass [g]")
+    wing_area_cm2: float = Field(gt=0, le=10000, description="area of one wing [cm^2]")
+    wing_length_cm: float = Field(gt=0, le=100, description="wing length, root to tip [cm]")
     k_p: float = Field(gt=0, le=2.0, description="wing shape coefficient: representative point at k_p * l [-]")
     pitch_up_deg: float = Field(ge=-90, le=90)
     pitch_down_deg: float = Field(ge=-90, le=90)
     k_offset: float = Field(ge=0, le=1, description="offset coefficient (eq. 12-14) [-]")
-    turn_rate_deg_s: float = Field(gt=0, description="turning rate [deg/s] (Table 2 prints 'rps')")
+    turn_rate_deg_s: float = Field(gt=0, le=36000, description="turning rate [deg/s] (Table 2 prints 'rps')")
     phi_max_deg: float = Field(gt=0, le=180, description="turn / sharp-turn threshold [deg]")
     flap_max_up_deg: float = Field(ge=-90, le=90)
     flap_max_down_deg: float = Field(ge=-90, le=90)
@@ -65,9 +65,9 @@ class Species(BaseModel):
     feather_down_deg: float = Field(ge=-90, le=90)
     freq_max_hz: float = Field(gt=0, le=200)
     freq_min_hz: float = Field(gt=0, le=200)
-    glide_speed_upper_cm_s: float | None = Field(None, gt=0)
-    glide_speed_lower_cm_s: float | None = Field(None, gt=0)
-    cp_radius_cm: float = Field(gt=0, description="default control point radius [cm]")
+    glide_speed_upper_cm_s: float | None = Field(None, gt=0, le=5000)
+    glide_speed_lower_cm_s: float | None = Field(None, gt=0, le=5000)
+    cp_radius_cm: float = Field(gt=0, le=10000, description="default control point radius [cm]")
     psi_up_deg: float = Field(ge=-90, le=90)
     psi_down_deg: float = Field(ge=-90, le=90)
     psi_drop_deg: float | None = Field(None, ge=-90, le=90)

@@ -37,6 +37,7 @@ class Swarm:
         device: 'cpu' or 'cuda[:N]'.
         fast_math: compile the flight kernel with fast math (approximate transcendentals). None (default): on
             CUDA devices, where tests/test_flight.py checks it against the float64 reference; never on the CPU.
+        species_names: what errors call the species (default: their common names), e.g. a scene's names.
 
     Attributes:
         model, state, control (the :class:`SwarmControl` struct; ``controls`` its owner), bounds, stepper.
@@ -56,8 +57,9 @@ class Swarm:
         coefficients: str | dict | CoefficientModel | None = None,
         device: str | None = "cpu",
         fast_math: bool | None = None,
+        species_names: Sequence[str] | None = None,
     ):
-        self.model = Model(species, species_id, coefficients=coefficients, device=device)
+        self.model = Model(species, species_id, coefficients=coefficients, device=device, species_names=species_names)
         self.controls = Control(self.model, yaw_deg, control_points, loop)
         self.state = initial_state(self.model, pos, vel=vel, yaw_deg=yaw_deg, phase=phase)
         self.bounds = world_bounds(self.model.device)
@@ -129,9 +131,9 @@ class Swarm:
         """Sets manual inputs (see :meth:`warpfly.sim.Control.set_manual`)."""
         self.controls.set_manual(**inputs)
 
-    def set_bounds(self, ground_z: float | None = None, spheres=(), cylinders=()) -> None:
-        """Hard world constraints (see :func:`warpfly.sim.world_bounds`) [cm]."""
-        self.bounds = world_bounds(self.device, ground_z, spheres, cylinders)
+    def set_bounds(self, ground_z: float | None = None, spheres=(), cylinders=(), limit: float | None = None) -> None:
+        """Hard world constraints and the blow-up bound (see :func:`warpfly.sim.world_bounds`) [cm]."""
+        self.bounds = world_bounds(self.device, ground_z, spheres, cylinders, limit)
 
     # ------------------------------------------------------------------ stepping
     def advance(self, n_substeps: int, *, check: bool = True) -> None:
@@ -142,8 +144,9 @@ class Swarm:
             self.check()
 
     def check(self) -> None:
-        """Raises :class:`warpfly.errors.SimulationError` if any butterfly blew up (NaN or runaway speed)."""
-        self.stepper.check(self.state, self.time)
+        """Raises :class:`warpfly.errors.SimulationError` if any butterfly blew up (NaN, runaway speed or
+        position)."""
+        self.stepper.check(self.state, self.bounds)
 
     def snapshot(self) -> dict[str, np.ndarray]:
         """Host copies of the state: positions, velocities, angles in degrees, modes (warpfly.sim.snapshot)."""

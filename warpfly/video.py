@@ -1,20 +1,24 @@
-"""Frame sinks: H.264 MP4 through imageio-ffmpeg (its bundled ffmpeg: no system ffmpeg needed), or a PNG
-sequence. Both write under a temporary name beside the target and move into place only when complete, so an
-interrupted or failed render never leaves a broken file under the requested name."""
+"""Frame sinks: H.264 MP4 through the ffmpeg that imageio-ffmpeg ships (no system ffmpeg needed), or a PNG
+sequence. Both write under a temporary name beside the target and move into place only when complete and
+checked (ffmpeg's exit status, and the finished file read back: every frame in it), so an interrupted or failed
+render never leaves a broken file under the requested name, nor replaces what was there."""
 
 from __future__ import annotations
 
 import os
 import queue
-import shutil
+import struct
+import subprocess
 import tempfile
 import threading
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigError
-from .io import publish
+from .errors import ConfigError, OutputError
+from .io import PNG_FRAME, PNG_SIDECAR, check_png_folder, check_writable_folder, publish, remove, temp_file, \
+    temp_folder, write_error
 
 VIDEO_SUFFIXES = (".mp4",)
 
@@ -30,25 +34,92 @@ def output_kind(path: Path) -> str:
 
 def check_output(path: Path) -> str:
     """Validates the output location before any work; returns its kind."""
+    path = Path(path)
     kind = output_kind(path)
-    parent = path.parent
-    if not parent.is_dir():
-        raise ConfigError(f"--out = {str(path)!r}: the folder {str(parent)!r} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(f"--out = {str(path)!r}: the folder {str(parent)!r} is not writable")
-    if kind == "mp4" and path.is_dir():
-        raise ConfigError(f"--out = {str(path)!r}: is a folder")
-    if kind == "png" and path.exists() and not path.is_dir():
-        raise ConfigError(f"--out = {str(path)!r}: exists and is not a folder")
+    if kind == "mp4":
+        if path.is_dir():
+            raise ConfigError(f"--out = {str(path)!r}: is a folder")
+        check_writable_folder(path.parent if str(path.parent) else Path("."), "--out", path)
+    else:
+        check_png_folder(path)
     return kind
 
 
+def sidecar_path(path: Path, kind: str) -> Path:
+    """Where the JSON sidecar of an output goes: beside an MP4 (same stem), inside a PNG folder."""
+    return path.with_suffix(".json") if kind == "mp4" else path / PNG_SIDECAR
+
+
+# ---------------------------------------------------------------------- reading an MP4's structure back
+def _boxes(data: bytes, start: int, end: int):
+    """(type, payload start, box end) of the ISO-BMFF boxes tiling data[start:end]; ValueError if they do not."""
+    i = start
+    while i < end:
+        if end - i < 8:
+            raise ValueError(f"a truncated box header at byte {i}")
+        size, kind = struct.unpack(">I4s", data[i:i + 8])
+        head = 8
+        if size == 1:
+            if end - i < 16:
+                raise ValueError(f"a truncated box header at byte {i}")
+            size = struct.unpack(">Q", data[i + 8:i + 16])[0]
+            head = 16
+        elif size == 0:
+            size = end - i
+        if size < head or i + size > end:
+            raise ValueError(f"box {kind!r} at byte {i} runs past the end of the file")
+        yield kind, i + head, i + size
+        i += size
+
+
+def _child(data: bytes, start: int, end: int, kind: bytes):
+    for k, a, b in _boxes(data, start, end):
+        if k == kind:
+            return a, b
+    return None
+
+
+def mp4_frames(path: Path) -> int:
+    """Frames of the video track of a finished MP4, read from its sample table; ValueError when the file is
+    incomplete (no moov atom, a box cut off, no mdat, no video track)."""
+    data = Path(path).read_bytes()
+    top = {k: (a, b) for k, a, b in _boxes(data, 0, len(data))}
+    if b"moov" not in top or b"mdat" not in top:
+        raise ValueError("no moov atom" if b"moov" not in top else "no media data")
+    a, b = top[b"moov"]
+    for kind, t0, t1 in _boxes(data, a, b):
+        if kind != b"trak":
+            continue
+        mdia = _child(data, t0, t1, b"mdia")
+        hdlr = mdia and _child(data, *mdia, b"hdlr")
+        if not hdlr or data[hdlr[0] + 8:hdlr[0] + 12] != b"vide":
+            continue
+        minf = _child(data, *mdia, b"minf")
+        stbl = minf and _child(data, *minf, b"stbl")
+        stsz = stbl and _child(data, *stbl, b"stsz")
+        if not stsz:
+            raise ValueError("no sample table")
+        return struct.unpack(">I", data[stsz[0] + 8:stsz[0] + 12])[0]
+    raise ValueError("no video track")
+
+
+def ffmpeg_command(path: Path, width: int, height: int, fps: float, crf: int, preset: str) -> list[str]:
+    """The encoder's command: raw RGB frames on stdin -> H.264 yuv420p MP4 (faststart) at ``path``."""
+    import imageio_ffmpeg
+
+    return [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-hide_banner", "-loglevel", "error",
+            "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{width}x{height}", "-pix_fmt", "rgb24",
+            "-r", str(Fraction(fps).limit_denominator()), "-i", "-", "-an",
+            "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", str(int(crf)), "-preset", preset,
+            "-movflags", "+faststart", str(path)]
+
+
 class FrameSink:
-    """Writes frames (H, W, 3) uint8; ``commit()`` moves the result into place, ``abort()`` removes it.
+    """Writes frames (H, W, 3) uint8; ``commit()`` checks and moves the result into place, ``abort()`` removes it.
 
     Encoding runs on a thread of its own (a queue of ``depth`` frames), so the next frame is simulated and drawn
     while this one is encoded; ``write`` blocks only when the encoder falls ``depth`` frames behind. An encoder
-    error is raised by the next ``write`` or by ``commit``.
+    error is raised (as :class:`OutputError`) by the next ``write`` or by ``commit``.
     """
 
     def __init__(self, path: Path, width: int, height: int, fps: float, depth: int = 3, crf: int = 20,
@@ -57,23 +128,21 @@ class FrameSink:
         self.kind = check_output(self.path)
         self.width, self.height, self.fps = width, height, fps
         self.frames = 0
-        parent = self.path.parent
+        self._proc: subprocess.Popen | None = None
+        self._log = None
+        self._side: Path | None = None
         if self.kind == "mp4":
-            import imageio_ffmpeg
-
-            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".partial.mp4", dir=parent)
-            os.close(fd)
-            self.tmp = Path(tmp)
-            self._writer = imageio_ffmpeg.write_frames(
-                str(self.tmp), (width, height), fps=fps, codec="libx264", pix_fmt_in="rgb24", pix_fmt_out="yuv420p",
-                quality=None, bitrate=None, macro_block_size=2,
-                output_params=["-crf", str(int(crf)), "-preset", preset, "-movflags", "+faststart"],
-                ffmpeg_log_level="error",
-            )
-            self._writer.send(None)
+            self.tmp = temp_file(self.path, ".partial.mp4")
+            self._log = tempfile.TemporaryFile()  # ffmpeg's messages, for the error (never on our stderr)
+            try:
+                self._proc = subprocess.Popen(ffmpeg_command(self.tmp, width, height, fps, crf, preset),
+                                              stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log,
+                                              start_new_session=True)
+            except OSError as err:
+                self.abort()
+                raise OutputError(f"encoding {str(self.path)!r}: cannot start ffmpeg: {err.strerror or err}") from None
         else:
-            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name or 'frames'}.", suffix=".partial", dir=parent))
-            self._writer = None
+            self.tmp = temp_folder(self.path)
         self._queue: queue.Queue = queue.Queue(maxsize=depth)
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._encode, name="warpfly-encoder", daemon=True)
@@ -89,7 +158,7 @@ class FrameSink:
                 continue  # drain after a failure; write/commit report it
             try:
                 if self.kind == "mp4":
-                    self._writer.send(frame)
+                    self._proc.stdin.write(frame.tobytes())
                 else:
                     from PIL import Image
 
@@ -98,9 +167,26 @@ class FrameSink:
             except BaseException as err:  # noqa: BLE001 (handed to the caller's thread)
                 self._error = err
 
+    def _ffmpeg_says(self) -> str:
+        """ffmpeg's last message line (why it stopped)."""
+        if self._log is None:
+            return ""
+        self._log.seek(0)
+        lines = [ln.strip() for ln in self._log.read().decode(errors="replace").splitlines() if ln.strip()]
+        return lines[-1] if lines else ""
+
     def _raise(self) -> None:
-        if self._error is not None:
-            raise RuntimeError(f"encoding {self.path} failed: {self._error}") from self._error
+        if self._error is None:
+            return
+        err = self._error
+        if self.kind == "mp4" and isinstance(err, OSError):  # a broken pipe: ffmpeg stopped; say why
+            self._stop_encoder()
+            why = self._ffmpeg_says() or err.strerror or str(err)
+            raise OutputError(f"encoding {str(self.path)!r} failed: ffmpeg: {why}; nothing was written under that "
+                              "name") from None
+        if isinstance(err, OSError):
+            raise write_error(self.path, err) from None
+        raise OutputError(f"encoding {str(self.path)!r} failed: {err}") from err
 
     def write(self, frame: np.ndarray) -> None:
         self._raise()
@@ -112,32 +198,88 @@ class FrameSink:
             self._queue.put(None)
             self._thread.join()
 
-    def commit(self) -> Path:
+    def _stop_encoder(self) -> int | None:
+        """Closes ffmpeg's input and waits for it; its exit status."""
+        if self._proc is None:
+            return None
+        try:
+            self._proc.stdin.close()
+        except OSError:
+            pass
+        return self._proc.wait()
+
+    def finish(self) -> None:
+        """Every frame encoded, the encoder gone and the file checked: ffmpeg's exit status, then the finished
+        MP4 read back (its sample table holds every frame), or the PNG folder's files counted."""
         self._finish()
         self._raise()
         if self.kind == "mp4":
-            self._writer.close()
-            self._writer = None
-            publish(self.tmp, self.path)
+            status = self._stop_encoder()
+            if status != 0:
+                raise OutputError(f"encoding {str(self.path)!r} failed: ffmpeg exited with status {status}: "
+                                  f"{self._ffmpeg_says() or 'no message'}; nothing was written under that name")
+            try:
+                n = mp4_frames(self.tmp)
+            except (ValueError, OSError) as err:
+                raise OutputError(f"encoding {str(self.path)!r} failed: the encoded file is incomplete ({err}); "
+                                  "nothing was written under that name") from None
         else:
-            if self.path.exists():
-                shutil.rmtree(self.path)
-            publish(self.tmp, self.path)
+            n = sum(1 for x in os.listdir(self.tmp) if PNG_FRAME.fullmatch(x))
+        if n != self.frames:
+            raise OutputError(f"encoding {str(self.path)!r} failed: {n} of {self.frames} frames were written; nothing "
+                              "was written under that name")
+        self._close_log()
+
+    def _close_log(self) -> None:
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+
+    def publish(self, sidecar: str | None = None) -> Path:
+        """Moves the finished output (and its JSON ``sidecar`` text, if given) into place; what was under those
+        names is replaced only now."""
+        side = sidecar_path(self.path, self.kind)
+        try:
+            if self.kind == "png":
+                if sidecar is not None:
+                    (self.tmp / PNG_SIDECAR).write_text(sidecar, encoding="utf-8")
+                publish(self.tmp, self.path)
+                return self.path
+            if sidecar is not None:
+                self._side = temp_file(side, ".json")
+                self._side.write_text(sidecar, encoding="utf-8")
+        except OSError as err:
+            raise write_error(side if sidecar is not None else self.path, err) from None
+        publish(self.tmp, self.path)
+        if self._side is not None:
+            publish(self._side, side)
         return self.path
 
+    def commit(self, sidecar: str | None = None) -> Path:
+        """:meth:`finish`, then :meth:`publish`; on any failure the temporary files are removed."""
+        try:
+            self.finish()
+            return self.publish(sidecar)
+        except BaseException:
+            self.abort()
+            raise
+
     def abort(self) -> None:
+        """Stops the encoder and removes every temporary file (safe to call more than once)."""
         self._error = self._error or RuntimeError("aborted")  # the thread drops what is still queued
-        self._finish()
-        if self._writer is not None:
+        if self._proc is not None and self._proc.poll() is None:
+            self._proc.kill()
+        if hasattr(self, "_thread"):
+            self._finish()
+        if self._proc is not None:
             try:
-                self._writer.close()
-            except Exception:  # noqa: BLE001 (the encoder may already be broken; we only clean up)
+                self._proc.stdin.close()
+            except OSError:
                 pass
-            self._writer = None
-        if self.tmp.is_dir():
-            shutil.rmtree(self.tmp, ignore_errors=True)
-        elif self.tmp.exists():
-            self.tmp.unlink()
+            self._proc.wait()
+        self._close_log()
+        remove(self.tmp)
+        remove(self._side)
 
 
 def probe(path: Path) -> dict:

@@ -15,6 +15,8 @@ from .kernels.types import SUBSTEPS_PER_SECOND
 from .scene import LoadedScene
 from .swarm import Swarm
 
+BLOWUP_REACH = 4.0  # world diagonals from the origin (as far as the camera sees): farther is blow-up, not flight
+
 
 class World:
     """Owns the swarm and the scene's device data; :meth:`step_frame` advances one frame.
@@ -46,13 +48,14 @@ class World:
         phase = rng.uniform(0, 1, n)
         self.rng = rng
         self.swarm = Swarm(loaded.species, sid, pos, yaw_deg=yaw, phase=phase, coefficients=sc.coefficients,
-                           device=device, fast_math=fast_math)
+                           device=device, fast_math=fast_math, species_names=loaded.species_names)
         self.n = n
         self.behaviour = None
         b = sc.behaviour
         # the ground (z = 0) and the scene's obstacles are hard contacts in every behaviour mode
         self.swarm.set_bounds(0.0, [(*o.center_cm, o.radius_cm) for o in b.obstacles if o.shape == "sphere"],
-                              [(*o.center_cm, o.radius_cm, o.height_cm) for o in b.obstacles if o.shape == "cylinder"])
+                              [(*o.center_cm, o.radius_cm, o.height_cm) for o in b.obstacles if o.shape == "cylinder"],
+                              limit=BLOWUP_REACH * float(np.linalg.norm(sc.world.size_cm)))
         if b.mode == "wander":
             k = b.waypoints
             wx = rng.uniform(-ax / 2, ax / 2, (n, k))
@@ -111,6 +114,7 @@ class World:
         with wp.ScopedCapture(device=self.device) as cap:
             self._frame_work()
         self.swarm.steps = steps  # the capture recorded the work without running it
+        self.swarm.stepper.launches.pop()
         self.graph = cap.graph
         self.frame += 1
         return True
@@ -120,6 +124,7 @@ class World:
         raises :class:`warpfly.errors.SimulationError` on numerical blow-up."""
         if self.graph is not None:
             wp.capture_launch(self.graph)
+            self.swarm.stepper.launches.append((self.swarm.steps, self.substeps_per_frame))
             self.swarm.steps += self.substeps_per_frame
         else:
             self._frame_work()

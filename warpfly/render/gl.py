@@ -7,7 +7,11 @@ pyrender draws the scene; warpfly needs a few things it does not offer, and gets
 - its framebuffer read replaced (``Renderer._read_main_framebuffer``): colour only, or the splat's read, with
   the read-back timed (:meth:`PyrenderGL.render`);
 - the multisample resolve (:meth:`PyrenderGL.blit`, from ``_main_fb_ms`` / ``_main_fb`` / ``_main_fb_dims``);
-- instance counts and GL buffer ids of a primitive (``Primitive._poses`` / ``_positions`` / ``_buffers``).
+- instance counts and GL buffer ids of a primitive (``Primitive._poses`` / ``_positions`` / ``_buffers``);
+- the scene's node sets (``Scene._mesh_nodes`` and the light sets) made insertion-ordered: pyrender draws the
+  meshes in the iteration order of a set of nodes hashed by their memory addresses, so two runs (or two
+  renderers) drew them in different orders, and where two fragments have the same depth the first drawn wins:
+  frames differed in a few pixels from run to run (:func:`deterministic_draw_order`).
 
 :func:`check_pyrender` says, naming the attribute, when the installed pyrender lacks one of these internals
 (pyproject.toml pins the release they are written against).
@@ -28,6 +32,8 @@ def ensure_headless_gl() -> None:
 
 ensure_headless_gl()
 
+import collections.abc  # noqa: E402
+
 import numpy as np  # noqa: E402
 import pyrender  # noqa: E402
 from OpenGL import GL  # noqa: E402
@@ -42,6 +48,7 @@ class PyrenderMismatch(RuntimeError):
 def pyrender_internals() -> dict[str, bool]:
     """Every pyrender internal this module patches or reads -> whether the installed pyrender has it."""
     renderer = pyrender.Renderer(1, 1)  # sets plain attributes only: no GL context needed
+    scene = pyrender.Scene()
     prim = pyrender.Primitive(positions=np.zeros((3, 3), np.float32), poses=np.eye(4)[None])
     offscreen_sets = _offscreen_attributes()
     return {
@@ -57,6 +64,7 @@ def pyrender_internals() -> dict[str, bool]:
         "pyrender.Primitive._poses": hasattr(prim, "_poses"),
         "pyrender.Primitive._positions": hasattr(prim, "_positions"),
         "pyrender.Primitive._buffers": hasattr(prim, "_buffers"),
+        **{f"pyrender.Scene.{name}": isinstance(getattr(scene, name, None), set) for name in SCENE_NODE_SETS},
     }
 
 
@@ -77,6 +85,44 @@ def check_pyrender() -> None:
             installed = f"pyrender {getattr(pyrender, '__version__', '?')}"
         raise PyrenderMismatch(f"warpfly.render.gl patches pyrender internals that the installed {installed} lacks: "
                                f"{', '.join(missing)} (warpfly is written against {PINNED})")
+
+
+# ---------------------------------------------------------------------- the scene's draw order
+SCENE_NODE_SETS = ("_mesh_nodes", "_point_light_nodes", "_spot_light_nodes", "_directional_light_nodes")
+
+
+class OrderedNodes(collections.abc.MutableSet):
+    """A set that iterates in insertion order (what pyrender's node sets need for a reproducible draw order)."""
+
+    def __init__(self, items=()):
+        self._d = dict.fromkeys(items)
+
+    def __contains__(self, x):
+        return x in self._d
+
+    def __iter__(self):
+        return iter(self._d)
+
+    def __len__(self):
+        return len(self._d)
+
+    def add(self, x):
+        self._d[x] = None
+
+    def discard(self, x):
+        self._d.pop(x, None)
+
+
+def deterministic_draw_order(scene: pyrender.Scene) -> None:
+    """Meshes are drawn (and lights summed) in the order they were added: pyrender sorts the solid meshes by
+    their node's distance from the camera, a tie for every instanced mesh (all at the origin), which leaves them
+    in the order of its node sets; plain sets iterate by memory address, different in every run."""
+    def key(node):  # nodes added before this call: ordered by what they are and where (no address in it)
+        what = node.mesh.bounds if node.mesh is not None else np.zeros((2, 3))
+        return (*np.ravel(what), *np.ravel(scene.get_pose(node)))
+
+    for name in SCENE_NODE_SETS:
+        setattr(scene, name, OrderedNodes(sorted(getattr(scene, name), key=key)))
 
 
 # ---------------------------------------------------------------------- primitives' buffers and counts

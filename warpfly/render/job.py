@@ -3,7 +3,6 @@ each stage timed, with a JSON sidecar that says how the frames were made."""
 
 from __future__ import annotations
 
-import json
 import platform
 import sys
 import time
@@ -14,7 +13,7 @@ from pathlib import Path
 import warp as wp
 from tqdm import tqdm
 
-from ..io import atomic_output
+from ..io import strict_json
 from ..scene import Camera, LoadedScene
 from ..video import FrameSink, check_output
 from ..world import World
@@ -89,25 +88,27 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
     n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
     world = World(loaded, device=device, fps=r.fps)
     renderer = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, camera=camera))
-    sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset)
-    times = RenderTimes()
-    bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
+    sink = None
+    bar = None
     try:
+        sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset)
+        times = RenderTimes()
+        bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
         for k in range(n_frames):
             times.frame(world, renderer, sink, step=k > 0)
             bar.update(1)
         bar.close()
         t0 = time.perf_counter()
-        sink.commit()  # the encoder's last frames
+        sink.finish()  # the encoder's last frames, its exit status and the finished file checked
         times.encode += time.perf_counter() - t0
         meta = sidecar(loaded, out, kind, n_frames, world, renderer, times)
-        side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
-        with atomic_output(side) as tmp:
-            tmp.write_text(json.dumps(meta, indent=2))
+        sink.publish(strict_json(meta))  # the output and its sidecar replace what was there only now
         return meta
     except BaseException:
-        bar.close()
-        sink.abort()
+        if bar is not None:
+            bar.close()
+        if sink is not None:
+            sink.abort()
         raise
     finally:
         renderer.close()

@@ -6,7 +6,7 @@ import pyrender
 import warp as wp
 
 from . import camera, scenery
-from .gl import PyrenderGL
+from .gl import PyrenderGL, deterministic_draw_order
 from .instances import Instances, resolve_far
 from .poses import PoseUpload
 from .settings import RenderSettings
@@ -34,6 +34,7 @@ class SceneRenderer:
         s = settings
         self.far = resolve_far(s.far, wp.get_device(world.device).is_cuda)
         self.scene = scenery.new_scene(s.sky_color, s.ground_color, s.world_size_cm, s.obstacles, s.flower_seed)
+        deterministic_draw_order(self.scene)  # (the ground and obstacles first, as added)
         self.instances = Instances(self.scene, world, self.far, s.detail, s.flower_seed)
         self.lens = camera.lens(s.camera, s.width, s.height, s.world_size_cm)
         self.cam_node = self.scene.add(self.lens, pose=camera.camera_pose(s.camera, 0.0, world))

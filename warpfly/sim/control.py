@@ -88,11 +88,17 @@ class Control:
             c.hold.assign(per_butterfly(hold, n, "hold", np.int32))
 
 
-def world_bounds(device: str, ground_z: float | None = None, spheres=(), cylinders=()) -> WorldBounds:
+POSITION_LIMIT = 1.0e7  # [cm] (100 km): the default bound beyond which a position is numerical blow-up
+
+
+def world_bounds(device: str, ground_z: float | None = None, spheres=(), cylinders=(),
+                 limit: float | None = None) -> WorldBounds:
     """Hard world constraints: the ground plane z = ground_z (None: no ground) [cm], spheres (x, y, z, radius)
-    and vertical cylinders (x, y, z_base, radius, height) [cm]."""
+    and vertical cylinders (x, y, z_base, radius, height) [cm]; a butterfly with |x|, |y| or |z| above ``limit``
+    [cm] (default POSITION_LIMIT) has blown up."""
     b = WorldBounds()
     b.ground_z = -1.0e30 if ground_z is None else float(ground_z)
+    b.limit = POSITION_LIMIT if limit is None else float(limit)
     rows = [list(sph)[:4] for sph in spheres] + [list(cyl)[:4] for cyl in cylinders]
     heights = [-1.0] * len(spheres) + [float(cyl[4]) for cyl in cylinders]
     b.n_obstacles = len(rows)

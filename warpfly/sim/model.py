@@ -85,9 +85,10 @@ class Model:
     """
 
     def __init__(self, species: Sequence[Species], species_id, *, coefficients: str | dict | CoefficientModel | None = None,
-                 device: str | None = "cpu"):
+                 device: str | None = "cpu", species_names: Sequence[str] | None = None):
         self.device = resolve_device(device)
         self.species = list(species)
+        self.species_names = list(species_names) if species_names is not None else None  # e.g. the scene's
         sid = per_butterfly(species_id, np.asarray(species_id).size, "species_id", np.int32)
         self.n = int(sid.size)
         if self.n == 0:
@@ -109,5 +110,7 @@ class Model:
         return table[self.species_id_np]
 
     def species_name(self, k: int) -> str:
-        """Species k's common name, else its index."""
-        return self.species[k].common_name or str(k)
+        """Species k's name: as given (a scene's name for it), else its common name, else 'species k'."""
+        if self.species_names is not None:
+            return self.species_names[k]
+        return self.species[k].common_name or f"species {k}"

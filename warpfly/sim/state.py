@@ -10,6 +10,8 @@ from ..errors import ConfigError
 from ..kernels.types import Mode, SwarmState
 from .model import Model, per_butterfly
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)  # the state is float32: larger values would become inf
+
 
 def as_vec3s(x, n: int, name: str) -> np.ndarray:
     """One 3-vector for all or one per butterfly -> shape (n, 3), finite."""
@@ -18,8 +20,8 @@ def as_vec3s(x, n: int, name: str) -> np.ndarray:
         a = np.tile(a, (n, 1))
     if a.shape != (n, 3):
         raise ConfigError(f"{name}: expected shape ({n}, 3), got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ConfigError(f"{name}: values must be finite")
+    if not np.all(np.isfinite(a)) or np.abs(a).max(initial=0.0) > FLOAT32_MAX:
+        raise ConfigError(f"{name}: values must be finite (and at most {FLOAT32_MAX:.1e} in size: float32)")
     return a
 
 
@@ -60,6 +62,7 @@ def initial_state(model: Model, pos, *, vel=None, yaw_deg=0.0, phase=0.0) -> Swa
     s.feather = wp.zeros(n, dtype=float, device=dev)
     s.pitch = wp.zeros(n, dtype=float, device=dev)
     s.status = wp.zeros(n, dtype=int, device=dev)
+    s.blowup_substep = wp.zeros(n, dtype=int, device=dev)
     return s
 
 

@@ -16,7 +16,7 @@ import warp as wp
 
 from ..errors import SimulationError
 from ..kernels import flight
-from ..kernels.types import CONTROL_INTERVAL, MAX_SPEED, SwarmControl, SwarmState, WorldBounds
+from ..kernels.types import CONTROL_INTERVAL, DT, MAX_SPEED, SwarmControl, SwarmState, WorldBounds
 from .model import Model
 
 CPU_SLICE_MIN = 256  # below 2x this many butterflies one CPU launch is cheaper than several threads
@@ -51,6 +51,7 @@ class Stepper:
         self._pool: ThreadPoolExecutor | None = None
         self._pool_size = 0
         self._warm = None  # the kernel that has been launched once (its module loaded)
+        self.launches: list[tuple[int, int]] = []  # (first substep, substeps) of each launch since the last check
 
     def _launch(self, state: SwarmState, control: SwarmControl, bounds: WorldBounds, n_substeps: int, step0: int,
                 first: int, count: int) -> None:
@@ -72,6 +73,7 @@ class Stepper:
         On the CPU, large swarms are split into ``cpu_threads`` slices launched at once (Warp's CPU launch releases
         the GIL); each butterfly is computed exactly as in a single launch, so results are identical."""
         n = self.model.n
+        self.launches.append((int(step0), int(n_substeps)))
         threads = self.cpu_threads if self._on_cpu and n >= 2 * CPU_SLICE_MIN else 1
         if threads <= 1:
             self._launch(state, control, bounds, n_substeps, step0, 0, n)
@@ -89,16 +91,35 @@ class Stepper:
         for f in futures:
             f.result()
 
-    def check(self, state: SwarmState, time: float) -> None:
-        """Raises :class:`SimulationError` if any butterfly blew up (NaN or runaway speed) by ``time`` [s]."""
+    def check(self, state: SwarmState, bounds: WorldBounds) -> None:
+        """Raises :class:`SimulationError` if any butterfly blew up (NaN, a speed above MAX_SPEED or a position
+        beyond ``bounds.limit``), naming the first, its species and the time of the substep it blew up in."""
+        launches, self.launches = self.launches, []
         if self._blowup_host is not self.blowup_count:
             wp.copy(self._blowup_host, self.blowup_count)
             wp.synchronize_device(self.model.device)
-        if int(self._blowup_host.numpy()[0]) > 0:
-            m = self.model
-            bad = np.flatnonzero(state.status.numpy())
-            names = sorted({m.species_name(int(m.species_id_np[k])) for k in bad})
-            raise SimulationError(
-                f"numerical blow-up at t = {time:.4f} s: {bad.size} butterfly(ies) reached NaN or a speed above "
-                f"{MAX_SPEED} cm/s (first index {bad[0]}, species: {', '.join(names)})"
-            )
+        if int(self._blowup_host.numpy()[0]) == 0:
+            return
+        m = self.model
+        bad = np.flatnonzero(state.status.numpy())
+        if bad.size == 0:  # reported before
+            return
+        k = state.blowup_substep.numpy()[bad]
+        first = bad[np.argmin(k)]  # (in one launch: the earliest; lowest index on a tie)
+        p, v = state.pos.numpy()[first], state.vel.numpy()[first]
+        if len(launches) == 1:
+            when = f"t = {(launches[0][0] + int(k.min())) * DT:.5f} s"
+        elif launches:
+            when = f"between t = {launches[0][0] * DT:.5f} s and {(launches[-1][0] + launches[-1][1]) * DT:.5f} s"
+        else:
+            when = "before the last check"
+        if not (np.all(np.isfinite(p)) and np.all(np.isfinite(v))):
+            why = f"its state stopped being finite (position {p.tolist()} cm, velocity {v.tolist()} cm/s)"
+        elif np.linalg.norm(v) >= MAX_SPEED:
+            why = f"its speed {np.linalg.norm(v):.4g} cm/s exceeded {MAX_SPEED:g} cm/s (position {p.tolist()} cm)"
+        else:
+            why = f"its position {p.tolist()} cm left the bound of +-{bounds.limit:.4g} cm"
+        names = sorted({m.species_name(int(m.species_id_np[j])) for j in bad if j != first})
+        others = f"; {bad.size - 1} more blew up ({', '.join(names)})" if bad.size > 1 else ""
+        raise SimulationError(f"numerical blow-up at {when}: butterfly {first} "
+                              f"({m.species_name(int(m.species_id_np[first]))}): {why}{others}")

@@ -1,0 +1,102 @@
+"""Command-line options, checked as options: a bad value is blamed on the option that gave it (``--width =
+-320: ...``), never on the scene file it overrides; numbers must be finite."""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated
+
+import click
+from pydantic import ConfigDict, TypeAdapter, ValidationError
+
+from .errors import ConfigError
+
+SEED_MAX = 2**31 - 1  # seeds (the scene's and --seed) reach the kernels as 32-bit ints
+
+
+class FiniteFloat(click.ParamType):
+    """A finite float (click's FLOAT takes 'nan' and 'inf'), optionally within [min, max] (``min_open``: > min)."""
+
+    name = "float"
+
+    def __init__(self, min: float | None = None, max: float | None = None, min_open: bool = False):
+        self.min, self.max, self.min_open = min, max, min_open
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, float) and math.isfinite(value):
+            x = value
+        else:
+            try:
+                x = float(value)
+            except (TypeError, ValueError):
+                self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(x):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        if self.min is not None and (x < self.min or (self.min_open and x == self.min)):
+            self.fail(f"{value!r} must be {'above' if self.min_open else 'at least'} {self.min:g}", param, ctx)
+        if self.max is not None and x > self.max:
+            self.fail(f"{value!r} must be at most {self.max:g}", param, ctx)
+        return x
+
+
+def _field(path: str):
+    """The scene model's field at a dotted path (``"render.width"``) as an annotated type, or None."""
+    from pydantic import BaseModel
+
+    from .scene import Scene
+
+    model: type[BaseModel] = Scene
+    *tables, leaf = path.split(".")
+    for key in tables:
+        info = model.model_fields.get(key)
+        if info is None or not (isinstance(info.annotation, type) and issubclass(info.annotation, BaseModel)):
+            return None
+        model = info.annotation
+    info = model.model_fields.get(leaf)
+    if info is None:
+        return None
+    return Annotated[(info.annotation, *info.metadata)] if info.metadata else info.annotation
+
+
+def show(value) -> str:
+    """An option's value as typed: ``0 0 50`` for a triple."""
+    if isinstance(value, (list, tuple)):
+        return " ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def check_option(option: str, path: str, value) -> None:
+    """One option's value against the constraints of the scene field it sets; the error names the option."""
+    from .scene import NUMBER_MAX
+
+    for v in value if isinstance(value, (list, tuple)) else [value]:
+        if isinstance(v, (int, float)) and not isinstance(v, bool) and not abs(v) <= NUMBER_MAX:
+            raise ConfigError(f"{option} = {show(value)}: out of range (at most {NUMBER_MAX:g} in size)")
+    kind = _field(path)
+    if kind is None:
+        return
+    try:
+        TypeAdapter(kind, config=ConfigDict(strict=True, allow_inf_nan=False)).validate_python(value)
+    except ValidationError as err:
+        e = err.errors()[0]
+        raise ConfigError(f"{option} = {show(value)}: {e['msg'].removeprefix('Value error, ')}") from None
+
+
+def load_with_options(scene, overrides: dict, options: dict[str, tuple[str, object]], derived: dict | None = None):
+    """The scene with the options' overrides (nested tables, as warpfly.scene.load_scene takes them).
+    ``options``: option name -> (dotted scene path, value), each checked alone first; then the scene file alone
+    (its own errors blame the file); then both, where an error comes from the combination and names the options
+    (and those of ``derived``, option name -> value, whose overrides are computed from the scene)."""
+    from .scene import load_scene
+
+    for option, (path, value) in options.items():
+        check_option(option, path, value)
+    loaded = load_scene(scene)
+    if not overrides:
+        return loaded
+    try:
+        return load_scene(scene, overrides)
+    except ConfigError as err:
+        named = {opt: v for opt, (_, v) in options.items()} | (derived or {})
+        given = " ".join(f"{opt} {show(v)}" for opt, v in named.items())
+        raise ConfigError(f"with the options {given}: {err}") from None

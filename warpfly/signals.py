@@ -1,0 +1,43 @@
+"""SIGTERM and SIGHUP (what `timeout`, job schedulers and a closed terminal send) unwind like Ctrl-C: the signal
+raises :class:`warpfly.errors.Terminated` in the main thread, so every ``finally`` and ``except BaseException``
+on the way out removes its temporary files. A second signal while that cleanup runs ends the process at once."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+
+from .errors import Terminated
+
+SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
+
+_raised = False
+
+
+def _handler(signum, _frame):
+    global _raised
+    if _raised:  # the cleanup of the first one is running: the user insists
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+        return
+    _raised = True
+    raise Terminated(signum)
+
+
+def install() -> None:
+    """Installs the handlers (main thread only; a no-op elsewhere, where Python cannot set them)."""
+    global _raised
+    if threading.current_thread() is not threading.main_thread():
+        return
+    _raised = False
+    for sig in SIGNALS:
+        signal.signal(sig, _handler)
+
+
+def name(signum: int) -> str:
+    """'SIGTERM' for 15, and so on."""
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
