@@ -81,9 +81,12 @@ def test_capacity_is_respected(garden):
     world, rec = garden
     cap = world.behaviour.flowers.capacity.numpy()
     feeding = rec["behaviour"] == int(Behaviour.FEEDING)
+    most = np.zeros(len(cap), int)
     for t in range(len(feeding)):
         counts = np.bincount(rec["flower"][t][feeding[t]], minlength=len(cap))
         assert np.all(counts <= cap)
+        most = np.maximum(most, counts)
+    assert (most[cap > 1] == cap[cap > 1]).all()  # the case is reached: the sunflower held two at once
 
 
 def test_never_below_ground_or_inside_an_obstacle(garden):
@@ -101,10 +104,13 @@ def test_separation_holds_but_for_a_moment(garden):
     world, rec = garden
     flying = rec["behaviour"] != int(Behaviour.FEEDING)
     limit = int(0.2 * world.fps)
+    reached = False
     for i, j in itertools.combinations(range(world.n), 2):
         close = (np.linalg.norm(rec["pos"][:, i] - rec["pos"][:, j], axis=1) < 6.0) & flying[:, i] & flying[:, j]
         run_len = max((len(list(g)) for k, g in itertools.groupby(close) if k), default=0)
         assert run_len <= limit, (i, j, run_len)
+        reached |= bool(close.any())
+    assert reached  # the case is reached: two flying butterflies did come within the separation distance
 
 
 def test_same_seed_same_trajectory(tmp_path):

@@ -74,9 +74,20 @@ def test_cpu_thread_split_is_exact():
 
 
 def test_flop_model_is_consistent():
-    """The FLOP model counts both wings and every stage of the substep."""
-    assert bench.flops_per_substep() == sum(bench.FLOPS_PER_SUBSTEP.values()) > 200
-    assert bench.specials_per_substep() > 20
+    """The FLOP model counts both wings and every stage of the substep: each numbered stage of the kernel's loop
+    (kernels/flight.py) has an entry, and the per-wing entries count two wings."""
+    import inspect
+    import re
+
+    from warpfly.kernels import flight
+
+    stages = re.findall(r"# ---- \d\. (\w+)", inspect.getsource(flight.advance_function))
+    keys = {"behaviour": "control", "wing": "kinematics", "forces": "wings", "explicit": "Euler", "beat": "phase"}
+    assert len(stages) == 5 and all(any(keys[s] in k for k in bench.FLOPS_PER_SUBSTEP) for s in stages), stages
+    wings = {k: v for k, v in bench.FLOPS_PER_SUBSTEP.items() if k.startswith("wings x2")}
+    assert len(wings) >= 2 and all(v % 2 == 0 and v >= 2 * 10 for v in wings.values())
+    assert bench.flops_per_substep() == sum(bench.FLOPS_PER_SUBSTEP.values())
+    assert set(bench.SPECIAL_PER_SUBSTEP) == {"control", "kinematics", "body frame", "wings", "euler"}
 
 
 def test_bench_command_runs(tmp_path):

@@ -127,7 +127,11 @@ def test_sharp_turn_completes_within_one_downstroke(device, name):
     downstroke = s.shape.downstroke_fraction / f
     sw.advance(int(math.ceil(downstroke * 12000)) + 1)
     assert heading_error(sw, target) < 3.0
-    assert 120.0 > s.turn_rate_deg_s * downstroke * 1.5  # the normal turning rate would need far longer
+    # the same butterfly with sharp turns impossible (phi_max 180 deg) turns at its turning rate: still far off
+    slow = PRESETS[name].model_copy(update={"phi_max_deg": 180.0})
+    sw = Swarm([slow], [0], [[0.0, 0.0, 100.0]], phase=0.999, control_points=[[list(target) + [1.0]]], device=device)
+    sw.advance(2 + int(math.ceil(downstroke * 12000)) + 1)
+    assert sw.state.sharp.numpy()[0] == 0 and heading_error(sw, target) > 60.0
 
 
 def test_turn_mode_turns_at_the_turning_rate(device):

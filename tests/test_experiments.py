@@ -71,7 +71,9 @@ def test_fig15_course_slow_species_pass_every_point():
     rows = {r["species"]: r for r in experiments.course(seconds=40.0)["rows"]}
     for name in ("ageha", "monshiro"):
         assert rows[name]["points_passed"] == 8 and rows[name]["time_s"] is not None
-    assert all(r["retries"] >= 0 for r in rows.values())
+    # the fast glider's wide turns miss points and come back (docs/calibration.md); the slow species do not
+    assert rows["ruri_tateha"]["retries"] >= 1
+    assert max(rows["ageha"]["retries"], rows["monshiro"]["retries"]) < rows["ruri_tateha"]["retries"]
 
 
 def test_experiment_command_json_matches_table(tmp_path):
@@ -82,10 +84,13 @@ def test_experiment_command_json_matches_table(tmp_path):
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc["experiment"] == "table1" and len(doc["rows"]) == 4
-    assert [row["paper_cm_s"] for row in doc["rows"]] == [[0], [10], [10], [10]]
     assert plot.stat().st_size > 1000
     t = subprocess.run([sys.executable, "-m", "warpfly.cli", "experiment", "table1", "--seconds", "2", "--plot", str(plot)],
                        capture_output=True, text=True, timeout=300)
-    first = doc["rows"][2]["speed_cm_s"][0]
-    assert f"{first:.0f}" in t.stdout
-    assert np.isfinite(first)
+    lines = [ln for ln in t.stdout.splitlines() if "|" in ln][1:]  # the table's rows, after its header
+    assert len(lines) == len(doc["rows"])
+    for row, line in zip(doc["rows"], lines):  # each row of the table is that row of the JSON, in the same order
+        numbers = " ".join(f"{v:.0f} / {p:g}" for v, p in zip(row["speed_cm_s"], row["paper_cm_s"]))
+        left, right = (" ".join(part.split()) for part in line.split("|"))
+        assert left == f"{row['feathering_deg']} {row['pitching_deg']}" and right == numbers, (line, numbers)
+        assert all(np.isfinite(row["speed_cm_s"]))

@@ -95,8 +95,9 @@ def test_free_fall_with_wings_held_is_exact_euler(device):
     z_exact = -g * DT**2 * steps * (steps - 1) / 2
     tol_z = steps * eps * 5.0  # |z| <= 4.9 cm
     np.testing.assert_allclose(z, z_exact, atol=tol_z)
-    # it is (9) with v(t): v(t+dt) (semi-implicit Euler) would put z lower by g dt^2 k = 8.2e-3 cm >> tol_z
-    assert g * DT**2 * steps > 10 * tol_z
+    # it is (9) with v(t): semi-implicit Euler (p from v(t+dt)) would put z lower by g dt^2 k, 8.2e-3 cm
+    z_semi_implicit = -g * DT**2 * steps * (steps + 1) / 2
+    assert np.all(np.abs(z - z_semi_implicit) > 10 * tol_z)
 
 
 @wp.kernel

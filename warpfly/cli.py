@@ -20,7 +20,7 @@ class _Group(click.Group):
     def invoke(self, ctx):
         from . import signals
 
-        signals.install()
+        previous = signals.install()
         try:
             return super().invoke(ctx)
         except WarpflyError as err:
@@ -38,6 +38,8 @@ class _Group(click.Group):
             signum = err.signum if isinstance(err, Terminated) else 2
             click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
             sys.exit(128 + signum)
+        finally:
+            signals.restore(previous)
 
 
 def parse_mix(text: str) -> list[tuple[str, int]]:
@@ -90,7 +92,10 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, quiet):
     import numpy as np
     from tqdm import tqdm
 
+    from . import guard
     from .io import check_output_path
+    from .kernels.types import SUBSTEPS_PER_SECOND
+    from .runtime import resolve_device
     from .species import get_species
     from .swarm import Swarm
     from .trajectory import Recorder, save_npz
@@ -103,13 +108,16 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, quiet):
     seed = 0 if seed is None else seed
     pairs = parse_mix(mix)
     species = [get_species(name) for name, _ in pairs]
+    frames = max(1, round(seconds * fps))
+    guard.check(guard.estimate_simulate(sum(k for _, k in pairs), frames, max(1, round(SUBSTEPS_PER_SECOND / fps)),
+                                        scene=False, on_cuda=device.startswith("cuda")),
+                device=resolve_device(device), out=out_path, quiet=quiet)
     sid = np.concatenate([np.full(k, i) for i, (_, k) in enumerate(pairs)])
     rng = np.random.default_rng(seed)
     n = sid.size
     pos = np.column_stack([rng.uniform(-50, 50, n), rng.uniform(-50, 50, n), rng.uniform(80, 120, n)])
     swarm = Swarm(species, sid, pos, yaw_deg=rng.uniform(-180, 180, n), phase=rng.uniform(0, 1, n),
                   coefficients=coefficients, device=device)
-    frames = max(1, round(seconds * fps))
     bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
     rec = run(swarm, seconds, fps, Recorder(), progress=bar.update)
     bar.close()
@@ -124,6 +132,8 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
     """`simulate --scene`: a scene's world (behaviours included), recorded per frame."""
     from tqdm import tqdm
 
+    from . import guard
+    from .kernels.types import SUBSTEPS_PER_SECOND
     from .options import load_with_options
     from .runtime import resolve_device
     from .trajectory import save_npz
@@ -135,6 +145,10 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
     over = {"render": {"fps": fps}} | ({"population": {"seed": seed}} if seed is not None else {})
     loaded = load_with_options(scene, over, given)
     seed = loaded.scene.population.seed
+    n = sum(loaded.scene.population.mix.values())
+    guard.check(guard.estimate_simulate(n, max(1, round(seconds * fps)), max(1, round(SUBSTEPS_PER_SECOND / fps)),
+                                        scene=True, flowers=len(loaded.flowers["height"]),
+                                        on_cuda=device.startswith("cuda")), device=device, out=out_path, quiet=quiet)
     world = World(loaded, device=device, fps=fps)
     bar = tqdm(total=max(1, round(seconds * fps)), unit="frame", disable=quiet or not sys.stderr.isatty())
     rec = run(world, seconds, progress=bar.update)
@@ -173,6 +187,8 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from pathlib import Path
 
+    from . import guard
+    from .kernels.types import SUBSTEPS_PER_SECOND
     from .options import load_with_options
     from .render import render_job
     from .runtime import resolve_device
@@ -203,7 +219,14 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
             over[key] = over.get(key, {}) | value
     if over:
         loaded = load_with_options(scene, over, given, derived)
-    meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet)
+    r = loaded.scene.render
+    n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
+    guard.check(guard.estimate_render(sum(loaded.scene.population.mix.values()), n_frames,
+                                      max(1, round(SUBSTEPS_PER_SECOND / r.fps)), flowers=len(loaded.flowers["height"]),
+                                      width=r.width, height=r.height, samples=r.samples,
+                                      png=check_output(Path(out)) == "png", on_cuda=device.startswith("cuda")),
+                device=device, out=Path(out), quiet=quiet)
+    meta = render_job(loaded, out, device=device, frames=n_frames, quiet=quiet)
     if not quiet:
         t = meta["ms_per_frame"]
         click.echo(f"wrote {meta['output']}: {meta['frames']} frames {meta['width']}x{meta['height']} at {meta['fps']:g} fps, "

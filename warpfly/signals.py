@@ -25,14 +25,20 @@ def _handler(signum, _frame):
     raise Terminated(signum)
 
 
-def install() -> None:
-    """Installs the handlers (main thread only; a no-op elsewhere, where Python cannot set them)."""
+def install() -> dict:
+    """Installs the handlers (main thread only; a no-op elsewhere, where Python cannot set them); returns the
+    handlers they replace, for :func:`restore`."""
     global _raised
     if threading.current_thread() is not threading.main_thread():
-        return
+        return {}
     _raised = False
-    for sig in SIGNALS:
-        signal.signal(sig, _handler)
+    return {sig: signal.signal(sig, _handler) for sig in SIGNALS}
+
+
+def restore(previous: dict) -> None:
+    """Puts back the handlers :func:`install` replaced."""
+    for sig, handler in previous.items():
+        signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
 
 def name(signum: int) -> str:

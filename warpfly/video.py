@@ -131,15 +131,22 @@ class FrameSink:
         self._proc: subprocess.Popen | None = None
         self._log = None
         self._side: Path | None = None
+        self.tmp: Path | None = None
+        try:
+            self._start(crf, preset, depth)
+        except BaseException:  # (a signal too): nothing of a half-started sink stays
+            self.abort()
+            raise
+
+    def _start(self, crf: int, preset: str, depth: int) -> None:
         if self.kind == "mp4":
             self.tmp = temp_file(self.path, ".partial.mp4")
             self._log = tempfile.TemporaryFile()  # ffmpeg's messages, for the error (never on our stderr)
             try:
-                self._proc = subprocess.Popen(ffmpeg_command(self.tmp, width, height, fps, crf, preset),
+                self._proc = subprocess.Popen(ffmpeg_command(self.tmp, self.width, self.height, self.fps, crf, preset),
                                               stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log,
                                               start_new_session=True)
             except OSError as err:
-                self.abort()
                 raise OutputError(f"encoding {str(self.path)!r}: cannot start ffmpeg: {err.strerror or err}") from None
         else:
             self.tmp = temp_folder(self.path)
@@ -266,7 +273,7 @@ class FrameSink:
 
     def abort(self) -> None:
         """Stops the encoder and removes every temporary file (safe to call more than once)."""
-        self._error = self._error or RuntimeError("aborted")  # the thread drops what is still queued
+        self._error = getattr(self, "_error", None) or RuntimeError("aborted")  # the thread drops what is queued
         if self._proc is not None and self._proc.poll() is None:
             self._proc.kill()
         if hasattr(self, "_thread"):

@@ -1,0 +1,268 @@
+"""Mutation testing of kernels/ and warpfly/: small plausible bugs planted one at a time in a copy of the source
+tree, and the tests that cover the module run against each; a mutant is killed when a test fails.
+
+    python benchmarks/mutation.py planted                 # the bugs issue 15 planted (each must be caught)
+    python benchmarks/mutation.py random --per-module 4   # seeded random mutants per module, a score per module
+    python benchmarks/mutation.py report                  # the table of the last run (docs/reliability.md)
+
+Random mutants change one token: a comparison (< <= > >= == !=), an arithmetic operator (+ - * /), and/or, a
+number (n -> n + 1, x -> 1.1 x, 0 <-> 1), True/False; mutants that do not compile are drawn again. The copy is
+put first on PYTHONPATH (warpfly/ with kernels/ and scenes/ inside it, as installed), so the tests import it;
+Warp compiles a mutated kernel module on its own (its cache is keyed by the source). Results go to
+benchmarks/results/mutation-*.json; a mutant whose tests run past --timeout counts as killed (a hang is caught).
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import os
+import random
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import tokenize
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results"
+
+# the tests that cover each module (run with -x: the first failure kills the mutant); slow experiment tests left
+# out (tests/test_experiments.py takes minutes: its modules are covered by the others)
+TESTS = {
+    "kernels/flight.py": ["test_flight.py", "test_oracle.py", "test_control.py", "test_safety.py::test_position_blow_up_is_caught_with_its_substep_time"],
+    "kernels/control.py": ["test_control.py", "test_strength.py", "test_oracle.py"],
+    "kernels/kinematics.py": ["test_flight.py", "test_control.py"],
+    "kernels/aero.py": ["test_coefficients.py", "test_strength.py", "test_flight.py", "test_oracle.py"],
+    "kernels/special.py": ["test_special.py", "test_flight.py"],
+    "kernels/behaviour.py": ["test_behaviour.py", "test_strength.py"],
+    "kernels/grid.py": ["test_grid.py", "test_behaviour.py"],
+    "kernels/poses.py": ["test_strength.py", "test_render.py"],
+    "kernels/splat.py": ["test_render.py"],
+    "warpfly/io.py": ["test_safety.py", "test_fuzz.py"],
+    "warpfly/video.py": ["test_safety.py", "test_render.py", "test_fuzz.py"],
+    "warpfly/scene.py": ["test_scene.py", "test_safety.py", "test_strength.py", "test_fuzz.py"],
+    "warpfly/options.py": ["test_safety.py", "test_fuzz.py", "test_cli.py"],
+    "warpfly/guard.py": ["test_guard.py"],
+    "warpfly/species.py": ["test_species.py", "test_scene.py"],
+    "warpfly/coefficients.py": ["test_coefficients.py", "test_oracle.py"],
+    "warpfly/cli.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
+    "warpfly/trajectory.py": ["test_cli.py", "test_guard.py", "test_safety.py"],
+    "warpfly/world.py": ["test_behaviour.py", "test_safety.py", "test_bench.py"],
+    "warpfly/behaviour.py": ["test_behaviour.py", "test_strength.py"],
+    "warpfly/sim/stepper.py": ["test_flight.py", "test_safety.py", "test_bench.py"],
+    "warpfly/sim/state.py": ["test_flight.py", "test_safety.py", "test_control.py"],
+    "warpfly/sim/control.py": ["test_flight.py", "test_control.py", "test_oracle.py"],
+    "warpfly/sim/model.py": ["test_flight.py", "test_safety.py"],
+    "warpfly/render/camera.py": ["test_render.py", "test_strength.py"],
+    "warpfly/render/instances.py": ["test_render.py", "test_frames.py"],
+    "warpfly/render/poses.py": ["test_render.py"],
+    "warpfly/render/job.py": ["test_render.py", "test_safety.py"],
+    "warpfly/reference.py": ["test_flight.py", "test_oracle.py"],
+}
+
+
+def stage(src: Path, dest: Path) -> Path:
+    """The tree as installed (warpfly/ with kernels/ and scenes/ in it) under ``dest``; returns the folder to put
+    on PYTHONPATH."""
+    pkg = dest / "pkg"
+    shutil.copytree(src / "warpfly", pkg / "warpfly", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(src / "kernels", pkg / "warpfly" / "kernels", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(src / "scenes", pkg / "warpfly" / "scenes", ignore=shutil.ignore_patterns("__pycache__"))
+    return pkg
+
+
+def staged_path(pkg: Path, module: str) -> Path:
+    """Where ``kernels/x.py`` / ``warpfly/x.py`` lives in the staged tree."""
+    top, _, rest = module.partition("/")
+    return pkg / "warpfly" / ("kernels/" + rest if top == "kernels" else rest)
+
+
+def run_tests(pkg: Path, tests: list[str], timeout: float) -> tuple[str, float, str]:
+    """('killed' | 'survived' | 'timeout', seconds, the first failure's line), run outside the repository (so
+    that the staged copy, not the checkout, is what ``import warpfly`` finds)."""
+    env = {**os.environ, "PYTHONPATH": str(pkg), "PYTHONDONTWRITEBYTECODE": "1"}
+    where = subprocess.run([sys.executable, "-c", "import warpfly.kernels.flight as f; print(f.__file__)"],
+                           cwd=pkg.parent, env=env, capture_output=True, text=True).stdout.strip()
+    if not where.startswith(str(pkg)):
+        raise RuntimeError(f"the tests would import {where!r}, not the mutated copy under {pkg}")
+    args = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *[str(ROOT / "tests" / t) for t in tests]]
+    t0 = time.monotonic()
+    try:
+        r = subprocess.run(args, cwd=pkg.parent, env=env, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return "timeout", time.monotonic() - t0, ""
+    failed = [ln for ln in r.stdout.splitlines() if ln.startswith(("FAILED", "ERROR"))]
+    return ("survived" if r.returncode == 0 else "killed"), time.monotonic() - t0, (failed[0] if failed else
+                                                                                   r.stdout.strip()[-200:])
+
+
+# ---------------------------------------------------------------------- the bugs issue 15 planted
+def refit_dickinson(pkg: Path) -> None:
+    """After a Dickinson constant changed: its polynomials refit (what a careful author would do)."""
+    code = ("import re, warpfly.coefficients as c\n"
+            f"p = {str(staged_path(pkg, 'kernels/aero.py'))!r}\n"
+            "s = open(p).read()\n"
+            "for k, v in c.fit_dickinson1999().items():\n"
+            "    s = re.sub(rf'DICKINSON1999_{k} = \\(.*?\\)\\n', f'DICKINSON1999_{k} = {tuple(float(x) for x in v)}\\n', s, flags=re.S)\n"
+            "open(p, 'w').write(s)\n")
+    subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(pkg)}, check=True,
+                   capture_output=True)
+
+
+PLANTED = [  # (name, module, old, new): the 12 of issue 15 that survived the suite before
+    ("ground contact keeps the downward velocity", "kernels/flight.py",
+     "        if u[2] < 0.0:\n            u = wp.vec3(u[0], u[1], 0.0)", "        if False:\n            u = wp.vec3(u[0], u[1], 0.0)"),
+    ("climb / descend thresholds moved by 3 degrees", "kernels/control.py",
+     "    if psi_v > sp.psi_up:\n        mode = int(Mode.CLIMB)\n    elif psi_v < sp.psi_down:",
+     "    if psi_v > sp.psi_up + 0.05:\n        mode = int(Mode.CLIMB)\n    elif psi_v < sp.psi_down - 0.05:"),
+    ("a shared Dickinson constant changed, the polynomials refit", "kernels/aero.py",
+     "DICKINSON1999_CL = (0.225, 1.58, 2.13, 7.20)", "DICKINSON1999_CL = (0.225, 1.58, 2.13, 7.50)"),
+    ("flower capacity off by one", "kernels/behaviour.py",
+     "        if old < fl.capacity[f]:", "        if old <= fl.capacity[f]:"),
+    ("separation reversed", "kernels/behaviour.py",
+     "        away = (p - state.pos[nearest])", "        away = (state.pos[nearest] - p)"),
+    ("separation switched off", "kernels/behaviour.py",
+     "nearest_d < SEPARATION_RANGE * prm.separation", "nearest_d < 0.0 * prm.separation"),
+    ("explicit-flower bound loosened", "warpfly/scene.py",
+     "if abs(x) > sx / 2 or abs(y) > sy / 2:", "if abs(x) > sx or abs(y) > sy:"),
+    ("flower-area bound loosened", "warpfly/scene.py",
+     "if abs(ax) > sx or abs(ay) > sy:", "if abs(ax) > 2 * sx or abs(ay) > 2 * sy:"),
+    ("atomic_output leaves its temp file", "warpfly/io.py",
+     "        publish(tmp, path)\n    finally:\n        remove(tmp)", "        publish(tmp, path)\n    finally:\n        pass"),
+    ("body pitch sign in the instance matrices", "kernels/poses.py",
+     "    body = translate(p) * rot_z(yaw) * rot_y(-pitch)", "    body = translate(p) * rot_z(yaw) * rot_y(pitch)"),
+    ("right wing not mirrored in the instance matrices", "kernels/poses.py",
+     "rot_x(-phi) * rot_y(-beta)", "rot_x(phi) * rot_y(-beta)"),
+    ("frustum planes not normalised", "warpfly/render/camera.py",
+     "    planes /= np.linalg.norm(planes[:, :3], axis=1, keepdims=True)\n", ""),
+]
+
+
+def planted(args) -> list[dict]:
+    out = []
+    for name, module, old, new in PLANTED:
+        with tempfile.TemporaryDirectory(prefix="warpfly-mutant-") as d:
+            pkg = stage(ROOT, Path(d))
+            f = staged_path(pkg, module)
+            text = f.read_text()
+            if text.count(old) != 1:
+                out.append({"name": name, "module": module, "result": "not applied (the code changed)"})
+                print(f"{name}: NOT APPLIED", flush=True)
+                continue
+            f.write_text(text.replace(old, new))
+            if "Dickinson" in name:
+                refit_dickinson(pkg)
+            result, secs, why = run_tests(pkg, TESTS[module], args.timeout)
+            out.append({"name": name, "module": module, "result": result, "seconds": round(secs, 1), "first_failure": why})
+            print(f"{name}: {result} ({secs:.0f} s) {why}", flush=True)
+    return out
+
+
+# ---------------------------------------------------------------------- random one-token mutants
+SWAPS = {"<": "<=", "<=": "<", ">": ">=", ">=": ">", "==": "!=", "!=": "==", "+": "-", "-": "+", "*": "/", "/": "*",
+         "and": "or", "or": "and", "True": "False", "False": "True"}
+
+
+def candidates(source: str) -> list[tuple[int, int, int, str, str]]:
+    """(line, start col, end col, old, new) for every mutable token outside strings, comments and docstrings."""
+    out = []
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        (line, c0), (_, c1), text = tok.start, tok.end, tok.string
+        if tok.type == tokenize.OP and text in SWAPS:
+            out.append((line, c0, c1, text, SWAPS[text]))
+        elif tok.type == tokenize.NAME and text in SWAPS:
+            out.append((line, c0, c1, text, SWAPS[text]))
+        elif tok.type == tokenize.NUMBER and re.fullmatch(r"\d+(\.\d*)?([eE][-+]?\d+)?", text):
+            value = float(text)
+            new = ("1" if value == 0 else "0") if value in (0, 1) else (
+                str(int(value) + 1) if text.isdigit() else repr(value * 1.1))
+            out.append((line, c0, c1, text, new))
+    return out
+
+
+def mutate(source: str, cand) -> str:
+    line, c0, c1, _, new = cand
+    lines = source.splitlines(keepends=True)
+    lines[line - 1] = lines[line - 1][:c0] + new + lines[line - 1][c1:]
+    return "".join(lines)
+
+
+def random_run(args) -> list[dict]:
+    rng = random.Random(args.seed)
+    modules = args.modules or list(TESTS)
+    out = []
+    for module in modules:
+        source = (ROOT / module).read_text()
+        cands = candidates(source)
+        rng.shuffle(cands)
+        picked = []
+        for cand in cands:
+            if len(picked) == args.per_module:
+                break
+            mutant = mutate(source, cand)
+            try:
+                compile(mutant, module, "exec")
+            except SyntaxError:
+                continue
+            picked.append((cand, mutant))
+        for cand, mutant in picked:
+            with tempfile.TemporaryDirectory(prefix="warpfly-mutant-") as d:
+                pkg = stage(ROOT, Path(d))
+                staged_path(pkg, module).write_text(mutant)
+                result, secs, why = run_tests(pkg, TESTS[module], args.timeout)
+            line = source.splitlines()[cand[0] - 1].strip()
+            rec = {"module": module, "line": cand[0], "old": cand[3], "new": cand[4], "code": line[:120],
+                   "result": result, "seconds": round(secs, 1), "first_failure": why}
+            out.append(rec)
+            print(f"{module}:{cand[0]} {cand[3]!r}->{cand[4]!r}: {result} ({secs:.0f} s)  {line[:80]}", flush=True)
+    return out
+
+
+def table(results: list[dict]) -> str:
+    """Per module: mutants, killed (timeouts counted as killed), survived, score."""
+    by = {}
+    for r in results:
+        by.setdefault(r["module"], []).append(r)
+    rows = ["| module | mutants | killed | survived | score |", "|---|---|---|---|---|"]
+    total_k = total = 0
+    for module, rs in by.items():
+        k = sum(r["result"] in ("killed", "timeout") for r in rs)
+        total_k += k
+        total += len(rs)
+        rows.append(f"| {module} | {len(rs)} | {k} | {len(rs) - k} | {100 * k / len(rs):.0f} % |")
+    rows.append(f"| **all** | {total} | {total_k} | {total - total_k} | {100 * total_k / max(total, 1):.0f} % |")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("planted")
+    p.add_argument("--timeout", type=float, default=900)
+    r = sub.add_parser("random")
+    r.add_argument("--per-module", type=int, default=4)
+    r.add_argument("--seed", type=int, default=15)
+    r.add_argument("--modules", nargs="*")
+    r.add_argument("--timeout", type=float, default=900)
+    sub.add_parser("report")
+    args = ap.parse_args()
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    if args.cmd == "report":
+        print(table(json.loads((RESULTS / "mutation-random.json").read_text())["mutants"]))
+        return
+    t0 = time.time()
+    results = planted(args) if args.cmd == "planted" else random_run(args)
+    doc = {"command": " ".join(sys.argv), "date": time.strftime("%Y-%m-%d %H:%M"), "cpus": os.cpu_count(),
+           "wall_s": round(time.time() - t0), "mutants": results}
+    (RESULTS / f"mutation-{args.cmd}.json").write_text(json.dumps(doc, indent=1) + "\n")
+    if args.cmd == "random":
+        print(table(results))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,83 @@
+"""The size guard (warpfly.guard): what a run needs is counted from what warpfly allocates, a run that cannot fit
+is refused before it starts, a long one is announced."""
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from warpfly import guard
+from warpfly.cli import main
+from warpfly.errors import ConfigError
+
+
+def test_recorded_bytes_per_frame_are_what_the_recorder_keeps(tmp_path):
+    """RECORD_BYTES is a recorded frame's size per butterfly, for a swarm and for a scene (behaviours too)."""
+    from warpfly.scene import load_scene
+    from warpfly.species import PRESETS
+    from warpfly.swarm import Swarm
+    from warpfly.trajectory import Recorder, simulate
+    from warpfly.world import World
+
+    sw = Swarm([PRESETS["ageha"]], [0, 0, 0], np.zeros((3, 3)))
+    rec = simulate(sw, 0.05, 60.0, Recorder())
+    arrays = {k: v for k, v in rec.arrays().items() if k != "time"}
+    frames = len(rec.time)
+    assert sum(a.nbytes for a in arrays.values()) == frames * 3 * guard.RECORD_BYTES["swarm"]
+    world = World(load_scene(None, {"population": {"mix": {"ageha": 2, "monshiro": 1}}, "flowers": {"count": 3}}))
+    rec = simulate(world, 2 / 30)
+    arrays = {k: v for k, v in rec.arrays().items() if k != "time"}
+    assert sum(a.nbytes for a in arrays.values()) == len(rec.time) * 3 * guard.RECORD_BYTES["scene"]
+
+
+def test_struct_bytes_are_the_allocated_arrays():
+    """bytes_per_butterfly counts every array of the state and control structs as they are allocated."""
+    from warpfly.kernels.types import SwarmControl, SwarmState
+    from warpfly.species import PRESETS
+    from warpfly.swarm import Swarm
+
+    n = 5
+    sw = Swarm([PRESETS["ageha"]], [0] * n, np.zeros((n, 3)), control_points=[[[1, 0, 0, 1]]] * n)
+    for struct, obj in ((SwarmState, sw.state), (SwarmControl, sw.control)):
+        allocated = sum(getattr(obj, name).capacity for name in struct.vars if name != "cp_points")
+        per = guard.struct_bytes(struct) - (16 if struct is SwarmControl else 0)  # cp_points: one per point
+        assert allocated == n * per, struct.__name__
+
+
+def test_estimates_grow_with_the_run():
+    a = guard.estimate_simulate(1000, 100, 200, scene=True)
+    assert guard.estimate_simulate(2000, 100, 200, scene=True).host_bytes > 1.9 * a.host_bytes
+    assert guard.estimate_simulate(1000, 200, 200, scene=True).seconds == pytest.approx(2 * a.seconds)
+    r = guard.estimate_render(300, 300, 400, flowers=300, width=1280, height=720, samples=4, png=True)
+    assert r.output_bytes == pytest.approx(300 * 1280 * 720 * 3 * guard.PNG_BYTES_PER_PIXEL)
+    assert 10 < r.seconds < 3600  # the default render: minutes, not hours or milliseconds
+
+
+def test_a_run_that_cannot_fit_is_refused(tmp_path, capsys):
+    """More than the free memory or disk: refused naming what it needs and what is free; a long run that fits is
+    announced (unless quiet); a short one is not."""
+    est = guard.estimate_simulate(10**6, 600, 200, scene=False)
+    with pytest.raises(ConfigError, match=r"1000000 butterflies, 600 frames recorded.*needs about .* of host memory, "
+                                          r"and 1.0 GiB is free: it cannot fit"):
+        guard.check(est, device="cpu", out=tmp_path / "t.npz", host_free=2.0**30, disk_free=1e15)
+    with pytest.raises(ConfigError, match="disk space"):
+        guard.check(est, device="cpu", out=tmp_path / "t.npz", host_free=1e15, disk_free=1e6)
+    with pytest.raises(ConfigError, match="memory on cuda:0"):
+        guard.check(guard.Estimate(2e9, 0, 0, 1, "x", "y"), device="cuda:0", out=tmp_path / "t.npz", host_free=1e15,
+                    device_free=1e9, disk_free=1e15)
+    guard.check(est, device="cpu", out=tmp_path / "t.npz", host_free=1e15, disk_free=1e15)
+    assert "this will take about" in capsys.readouterr().err
+    guard.check(est, device="cpu", out=tmp_path / "t.npz", host_free=1e15, disk_free=1e15, quiet=True)
+    short = guard.estimate_simulate(10, 10, 200, scene=False)
+    guard.check(short, device="cpu", out=tmp_path / "t.npz", host_free=1e15, disk_free=1e15)
+    assert capsys.readouterr().err == ""
+
+
+def test_the_cli_refuses_before_allocating(tmp_path, monkeypatch):
+    """`simulate --species ageha:100000000`: refused at once (no 100-million-butterfly swarm made first)."""
+    import warpfly.swarm
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(warpfly.swarm.Swarm, "__init__", lambda *a, **k: pytest.fail("allocated before the guard"))
+    r = CliRunner().invoke(main, ["simulate", "--species", "ageha:100000000", "--seconds", "10", "-q"])
+    assert r.exit_code == 2 and "cannot fit" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    assert list(tmp_path.iterdir()) == []
