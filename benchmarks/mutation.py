@@ -45,7 +45,7 @@ TESTS = {
     "kernels/splat.py": ["test_render.py"],
     "warpfly/io.py": ["test_safety.py", "test_fuzz.py"],
     "warpfly/video.py": ["test_safety.py", "test_render.py", "test_fuzz.py"],
-    "warpfly/scene.py": ["test_scene.py", "test_safety.py", "test_strength.py", "test_fuzz.py"],
+    "warpfly/scene.py": ["test_scene.py", "test_strength.py", "test_safety.py", "test_fuzz.py"],
     "warpfly/options.py": ["test_safety.py", "test_fuzz.py", "test_cli.py"],
     "warpfly/guard.py": ["test_guard.py"],
     "warpfly/species.py": ["test_species.py", "test_scene.py"],
@@ -110,8 +110,8 @@ def refit_dickinson(pkg: Path) -> None:
             "for k, v in c.fit_dickinson1999().items():\n"
             "    s = re.sub(rf'DICKINSON1999_{k} = \\(.*?\\)\\n', f'DICKINSON1999_{k} = {tuple(float(x) for x in v)}\\n', s, flags=re.S)\n"
             "open(p, 'w').write(s)\n")
-    subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(pkg)}, check=True,
-                   capture_output=True)
+    subprocess.run([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": str(pkg)}, cwd=pkg.parent,
+                   check=True, capture_output=True)
 
 
 PLANTED = [  # (name, module, old, new): the 12 of issue 15 that survived the suite before
@@ -146,6 +146,8 @@ PLANTED = [  # (name, module, old, new): the 12 of issue 15 that survived the su
 def planted(args) -> list[dict]:
     out = []
     for name, module, old, new in PLANTED:
+        if args.only and not any(o in name for o in args.only):
+            continue
         with tempfile.TemporaryDirectory(prefix="warpfly-mutant-") as d:
             pkg = stage(ROOT, Path(d))
             f = staged_path(pkg, module)
@@ -244,6 +246,8 @@ def main() -> None:
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("planted")
     p.add_argument("--timeout", type=float, default=900)
+    p.add_argument("--only", nargs="*", help="rerun only the planted bugs whose names contain one of these words "
+                   "(their records in mutation-planted.json are replaced, the others kept)")
     r = sub.add_parser("random")
     r.add_argument("--per-module", type=int, default=4)
     r.add_argument("--seed", type=int, default=15)
@@ -259,6 +263,13 @@ def main() -> None:
     results = planted(args) if args.cmd == "planted" else random_run(args)
     doc = {"command": " ".join(sys.argv), "date": time.strftime("%Y-%m-%d %H:%M"), "cpus": os.cpu_count(),
            "wall_s": round(time.time() - t0), "mutants": results}
+    if args.cmd == "planted" and args.only:  # a partial rerun: merged into the full run's records
+        full = json.loads((RESULTS / "mutation-planted.json").read_text())
+        new = {r["name"]: r for r in results}
+        full["mutants"] = [new.pop(r["name"], r) for r in full["mutants"]] + list(new.values())
+        full["reruns"] = full.get("reruns", []) + [{"command": doc["command"], "date": doc["date"],
+                                                    "wall_s": doc["wall_s"], "names": [r["name"] for r in results]}]
+        doc = full
     (RESULTS / f"mutation-{args.cmd}.json").write_text(json.dumps(doc, indent=1) + "\n")
     if args.cmd == "random":
         print(table(results))

@@ -224,21 +224,30 @@ def steer_flock(prm: BehaviourParams, state: SwarmState, st: int, p: wp.vec3, ta
 
 
 @wp.func
-def avoid_obstacles(prm: BehaviourParams, bounds: WorldBounds, p: wp.vec3, target: wp.vec3):
-    """Steers out and up from the spheres and cylinders that are closer than the obstacle margin."""
+def obstacle_gap(bounds: WorldBounds, o: int, q: wp.vec3):
+    """How far q is from obstacle o's surface [cm] (a cylinder: up to OBSTACLE_TOP_MARGIN above its top, else
+    1e9), and the direction out of it (horizontal for a cylinder, not normalised)."""
+    ob = bounds.obstacles[o]
+    h = bounds.obstacle_height[o]
+    dv = q - wp.vec3(ob[0], ob[1], ob[2])
+    if h < 0.0:
+        return wp.length(dv) - ob[3], dv
+    if dv[2] <= h + OBSTACLE_TOP_MARGIN:
+        dv = wp.vec3(dv[0], dv[1], 0.0)
+        return wp.length(dv) - ob[3], dv
+    return 1.0e9, dv
+
+
+@wp.func
+def avoid_obstacles(prm: BehaviourParams, bounds: WorldBounds, st: int, p: wp.vec3, target: wp.vec3):
+    """Steers out and up from the spheres and cylinders that are closer than the obstacle margin, but for one
+    within that margin of the flower being approached (steering away from it, a butterfly would never land on
+    that flower; the contact keeps it out of the obstacle)."""
     t = target
     for o in range(bounds.n_obstacles):
-        ob = bounds.obstacles[o]
-        c = wp.vec3(ob[0], ob[1], ob[2])
-        h = bounds.obstacle_height[o]
-        dv = p - c
-        near = float(0.0)
-        if h < 0.0:
-            near = wp.length(dv) - ob[3]
-        elif dv[2] <= h + OBSTACLE_TOP_MARGIN:
-            dv = wp.vec3(dv[0], dv[1], 0.0)
-            near = wp.length(dv) - ob[3]
-        else:
+        near, dv = obstacle_gap(bounds, o, p)
+        flower_gap, _unused = obstacle_gap(bounds, o, target)
+        if st == int(Behaviour.APPROACH) and flower_gap < prm.obstacle_margin:
             near = 1.0e9
         if near < prm.obstacle_margin:
             out = dv / wp.max(wp.length(dv), 1.0e-3)
@@ -319,7 +328,7 @@ def behave(
     # ---- steering of every flying butterfly
     if st != int(Behaviour.FEEDING):
         target, radius = steer_flock(prm, state, st, p, target, radius, nearest, nearest_d, centroid, n_same)
-        target = avoid_obstacles(prm, bounds, p, target)
+        target = avoid_obstacles(prm, bounds, st, p, target)
         target = avoid_stems(prm, flower_grid, fl, p, f, target)
         target = keep_in_bounds(prm, st, target)
 

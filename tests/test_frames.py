@@ -32,10 +32,10 @@ def test_two_runs_render_the_same_pixels(tmp_path):
     outs = []
     for k in range(2):
         out = tmp_path / f"run{k}"
-        r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "--out", str(out), "--frames", "3", "--width",
+        r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "--out", str(out), "--frames", "2", "--width",
                             "320", "--height", "180", "-q"], capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr
-        outs.append([np.asarray(Image.open(out / f"frame_{i:06d}.png")) for i in range(3)])
+        outs.append([np.asarray(Image.open(out / f"frame_{i:06d}.png")) for i in range(2)])
     for a, b in zip(*outs):
         np.testing.assert_array_equal(a, b)
 

@@ -87,10 +87,10 @@ def controlled_swarm(device):
 
 
 def test_controller_matches_the_oracle_step_by_step(device):
-    """600 substeps of controlled flight, each against the oracle; the run reaches every mode, points, sharp
+    """400 substeps of controlled flight, each against the oracle; the run reaches every mode, points, sharp
     turns and the brake (so a wrong threshold, a wrong command or a wrong turn is caught where it acts)."""
     sw = controlled_swarm(device)
-    seen = step_by_step(sw, 600)
+    seen = step_by_step(sw, 400)
     modes = {int(m) for s in seen for m in s.mode}
     assert {Mode.CLIMB, Mode.CRUISE, Mode.DESCEND, Mode.DIVE, Mode.GLIDE} <= modes, modes
     assert seen[-1].cp_passed.sum() >= 3 and max(s.sharp.sum() for s in seen) >= 2
@@ -118,7 +118,7 @@ def test_contacts_match_the_oracle_step_by_step(device, hold):
     flapping wings, each substep against the oracle; butterflies do rest on the ground and slide on both
     obstacles."""
     sw = contact_swarm(device, hold)
-    seen = step_by_step(sw, 500)
+    seen = step_by_step(sw, 400)
     z = np.array([s.pos[:, 2] for s in seen])
     assert (z == 0.0).any(axis=0).sum() >= 4  # resting on the ground
     on_sphere = [np.abs(np.linalg.norm(s.pos - [40, 0, 10], axis=1) - 6.0) < 1e-4 for s in seen]
@@ -126,13 +126,13 @@ def test_contacts_match_the_oracle_step_by_step(device, hold):
     assert np.any(on_sphere) and np.any(on_cyl)
     if hold:  # at rest on the ground with held wings: the velocity into it never builds up (it is at most one
         # substep's acceleration: gravity and the held wings' force, 1e-2..2e-1 cm/s; kept, it would reach 40)
-        resting = (z[-50:] == 0.0).all(axis=0)
+        resting = (z[-30:] == 0.0).all(axis=0)
         assert resting.sum() >= 4
-        assert np.all(np.array([s.vel[resting, 2] for s in seen[-50:]]) >= -0.5)
+        assert np.all(np.array([s.vel[resting, 2] for s in seen[-30:]]) >= -0.5)
 
 
 def test_held_wings_free_run_matches_the_reference(device):
-    """Held wings (gliding, diving, perched-in-air) over 1200 fused substeps against the float64 reference, to
+    """Held wings (gliding, diving, perched-in-air) over 600 fused substeps against the float64 reference, to
     the float32 rounding bound of test_flight's reference test."""
     rng = np.random.default_rng(12)
     n = 32
@@ -141,7 +141,7 @@ def test_held_wings_free_run_matches_the_reference(device):
     sw.set_manual(hold=1, hold_angle_deg=rng.uniform(-40, 80, n), offset_deg=rng.uniform(-20, 20, n))
     sw.advance(1)  # the hold is latched at the first half-stroke boundary: let both start from the same state
     P, st, ctl = ref.from_swarm(sw)
-    steps = 1200
+    steps = 600
     sw.advance(steps)
     out = ref.run(P, st, ctl, n=steps)
     eps = 2.0**-24

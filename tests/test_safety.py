@@ -18,21 +18,14 @@ from warpfly.cli import main
 from warpfly import errors
 from warpfly.errors import ConfigError, SimulationError
 from warpfly.scene import load_scene
+from test_scene import BASE
 
-SCENE = """
-name = "base"
-[world]
-size_cm = [400.0, 400.0, 200.0]
-[flowers]
-count = 3
-[population]
-mix = { ageha = 2 }
-[render]
+SCENE = BASE + """[render]
 width = 64
 height = 48
 fps = 30.0
 seconds = 0.1
-"""
+"""  # tests/test_scene.py's small scene (400 x 400 x 200 cm, 3 flowers, 2 Ageha), drawn tiny
 
 
 @pytest.fixture
@@ -59,6 +52,17 @@ def one_line_error(code, err, *needles):
     assert "Traceback" not in err
     for n in needles:
         assert n in lines[0], (n, lines[0])
+
+
+def _mine():
+    from warpfly.species import PRESETS
+
+    fields = PRESETS["ageha"].model_dump(exclude_none=True)
+    fields.pop("shape")
+    return "\n".join(f"{k} = {v!r}".replace("'", '"') for k, v in fields.items()) + "\n"
+
+
+MINE = _mine()  # a custom species' table (Ageha's fields)
 
 
 def hidden(folder):
@@ -203,10 +207,11 @@ def start(args, cwd):
                             stderr=subprocess.PIPE, text=True)
 
 
-def wait_for_hidden(folder, proc, timeout=240):
+def wait_for_hidden(folder, proc, prefix, timeout=240):
+    """Until the output's temporary file (``.PREFIX.XXXX...``) is there."""
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout and proc.poll() is None:
-        if any(p.name.startswith(".") for p in folder.rglob("*")):
+        if any(p.name.startswith(f".{prefix}.") for p in folder.iterdir()):
             return
         time.sleep(0.05)
     raise AssertionError(f"no temporary file appeared: {proc.communicate()}")
@@ -217,7 +222,7 @@ def test_sigterm_and_sighup_clean_up_like_ctrl_c(here, sig, out):
     """SIGTERM (what `timeout` and job schedulers send) and SIGHUP mid-render: exit 128 + N, one line, and no
     .NAME.XXXX.partial.mp4 or .frames.XXXX.partial/ left (they used to stay)."""
     p = start(["render", "base.toml", "--out", out, "--frames", "100000", "-q"], here)
-    wait_for_hidden(here, p)
+    wait_for_hidden(here, p, out.removesuffix(".mp4"))
     p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     assert p.returncode == 128 + sig and "interrupted" in err and "Traceback" not in err, err
@@ -373,14 +378,43 @@ def test_unwritable_output_folder(here, cmd, out):
     (lambda t: t.replace("count = 3", "count = 3\nseed = -1"), ["flowers.seed = -1"]),
     (lambda t: t + "[camera]\nmode = 'fixed'\nposition_cm = [nan, 0.0, 0.0]\n", ["camera.position_cm.0 = nan"]),
     (lambda t: t + "[camera]\norbit_radius_cm = inf\n", ["camera.orbit_radius_cm = inf"]),
+    # accepted silently before (exit 0, a nonsense video or trajectory)
+    (lambda t: t.replace("[400.0, 400.0, 200.0]", "[1e30, 400.0, 200.0]"), ["world.size_cm.0"]),
+    (lambda t: t.replace("mix = { ageha = 2 }", "mix = { ageha = 2 }\narea_cm = [50000.0, 50000.0]"),
+     ["population.area_cm", "larger than the world"]),
+    (lambda t: t.replace("mix = { ageha = 2 }", "mix = { ageha = 2 }\nheight_cm = [50.0, 900.0]"),
+     ["population.height_cm", "above the world"]),
+    (lambda t: t + "[behaviour]\nobstacles = [{ shape = 'sphere', center_cm = [nan, 0.0, 0.0], radius_cm = 5.0 }]\n",
+     ["behaviour.obstacles.0.center_cm.0 = nan"]),
+    (lambda t: t + "[behaviour]\nobstacles = [{ shape = 'sphere', center_cm = [9000.0, 0.0, 0.0], radius_cm = 5.0 }]\n",
+     ["behaviour.obstacles.0.center_cm", "outside the world"]),
+    (lambda t: t + "[behaviour]\nobstacles = [{ shape = 'sphere', center_cm = [0.0, 0.0, 0.0], radius_cm = inf }]\n",
+     ["behaviour.obstacles.0.radius_cm = inf"]),
+    (lambda t: t + "[behaviour]\nobstacles = [{ shape = 'sphere', center_cm = [0.0, 0.0, 0.0], radius_cm = 1e39 }]\n",
+     ["behaviour.obstacles.0.radius_cm"]),
+    (lambda t: t + "[behaviour]\nfeed_seconds = [nan, 1.0]\n", ["behaviour.feed_seconds.0 = nan"]),
+    (lambda t: t + "[behaviour]\nfeed_seconds = [-5.0, -1.0]\n", ["feed_seconds"]),
+    (lambda t: t.replace("count = 3", "count = true"), ["flowers.count = True"]),
+    (lambda t: t.replace("ageha = 2", "mine = 2") + "[species.mine]\n" + MINE.replace("mass_g = 0.319", "mass_g = inf"),
+     ["species.mine.mass_g = inf"]),
 ])
 def test_bad_scenes_are_one_line_errors(here, edit, needles):
-    """Each used to be a traceback."""
+    """Each used to be a traceback, or (the second group) was accepted and gave a nonsense run."""
     text = edit(SCENE)
     (here / "bad.toml").write_bytes(text if isinstance(text, bytes) else text.encode())
     code, _, err = cli("render", "bad.toml", "--out", "x.mp4", "-q")
     one_line_error(code, err, "bad.toml", *needles)
     assert code == 2 and sorted(p.name for p in here.iterdir()) == ["bad.toml", "base.toml"]
+
+
+@pytest.mark.parametrize("obstacle", ["radius_cm = inf", "radius_cm = 1e39"])
+def test_an_infinite_obstacle_is_refused_by_simulate(here, obstacle):
+    """An obstacle of infinite radius sent every position to infinity and `simulate` exited 0."""
+    (here / "o.toml").write_text(SCENE + "[behaviour]\nobstacles = [{ shape = 'sphere', center_cm = [0.0, 0.0, 0.0], "
+                                 f"{obstacle} }}]\n")
+    code, _, err = cli("simulate", "--scene", "o.toml", "--seconds", "0.1", "--out", "t.npz", "-q")
+    one_line_error(code, err, "behaviour.obstacles.0.radius_cm")
+    assert code == 2 and not (here / "t.npz").exists()
 
 
 # ---------------------------------------------------------------------- messages

@@ -55,6 +55,23 @@ def test_capacity_holds_with_a_crowd_at_each_flower():
     assert np.array_equal(most, cap) and np.all(full > frames // 4)  # the case is reached, and often
 
 
+def test_capacity_when_a_crowd_arrives_in_the_same_frame():
+    """All eight butterflies reach the sunflower (capacity 2) in the same frame: exactly two land, the others
+    search again, and the flower's occupancy says two (planted: a landing allowed when occupancy == capacity)."""
+    world = World(parse_scene(GARDEN, "garden.toml"))
+    b, n = world.behaviour.data, world.n
+    head = world.behaviour.flowers.head.numpy()[0]
+    world.swarm.state.pos.assign(np.tile(head, (n, 1)).astype(np.float32))
+    b.state.assign(np.full(n, int(Behaviour.APPROACH), np.int32))
+    b.flower.assign(np.zeros(n, np.int32))
+    b.timer.assign(np.full(n, 10.0, np.float32))
+    world.behaviour.update()
+    snap = world.behaviour.snapshot()
+    landed = snap["behaviour"] == int(Behaviour.FEEDING)
+    assert landed.sum() == 2 and snap["occupancy"][0] == 2 and world.swarm.control.perch.numpy().sum() == 2
+    assert np.all(snap["behaviour"][~landed] != int(Behaviour.FEEDING))
+
+
 SEPARATE = """
 name = "head on"
 [world]
@@ -317,3 +334,21 @@ def test_retries_count_the_approaches_that_missed():
     straight = SimpleNamespace(x=np.linspace(0, 100, 30)[:, None], y=np.zeros((30, 1)), z=np.zeros((30, 1)),
                                cp_index=np.r_[np.zeros(29, int), 1][:, None])
     assert retries(straight, 0, points) == 0
+
+
+def test_a_flower_beside_an_obstacle_is_reachable():
+    """A flower whose head is closer to a boulder than the obstacle margin: butterflies land on it (the soak
+    found Monshiro going 600 s without a visit: each approach was steered away from the boulder, timed out, and
+    the same flower was chosen again)."""
+    scene = GARDEN.replace(
+        'explicit = [ { kind = "sunflower", position_cm = [0.0, 0.0], height_cm = 40.0, capacity = 2 },\n'
+        '             { kind = "daisy", position_cm = [60.0, 0.0], height_cm = 30.0, capacity = 1 } ]',
+        'explicit = [ { kind = "daisy", position_cm = [43.0, 0.0], height_cm = 30.0, capacity = 1 } ]').replace(
+        "mix = { ageha = 4, monshiro = 4 }", "mix = { monshiro = 3 }") + (
+        "obstacles = [ { shape = 'sphere', center_cm = [0.0, 0.0, 0.0], radius_cm = 40.0 } ]\n")
+    world = World(parse_scene(scene, "boulder.toml"))
+    head = world.behaviour.flowers.head.numpy()[0]
+    assert np.linalg.norm(head) - 40.0 < world.loaded.scene.behaviour.obstacle_margin_cm  # the case
+    for _ in range(20 * 30):
+        world.step_frame()
+    assert world.behaviour.snapshot()["feeds"].sum() >= 2

@@ -34,13 +34,15 @@ def check_writable_folder(folder: Path, what: str, value) -> None:
         raise ConfigError(f"{what} = {str(value)!r}: the folder {str(folder)!r} does not exist")
     if not os.access(folder, os.W_OK | os.X_OK):
         raise ConfigError(f"{what} = {str(value)!r}: the folder {str(folder)!r} is not writable")
+    probe = None
     try:
         fd, probe = tempfile.mkstemp(prefix=".warpfly-probe.", dir=folder)
         os.close(fd)
-        os.unlink(probe)
     except OSError as err:
         raise ConfigError(f"{what} = {str(value)!r}: cannot write in the folder {str(folder)!r}: "
                           f"{err.strerror or err}") from None
+    finally:
+        remove(Path(probe) if probe else None)  # (also when a signal arrives in between)
 
 
 def check_output_path(path: str | os.PathLike, allowed_suffixes: tuple[str, ...], what: str = "output") -> Path:

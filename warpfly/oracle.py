@@ -60,18 +60,9 @@ class Species:
 
 
 @dataclass
-class State:
-    """The kernel's SwarmState (the fields a substep changes), float64 / int."""
+class State(ref.RefState):
+    """The kernel's SwarmState (the fields a substep changes): the reference's state and the controller's."""
 
-    pos: np.ndarray
-    vel: np.ndarray
-    phase: np.ndarray
-    a0: np.ndarray
-    a1: np.ndarray
-    freq: np.ndarray
-    held: np.ndarray
-    yaw: np.ndarray
-    offset: np.ndarray
     mode: np.ndarray
     sharp: np.ndarray
     cp_index: np.ndarray
@@ -240,8 +231,7 @@ def step(P: ref.RefParams, S: Species, st: State, w: World, k: int, coeff, dt: f
            "yaw": np.where(auto, yaw, m["yaw"]), "hold": np.where(auto, new.cmd_hold, m["hold"]),
            "hold_angle": np.where(auto, new.cmd_hold_angle, m["hold_angle"])}
     # wings, forces, Euler (8)(9) and the phase latching: the reference's substep
-    r = ref.substep(P, ref.RefState(pos=st.pos, vel=st.vel, phase=st.phase, a0=st.a0, a1=st.a1, freq=st.freq,
-                                    held=st.held, yaw=st.yaw, offset=st.offset), ctl, coeff, dt)
+    r = ref.substep(P, st, ctl, coeff, dt)
     new.pos, new.vel, new.edge = push_out(r.pos, r.vel, w)
     new.phase, new.a0, new.a1, new.freq, new.held, new.yaw, new.offset = r.phase, r.a0, r.a1, r.freq, r.held, r.yaw, r.offset
     # a downstroke that starts with the target |phi_h| >= phi_max is a sharp turn; the upstroke ends it

@@ -1,0 +1,26 @@
+"""docs/reliability.md: every test it names exists, and its measured numbers are the ones the scripts saved."""
+
+import ast
+import importlib.util
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DOC = ROOT / "docs" / "reliability.md"
+
+
+def test_every_test_the_promises_name_exists():
+    named = set(re.findall(r"`(tests/test_\w+\.py)::(\w+)`", DOC.read_text()))
+    assert len(named) >= 30
+    for path, name in sorted(named):
+        tree = ast.parse((ROOT / path).read_text())
+        assert name in {n.name for n in tree.body if isinstance(n, ast.FunctionDef)}, f"{path}::{name} does not exist"
+
+
+def test_measured_sections_are_what_the_results_say():
+    spec = importlib.util.spec_from_file_location("reliability_doc", ROOT / "benchmarks" / "reliability_doc.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    text = DOC.read_text()
+    assert mod.render(text) == text, "run python benchmarks/reliability_doc.py"
+    assert set(mod.sections()) == {"soak", "mutation", "planted"}  # every measurement is in the repository
