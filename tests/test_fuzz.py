@@ -258,7 +258,10 @@ def test_a_fuzzed_simulation_succeeds_or_exits_2(tmp_path_factory, scene, second
                     folder)
     check_outcome(code, err, folder, before, ("t.npz",))
     if code == 0:
-        assert np.isfinite(np.load(folder / "t.npz")["pos"]).all()
+        from warpfly.trajectory import open_trajectory
+
+        with open_trajectory(folder / "t.npz") as t:
+            assert np.isfinite(t.array("pos_cm")).all() and np.isfinite(t.array("vel_cm_s")).all()
 
 
 # ---------------------------------------------------------------------- small properties

@@ -11,22 +11,24 @@ from warpfly.errors import ConfigError
 
 
 def test_recorded_bytes_per_frame_are_what_the_recorder_keeps(tmp_path):
-    """RECORD_BYTES is a recorded frame's size per butterfly, for a swarm and for a scene (behaviours too)."""
+    """RECORD_BYTES is a recorded frame's size per butterfly, for a swarm and for a scene (behaviours too): every
+    array of a written trajectory with a frame and a butterfly axis counted."""
+    from warpfly import record
     from warpfly.scene import load_scene
-    from warpfly.species import PRESETS
-    from warpfly.swarm import Swarm
-    from warpfly.trajectory import Recorder, simulate
-    from warpfly.world import World
+    from warpfly.trajectory import open_trajectory
 
-    sw = Swarm([PRESETS["ageha"]], [0, 0, 0], np.zeros((3, 3)))
-    rec = simulate(sw, 0.05, 60.0, Recorder())
-    arrays = {k: v for k, v in rec.arrays().items() if k != "time"}
-    frames = len(rec.time)
-    assert sum(a.nbytes for a in arrays.values()) == frames * 3 * guard.RECORD_BYTES["swarm"]
-    world = World(load_scene(None, {"population": {"mix": {"ageha": 2, "monshiro": 1}}, "flowers": {"count": 3}}))
-    rec = simulate(world, 2 / 30)
-    arrays = {k: v for k, v in rec.arrays().items() if k != "time"}
-    assert sum(a.nbytes for a in arrays.values()) == len(rec.time) * 3 * guard.RECORD_BYTES["scene"]
+    runs = {"swarm": record.SpeciesRun([("ageha", 2), ("monshiro", 1)], seed=0, coefficients="dickinson1999",
+                                       fps=60.0, device="cpu"),
+            "scene": record.SceneRun.from_scene(load_scene(None, {"population": {"mix": {"ageha": 2, "monshiro": 1}},
+                                                                  "flowers": {"count": 4}}), device="cpu", fps=30.0)}
+    for kind, run in runs.items():
+        out = tmp_path / f"{kind}.npz"
+        record.record(run, out, 4)
+        with open_trajectory(out) as t:
+            per_frame = [t.array(k) for k in t.names]
+            per_frame = [a for a in per_frame if a.ndim >= 2 and a.shape[:2] == (t.frames, 3)]
+            assert t.frames == 5 and len(per_frame) >= 10
+            assert sum(a.nbytes for a in per_frame) == t.frames * 3 * guard.RECORD_BYTES[kind], kind
 
 
 def test_struct_bytes_are_the_allocated_arrays():
@@ -55,8 +57,11 @@ def test_estimates_grow_with_the_run():
 def test_a_run_that_cannot_fit_is_refused(tmp_path, capsys):
     """More than the free memory or disk: refused naming what it needs and what is free; a long run that fits is
     announced (unless quiet); a short one is not."""
-    est = guard.estimate_simulate(10**6, 600, 200, scene=False)
-    with pytest.raises(ConfigError, match=r"1000000 butterflies, 600 frames recorded.*needs about .* of host memory, "
+    est = guard.estimate_simulate(10**7, 600, 200, scene=False)
+    # trajectories are streamed: the host memory does not grow with the frames, the output does
+    longer = guard.estimate_simulate(10**7, 60000, 200, scene=False)
+    assert longer.host_bytes == est.host_bytes and longer.output_bytes > 90 * est.output_bytes
+    with pytest.raises(ConfigError, match=r"10000000 butterflies, 600 frames recorded.*needs about .* of host memory, "
                                           r"and 1.0 GiB is free: it cannot fit"):
         guard.check(est, device="cpu", out=tmp_path / "t.npz", host_free=2.0**30, disk_free=1e15)
     with pytest.raises(ConfigError, match="disk space"):

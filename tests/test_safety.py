@@ -187,8 +187,10 @@ def test_failed_writes_of_npz_and_png_are_one_line_errors(here, monkeypatch):
     def full(*_a, **_k):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
+    import zipfile
+
     (here / "t.npz").write_bytes(b"old")
-    monkeypatch.setattr(np, "savez_compressed", full)
+    monkeypatch.setattr(zipfile.ZipFile, "write", full)  # the streamed .npz is zipped at the end
     code, _, err = cli("simulate", "--seconds", "0.05", "--out", "t.npz", "-q")
     assert code == 1 and "No space left on device" in err and "t.npz" in err, err
     assert (here / "t.npz").read_bytes() == b"old" and hidden(here) == []
@@ -233,11 +235,12 @@ def test_sigterm_while_the_npz_is_written(here):
     """SIGTERM arriving while the trajectory is being saved: the hidden .NAME.XXXX.npz is removed."""
     code = ("import os, signal, sys, numpy as np\n"
             "from warpfly.cli import main\n"
-            "real = np.savez_compressed\n"
-            "def slow(fh, **kw):\n"
-            "    fh.write(b'partial')\n"
+            "import zipfile\n"
+            "real = zipfile.ZipFile.write\n"
+            "def slow(self, *a, **kw):\n"
+            "    real(self, *a, **kw)\n"
             "    os.kill(os.getpid(), signal.SIGTERM)\n"
-            "np.savez_compressed = slow\n"
+            "zipfile.ZipFile.write = slow\n"
             "main(['simulate', '--seconds', '0.05', '--out', 't.npz', '-q'])\n")
     r = subprocess.run([sys.executable, "-c", code], cwd=here, capture_output=True, text=True, timeout=300)
     assert r.returncode == 143 and "Traceback" not in r.stderr, r.stderr
@@ -452,3 +455,74 @@ def test_no_cuda_warning_on_a_cpu_run(tmp_path):
     r = subprocess.run([sys.executable, "-m", "warpfly.cli", "simulate", "--seconds", "0.02", "--device", "cpu", "-q",
                         "--out", str(tmp_path / "t.npz")], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0 and r.stderr == "" and r.stdout == "", r.stderr
+
+
+# ---------------------------------------------------------------------- the outputs merged from main
+@pytest.mark.parametrize("args, prefix", [
+    (["simulate", "--seconds", "100000", "--out", "t.zarr"], "t.zarr"),
+    (["simulate", "--scene", "base.toml", "--seconds", "100000", "--out", "t.npz"], "t"),
+    (["export", "base.toml", "--seconds", "3000", "--out", "t.usd"], "t.usd"),
+])
+def test_sigterm_during_a_streamed_trajectory_or_export(here, args, prefix):
+    """SIGTERM while a trajectory (.zarr, streamed .npz) or a USD export is written: exit 143, one line, nothing
+    left beside base.toml (the hidden .NAME.XXXX.partial folders are removed)."""
+    if args[0] == "export":
+        pytest.importorskip("pxr", reason="USD export is the [export] extra")
+    p = start(args + ["-q"], here)
+    wait_for_hidden(here, p, prefix)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=300)  # (once over 120 s on the loaded 2-core machine: see notes)
+    assert p.returncode == 143 and "interrupted" in err and "Traceback" not in err, err
+    assert sorted(x.name for x in here.iterdir()) == ["base.toml"]
+
+
+def test_chunk_join_replaces_only_an_earlier_sequence(tmp_path):
+    """render --chunks into a folder of an earlier warpfly sequence replaces it (it failed: the folder was
+    rmdir'ed, which a non-empty one refuses); a folder that holds other files is left alone."""
+    from warpfly.chunked import _join
+
+    seq = tmp_path / "seq"
+    seq.mkdir()
+    for k in range(3):
+        (seq / f"frame_{k:06d}.png").write_bytes(b"old")
+    (seq / "render.json").write_text("{}")
+    pieces = [{"pngs": [b"a", b"b"]}, {"pngs": [b"c"]}]
+    _join(pieces, seq, "png", None)
+    assert sorted(p.name for p in seq.iterdir()) == [f"frame_{k:06d}.png" for k in range(3)]
+    assert (seq / "frame_000002.png").read_bytes() == b"c" and hidden(tmp_path) == []
+    (seq / "holiday.jpg").write_text("x")
+    with pytest.raises(errors.OutputError, match="other files"):
+        _join(pieces, seq, "png", None)
+    assert (seq / "holiday.jpg").read_text() == "x" and hidden(tmp_path) == []
+
+
+def test_a_failed_segment_join_is_a_one_line_error_and_keeps_the_old_video(tmp_path):
+    """Joining MP4 segments (render --checkpoint, --chunks) that ffmpeg cannot read: an OutputError (it was a
+    RuntimeError, a traceback), the earlier video untouched, no temporary file."""
+    from warpfly.render.resumable import concat_mp4
+
+    (tmp_path / "o.mp4").write_bytes(b"old")
+    (tmp_path / "seg.mp4").write_bytes(b"not an mp4")
+    with pytest.raises(errors.OutputError, match="joining the segments of .*o.mp4.* failed"):
+        concat_mp4([tmp_path / "seg.mp4"], tmp_path / "o.mp4")
+    assert (tmp_path / "o.mp4").read_bytes() == b"old" and hidden(tmp_path) == []
+
+
+def test_a_failed_folder_publish_puts_the_older_trajectory_back(tmp_path, monkeypatch):
+    """Replacing a .zarr trajectory: if the new folder cannot be moved into place, the older one is back under its
+    name (it stayed in a hidden .NAME.XXXX.old folder, then was removed)."""
+    from warpfly import trajectory
+
+    old, new = tmp_path / "t.zarr", tmp_path / ".t.zarr.new.partial"
+    old.mkdir()
+    (old / "zarr.json").write_text("old")
+    new.mkdir()
+
+    def fail(*_a):
+        raise errors.OutputError("disk full")
+
+    monkeypatch.setattr(trajectory, "publish", fail)
+    with pytest.raises(errors.OutputError):
+        trajectory.publish_folder(new, old)
+    assert (old / "zarr.json").read_text() == "old"
+    assert hidden(tmp_path) == [new.name]  # the caller's temporary folder, which its abort() removes

@@ -17,6 +17,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 
 from .errors import ConfigError
 
@@ -27,10 +28,22 @@ GRID_BYTES = 32
 CONTROL_POINT_BYTES = 16
 RENDER_BYTES = 2 * 3 * 3 * 64
 FLOWER_BYTES = 96  # a flower's arrays on the device (head, radius, stem, colour, capacity, occupancy, grid)
-# a recorded frame, per butterfly: warpfly.trajectory.FIELDS (pos, vel float32 x 3; four angles float32; mode,
-# cp_index, cp_passed int32) and, for a scene, its behaviour and flower (int32); tests/test_guard.py checks it
-RECORD_BYTES = {"swarm": 52, "scene": 60}
-SAVE_COPIES = 2  # the recorder's frames and the stacked arrays save_npz writes exist at once
+
+
+def _record_bytes() -> dict[str, int]:
+    """A recorded frame's bytes per butterfly: warpfly.trajectory.FRAME_FIELDS and, for a scene, its
+    BEHAVIOUR_FIELDS (tests/test_guard.py checks it against a written trajectory)."""
+    from .trajectory import BEHAVIOUR_FIELDS, FRAME_FIELDS
+
+    def size(fields):
+        return sum(np.dtype(dt).itemsize * int(np.prod(shape, dtype=int)) for dt, shape, *_ in fields.values())
+
+    return {"swarm": size(FRAME_FIELDS), "scene": size(FRAME_FIELDS) + size(BEHAVIOUR_FIELDS)}
+
+
+RECORD_BYTES = _record_bytes()
+# trajectories are streamed (warpfly.trajectory.TrajectoryWriter): the host holds at most one chunk of frames
+# (CHUNK_BYTES of the largest array, every field) besides the world, whatever the frame count
 HEADROOM = 0.9  # of the free memory / disk a run may use
 # throughputs (BENCHMARKS.md): butterfly-substeps per second, behaviours included (a 2-core CPU runs 1e3-1.3e3
 # butterflies in real time at 12 kHz: ~6e6 per core; one H100 3.1e10), and rendering
@@ -92,10 +105,14 @@ def sim_seconds(n: int, substeps: float, on_cuda: bool) -> float:
 def estimate_simulate(n: int, frames: int, substeps_per_frame: int, *, scene: bool, flowers: int = 0,
                       on_cuda: bool = False) -> Estimate:
     """``warpfly simulate``: the swarm, and ``frames`` + 1 recorded frames (the initial state too)."""
+    from .trajectory import CHUNK_BYTES
+
     dev, _ = bytes_per_butterfly(behaviours=scene, render=False)
-    record = (frames + 1) * n * RECORD_BYTES["scene" if scene else "swarm"]
+    per_frame = n * RECORD_BYTES["scene" if scene else "swarm"]
+    record = (frames + 1) * per_frame
     device = n * dev + flowers * FLOWER_BYTES
-    host = SAVE_COPIES * record + (0 if on_cuda else device)
+    chunk_frames = int(np.clip(CHUNK_BYTES // max(n * 12, 1), 1, 256))  # as TrajectoryWriter (pos: 12 B)
+    host = min(frames + 1, chunk_frames) * per_frame + (0 if on_cuda else device)
     return Estimate(device if on_cuda else 0.0, host, NPZ_RATIO * record,
                     sim_seconds(n, frames * substeps_per_frame, on_cuda), f"{n} butterflies, {frames} frames recorded",
                     "fewer butterflies or fewer recorded frames (--seconds, --fps)")

@@ -18,7 +18,43 @@ from .swarm import Swarm
 BLOWUP_REACH = 4.0  # world diagonals from the origin (as far as the camera sees): farther is blow-up, not flight
 
 
-class World:
+def window_length(scene, frames: int | None = None, start_frame: int = 0) -> int:
+    """How many frames a window of a scene's clip has: ``frames``, or from ``start_frame`` to the end of the
+    scene's clip (render.seconds x render.fps); a clear error when that is none."""
+    from .errors import ConfigError
+
+    r = scene.render
+    total = max(1, round(r.seconds * r.fps))
+    n = frames if frames is not None else total - start_frame
+    if n < 1:
+        raise ConfigError(f"--start-frame = {start_frame}: the clip has {total} frames (0 to {total - 1})")
+    return n
+
+
+class WorldView:
+    """What a world shows the renderer besides its swarm: the scene, species names, device, time (shared by
+    :class:`World` and :class:`warpfly.replay.ReplayWorld`, which have ``loaded`` and ``swarm``)."""
+
+    @property
+    def scene(self):
+        """The validated scene (warpfly.scene.Scene) this world was made from."""
+        return self.loaded.scene
+
+    @property
+    def species_names(self) -> list[str]:
+        """The scene's names of the swarm's species, in species-index order."""
+        return self.loaded.species_names
+
+    @property
+    def device(self) -> str:
+        return self.swarm.device
+
+    @property
+    def time(self) -> float:
+        return self.swarm.time
+
+
+class World(WorldView):
     """Owns the swarm and the scene's device data; :meth:`step_frame` advances one frame.
 
     Args:
@@ -63,7 +99,7 @@ class World:
             wz = rng.uniform(min(z_lo, z_hi), z_hi, (n, k))
             r = np.full((n, k), b.waypoint_radius_cm)
             cps = np.stack([wx, wy, wz, r], -1)
-            self.swarm.set_control_points(list(cps), loop=1)
+            self.swarm.set_control_points(cps, loop=1)
         else:
             from .behaviour import Behaviours, behaviour_params
 
@@ -77,27 +113,9 @@ class World:
         self.graph = None
 
     @property
-    def scene(self):
-        """The validated scene (warpfly.scene.Scene) this world was made from."""
-        return self.loaded.scene
-
-    @property
-    def species_names(self) -> list[str]:
-        """The scene's names of the swarm's species, in species-index order."""
-        return self.loaded.species_names
-
-    @property
     def flowers(self) -> dict:
         """The scene's flowers as laid out (warpfly.scene.layout_flowers)."""
         return self.loaded.flowers
-
-    @property
-    def device(self) -> str:
-        return self.swarm.device
-
-    @property
-    def time(self) -> float:
-        return self.swarm.time
 
     def _frame_work(self) -> None:
         if self.behaviour is not None:
@@ -130,3 +148,51 @@ class World:
             self._frame_work()
         self.swarm.check()
         self.frame += 1
+
+    # ------------------------------------------------------------------ reaching a frame, checkpoints
+    def advance_to(self, frame: int, progress=None) -> None:
+        """Steps frames (simulating, drawing nothing) until :attr:`frame` is ``frame``; ``progress(1)`` per frame."""
+        from .errors import ConfigError
+
+        if frame < self.frame:
+            raise ConfigError(f"frame {frame}: this world is already at frame {self.frame} (it cannot step back)")
+        while self.frame < frame:
+            self.step_frame()
+            if progress is not None:
+                progress(1)
+
+    def save_checkpoint(self, path, meta: dict | None = None) -> None:
+        """Writes the complete state (see :mod:`warpfly.checkpoint`) and how to rebuild this world to ``path``;
+        ``meta`` (JSON-able) is stored with it."""
+        from . import checkpoint
+        from .scenedoc import to_toml
+
+        info = {"world": {"scene_toml": to_toml(self.scene), "scene_file": self.loaded.where, "fps": self.fps,
+                          "device": self.device, "fast_math": self.swarm.fast_math,
+                          "rng": self.rng.bit_generator.state}}
+        checkpoint.write(path, checkpoint.world_arrays(self), info | (meta or {}))
+
+    def restore(self, arrays: dict, rng_state: dict | None = None) -> None:
+        """Sets this world's state from a checkpoint's arrays (a world built from the same scene and fps)."""
+        from . import checkpoint
+
+        if self.graph is not None:
+            raise RuntimeError("restore before capture(): a captured graph holds the arrays it was captured with")
+        checkpoint.restore_world(self, arrays)
+        if rng_state is not None:
+            self.rng.bit_generator.state = rng_state
+
+    @classmethod
+    def from_checkpoint(cls, path, *, device: str | None = None) -> tuple[World, dict]:
+        """The world of a checkpoint file at the frame it was saved (``device``: instead of the one it ran on),
+        and the checkpoint's meta."""
+        from . import checkpoint
+        from .scene import parse_scene
+
+        arrays, meta = checkpoint.read(path)
+        w = meta["world"]
+        loaded = parse_scene(w["scene_toml"], w["scene_file"])
+        world = cls(loaded, device=device or w["device"], fps=w["fps"],
+                    fast_math=w["fast_math"] if device is None else None)
+        world.restore(arrays, w["rng"])
+        return world, meta

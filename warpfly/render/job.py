@@ -16,7 +16,7 @@ from tqdm import tqdm
 from ..io import strict_json
 from ..scene import Camera, LoadedScene
 from ..video import FrameSink, check_output
-from ..world import World
+from ..world import World, window_length
 from .renderer import SceneRenderer
 from .settings import RenderSettings
 
@@ -69,7 +69,7 @@ class RenderTimes:
 
 
 def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | None = None, quiet: bool = False,
-               camera: Camera | None = None) -> dict:
+               camera: Camera | None = None, start_frame: int = 0, world=None) -> dict:
     """Renders a validated scene to ``out`` (.mp4 or a PNG folder) with a JSON sidecar; returns the sidecar.
 
     Args:
@@ -79,14 +79,20 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         frames: number of frames (default: the scene's seconds x fps).
         quiet: no progress bar.
         camera: instead of the scene's camera.
+        start_frame: the first frame drawn is frame ``start_frame`` of the clip (frame 0 shows the initial state);
+            the world gets there by simulating (or from wherever ``world`` is: e.g. a checkpoint at an earlier frame).
+        world: the world to draw (a :class:`World` at a frame <= ``start_frame``, or a
+            :class:`warpfly.replay.ReplayWorld`); default: a new world of ``loaded``.
 
     Nothing appears under ``out`` unless the whole render succeeds.
     """
     out = Path(out)
     kind = check_output(out)
     r = loaded.scene.render
-    n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
-    world = World(loaded, device=device, fps=r.fps)
+    n_frames = window_length(loaded.scene, frames, start_frame)
+    if world is None:
+        world = World(loaded, device=device, fps=r.fps)
+    world.advance_to(start_frame)
     renderer = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, camera=camera))
     sink = None
     bar = None
@@ -101,7 +107,7 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         t0 = time.perf_counter()
         sink.finish()  # the encoder's last frames, its exit status and the finished file checked
         times.encode += time.perf_counter() - t0
-        meta = sidecar(loaded, out, kind, n_frames, world, renderer, times)
+        meta = sidecar(loaded, out, kind, n_frames, world, renderer, times) | {"start_frame": start_frame}
         sink.publish(strict_json(meta))  # the output and its sidecar replace what was there only now
         return meta
     except BaseException:
