@@ -51,7 +51,13 @@ TESTS = {
     "warpfly/species.py": ["test_species.py", "test_scene.py"],
     "warpfly/coefficients.py": ["test_coefficients.py", "test_oracle.py"],
     "warpfly/cli.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
-    "warpfly/trajectory.py": ["test_cli.py", "test_guard.py", "test_safety.py"],
+    "warpfly/trajectory.py": ["test_trajectory.py", "test_cli.py", "test_guard.py", "test_safety.py"],
+    # merged from main (not in the first random run, which predates the merge)
+    "warpfly/record.py": ["test_trajectory.py", "test_checkpoint.py", "test_safety.py"],
+    "warpfly/checkpoint.py": ["test_checkpoint.py"],
+    "warpfly/export.py": ["test_export.py"],
+    "warpfly/chunked.py": ["test_chunked.py", "test_safety.py"],
+    "warpfly/render/resumable.py": ["test_replay.py", "test_safety.py"],
     "warpfly/world.py": ["test_behaviour.py", "test_safety.py", "test_bench.py"],
     "warpfly/behaviour.py": ["test_behaviour.py", "test_strength.py"],
     "warpfly/sim/stepper.py": ["test_flight.py", "test_safety.py", "test_bench.py"],
@@ -226,18 +232,22 @@ def random_run(args) -> list[dict]:
 
 
 def table(results: list[dict]) -> str:
-    """Per module: mutants, killed (timeouts counted as killed), survived, score."""
+    """Per module: mutants, killed, timeouts (tests ran past --timeout: a hang caught, or on a loaded machine a
+    slow run that might have survived), survived, and the score both ways."""
     by = {}
     for r in results:
         by.setdefault(r["module"], []).append(r)
-    rows = ["| module | mutants | killed | survived | score |", "|---|---|---|---|---|"]
-    total_k = total = 0
+    rows = ["| module | mutants | killed | timeout | survived | score (timeouts killed / survived) |",
+            "|---|---|---|---|---|---|"]
+    tk = tt = total = 0
     for module, rs in by.items():
-        k = sum(r["result"] in ("killed", "timeout") for r in rs)
-        total_k += k
-        total += len(rs)
-        rows.append(f"| {module} | {len(rs)} | {k} | {len(rs) - k} | {100 * k / len(rs):.0f} % |")
-    rows.append(f"| **all** | {total} | {total_k} | {total - total_k} | {100 * total_k / max(total, 1):.0f} % |")
+        k = sum(r["result"] == "killed" for r in rs)
+        t = sum(r["result"] == "timeout" for r in rs)
+        tk, tt, total = tk + k, tt + t, total + len(rs)
+        rows.append(f"| {module} | {len(rs)} | {k} | {t} | {len(rs) - k - t} | "
+                    f"{100 * (k + t) / len(rs):.0f} % / {100 * k / len(rs):.0f} % |")
+    rows.append(f"| **all** | {total} | {tk} | {tt} | {total - tk - tt} | "
+                f"{100 * (tk + tt) / max(total, 1):.0f} % / {100 * tk / max(total, 1):.0f} % |")
     return "\n".join(rows)
 
 

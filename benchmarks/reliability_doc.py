@@ -31,6 +31,7 @@ def planted_table(doc: dict) -> str:
     rows = ["| planted bug | module | result | first test to fail |", "|---|---|---|---|"]
     for r in doc["mutants"]:
         why = r.get("first_failure", "").replace("|", "/").removeprefix("FAILED ").split(" - ")[0]
+        why = re.sub(r"^\S*?(?=tests/)", "", why)  # the staged copy's path (../../work/..., ../ws15-mut/...)
         rows.append(f"| {r['name']} | {r['module']} | {r['result']} | {why} |")
     killed = sum(r["result"] in ("killed", "timeout") for r in doc["mutants"])
     rows.append(f"| **{killed} of {len(doc['mutants'])} caught** | | | |")
@@ -39,7 +40,8 @@ def planted_table(doc: dict) -> str:
 
 def mutation_section(doc: dict) -> str:
     head = (f"Last run: `{doc['command'].replace('benchmarks/mutation.py', 'python benchmarks/mutation.py')}`, "
-            f"{doc['date']}, this {doc['cpus']}-CPU machine (shared), {doc['wall_s'] / 3600:.1f} h:")
+            f"{doc['date']}, this {doc['cpus']}-CPU machine (shared), {doc['wall_s'] / 3600:.1f} h"
+            + (f"; {doc['note']}" if doc.get("note") else "") + ":")
     return head + "\n\n" + _load("mutation").table(doc["mutants"])
 
 
