@@ -168,3 +168,23 @@ def test_usd_validators_find_nothing(tmp_path):
         ex.export_usd(loaded, tmp_path / name, frames=4, clip_frames=clip_frames)
         errors = ctx.Validate(Usd.Stage.Open(str(tmp_path / name)))
         assert not errors, [(e.GetName(), e.GetMessage()) for e in errors]
+
+
+def test_a_failed_publish_leaves_no_frames_folder(tmp_path, monkeypatch):
+    """The layer cannot be moved into place (a full disk, a signal at that moment): the new clips' frames folder,
+    already moved beside it, is removed too; the older export and its frames folder stay."""
+    from warpfly.errors import OutputError
+
+    loaded = small_scene(tmp_path)
+    out = tmp_path / "swarm.usd"
+    first = ex.export_usd(loaded, out, frames=4, clip_frames=2)
+    before = out.read_bytes()
+
+    def fail(*_a):
+        raise OutputError("disk full")
+
+    monkeypatch.setattr(ex, "publish", fail)
+    with pytest.raises(OutputError):
+        ex.export_usd(loaded, out, frames=4, clip_frames=2)
+    assert out.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["small.toml", "swarm.usd", first["frames_folder"]])

@@ -15,7 +15,6 @@ is ``cuda:0``, and EGL_DEVICE_ID (the GPU pyrender's EGL context is made on) is 
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import tempfile
@@ -23,7 +22,7 @@ import time
 from pathlib import Path
 
 from .errors import ConfigError
-from .io import atomic_output, publish
+from .io import atomic_output, publish, strict_json
 
 MIN_CHUNK_FRAMES = 8  # H.264 pieces shorter than this join with a stall (warpfly.render.resumable)
 
@@ -138,7 +137,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
         "simulated_seconds": ordered[-1]["meta"]["simulated_seconds"]})
     side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
     with atomic_output(side) as tmp:
-        tmp.write_text(json.dumps(meta, indent=2))
+        tmp.write_text(strict_json(meta))
     return meta
 
 
@@ -160,6 +159,4 @@ def _join(pieces: list[dict], out: Path, kind: str, concat_mp4) -> None:
             for png in p["pngs"]:
                 (folder / f"frame_{k:06d}.png").write_bytes(png)
                 k += 1
-        if out.is_dir():
-            out.rmdir()  # an empty folder (check_output refuses one with files in it); never removes a file
-        publish(folder, out)
+        publish(folder, out)  # replaces only a missing, empty or earlier warpfly PNG folder (warpfly.io.publish)

@@ -6,18 +6,40 @@ import sys
 
 import click
 
-from .errors import WarpflyError
+from .errors import Terminated, WarpflyError
+from .options import SEED_MAX, FiniteFloat
+
+SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
 
 
 class _Group(click.Group):
-    """Prints user errors (bad scene, bad option, blow-up) as one clear message, never a traceback."""
+    """Prints user errors (bad scene, bad option, blow-up, a failed write) as one clear line, never a traceback,
+    and exits with the error's code (warpfly.errors); a signal (Ctrl-C, SIGTERM, SIGHUP) exits with 128 + its
+    number once every temporary file is gone."""
 
     def invoke(self, ctx):
+        from . import signals
+
+        previous = signals.install()
         try:
             return super().invoke(ctx)
         except WarpflyError as err:
-            click.echo(f"warpfly: error: {err}", err=True)
-            sys.exit(2)
+            click.echo(f"warpfly: error: {'; '.join(str(err).splitlines())}", err=True)
+            sys.exit(err.exit_code)
+        except click.UsageError as err:  # a bad option value or name: one line too, with where to look
+            hint = f" ({err.ctx.command_path} -h for help)" if err.ctx is not None else ""
+            click.echo(f"warpfly: error: {err.format_message()}{hint}", err=True)
+            sys.exit(err.exit_code)
+        except OSError as err:  # the environment failed us (a read or write the code did not expect to fail)
+            where = f": {err.filename}" if err.filename else ""
+            click.echo(f"warpfly: error: {err.strerror or err}{where}", err=True)
+            sys.exit(1)
+        except KeyboardInterrupt as err:
+            signum = err.signum if isinstance(err, Terminated) else 2
+            click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
+            sys.exit(128 + signum)
+        finally:
+            signals.restore(previous)
 
 
 def parse_mix(text: str) -> list[tuple[str, int]]:
@@ -34,8 +56,8 @@ def parse_mix(text: str) -> list[tuple[str, int]]:
             k = int(count) if count else 1
         except ValueError:
             raise ConfigError(f"--species {text!r}: count {count!r} of {name!r} is not a whole number") from None
-        if k < 1:
-            raise ConfigError(f"--species {text!r}: count of {name!r} must be at least 1, got {k}")
+        if not 1 <= k <= SPECIES_COUNT_MAX:
+            raise ConfigError(f"--species {text!r}: count of {name!r} must be from 1 to {SPECIES_COUNT_MAX}, got {k}")
         out.append((name.strip(), k))
     if not out:
         raise ConfigError(f"--species {text!r}: name at least one species")
@@ -58,11 +80,12 @@ CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this ofte
 @click.option("--scene", "scene", default=None, help="simulate a scene file or shipped scene (behaviours included) instead of --species")
 @click.option("--species", "mix", default="ageha:1,monshiro:1,ruri_tateha:1,ichimonji_seseri:1", show_default=True,
               help="species mix, NAME[:COUNT],... (Table 2 presets: ageha, monshiro, ruri_tateha, ichimonji_seseri)")
-@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--seconds", type=FiniteFloat(min=0, min_open=True), default=None,
               help="simulated time [s] (default 1, or with --scene the scene's render.seconds)")
-@click.option("--fps", type=click.FloatRange(min=1, max=12000), default=None,
+@click.option("--fps", type=FiniteFloat(min=1, max=12000), default=None,
               help="recorded frames per second (default 60, or with --scene the scene's render.fps)")
-@click.option("--seed", type=int, default=None, help="random seed of the initial placement (default 0, or the scene's)")
+@click.option("--seed", type=click.IntRange(0, SEED_MAX), default=None,
+              help="random seed of the initial placement (default 0, or the scene's)")
 @click.option("--coefficients", default="dickinson1999", show_default=True, help="lift/drag preset")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
 @click.option("--out", "out", default="trajectory.npz", show_default=True,
@@ -80,8 +103,9 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
     Without --scene: the --species mix in level manual flight from random positions."""
     from tqdm import tqdm
 
-    from . import checkpoint, record, trajectory
+    from . import checkpoint, guard, record, trajectory
     from .errors import ConfigError
+    from .kernels.types import SUBSTEPS_PER_SECOND
     from .runtime import resolve_device
 
     if checkpoint_every is not None and checkpoint_path is None and resume_path is None:
@@ -105,20 +129,32 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
             checkpoint.check_path(checkpoint_path)
         device = resolve_device(device)
         if scene is not None:
-            from .scene import load_scene
+            from .options import load_with_options
 
-            over = {"population": {"seed": seed}} if seed is not None else {}
-            loaded = load_scene(scene, over or None)
+            # option -> (the scene field it sets, its value): checked as options, blamed as options
+            opts = {k: v for k, v in (("--seed", ("population.seed", seed)), ("--fps", ("render.fps", fps)))
+                    if v[1] is not None}
+            over: dict = {}
+            for _, (path, value) in opts.items():
+                table, _, field = path.partition(".")
+                over.setdefault(table, {})[field] = value
+            loaded = load_with_options(scene, over, opts)
             fps = fps or loaded.scene.render.fps
             seconds = seconds or loaded.scene.render.seconds
-            if fps != loaded.scene.render.fps:
-                loaded = load_scene(scene, over | {"render": {"fps": fps}})
-            run = record.SceneRun.from_scene(loaded, device=device, fps=fps)
+            n, flowers = sum(loaded.scene.population.mix.values()), len(loaded.flowers["height"])
         else:
             fps, seconds = fps or 60.0, seconds or 1.0
-            run = record.SpeciesRun(parse_mix(mix), seed=0 if seed is None else seed, coefficients=coefficients,
-                                    fps=fps, device=device)
+            pairs = parse_mix(mix)
+            n, flowers = sum(k for _, k in pairs), 0
         frames = max(1, round(seconds * fps))
+        guard.check(guard.estimate_simulate(n, frames, max(1, round(SUBSTEPS_PER_SECOND / fps)), scene=scene is not None,
+                                            flowers=flowers, on_cuda=device.startswith("cuda")),
+                    device=device, out=out_path, quiet=quiet)
+        if scene is not None:
+            run = record.SceneRun.from_scene(loaded, device=device, fps=fps)
+        else:
+            run = record.SpeciesRun(pairs, seed=0 if seed is None else seed, coefficients=coefficients,
+                                    fps=fps, device=device)
         bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
         every = (checkpoint_every or CHECKPOINT_EVERY_S) if checkpoint_path is not None else None
         record.record(run, out_path, frames, checkpoint_path=checkpoint_path, every_s=every, progress=bar.update)
@@ -133,10 +169,10 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
               help="output: a .mp4 file (H.264, yuv420p) or a folder for a PNG sequence")
 @click.option("--width", type=int, help="frame width [px] (scene's render.width)")
 @click.option("--height", type=int, help="frame height [px] (scene's render.height)")
-@click.option("--fps", type=float, help="frames per second (scene's render.fps)")
-@click.option("--seconds", type=float, help="clip length [s] (scene's render.seconds)")
+@click.option("--fps", type=FiniteFloat(), help="frames per second (scene's render.fps)")
+@click.option("--seconds", type=FiniteFloat(), help="clip length [s] (scene's render.seconds)")
 @click.option("--frames", type=click.IntRange(min=1), help="number of frames (instead of --seconds)")
-@click.option("--seed", type=int, help="population seed (scene's population.seed)")
+@click.option("--seed", type=click.IntRange(0, SEED_MAX), help="population seed (scene's population.seed)")
 @click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies "
               "(the ground and the flower field grow with them, keeping the scene's density)")
 @click.option("--keep-world", is_flag=True, help="with --butterflies: keep the scene's world and flowers (denser swarm)")
@@ -144,8 +180,8 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 @click.option("--far", "far_level", type=click.Choice(["auto", "instanced", "merged", "splat"]),
               help="how butterflies and flowers a few pixels wide are drawn (scene's render.far; auto: splat on CUDA)")
 @click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow"]), help="camera mode")
-@click.option("--camera-position", nargs=3, type=float, help="fixed camera position X Y Z [cm]")
-@click.option("--look-at", nargs=3, type=float, help="camera target X Y Z [cm]")
+@click.option("--camera-position", nargs=3, type=FiniteFloat(), help="fixed camera position X Y Z [cm]")
+@click.option("--look-at", nargs=3, type=FiniteFloat(), help="camera target X Y Z [cm]")
 @click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
 @click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
 @click.option("--start-frame", "start_frame", type=click.IntRange(min=0), default=0, show_default=True,
@@ -172,11 +208,15 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from pathlib import Path
 
+    from . import guard
     from .errors import ConfigError
+    from .kernels.types import SUBSTEPS_PER_SECOND
+    from .options import check_option, load_with_options
     from .render import render_job
     from .runtime import resolve_device
-    from .scene import load_scene, scale_population
+    from .scene import scale_population
     from .video import check_output
+    from .world import window_length
 
     ctx = click.get_current_context()
     given = [k for k, v in ctx.params.items() if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
@@ -208,29 +248,27 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
 
         check_path(checkpoint_path)
     device = resolve_device(device)
+    # option -> (the scene field it sets, its value): checked as options, blamed as options
+    given = {"--width": ("render.width", width), "--height": ("render.height", height), "--fps": ("render.fps", fps),
+             "--seconds": ("render.seconds", seconds), "--samples": ("render.samples", None if samples is None else int(samples)),
+             "--far": ("render.far", far_level), "--seed": ("population.seed", seed),
+             "--follow": ("camera.follow_index", follow_index), "--camera": ("camera.mode", camera_mode),
+             "--camera-position": ("camera.position_cm", list(camera_position) if camera_position else None),
+             "--look-at": ("camera.look_at_cm", list(look_at) if look_at else None)}
+    given = {k: v for k, v in given.items() if v[1] is not None}
     over: dict = {}
-    rnd = {k: v for k, v in (("width", width), ("height", height), ("fps", fps), ("seconds", seconds),
-                             ("samples", None if samples is None else int(samples)), ("far", far_level)) if v is not None}
-    if rnd:
-        over["render"] = rnd
-    if seed is not None:
-        over["population"] = {"seed": seed}
-    cam = {}
+    for _, (path, value) in given.items():
+        table, _, field = path.partition(".")
+        over.setdefault(table, {})[field] = value
     if follow_index is not None:
-        cam |= {"mode": "follow", "follow_index": follow_index}
-    if camera_mode:
-        cam["mode"] = camera_mode
-    if camera_position:
-        cam["position_cm"] = list(camera_position)
-    if look_at:
-        cam["look_at_cm"] = list(look_at)
-    if cam:
-        over["camera"] = cam
+        over["camera"].setdefault("mode", "follow")
     if from_path is not None:
         from .replay import ReplayWorld
         from .trajectory import open_trajectory
 
         traj = open_trajectory(from_path)
+        for option, (path, value) in given.items():  # checked alone, blamed as options
+            check_option(option, path, value)
         loaded = traj.load_scene(over or None)
         if frames is None:
             frames = traj.frames - start_frame
@@ -241,12 +279,21 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
         meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame, world=world)
         _render_summary(meta | {"replayed_from": str(from_path)}, quiet)
         return
-    loaded = load_scene(scene)
+    loaded = load_with_options(scene, {}, given)
+    derived = {}
     if butterflies is not None:
+        derived["--butterflies"] = butterflies
         for key, value in scale_population(loaded.scene, butterflies, keep_density=not keep_world).items():
             over[key] = over.get(key, {}) | value
     if over:
-        loaded = load_scene(scene, over)
+        loaded = load_with_options(scene, over, given, derived)
+    r = loaded.scene.render
+    n_frames = window_length(loaded.scene, frames, start_frame)
+    guard.check(guard.estimate_render(sum(loaded.scene.population.mix.values()), start_frame + n_frames,
+                                      max(1, round(SUBSTEPS_PER_SECOND / r.fps)), flowers=len(loaded.flowers["height"]),
+                                      width=r.width, height=r.height, samples=r.samples,
+                                      png=check_output(Path(out)) == "png", on_cuda=device.startswith("cuda")),
+                device=device, out=Path(out), quiet=quiet or chunks is not None)  # (chunks: the time is split)
     if chunks is not None:
         from .chunked import render_chunked
 
@@ -357,7 +404,7 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
 
 @main.command()
 @click.argument("name", type=click.Choice(["table1", "species", "course"]))
-@click.option("--seconds", type=click.FloatRange(min=0.1), help="simulated time (table1 60, species 20, course 60)")
+@click.option("--seconds", type=FiniteFloat(min=0.1), help="simulated time (table1 60, species 20, course 60)")
 @click.option("--protocol", type=click.Choice(["fixed", "controlled"]), default=None,
               help="table1 only: how the four configurations fly (default fixed; see above)")
 @click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
@@ -380,7 +427,7 @@ def experiment(name, seconds, protocol, plot, as_json, device):
 
     from . import experiments
     from .errors import ConfigError
-    from .io import check_output_path
+    from .io import atomic_output, check_output_path
     from .runtime import resolve_device
 
     if protocol is not None and name != "table1":
@@ -388,12 +435,13 @@ def experiment(name, seconds, protocol, plot, as_json, device):
     plot_path = check_output_path(plot or f"warpfly-{name}.png", (".png",), "--plot")
     device = resolve_device(device)
     fn = getattr(experiments, name)
-    kwargs = {"device": device, "plot": plot_path}
+    kwargs = {"device": device}
     if seconds is not None:
         kwargs["seconds"] = seconds
     if protocol is not None:
         kwargs["protocol"] = protocol
-    result = fn(**kwargs)
+    with atomic_output(plot_path) as tmp:  # the plot replaces an earlier one only once it is complete
+        result = fn(**kwargs, plot=tmp)
     result["plot"] = str(plot_path)
     if as_json:
         click.echo(json.dumps(result, indent=2))

@@ -398,7 +398,12 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
         del w
         if rel is not None:
             os.replace(tmp / rel, out.parent / rel)
-        publish(tmp / out.name, out)
+        try:
+            publish(tmp / out.name, out)
+        except BaseException:  # the new frames folder goes too: the older export keeps its own
+            if rel is not None:
+                shutil.rmtree(out.parent / rel, ignore_errors=True)
+            raise
         for old in out.parent.glob(f"{out.name}.frames.*"):  # an older export's frames, now unreferenced
             if old.name != rel:
                 shutil.rmtree(old, ignore_errors=True)

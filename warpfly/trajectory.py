@@ -158,9 +158,15 @@ def publish_folder(tmp: Path, path: Path) -> None:
     if path.exists():
         old = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
         os.replace(path, old / path.name)
-    publish(tmp, path)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
+    try:
+        publish(tmp, path)
+    except BaseException:  # the older folder goes back under its name
+        if old is not None and not path.exists():
+            os.replace(old / path.name, path)
+        raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
 
 
 class TrajectoryWriter:
@@ -193,7 +199,11 @@ class TrajectoryWriter:
         else:
             self.written = 0
             self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent))
-            self._open(create=True, static=static or {}, attrs=attrs or {})
+            try:
+                self._open(create=True, static=static or {}, attrs=attrs or {})
+            except BaseException:  # a failure or a signal (warpfly.signals) while it is being laid out
+                self.abort()
+                raise
 
     # ------------------------------------------------------------------ layout
     def _units(self) -> dict:

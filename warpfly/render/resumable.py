@@ -13,7 +13,6 @@ CPU); its MP4 differs only in where the encoder starts a new group of pictures (
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
@@ -22,11 +21,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..errors import ConfigError
-from ..io import atomic_output
+from ..errors import ConfigError, OutputError
+from ..io import atomic_output, publish, strict_json
 from ..scene import LoadedScene
-from ..trajectory import publish_folder
-from ..video import check_output
+from ..video import check_output, mp4_frames
 from ..world import World, window_length
 from .job import render_job
 
@@ -119,7 +117,7 @@ def _join(out: Path, parts: Path, job: dict) -> dict:
             for f in sorted((parts / n).glob("frame_*.png")):
                 os.replace(f, tmp / f"frame_{k:06d}.png")
                 k += 1
-        publish_folder(tmp, out)
+        publish(tmp, out)  # replaces only a missing, empty or earlier warpfly PNG folder (warpfly.io.publish)
         side = out / "render.json"
     segs = [s["sidecar"] for s in job["segments"]]
     meta = dict(segs[-1])
@@ -128,7 +126,7 @@ def _join(out: Path, parts: Path, job: dict) -> dict:
              "ms_per_frame": {k: sum(s["ms_per_frame"][k] * s["frames"] for s in segs) / job["frames"]
                               for k in segs[-1]["ms_per_frame"]}}
     with atomic_output(side) as tmp:
-        tmp.write_text(json.dumps(meta, indent=2))
+        tmp.write_text(strict_json(meta))
     shutil.rmtree(parts, ignore_errors=True)
     return meta
 
@@ -147,4 +145,16 @@ def concat_mp4(segments: list[Path], out: Path) -> None:
         finally:
             listing.unlink(missing_ok=True)
         if r.returncode != 0:
-            raise RuntimeError(f"joining the segments of {out} failed: {r.stderr.strip()}")
+            raise OutputError(f"joining the segments of {str(out)!r} failed: ffmpeg exited with status "
+                              f"{r.returncode}: {' '.join(r.stderr.split())[-300:] or 'no message'}; nothing was "
+                              "written under that name")
+        # the joined file read back before it replaces anything: every segment's frames in its sample table
+        want = sum(mp4_frames(p) for p in segments)
+        try:
+            got = mp4_frames(tmp)
+        except (ValueError, OSError) as err:
+            raise OutputError(f"joining the segments of {str(out)!r} failed: the joined file is incomplete ({err}); "
+                              "nothing was written under that name") from None
+        if got != want:
+            raise OutputError(f"joining the segments of {str(out)!r} failed: {got} of {want} frames; nothing was "
+                              "written under that name")
