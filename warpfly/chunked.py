@@ -79,7 +79,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
 
     from .render.resumable import concat_mp4
     from .scenedoc import to_toml
-    from .video import check_output
+    from .video import check_encoder, check_output
     from .world import World, window_length
 
     out = Path(out)
@@ -87,6 +87,8 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     if chunks < 1:
         raise ConfigError(f"--chunks = {chunks}: must be at least 1")
     sc = loaded.scene
+    if kind == "mp4":
+        check_encoder(sc.render.encoder)
     n_frames = window_length(sc, frames, start_frame)
     wins = windows(start_frame, n_frames, chunks)
     t0 = time.perf_counter()

@@ -167,6 +167,8 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 @click.argument("scene", required=False)
 @click.option("--out", "out", default="warpfly.mp4", show_default=True,
               help="output: a .mp4 file (H.264, yuv420p) or a folder for a PNG sequence")
+@click.option("--encoder", type=click.Choice(["libx264", "h264_nvenc"]), default=None,
+              help="H.264 encoder of an MP4: libx264 (CPU) or h264_nvenc (the GPU's; scene's render.encoder)")
 @click.option("--width", type=int, help="frame width [px] (scene's render.width)")
 @click.option("--height", type=int, help="frame height [px] (scene's render.height)")
 @click.option("--fps", type=FiniteFloat(), help="frames per second (scene's render.fps)")
@@ -202,7 +204,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 @click.option("--gpus-per-chunk", type=click.FloatRange(min=0), default=0.0, show_default=True,
               help="with --chunks: GPUs each window asks Ray for (with --device cuda)")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, far_level, camera_mode,
+def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, far_level, camera_mode,
            camera_position, look_at, follow_index, device, start_frame, from_path, checkpoint_path, checkpoint_every,
            resume_path, chunks, ray_address, workers, gpus_per_chunk, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
@@ -249,7 +251,7 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
         check_path(checkpoint_path)
     device = resolve_device(device)
     # option -> (the scene field it sets, its value): checked as options, blamed as options
-    given = {"--width": ("render.width", width), "--height": ("render.height", height), "--fps": ("render.fps", fps),
+    given = {"--encoder": ("render.encoder", encoder), "--width": ("render.width", width), "--height": ("render.height", height), "--fps": ("render.fps", fps),
              "--seconds": ("render.seconds", seconds), "--samples": ("render.samples", None if samples is None else int(samples)),
              "--far": ("render.far", far_level), "--seed": ("population.seed", seed),
              "--follow": ("camera.follow_index", follow_index), "--camera": ("camera.mode", camera_mode),

@@ -170,8 +170,12 @@ class Render(_Strict):
     far: Literal["auto", "instanced", "merged", "splat"] = "auto"
     # multisample anti-aliasing: samples per pixel (0: off; on a software renderer 4x costs ~1.7x the draw time)
     samples: Literal[0, 2, 4, 8] = 4
-    # H.264 encoder (libx264): constant rate factor (lower = better, 18-28 usual) and speed preset; the encoder
-    # runs beside the frame loop, but at 1080p with busy frames it can be the slowest stage ("encode wait")
+    # H.264 encoder: libx264 on the CPU, or h264_nvenc on an NVIDIA GPU's video encoder (through the bundled ffmpeg;
+    # refused before any work where the card or its driver cannot open it). crf: constant rate factor (lower =
+    # better, 18-28 usual; NVENC's constant quality -cq on the same scale); preset: libx264's speed preset (NVENC:
+    # the matching p1-p7). The encoder runs beside the frame loop, but at 1080p with busy frames it can be the
+    # slowest stage ("encode wait")
+    encoder: Literal["libx264", "h264_nvenc"] = "libx264"
     crf: int = Field(20, ge=0, le=51)
     preset: Literal["ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower",
                     "veryslow"] = "veryfast"

@@ -103,15 +103,59 @@ def mp4_frames(path: Path) -> int:
     raise ValueError("no video track")
 
 
-def ffmpeg_command(path: Path, width: int, height: int, fps: float, crf: int, preset: str) -> list[str]:
+ENCODERS = ("libx264", "h264_nvenc")
+# libx264's speed presets -> NVENC's (p1 fastest .. p7 best)
+NVENC_PRESETS = {"ultrafast": "p1", "superfast": "p2", "veryfast": "p3", "faster": "p4", "fast": "p4",
+                 "medium": "p5", "slow": "p6", "slower": "p7", "veryslow": "p7"}
+
+
+def encoder_options(encoder: str, crf: int, preset: str) -> list[str]:
+    """ffmpeg's output options for ``encoder`` at quality ``crf`` (libx264's constant rate factor; NVENC's
+    constant quality, variable bit rate) and speed ``preset`` (libx264's names)."""
+    if encoder == "libx264":
+        return ["-vcodec", "libx264", "-crf", str(int(crf)), "-preset", preset]
+    if encoder == "h264_nvenc":
+        return ["-vcodec", "h264_nvenc", "-rc", "vbr", "-cq", str(int(crf)), "-b:v", "0", "-preset",
+                NVENC_PRESETS[preset]]
+    raise ConfigError(f"render.encoder = {encoder!r}: use one of {', '.join(ENCODERS)}")
+
+
+def ffmpeg_command(path: Path, width: int, height: int, fps: float, crf: int, preset: str,
+                   encoder: str = "libx264") -> list[str]:
     """The encoder's command: raw RGB frames on stdin -> H.264 yuv420p MP4 (faststart) at ``path``."""
     import imageio_ffmpeg
 
     return [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-hide_banner", "-loglevel", "error",
             "-f", "rawvideo", "-vcodec", "rawvideo", "-s", f"{width}x{height}", "-pix_fmt", "rgb24",
             "-r", str(Fraction(fps).limit_denominator()), "-i", "-", "-an",
-            "-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", str(int(crf)), "-preset", preset,
-            "-movflags", "+faststart", str(path)]
+            *encoder_options(encoder, crf, preset), "-pix_fmt", "yuv420p", "-movflags", "+faststart", str(path)]
+
+
+_OPENS: dict[str, str] = {}  # encoder -> "" (it opens) or why not, asked once per process
+
+
+def check_encoder(encoder: str) -> None:
+    """Raises :class:`ConfigError` (naming ``render.encoder``) unless this machine's ffmpeg can open
+    ``encoder``: a 16-frame test encode to nowhere, before any work (NVENC needs the GPU's encoder and a driver
+    new enough for the bundled ffmpeg)."""
+    encoder_options(encoder, 20, "veryfast")  # an unknown name
+    if encoder == "libx264":
+        return
+    if encoder not in _OPENS:
+        import imageio_ffmpeg
+
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-f", "lavfi", "-i",
+               "testsrc=size=256x256:rate=30", "-frames:v", "16", *encoder_options(encoder, 20, "veryfast"),
+               "-pix_fmt", "yuv420p", "-f", "null", "-"]
+        try:
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+            lines = [ln.strip() for ln in r.stderr.splitlines() if ln.strip()]
+            _OPENS[encoder] = "" if r.returncode == 0 else (lines[0] if lines else f"ffmpeg exit status {r.returncode}")
+        except (OSError, subprocess.TimeoutExpired) as err:
+            _OPENS[encoder] = str(err)
+    if _OPENS[encoder]:
+        raise ConfigError(f"render.encoder = {encoder!r}: this machine's ffmpeg cannot open it ({_OPENS[encoder]}); "
+                          f"use render.encoder = \"libx264\"")
 
 
 class FrameSink:
@@ -123,7 +167,7 @@ class FrameSink:
     """
 
     def __init__(self, path: Path, width: int, height: int, fps: float, depth: int = 3, crf: int = 20,
-                 preset: str = "veryfast"):
+                 preset: str = "veryfast", encoder: str = "libx264"):
         self.path = Path(path)
         self.kind = check_output(self.path)
         self.width, self.height, self.fps = width, height, fps
@@ -132,6 +176,7 @@ class FrameSink:
         self._log = None
         self._side: Path | None = None
         self.tmp: Path | None = None
+        self.encoder = encoder
         try:
             self._start(crf, preset, depth)
         except BaseException:  # (a signal too): nothing of a half-started sink stays
@@ -143,7 +188,8 @@ class FrameSink:
             self.tmp = temp_file(self.path, ".partial.mp4")
             self._log = tempfile.TemporaryFile()  # ffmpeg's messages, for the error (never on our stderr)
             try:
-                self._proc = subprocess.Popen(ffmpeg_command(self.tmp, self.width, self.height, self.fps, crf, preset),
+                self._proc = subprocess.Popen(ffmpeg_command(self.tmp, self.width, self.height, self.fps, crf, preset,
+                                                             self.encoder),
                                               stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._log,
                                               start_new_session=True)
             except OSError as err:

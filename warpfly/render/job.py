@@ -15,7 +15,7 @@ from tqdm import tqdm
 
 from ..io import strict_json
 from ..scene import Camera, LoadedScene
-from ..video import FrameSink, check_output
+from ..video import FrameSink, check_encoder, check_output
 from ..world import World, window_length
 from .renderer import SceneRenderer
 from .settings import RenderSettings
@@ -89,6 +89,8 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
     out = Path(out)
     kind = check_output(out)
     r = loaded.scene.render
+    if kind == "mp4":
+        check_encoder(r.encoder)
     n_frames = window_length(loaded.scene, frames, start_frame)
     if world is None:
         world = World(loaded, device=device, fps=r.fps)
@@ -97,7 +99,7 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
     sink = None
     bar = None
     try:
-        sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset)
+        sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset, encoder=r.encoder)
         times = RenderTimes()
         bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
         for k in range(n_frames):
