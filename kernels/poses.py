@@ -96,6 +96,8 @@ class Family:
     px_high: float  # projected size [px] from which the high level is drawn ...
     px_low: float  # ... and the low level (below: far)
     count_at: int  # this family's first entry of View.counts (butterflies: high, low, far; static: near, far)
+    cap_high: int  # butterflies: instances the high level holds (beyond: drawn at the low level) ...
+    cap_low: int  # ... and the low level (beyond: the far level)
 
 
 @wp.struct
@@ -205,6 +207,15 @@ def butterfly_instances(b: Butterflies, fam: Family, view: View, high: Parts, lo
     if level < 0 or (level == 2 and far.mode == FAR_NONE):
         return
     slot = wp.atomic_add(view.counts, fam.count_at + level, 1)
+    # a full level (its counter then exceeds its capacity; the draw takes the capacity) passes the butterfly on
+    if level == 0 and slot >= fam.cap_high:
+        level = 1
+        slot = wp.atomic_add(view.counts, fam.count_at + 1, 1)
+    if level == 1 and slot >= fam.cap_low:
+        level = 2
+        if far.mode == FAR_NONE:
+            return
+        slot = wp.atomic_add(view.counts, fam.count_at + 2, 1)
     if count_only != 0:
         return
     if level == 2 and far.mode == FAR_SPLAT:

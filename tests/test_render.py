@@ -358,3 +358,34 @@ def test_render_command_line_overrides(tmp_path):
     cam = meta["scene"]["camera"]
     assert cam["mode"] == "fixed" and cam["position_cm"] == [0.0, -50.0, 40.0] and cam["look_at_cm"] == [0.0, 0.0, 40.0]
     assert r.stdout == ""  # quiet
+
+
+@pytest.mark.parametrize("far", ["instanced", "splat"])
+def test_full_near_levels_pass_butterflies_on_and_bound_the_buffers(tmp_path, device, far, monkeypatch):
+    """A crowd close to the camera: with the high and low levels capped at 3 and 4 instances a species, the rest
+    are drawn one level lower (none is lost: every one the uncapped renderer draws is drawn), the capped levels'
+    buffers hold only their capacity (the host's share does not grow with the population), and nothing is
+    written past them."""
+    if far == "splat" and device == "cpu":
+        pytest.skip("the splat is a CUDA path")
+    rng = np.random.default_rng(4)
+    pos = np.column_stack([rng.uniform(-8, 8, 24), rng.uniform(-52, -40, 24), rng.uniform(36, 44, 24)])
+    pos[12:, 1] += 60.0  # half of them farther away (the low level)
+    drawn = {}
+    for caps in (None, (3, 4)):
+        if caps:
+            monkeypatch.setattr(render.instances.Instances, "near_capacity", caps)
+        world = World(small_scene(tmp_path, population={"mix": {"ageha": 24}}), device=device)
+        place(world, pos)
+        r = renderer(world, far=far)
+        r.draw()
+        drawn[caps] = r.drawn()["butterflies"]
+        if caps:
+            sizes = {b.capacity for f in r.instances.families if f.butterflies for lv in f.levels[:2] if lv for b in lv}
+            assert sizes == {3, 4}
+        r.close()
+    free, capped = drawn[None], drawn[(3, 4)]
+    assert free["high"] > 3 and free["high"] + free["low"] > 7  # the caps are reached
+    assert capped["high"] == 3 and capped["low"] == 4
+    assert capped["far"] == free["far"] + (free["high"] + free["low"] - 7)
+    assert capped["culled"] == free["culled"]

@@ -29,6 +29,10 @@ FLOWER_PX = 6.0
 LEVEL_NAMES = ("high", "low", "far")
 FAR_MODES = {"instanced": kp.FAR_INSTANCED, "merged": kp.FAR_MERGED, "splat": kp.FAR_SPLAT}
 USED_LEVELS = {"auto": (True, True, True), "high": (True, False, False), "low": (False, True, False)}
+# instances a species' high and low levels hold at most, where a lower level takes the rest (detail "auto"): more
+# than a 1080p frame shows at 40 px (high) and 6 px (low), so the host's share of the render stays bounded
+NEAR_CAPACITY = (16384, 262144)
+UNBOUNDED = 2**31 - 1
 
 
 def resolve_far(far: str, on_cuda: bool) -> str:
@@ -161,6 +165,7 @@ class Splat:
 
     splat = True
     merged = False
+    capacity = UNBOUNDED  # never capped: its ids array holds every member
 
     def set_count(self, count: int) -> None:
         self.count = count
@@ -191,6 +196,8 @@ class Instances:
         detail: "auto" (level of detail by projected size), "high" or "low" (every butterfly at that level).
         flower_seed: seed of the flowers' random spin about their stems.
     """
+
+    near_capacity = NEAR_CAPACITY  # (high, low): see NEAR_CAPACITY
 
     def __init__(self, scene: pyrender.Scene, world, far: str, detail: str, flower_seed: int):
         self.scene, self.world, self.far, self.detail = scene, world, far, detail
@@ -251,8 +258,9 @@ class Instances:
         return b
 
     def _family(self, levels: list, n: int, butterflies: bool, members=None, poses=None, *, radius: float,
-                size: float, px: tuple[float, float]) -> Family:
+                size: float, px: tuple[float, float], caps: tuple[int, int] = (UNBOUNDED, UNBOUNDED)) -> Family:
         args = kp.Family()
+        args.cap_high, args.cap_low = caps
         if members is not None:
             args.members = wp.array(members, dtype=int, device=self.device)
         if poses is not None:
@@ -292,10 +300,14 @@ class Instances:
             if not len(members):
                 continue
             levels = []
-            for lvl, on in zip(assets.LEVELS, USED_LEVELS[self.detail]):
+            used = USED_LEVELS[self.detail]
+            # a level is capped only where a lower one takes the butterflies it has no room for
+            caps = tuple(min(len(members), cap) if used[j + 1] else UNBOUNDED for j, cap in enumerate(self.near_capacity))
+            for j, (lvl, on) in enumerate(zip(assets.LEVELS, used)):
                 if not on:
                     levels.append(None)
                     continue
+                room = caps[j] if j < 2 and caps[j] < UNBOUNDED else len(members)
                 res = assets.WING_RES[lvl]
                 parts = [assets.body_mesh(sp, names[k], lvl), assets.wing_mesh(sp, names[k], +1, res),
                          assets.wing_mesh(sp, names[k], -1, res)]
@@ -303,10 +315,10 @@ class Instances:
                     tag = np.concatenate([np.full(len(tm.faces), j) for j, tm in enumerate(parts)])
                     levels.append([self._far_level(trimesh.util.concatenate(parts), len(members), part=tag)])
                 else:
-                    levels.append([self._instanced(tm, len(members)) for tm in parts])
+                    levels.append([self._instanced(tm, room) for tm in parts])
                 self.butterfly_batches += [b for b in levels[-1] if not b.splat]
             self._family(levels, len(members), True, members=members, radius=1.6 * sp.wing_length_cm,
-                         size=sp.wing_length_cm, px=BUTTERFLY_PX[self.detail])
+                         size=sp.wing_length_cm, px=BUTTERFLY_PX[self.detail], caps=caps)
 
     # ------------------------------------------------------------------ what was drawn
     def drawn(self, n_butterflies: int) -> dict:

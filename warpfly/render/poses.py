@@ -91,7 +91,7 @@ class PoseUpload:
         for f in self.instances.families:
             for k, lv in enumerate(f.levels):
                 for b in lv or ():
-                    b.set_count(int(counts[f.count_at + k]))
+                    b.set_count(min(int(counts[f.count_at + k]), b.capacity))  # a capped level's counter overshoots
         if not self.interop:
             for b in batches:
                 if b.count:
