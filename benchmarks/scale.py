@@ -34,11 +34,8 @@ def device_used(dev: str) -> int:
 
 
 def one(n: int, dev: str, w: int, h: int, frames: int, encoder: str | None) -> dict:
-    from warpfly.render import RenderSettings, RenderTimes, SceneRenderer
-    from warpfly.video import FrameSink
+    from warpfly.render import RenderSettings, SceneRenderer
     from warpfly.world import World
-    import tempfile
-    from pathlib import Path
 
     gc.collect()
     m0, d0 = rss(), device_used(dev)
@@ -61,20 +58,7 @@ def one(n: int, dev: str, w: int, h: int, frames: int, encoder: str | None) -> d
             "host_render_B_per_butterfly": (m2 - m1) / n, "device_render_B_per_butterfly": (d2 - d1) / n,
             "host_rss_GB": m2 / 1e9, "device_used_GB": d2 / 1e9}
     out["draw_fps"] = 1.0 / bench.timed(lambda: r.draw(color_only=True), 5, dev)
-    with tempfile.TemporaryDirectory() as tmp:
-        kw = {"encoder": encoder} if encoder else {}
-        sink = FrameSink(Path(tmp) / "scale.mp4", w, h, bench.FPS, **kw)
-        warm = RenderTimes()
-        for _ in range(10):
-            warm.frame(world, r, sink)
-        times = RenderTimes()
-        wp.synchronize_device(dev)
-        t0 = time.perf_counter()
-        for _ in range(frames):
-            times.frame(world, r, sink)
-        t = (time.perf_counter() - t0) / frames
-        sink.commit()
-        out["mp4_MB"] = (Path(tmp) / "scale.mp4").stat().st_size / 1e6 if (Path(tmp) / "scale.mp4").exists() else None
+    t, times, out["drain_ms"] = bench.end_to_end(world, r, w, h, frames, encoder or "libx264")
     out["end_to_end_fps"] = 1.0 / t
     out["ms_per_frame"] = times.per_frame_ms()
     out["drawn"] = r.drawn()

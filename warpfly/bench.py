@@ -172,8 +172,7 @@ FAR_VARIANTS_MAX = 100_000  # above this, only the default (the merged variant a
 def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: int = 3, e2e_frames: int = 40) -> dict:
     """Draw-only frames per second at each size, and end to end (simulate + pose upload + draw + read-back +
     encode, steady state: see below)."""
-    from .render import RenderSettings, RenderTimes, SceneRenderer
-    from .video import FrameSink
+    from .render import RenderSettings, SceneRenderer
 
     out: dict = {"n": n}
     loaded = bench_scene(n)
@@ -191,31 +190,40 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
         t = timed(lambda: r.draw(color_only=True), frames, device)
         out[f"draw_fps_{h}p"] = 1.0 / t
         out["far_level"] = r.far
-        with tempfile.TemporaryDirectory() as tmp:
-            sink = FrameSink(Path(tmp) / "bench.mp4", w, h, FPS)
-
-            # Steady state: the encoder (its own thread, and x264's frame threads and lookahead) needs ~10 frames
-            # to start up and flushes the last ones at the end, fixed costs per video that would dominate a short
-            # run (8 frames at 1080p: 54 ms per frame through the drain vs 16 ms per frame over 60 on the 2-core
-            # CPU). So: 10 frames untimed, then e2e_frames timed; the final drain is reported apart.
-            warm = RenderTimes()
-            for _ in range(10 if e2e_frames >= 20 else 1):
-                warm.frame(world, r, sink)
-            times = RenderTimes()
-            wp.synchronize_device(device)
-            t0 = time.perf_counter()
-            for _ in range(e2e_frames):
-                times.frame(world, r, sink)
-            t = (time.perf_counter() - t0) / e2e_frames
-            t4 = time.perf_counter()
-            sink.commit()
-            out[f"drain_ms_{h}p"] = 1000.0 * (time.perf_counter() - t4)
+        t, times, out[f"drain_ms_{h}p"] = end_to_end(world, r, w, h, e2e_frames)
         out[f"end_to_end_fps_{h}p"] = 1.0 / t
         out[f"ms_{h}p"] = times.per_frame_ms()
         out["gl_renderer"] = r.paths()["gl_renderer"]
         out[f"drawn_{h}p"] = r.drawn()
         r.close()
     return out
+
+
+def end_to_end(world: World, r, width: int, height: int, frames: int, encoder: str = "libx264"):
+    """Seconds per video frame end to end (simulate, pose upload, draw, read-back, hand to the encoder) in the
+    steady state, the per-stage :class:`~warpfly.render.RenderTimes`, and the final drain [ms].
+
+    Steady state: the encoder (its own thread, and x264's frame threads and lookahead) needs ~10 frames to start
+    up and flushes the last ones at the end, fixed costs per video that would dominate a short run (8 frames at
+    1080p: 54 ms per frame through the drain vs 16 ms per frame over 60 on the 2-core CPU). So: 10 frames
+    untimed, then ``frames`` timed; the final drain is reported apart."""
+    from .render import RenderTimes
+    from .video import FrameSink
+
+    with tempfile.TemporaryDirectory() as tmp:
+        sink = FrameSink(Path(tmp) / "bench.mp4", width, height, FPS, encoder=encoder)
+        warm = RenderTimes()
+        for _ in range(10 if frames >= 20 else 1):
+            warm.frame(world, r, sink)
+        times = RenderTimes()
+        wp.synchronize_device(world.device)
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            times.frame(world, r, sink)
+        t = (time.perf_counter() - t0) / frames
+        t4 = time.perf_counter()
+        sink.commit()
+        return t, times, 1000.0 * (time.perf_counter() - t4)
 
 
 def behaviour_cost(n: int, device: str, frames: int = 5) -> dict:
