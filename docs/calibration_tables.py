@@ -28,12 +28,19 @@ def run_experiments(device: str = "cpu") -> dict:
     from warpfly import experiments as ex
 
     other = [p for p in ex.TABLE1_PROTOCOLS if p != ex.DEFAULT_PROTOCOL][0]
+    starts = [ex.table1(FIRST_SECOND_S, protocol=p, start=st, device=device)
+              for p in ex.TABLE1_PROTOCOLS for st in ex.TABLE1_STARTS if not (st == "ramp" and p == "controlled")]
     return {
         "table1": ex.table1(device=device),
         "table1_other": ex.table1(protocol=other, device=device),
+        "cruise": ex.cruise(device=device),
         "species": ex.species(device=device),
         "course": ex.course(device=device),
+        "first_second": starts,
     }
+
+
+FIRST_SECOND_S = 10.0  # the start-condition runs: long enough for the 10 s column
 
 
 def _num(v: float | None, fmt: str = ".0f") -> str:
@@ -74,10 +81,94 @@ def course_markdown(r: dict) -> str:
     return "\n".join(lines)
 
 
+def cruise_markdown(r: dict) -> str:
+    times = r["rows"][0]["times_s"]
+    lines = [f"Lift/drag `{r['coefficients']}`; the paper's controller, a control point kept 200 cm ahead at the "
+             f"start height; from rest.", "",
+             "| species | " + " | ".join(f"speed at {t:g} s [cm/s]" for t in times) + " | largest height excursion "
+             "after 2 s [cm] |", "|---|" + "---|" * (len(times) + 1)]
+    for row in r["rows"]:
+        lines.append(f"| {row['species']} | " + " | ".join(f"{v:.0f}" for v in row["speed_cm_s"]) +
+                     f" | {row['height_excursion_cm']:.0f} |")
+    return "\n".join(lines)
+
+
+def first_second_markdown(runs: list[dict]) -> str:
+    lines = ["| protocol | start | B, C, D at 1 s [cm/s] (paper 10, 10, 10) | at 10 s (paper 10, 360, 360) | "
+             "C's speed (0.1 s mean) first reaches 10 cm/s at [s] |", "|---|---|---|---|---|"]
+    for r in runs:
+        b, c, d = r["rows"][1:]
+        lines.append(f"| {r['protocol']} | {r['start']}: {r['start_description']} | "
+                     f"{b['speed_cm_s'][0]:.0f}, {c['speed_cm_s'][0]:.0f}, {d['speed_cm_s'][0]:.0f} | "
+                     f"{b['speed_cm_s'][1]:.0f}, {c['speed_cm_s'][1]:.0f}, {d['speed_cm_s'][1]:.0f} | "
+                     f"{_num(c['time_to_10_cm_s'], '.2f')} |")
+    return "\n".join(lines)
+
+
+def _row(result: dict, name: str, key: str = "row") -> dict:
+    return next(r for r in result["rows"] if r[key] == name)
+
+
+def targets(results: dict) -> list[tuple[str, str, bool]]:
+    """The issue's targets, each (what, measured, met), from the results."""
+    t1 = results["table1"]
+    out = []
+    for row in t1["rows"]:
+        for t, v, p in zip(row["times_s"], row["speed_cm_s"], row["paper_cm_s"]):
+            if t < 10.0:
+                continue
+            if p == 0:
+                out.append((f"Table 1 {row['row']} at {t:g} s: |speed| < 30 cm/s", f"{v:.0f} cm/s", abs(v) < 30))
+            else:
+                out.append((f"Table 1 {row['row']} at {t:g} s within 15 % of {p:g} cm/s", f"{v:.0f} cm/s "
+                            f"({100 * (v / p - 1):+.0f} %)", abs(v / p - 1) <= 0.15))
+    b, c, d = (_row(t1, k)["speed_cm_s"][-1] for k in "BCD")
+    out.append(("pitching alone well below feathering alone (B < C / 10 at the end)", f"B {b:.0f}, C {c:.0f} cm/s",
+                b < c / 10))
+    out.append(("feathering + pitching faster than feathering alone (D > C at the end)", f"D − C = {d - c:+.0f} cm/s",
+                d > c))
+    for k in "CD":
+        e = _row(t1, k)["height_excursion_cm"]
+        out.append((f"Table 1 {k}: height held within 2 m over {t1['seconds']:g} s", f"{e:.0f} cm", e <= 200.0))
+    for k, row in enumerate(t1["rows"][1:]):
+        v = row["speed_cm_s"][0]
+        out.append((f"Table 1 {row['row']} at 1 s within 15 % of 10 cm/s", f"{v:.0f} cm/s", abs(v / 10 - 1) <= 0.15))
+    cr = _row(results["cruise"], "ageha", "species")
+    v = cr["speed_cm_s"][-1]
+    out.append((f"Table 2 Ageha on the controlled straight course: 300–400 cm/s at {results['cruise']['seconds']:g} s",
+                f"{v:.0f} cm/s", 300 <= v <= 400))
+    sp = {r["species"]: r for r in results["species"]["rows"]}
+    a, m, r_, i = (sp[k] for k in ("ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"))
+    out.append(("Fig. 14 Ageha: body opposite to the wings (correlation < −0.1)", f"{a['wing_body_correlation']:.2f}",
+                a["wing_body_correlation"] < -0.1))
+    out.append(("Fig. 14 Monshiro bobs more than Ageha and dives", f"{m['vertical_oscillation_cm']:.2f} vs "
+                f"{a['vertical_oscillation_cm']:.2f} cm, {m['dives']} dives",
+                m["vertical_oscillation_cm"] > a["vertical_oscillation_cm"] and m["dives"] >= 1))
+    out.append(("Fig. 14 Ruri-tateha alternates flapping and gliding (glide share 0.05–0.8)",
+                f"{r_['glide_share']:.2f}", 0.05 < r_["glide_share"] < 0.8))
+    least = min(x["vertical_oscillation_cm"] for x in sp.values())
+    rng = i["height_range_cm"][1] - i["height_range_cm"][0]
+    out.append(("Fig. 14 Ichimonji-seseri straight, least bobbing, height range < 5 cm",
+                f"{i['vertical_oscillation_cm']:.2f} cm, range {rng:.1f} cm",
+                i["vertical_oscillation_cm"] == least and rng < 5.0))
+    for row in results["course"]["rows"]:
+        out.append((f"Fig. 15 {row['species']} passes all {row['of']} control points",
+                    f"{row['points_passed']}/{row['of']}, {row['retries']} retries", row["points_passed"] == row["of"]))
+    return out
+
+
+def targets_markdown(results: dict) -> str:
+    lines = ["| target | measured | met |", "|---|---|---|"]
+    lines += [f"| {what} | {value} | {'yes' if ok else '**no**'} |" for what, value, ok in targets(results)]
+    return "\n".join(lines)
+
+
 def render(results: dict) -> dict[str, str]:
     """The generated blocks' text, by block name."""
     return {"table1": table1_markdown(results["table1"]), "table1-other": table1_markdown(results["table1_other"]),
-            "fig14": species_markdown(results["species"]), "fig15": course_markdown(results["course"])}
+            "cruise": cruise_markdown(results["cruise"]),
+            "fig14": species_markdown(results["species"]), "fig15": course_markdown(results["course"]),
+            "first-second": first_second_markdown(results["first_second"]), "targets": targets_markdown(results)}
 
 
 def blocks(markdown: str) -> dict[str, str]:

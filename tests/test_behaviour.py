@@ -120,7 +120,7 @@ def test_same_seed_same_trajectory(tmp_path):
 
 def test_wander_mode_keeps_the_ground_and_obstacles(tmp_path):
     """The ground and obstacles are hard contacts in the 'wander' mode too (looped random waypoints)."""
-    scene = SCENE.replace('mode = "visit"', 'mode = "wander"\nwaypoints = 4').replace("height_cm = [50.0, 100.0]", "height_cm = [5.0, 30.0]")
+    scene = SCENE.replace('mode = "visit"', 'mode = "wander"\nwaypoints = 4').replace("height_cm = [50.0, 100.0]", "height_cm = [2.0, 10.0]")
     p = tmp_path / "wander.toml"
     p.write_text(scene)
     world = World(load_scene(p))

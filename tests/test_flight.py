@@ -111,9 +111,10 @@ def test_free_fall_with_wings_held_is_exact_euler(device):
 
 @wp.kernel
 def _force(vb: wp.array(dtype=wp.vec3), vw: wp.array(dtype=wp.vec3), nrm: wp.array(dtype=wp.vec3),
-           area: float, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float), out: wp.array(dtype=wp.vec3)):
+           area: float, model: int, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float),
+           out: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    out[i] = wing_force(vb[i], vw[i], nrm[i], area, 0, tcl, tcd)
+    out[i] = wing_force(vb[i], vw[i], nrm[i], area, model, tcl, tcd)
 
 
 def eval_force(vb, vw, nrm, device, area=10.0):
@@ -122,7 +123,7 @@ def eval_force(vb, vw, nrm, device, area=10.0):
     out = wp.zeros(len(vb), dtype=wp.vec3, device=device)
     tcl = wp.array(m.cl_table.astype(np.float32), dtype=float, device=device)
     tcd = wp.array(m.cd_table.astype(np.float32), dtype=float, device=device)
-    wp.launch(_force, len(vb), inputs=[arr(vb), arr(vw), arr(nrm), area, tcl, tcd, out], device=device)
+    wp.launch(_force, len(vb), inputs=[arr(vb), arr(vw), arr(nrm), area, int(m.kind), tcl, tcd, out], device=device)
     return out.numpy()
 
 
@@ -212,7 +213,7 @@ def test_blow_up_is_detected_and_reported(device):
 def test_dynamic_pitch_with_a_stiff_drive_and_no_arm_follows_the_prescribed_curve(device):
     """With the wings' force point at the centre of mass (no moment) and a drive far faster than the beat, the
     dynamic pitch follows the prescribed curve (offset + pitching) to within a few degrees; a softer drive lags."""
-    base = PRESETS["ageha"]
+    base = with_shape(PRESETS["ageha"], pitch_model="prescribed")
     stiff = with_shape(base, pitch_model="dynamic", pitch_frequency_hz=500.0, pitch_damping=1.0, pitch_arm_cm=0.0)
     soft = with_shape(stiff, pitch_frequency_hz=15.0)
     sw = Swarm([base, stiff, soft], [0, 1, 2], np.zeros((3, 3)), device=device)

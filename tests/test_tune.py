@@ -11,12 +11,12 @@ import pytest
 from warpfly import tune
 from warpfly.errors import ConfigError
 from warpfly.scene import load_scene
-from warpfly.species import PRESETS, parse_species
+from warpfly.species import PRESETS, parse_species, with_shape
 
 SMALL = """
 [search]
 species = "ageha"
-coefficients = "wang2004"
+coefficients = "wang2004_re1000"
 candidates = 24
 rounds = 3
 seconds = 1.5
@@ -51,7 +51,7 @@ def write(tmp_path, text, name="objective.toml"):
     (("at_s = 1.5", "at_s = 9.0"), r"target.0: time 9.0 s lies beyond search.seconds = 1.5"),
     (("min = -10.0\nmax = 10.0", "min = 10.0\nmax = -10.0"), r"target.0: min = 10.0 must not exceed max = -10.0"),
     (("candidates = 24", "candidates = -3"), r"search.candidates = -3"),
-    (('coefficients = "wang2004"', 'coefficients = "wang"'), r"search.coefficients = 'wang': unknown preset"),
+    (('coefficients = "wang2004_re1000"', 'coefficients = "wang"'), r"search.coefficients = 'wang': unknown preset"),
     (('species = "ageha"', 'species = "agehaa"'), r"search.species = 'agehaa': neither a preset"),
     (("[[target]]", "[[target]\n"), r"not valid TOML"),
 ])
@@ -87,13 +87,15 @@ def test_penalty_is_weight_times_squared_miss_over_scale():
 
 @pytest.fixture(scope="module")
 def small_result(tmp_path_factory):
-    obj = tune.load_objective(write(tmp_path_factory.mktemp("obj"), SMALL))
-    return tune.run(obj)
+    """The SMALL search on the Ageha with the paper's prescribed pitch (a species file beside the objective)."""
+    d = tmp_path_factory.mktemp("obj")
+    write(d, tune.species_toml("ageha", with_shape(PRESETS["ageha"], pitch_model="prescribed")), "ageha.toml")
+    return tune.run(tune.load_objective(write(d, SMALL.replace('species = "ageha"', 'species = "ageha.toml"'))))
 
 
 def test_search_finds_the_pitch_phase_its_target_asks_for(small_result):
-    """Table 1 row B (no feathering, pitching +-10) has a pitch phase without thrust: asked for |speed| < 10 cm/s,
-    the search finds one (the later rounds close in on it), although most phases drive the butterfly forward or
+    """With the prescribed pitch, Table 1 row B (no feathering, pitching +-10, fixed protocol) has a pitch phase
+    without thrust: asked for |speed| < 10 cm/s, the search finds one (the later rounds close in on it), although most phases drive the butterfly forward or
     backward at 100-300 cm/s."""
     r = small_result
     speeds = r.values["table1.B speed @1.5 s"]
@@ -110,6 +112,7 @@ def test_result_is_a_species_toml_a_scene_loads(small_result, tmp_path):
     sp = parse_species("tuned_ageha", table)
     assert sp.shape.pitch_lag == small_result.params[small_result.best_index]["pitch_lag"]
     assert sp.model_dump(exclude={"shape"}) == PRESETS["ageha"].model_dump(exclude={"shape"})
+    assert sp.shape.pitch_model == "prescribed"
     scene = write(tmp_path, "[population]\nmix = { tuned_ageha = 3 }\n\n" + text, "scene.toml")
     loaded = load_scene(scene)
     assert loaded.species[0] == sp

@@ -193,8 +193,8 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
 @main.command()
 @click.argument("name", type=click.Choice(["table1", "species", "course"]))
 @click.option("--seconds", type=click.FloatRange(min=0.1), help="simulated time (table1 60, species 20, course 60)")
-@click.option("--protocol", type=click.Choice(["fixed", "controlled"]), default=None,
-              help="table1 only: how the four configurations fly (default fixed; see above)")
+@click.option("--protocol", type=click.Choice(["controlled", "fixed"]), default=None,
+              help="table1 only: how the four configurations fly (default controlled; see above)")
 @click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document instead of a table")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
@@ -206,10 +206,11 @@ def experiment(name, seconds, protocol, plot, as_json, device):
     table1 flies Table 2's Ageha with each row's feathering and pitching angles, from rest at the top of the
     stroke, for --seconds; speeds are along the course (+x), averaged over 0.2 s. The paper says only "Table 2's
     Ageha parameters"; --protocol picks the reading:
-      fixed       (default) the controller off: flapping held at Table 2's maximum angles and frequency
-                  (+90/-75 deg, 15 Hz), offset 0, heading +x: the motions compared alone
-      controlled  the paper's controller on a straight level course (a control point kept 200 cm ahead at the
-                  start height): the controller's climb offset joins in
+      controlled  (default) the paper's controller on a straight level course (a control point kept 200 cm
+                  ahead at the start height): amplitude, frequency and head offset are the controller's (eq.
+                  10-14), as in the Ageha's ordinary flight, which the paper compares Table 1 with
+      fixed       the controller off: flapping held at Table 2's maximum angles and frequency (+90/-75 deg,
+                  15 Hz), offset 0, heading +x: the motions compared alone; nothing holds the height
     (docs/calibration.md, "Table 1 protocol")."""
     import json
 
@@ -251,7 +252,7 @@ def experiment(name, seconds, protocol, plot, as_json, device):
 def tune(objective, out, name, candidates, rounds, seconds, seed, device, as_json, quiet):
     """Automatic parameter tuning (the paper's future work): fly thousands of candidate parameter sets of one
     species as one batch, score them against the targets of OBJECTIVE (an objective TOML file, or a shipped one:
-    ageha, monshiro, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
+    ageha, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
     The file format: docs/calibration.md, "warpfly tune"."""
     import json
 

@@ -129,7 +129,7 @@ def wang_form(name: str, cl_max: float, cd_0: float, cd_90: float, description: 
 
 
 PRESETS: dict[str, CoefficientModel] = _load_presets()
-DEFAULT = "dickinson1999"
+DEFAULT = "wang2004_re1000"
 
 
 def get_coefficients(spec: str | dict | CoefficientModel | None = None) -> CoefficientModel:

@@ -95,6 +95,14 @@ class CourseRun:
         0.2 s spans at least one beat of every Table 2 species) [cm/s]; negative is backwards."""
         return self.velocity_at(t, window_s)[0]
 
+    def time_to_reach(self, speed: float, window_s: float = 0.2) -> np.ndarray:
+        """The first time the forward speed averaged over ``window_s`` reaches ``speed`` [s] (NaN: never)."""
+        k = int(round(window_s * SAMPLE_HZ))
+        v = (self.x[k:] - self.x[:-k]) / window_s
+        hit = v >= speed
+        first = np.argmax(hit, axis=0)
+        return np.where(hit.any(axis=0), self.t[k:][first], np.nan)
+
     def velocity_at(self, t: float, window_s: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
         """Horizontal velocity (x, y) averaged over the ``window_s`` before ``t`` [cm/s]."""
         i1 = int(np.argmin(np.abs(self.t - t)))
@@ -117,17 +125,21 @@ def fly_straight(
     coefficients=None,
     phase=None,
     progress=None,
+    takeoff_cm: float = 0.0,
 ) -> CourseRun:
     """Flies one butterfly per entry of ``species`` along the course for ``seconds``, from rest; all in one launch
     each 1/SAMPLE_HZ s. ``phase``: the initial beat phases (default: random in [0, 0.05) from ``seed``).
+    ``takeoff_cm`` > 0: start standing on the ground that far below the course (a take-off; the ground stays).
     ``strict``: raise on numerical blow-up (else mark it in ``ok``); ``progress(1)`` after each sample."""
     n = len(species)
     if phase is None:
         phase = np.random.default_rng(seed).uniform(0, 0.05, n)
-    pos = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, height)])
+    pos = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, height - takeoff_cm)])
     cps = [[[lead, 0.0, height, 1.0]] for _ in range(n)]
     swarm = Swarm(species, np.arange(n), pos, yaw_deg=0.0, phase=phase, control_points=cps,
                   coefficients=coefficients, device=device)
+    if takeoff_cm > 0:
+        swarm.set_bounds(ground_z=height - takeoff_cm)
     course = wp.array(np.tile([height, 0.0, lead, 1.0], (n, 1)).astype(np.float32), dtype=wp.vec4, device=swarm.device)
 
     def steer():
@@ -149,23 +161,35 @@ def fly_fixed(
     coefficients=None,
     phase=0.0,
     progress=None,
+    takeoff: bool = False,
+    ramp_s: float = 0.0,
 ) -> CourseRun:
     """Flies one butterfly per entry of ``species`` with the controller off, from rest at ``height``, heading +x:
     the flapping held at ``command`` = (up [deg], down [deg], frequency [Hz], offset [deg]), each a scalar or one
-    value per butterfly (:meth:`warpfly.swarm.Swarm.set_manual`). Signals as :func:`fly_straight`'s."""
+    value per butterfly (:meth:`warpfly.swarm.Swarm.set_manual`). Signals as :func:`fly_straight`'s.
+    ``takeoff``: start standing on the ground (which stays). ``ramp_s`` > 0: the wings start folded up at the upper
+    angle and the stroke opens linearly to the command's lower angle over ``ramp_s`` seconds."""
     n = len(species)
     up, down, freq, offset = (np.broadcast_to(np.asarray(c, dtype=np.float64), (n,)) for c in command)
     pos = np.column_stack([np.zeros(n), np.zeros(n), np.full(n, height)])
     swarm = Swarm(species, np.arange(n), pos, yaw_deg=0.0, phase=phase, coefficients=coefficients, device=device)
-    swarm.set_manual(up_deg=up, down_deg=down, freq_hz=freq, offset_deg=offset, yaw_deg=0.0)
+    if takeoff:
+        swarm.set_bounds(ground_z=height)
+    down0 = up if ramp_s > 0 else down
+    swarm.set_manual(up_deg=up, down_deg=down0, freq_hz=freq, offset_deg=offset, yaw_deg=0.0)
     s = swarm.state  # the first half stroke at the command's amplitude and frequency, as every later one
     d = np.array([sp.shape.downstroke_fraction for sp in species])
     in_down = swarm.state.phase.numpy() < d
-    s.stroke_from.assign(np.radians(np.where(in_down, up, down)).astype(np.float32))
-    s.stroke_to.assign(np.radians(np.where(in_down, down, up)).astype(np.float32))
+    s.stroke_from.assign(np.radians(np.where(in_down, up, down0)).astype(np.float32))
+    s.stroke_to.assign(np.radians(np.where(in_down, down0, up)).astype(np.float32))
     s.stroke_freq.assign(freq.astype(np.float32))
     swarm.advance(0)
-    return sample_flight(swarm, seconds, strict=strict, progress=progress)
+
+    def ramp():
+        r = min(swarm.time / ramp_s, 1.0)
+        swarm.set_manual(down_deg=up + (down - up) * r)
+
+    return sample_flight(swarm, seconds, before=ramp if ramp_s > 0 else None, strict=strict, progress=progress)
 
 
 def sample_flight(swarm: Swarm, seconds: float, *, before=None, strict: bool = True, progress=None) -> CourseRun:

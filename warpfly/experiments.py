@@ -26,13 +26,23 @@ TABLE1 = [
 TABLE1_ROWS = [row["row"] for row in TABLE1]
 
 TABLE1_PROTOCOLS = {
-    "fixed": "controller off: the flapping held at Table 2's maximum angles and frequency (Ageha: +90/-75 deg, "
-             "15 Hz), offset 0, heading +x; from rest at the top of the stroke",
     "controlled": "the paper's controller (section 4.1, eq. 10-14) on a straight level course (a control point kept "
-                  "200 cm ahead at the start height); from rest at the top of the stroke",
+                  "200 cm ahead at the start height)",
+    "fixed": "controller off: the flapping held at Table 2's maximum angles and frequency (Ageha: +90/-75 deg, "
+             "15 Hz), offset 0, heading +x",
 }
 """The two readings of Table 1's "Table 2's Ageha parameters" (docs/calibration.md, "Table 1 protocol")."""
-DEFAULT_PROTOCOL = "fixed"
+DEFAULT_PROTOCOL = "controlled"
+
+TABLE1_STARTS = {
+    "rest": "at rest in the air at the course height, the wings at the top of the stroke, flapping at once",
+    "takeoff": "standing on the ground (controlled: 100 cm below the course line), flapping at once",
+    "ramp": "fixed protocol only: at rest in the air, the wings folded up; the stroke opens to its full amplitude "
+            "over the first second",
+}
+"""Start conditions of Table 1's flights (docs/calibration.md, "The first second")."""
+TAKEOFF_CM = 100.0  # controlled take-off: the course line this far above the ground [cm]
+RAMP_S = 1.0  # the ramp start: the stroke reaches its full amplitude after this long [s]
 
 
 def _plt():
@@ -65,31 +75,37 @@ def table1_variants(base: Species, rows=TABLE1_ROWS) -> list[Species]:
 
 
 def fly_table1(variants: list[Species], seconds: float, protocol: str = DEFAULT_PROTOCOL, *, device: str = "cpu",
-               coefficients=None, strict: bool = True, progress=None) -> CourseRun:
-    """Flies species variants under a Table 1 protocol (:data:`TABLE1_PROTOCOLS`), all in one launch per sample."""
+               coefficients=None, strict: bool = True, progress=None, start: str = "rest") -> CourseRun:
+    """Flies species variants under a Table 1 protocol (:data:`TABLE1_PROTOCOLS`) from a start condition
+    (:data:`TABLE1_STARTS`), all in one launch per sample."""
     if protocol not in TABLE1_PROTOCOLS:
         raise ConfigError(f"protocol = {protocol!r}: expected one of {', '.join(TABLE1_PROTOCOLS)}")
+    if start not in TABLE1_STARTS:
+        raise ConfigError(f"start = {start!r}: expected one of {', '.join(TABLE1_STARTS)}")
     n = len(variants)
     if protocol == "controlled":
+        if start == "ramp":
+            raise ConfigError("start = 'ramp': only with protocol 'fixed' (the controller sets the amplitude)")
         return fly_straight(variants, seconds, device=device, coefficients=coefficients, strict=strict,
-                            phase=np.zeros(n), progress=progress)
+                            phase=np.zeros(n), progress=progress, takeoff_cm=TAKEOFF_CM if start == "takeoff" else 0.0)
     command = ([v.flap_max_up_deg for v in variants], [v.flap_max_down_deg for v in variants],
                [v.freq_max_hz for v in variants], 0.0)
     return fly_fixed(variants, seconds, command, device=device, coefficients=coefficients, strict=strict,
-                     progress=progress)
+                     progress=progress, takeoff=start == "takeoff", ramp_s=RAMP_S if start == "ramp" else 0.0)
 
 
-def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, device: str = "cpu", plot: Path | None = None,
-           coefficients=None) -> dict:
+def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, start: str = "rest", device: str = "cpu",
+           plot: Path | None = None, coefficients=None) -> dict:
     """Table 1: the four feathering / pitching configurations of Ageha under ``protocol`` (:data:`TABLE1_PROTOCOLS`),
     batched in one swarm (one launch per sample). ``speed_cm_s`` is the forward speed along the course (x),
     averaged over 0.2 s [cm/s]; negative is backwards. ``horizontal_speed_cm_s`` is the horizontal speed in any
     direction; ``height_change_cm`` the height at the end minus at the start, ``height_excursion_cm`` the largest
     distance from the start height."""
     base = PRESETS["ageha"]
-    run = fly_table1(table1_variants(base), seconds, protocol, device=device, coefficients=coefficients)
+    run = fly_table1(table1_variants(base), seconds, protocol, device=device, coefficients=coefficients, start=start)
     times = [t for t in (1.0, 10.0, 60.0) if t <= seconds + 1e-9]
     excursion = run.height_excursion()
+    reach = run.time_to_reach(10.0, window_s=0.1)
     rows = []
     for k, row in enumerate(TABLE1):
         vel = [[float(c[k]) for c in run.velocity_at(t)] for t in times]
@@ -97,7 +113,8 @@ def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, device: s
                      "times_s": times, "speed_cm_s": [v[0] for v in vel],
                      "horizontal_speed_cm_s": [float(np.hypot(*v)) for v in vel],
                      "paper_cm_s": row["paper"][: len(times)], "height_change_cm": float(run.height_drift()[k]),
-                     "height_excursion_cm": float(excursion[k])})
+                     "height_excursion_cm": float(excursion[k]),
+                     "time_to_10_cm_s": None if np.isnan(reach[k]) else float(reach[k])})
     if plot:
         plt = _plt()
         fig, ax = plt.subplots(figsize=(7, 4))
@@ -106,7 +123,22 @@ def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, device: s
         _finish(plt, fig, ax, "time [s]", "forward speed [cm/s]",
                 f"Table 1: Ageha, effect of feathering and pitching ({protocol})", plot)
     return {"experiment": "table1", "species": "ageha", "seconds": seconds, "protocol": protocol,
-            "protocol_description": TABLE1_PROTOCOLS[protocol], "coefficients": get_coefficients(coefficients).name,
+            "protocol_description": TABLE1_PROTOCOLS[protocol], "start": start,
+            "start_description": TABLE1_STARTS[start], "coefficients": get_coefficients(coefficients).name,
+            "rows": rows}
+
+
+def cruise(seconds: float = 60.0, *, device: str = "cpu", coefficients=None) -> dict:
+    """The Table 2 species on the controlled straight course (course.fly_straight: the paper's controller, a
+    control point kept 200 cm ahead at the start height), from rest: forward speed at 10 s and at the end
+    (averaged over 0.2 s) [cm/s] and the largest height excursion after the first 2 s [cm]."""
+    sps = [PRESETS[n] for n in SPECIES]
+    run = fly_straight(sps, seconds, device=device, coefficients=coefficients, phase=np.zeros(len(sps)))
+    times = [t for t in (10.0, seconds) if t <= seconds + 1e-9]
+    exc = run.height_excursion(min(2.0, seconds / 2))
+    rows = [{"species": n, "times_s": times, "speed_cm_s": [float(run.speed_at(t)[k]) for t in times],
+             "height_excursion_cm": float(exc[k])} for k, n in enumerate(SPECIES)]
+    return {"experiment": "cruise", "seconds": seconds, "coefficients": get_coefficients(coefficients).name,
             "rows": rows}
 
 
@@ -271,4 +303,4 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["table1", "species", "course", "format_table", "fly_table1", "fly_fig14", "fly_fig15"]
+__all__ = ["table1", "species", "course", "cruise", "format_table", "fly_table1", "fly_fig14", "fly_fig15"]

@@ -12,12 +12,12 @@ An objective file (TOML)::
 
     [search]
     species = "ageha"            # a Table 2 preset, or a species TOML file with one [species.NAME] table
-    coefficients = "wang2004"    # the lift/drag preset the candidates fly with (warpfly.coefficients)
+    coefficients = "wang2004_re1000"  # the lift/drag preset the candidates fly with (warpfly.coefficients)
     candidates = 2000            # per round
     rounds = 2
     seconds = 20.0               # simulated time of every flight [s]
     seed = 0
-    table1_protocol = "fixed"    # how the table1.* flights fly (warpfly.experiments.TABLE1_PROTOCOLS)
+    table1_protocol = "controlled"  # how the table1.* flights fly (warpfly.experiments.TABLE1_PROTOCOLS)
 
     [parameters]                 # name = [low, high]: shape parameters or numeric Table 2 fields
     downstroke_fraction = [0.3, 0.45]
@@ -50,6 +50,7 @@ from .coefficients import PRESETS as COEFFICIENT_PRESETS
 from .coefficients import DEFAULT as DEFAULT_COEFFICIENTS
 from .course import SAMPLE_HZ, CourseRun
 from .errors import ConfigError
+from .experiments import DEFAULT_PROTOCOL
 from .kernels.types import Mode
 from .species import PRESETS, Shape, Species, format_validation_error, parse_species, with_angles, with_shape
 
@@ -102,7 +103,7 @@ class Search(_Strict):
     elite: float = Field(0.05, gt=0, le=0.5, description="share of the best that the next round samples around")
     seconds: float = Field(20.0, gt=0, le=600)
     seed: int = 0
-    table1_protocol: Literal["fixed", "controlled"] = "fixed"
+    table1_protocol: Literal["controlled", "fixed"] = DEFAULT_PROTOCOL
 
 
 class Target(_Strict):
@@ -340,8 +341,8 @@ def measure(flown: _Flown, t: Target, seconds: float) -> np.ndarray:
         v = run.share(Mode.GLIDE, t.from_s)
     elif m == "dives":
         v = run.episodes(Mode.DIVE)
-    elif m == "points_passed":
-        v = run.cp_passed[-1]
+    elif m == "points_passed":  # fig15: the course's points (inside the last one the counter keeps counting)
+        v = run.cp_passed[-1] if flown.points is None else np.minimum(run.cp_passed[-1], flown.points.shape[1])
     elif m == "retries":
         return np.array([retries(run, int(i), flown.points[i]) for i in k], dtype=np.float64)
     else:
