@@ -50,25 +50,28 @@ def _num(v: float | None, fmt: str = ".0f") -> str:
 def table1_markdown(r: dict) -> str:
     times = r["rows"][0]["times_s"]
     head = "| feathering | pitching | " + " | ".join(f"{t:g} s warpfly / paper" for t in times)
-    head += " | height change over the run [cm] | largest height excursion [cm] |"
+    head += (" | height change over the run [cm] | largest height excursion [cm] | spread of the speed after "
+             f"{min(10.0, r['seconds'] / 2):g} s [cm/s, SD] |")
     lines = [f"Protocol `{r['protocol']}` ({r['protocol_description']}); lift/drag `{r['coefficients']}`; "
              f"{r['seconds']:g} s; forward speed [cm/s] averaged over 0.2 s.", "", head,
-             "|" + "---|" * (4 + len(times))]
+             "|" + "---|" * (5 + len(times))]
     for row in r["rows"]:
         cells = " | ".join(f"{v:.0f} / {p:g}" for v, p in zip(row["speed_cm_s"], row["paper_cm_s"]))
         lines.append(f"| {row['feathering_deg']} | {row['pitching_deg']} | {cells} | {row['height_change_cm']:.0f} | "
-                     f"{row['height_excursion_cm']:.0f} |")
+                     f"{row['height_excursion_cm']:.0f} | {row['speed_spread_cm_s']:.1f} |")
     return "\n".join(lines)
 
 
 def species_markdown(r: dict) -> str:
     lines = [f"Lift/drag `{r['coefficients']}`; {r['seconds']:g} s; measures after the first 2 s.", "",
              "| species | mean speed [cm/s] | bobbing within the beat [cm RMS] | glide share | dives | "
-             "wing/height correlation | control points passed |", "|---|---|---|---|---|---|---|"]
+             "wing/height correlation | height range [cm]: whole run / after 2 s | control points passed |",
+             "|---|---|---|---|---|---|---|---|"]
     for row in r["rows"]:
         lines.append(f"| {row['species']} | {row['mean_speed_cm_s']:.0f} | {row['vertical_oscillation_cm']:.2f} | "
                      f"{row['glide_share']:.2f} | {row['dives']} | {row['wing_body_correlation']:.2f} | "
-                     f"{row['points_passed']} |")
+                     f"{row['height_range_cm'][1] - row['height_range_cm'][0]:.1f} / "
+                     f"{row['height_range_after_start_cm']:.1f} | {row['points_passed']} |")
     return "\n".join(lines)
 
 
@@ -95,13 +98,14 @@ def cruise_markdown(r: dict) -> str:
 
 def first_second_markdown(runs: list[dict]) -> str:
     lines = ["| protocol | start | B, C, D at 1 s [cm/s] (paper 10, 10, 10) | at 10 s (paper 10, 360, 360) | "
-             "C's speed (0.1 s mean) first reaches 10 cm/s at [s] |", "|---|---|---|---|---|"]
+             "C's speed (0.1 s mean) first reaches 10 cm/s at [s] | C's mean forward acceleration over the first second "
+             "[g] |", "|---|---|---|---|---|---|"]
     for r in runs:
         b, c, d = r["rows"][1:]
         lines.append(f"| {r['protocol']} | {r['start']}: {r['start_description']} | "
                      f"{b['speed_cm_s'][0]:.0f}, {c['speed_cm_s'][0]:.0f}, {d['speed_cm_s'][0]:.0f} | "
                      f"{b['speed_cm_s'][1]:.0f}, {c['speed_cm_s'][1]:.0f}, {d['speed_cm_s'][1]:.0f} | "
-                     f"{_num(c['time_to_10_cm_s'], '.2f')} |")
+                     f"{_num(c['time_to_10_cm_s'], '.2f')} | {c['speed_cm_s'][0] / (980.0 * c['times_s'][0]):.2f} |")
     return "\n".join(lines)
 
 
@@ -120,8 +124,9 @@ def targets(results: dict) -> list[tuple[str, str, bool]]:
             if p == 0:
                 out.append((f"Table 1 {row['row']} at {t:g} s: |speed| < 30 cm/s", f"{v:.0f} cm/s", abs(v) < 30))
             else:
+                spread = f", the speed's own spread {row['speed_spread_cm_s']:.0f}" if p < 30 else ""
                 out.append((f"Table 1 {row['row']} at {t:g} s within 15 % of {p:g} cm/s", f"{v:.0f} cm/s "
-                            f"({100 * (v / p - 1):+.0f} %)", abs(v / p - 1) <= 0.15))
+                            f"({100 * (v / p - 1):+.0f} %, {v - p:+.0f} cm/s{spread})", abs(v / p - 1) <= 0.15))
     b, c, d = (_row(t1, k)["speed_cm_s"][-1] for k in "BCD")
     out.append(("pitching alone well below feathering alone (B < C / 10 at the end)", f"B {b:.0f}, C {c:.0f} cm/s",
                 b < c / 10))
@@ -136,7 +141,8 @@ def targets(results: dict) -> list[tuple[str, str, bool]]:
     cr = _row(results["cruise"], "ageha", "species")
     v = cr["speed_cm_s"][-1]
     out.append((f"Table 2 Ageha on the controlled straight course: 300–400 cm/s at {results['cruise']['seconds']:g} s",
-                f"{v:.0f} cm/s", 300 <= v <= 400))
+                f"{v:.0f} cm/s" + ("" if 300 <= v <= 400 else f" ({v - min(max(v, 300), 400):+.0f} cm/s)"),
+                300 <= v <= 400))
     sp = {r["species"]: r for r in results["species"]["rows"]}
     a, m, r_, i = (sp[k] for k in ("ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"))
     out.append(("Fig. 14 Ageha: body opposite to the wings (correlation < −0.1)", f"{a['wing_body_correlation']:.2f}",
@@ -148,8 +154,9 @@ def targets(results: dict) -> list[tuple[str, str, bool]]:
                 f"{r_['glide_share']:.2f}", 0.05 < r_["glide_share"] < 0.8))
     least = min(x["vertical_oscillation_cm"] for x in sp.values())
     rng = i["height_range_cm"][1] - i["height_range_cm"][0]
-    out.append(("Fig. 14 Ichimonji-seseri straight, least bobbing, height range < 5 cm",
-                f"{i['vertical_oscillation_cm']:.2f} cm, range {rng:.1f} cm",
+    out.append(("Fig. 14 Ichimonji-seseri straight, least bobbing, height range < 5 cm (whole run)",
+                f"{i['vertical_oscillation_cm']:.2f} cm, range {rng:.1f} cm ({i['height_range_after_start_cm']:.1f} "
+                f"cm after the first 2 s)",
                 i["vertical_oscillation_cm"] == least and rng < 5.0))
     for row in results["course"]["rows"]:
         out.append((f"Fig. 15 {row['species']} passes all {row['of']} control points",

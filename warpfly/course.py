@@ -103,6 +103,13 @@ class CourseRun:
         first = np.argmax(hit, axis=0)
         return np.where(hit.any(axis=0), self.t[k:][first], np.nan)
 
+    def speed_spread(self, start: float = 0.0, window_s: float = 0.2) -> np.ndarray:
+        """The standard deviation of the forward speed averaged over ``window_s`` (as :meth:`speed_at`), over the
+        windows that end after ``start`` [cm/s]: how much the speed itself wanders."""
+        k = int(round(window_s * SAMPLE_HZ))
+        v = (self.x[k:] - self.x[:-k]) / window_s
+        return v[self.t[k:] >= start].std(axis=0)
+
     def velocity_at(self, t: float, window_s: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
         """Horizontal velocity (x, y) averaged over the ``window_s`` before ``t`` [cm/s]."""
         i1 = int(np.argmin(np.abs(self.t - t)))

@@ -106,6 +106,7 @@ def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, start: st
     times = [t for t in (1.0, 10.0, 60.0) if t <= seconds + 1e-9]
     excursion = run.height_excursion()
     reach = run.time_to_reach(10.0, window_s=0.1)
+    spread = run.speed_spread(min(10.0, seconds / 2))
     rows = []
     for k, row in enumerate(TABLE1):
         vel = [[float(c[k]) for c in run.velocity_at(t)] for t in times]
@@ -114,7 +115,8 @@ def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, start: st
                      "horizontal_speed_cm_s": [float(np.hypot(*v)) for v in vel],
                      "paper_cm_s": row["paper"][: len(times)], "height_change_cm": float(run.height_drift()[k]),
                      "height_excursion_cm": float(excursion[k]),
-                     "time_to_10_cm_s": None if np.isnan(reach[k]) else float(reach[k])})
+                     "time_to_10_cm_s": None if np.isnan(reach[k]) else float(reach[k]),
+                     "speed_spread_cm_s": float(spread[k])})
     if plot:
         plt = _plt()
         fig, ax = plt.subplots(figsize=(7, 4))
@@ -180,6 +182,7 @@ def species(seconds: float = 20.0, *, device: str = "cpu", plot: Path | None = N
                      "vertical_oscillation_cm": float(bob[k]), "glide_share": float(run.share(Mode.GLIDE, start)[k]),
                      "dives": int(run.episodes(Mode.DIVE)[k]), "wing_body_correlation": float(corr[k]),
                      "height_range_cm": [float(run.z[:, k].min()), float(run.z[:, k].max())],
+                     "height_range_after_start_cm": float(np.ptp(run.z[run.window(start), k])),
                      "points_passed": int(run.cp_passed[-1, k])})
     if plot:
         plt = _plt()
