@@ -24,6 +24,13 @@ from warpfly.bench import bench_scene
 from warpfly.swarm import Swarm
 from warpfly.species import get_species
 
+try:  # warpfly's commands are quiet; an older checkout (an A/B) may predate warpfly.runtime
+    from warpfly.runtime import quiet_warp
+
+    quiet_warp()
+except ImportError:
+    pass
+
 what = sys.argv[1:] or ["flight", "render"]
 dev = "cuda:0" if wp.is_cuda_available() else "cpu"
 
@@ -64,16 +71,24 @@ def resources(kernels):
         print(f"{k.key:28s} " + " ".join(f"{x:17d}" for x in vals))
 
 
-def probe_swarm(n, fast, coeff=None):
-    """n butterflies of the four species spread over 10 m, each looping over two random control points."""
+def probe_swarm(n, fast, coeff=None, dynamic_pitch=None):
+    """n butterflies of the four species spread over 10 m, each looping over two random control points; with
+    ``dynamic_pitch`` True or False every species' body pitch made dynamic or prescribed."""
     names = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
+    species = [get_species(x) for x in names]
+    if dynamic_pitch is not None:
+        from warpfly.species import with_shape
+
+        shape = ({"pitch_model": "dynamic", "pitch_frequency_hz": 15.0, "pitch_damping": 1.0, "pitch_arm_cm": 0.3,
+                  "pitch_gyration_cm": 1.0} if dynamic_pitch else {"pitch_model": "prescribed"})
+        species = [with_shape(s, **shape) for s in species]
     rng = np.random.default_rng(0)
     pos = rng.uniform(-500, 500, (n, 3))
     pos[:, 2] = 100.0
     pts = rng.uniform(-500, 500, (n, 2, 4))
     pts[..., 2] = np.abs(pts[..., 2]) * 0.3 + 50
     pts[..., 3] = 30.0
-    return Swarm([get_species(x) for x in names], np.arange(n) % 4, pos, device=dev, fast_math=fast,
+    return Swarm(species, np.arange(n) % 4, pos, device=dev, fast_math=fast,
                  coefficients=coeff, control_points=pts, loop=True)
 
 
@@ -93,19 +108,20 @@ def flight(n=1_000_000, sub=200):
 
 
 def render(n=100_000):
-    from warpfly.render import SceneRenderer
+    from warpfly.render import RenderSettings, SceneRenderer
     from warpfly.world import World
 
-    world = World(bench_scene(n), device=dev, fps=60)
+    loaded = bench_scene(n)
+    world = World(loaded, device=dev, fps=60)
     print(f"{'far level':10s} {'what':18s} {'draw ms':>8s} {'readback ms':>11s} {'splat ms':>9s} {'poses ms':>9s}")
     for far in ("splat", "merged", "instanced"):
-        r = SceneRenderer(world, 1920, 1080, far=far)
+        r = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, width=1920, height=1080, far=far))
         r.draw(color_only=True)
         r.draw(color_only=True)
         if far == "splat":
-            print("splat read-back through CUDA-GL interop:", r.readback_interop)
+            print("splat read-back:", r.paths()["frame_readback"])
         if far == "merged":
-            print("interop:", r.interop, r.interop_error, "| detail:", r.detail, "| GL:", r.gl_renderer, "| drawn:", r.drawn())
+            print(r.paths(), "| detail:", r.settings.detail, "| drawn:", r.drawn())
         bnodes = r.butterfly_nodes()
         fnodes = r.flower_nodes
         groups = {"all": (True, True), "butterflies only": (True, False), "flowers only": (False, True),
@@ -153,14 +169,14 @@ def readback(n=100_000, w=1920, h=1080):
 
     from OpenGL import GL
 
-    from warpfly.render import SceneRenderer, _blit
+    from warpfly.render import RenderSettings, SceneRenderer
     from warpfly.world import World
 
-    world = World(bench_scene(n), device=dev, fps=60)
-    r = SceneRenderer(world, w, h, far="splat")
+    loaded = bench_scene(n)
+    world = World(loaded, device=dev, fps=60)
+    r = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, width=w, height=h, far="splat"))
     r.draw(color_only=True)
-    inner = r.renderer._renderer
-    fr = r._splat_frame()
+    fr = r.splat.frame()
     rows = []
 
     def step(label, fn, reps=10):
@@ -173,8 +189,8 @@ def readback(n=100_000, w=1920, h=1080):
         wp.synchronize_device(dev)
         rows.append((label, 1000 * (time.perf_counter() - t0) / reps))
 
-    step("resolve colour", lambda: _blit(inner, depth=False))
-    step("resolve colour + depth", lambda: _blit(inner, depth=True))
+    step("resolve colour", lambda: r.gl.blit(depth=False))
+    step("resolve colour + depth", lambda: r.gl.blit(depth=True))
 
     def read(fmt, typ, buf):
         GL.glBindBuffer(GL.GL_PIXEL_PACK_BUFFER, buf)
@@ -224,7 +240,14 @@ def pipeline(sizes=None, sub=200):
         build = (lambda: b.grid.build(sw.state.pos)) if not hasattr(b, "grid_cell") else (lambda: b.grid.build(sw.state.pos, b.grid_cell))
         t_grid = timed(build, 5)
         print(f"{n:9d} {1e3 * t_frame:9.2f} {n * world.substeps_per_frame / t_frame:11.3g} {1e3 * t_flight:10.2f} {n * sub / t_flight:10.3g} "
-              f"{1e3 * t_beh:15.2f} {1e3 * t_grid:8.2f}")
+              f"{1e3 * t_beh:15.2f} {1e3 * t_grid:8.2f}  {getattr(sw.kernel, 'key', '')}")
+        if getattr(sw.stepper, "specialise", False):  # the same world with the generic kernel: an A/B in one run
+            sw.stepper.specialise = False
+            world.capture()
+            t_frame = timed(world.step_frame, 10)
+            t_flight = timed(lambda: sw.advance(sub, check=False), 5)
+            print(f"{n:9d} {1e3 * t_frame:9.2f} {n * world.substeps_per_frame / t_frame:11.3g} {1e3 * t_flight:10.2f} "
+                  f"{n * sub / t_flight:10.3g} {'':15s} {'':8s}  {sw.kernel.key} (generic)")
         del world, sw, b
 
 
@@ -279,9 +302,72 @@ def specials(n=1_000_000, sub=200):
         del sw
 
 
-STEPS = {"behave": behave, "specials": specials, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
+def variant_kernels():
+    """The flight-kernel variants of the ``variants`` step: label -> (kernel, pitch model of the swarm's species).
+    Also compiled ahead of time by benchmarks/precompile_sm90.py."""
+    from warpfly.kernels import flight, flight_fast
+    from warpfly.kernels.types import Coefficients as C, ControlKind as K, PitchModel as P
+
+    d, w, pts = int(C.DICKINSON1999), int(C.WANG2004), int(K.POINTS)
+    pre, dyn = int(P.PRESCRIBED), int(P.DYNAMIC)
+    spec = flight.specialised
+    return {
+        "fast generic (dickinson)": (flight_fast.advance, pre, "dickinson1999"),
+        "fast dickinson points prescribed": (spec(True, d, pts, pre), pre, "dickinson1999"),
+        "fast dickinson points prescribed r96": (spec(True, d, pts, pre, 96), pre, "dickinson1999"),
+        "fast dickinson points prescribed r168": (spec(True, d, pts, pre, 168), pre, "dickinson1999"),
+        "fast dickinson points prescribed lean": (spec(True, d, pts, pre, 128, False), pre, "dickinson1999"),
+        "fast generic (wang)": (flight_fast.advance, pre, "wang2004"),
+        "fast wang points prescribed": (spec(True, w, pts, pre), pre, "wang2004"),
+        "fast generic (wang, dynamic pitch)": (flight_fast.advance, dyn, "wang2004"),
+        "fast wang points dynamic": (spec(True, w, pts, dyn), dyn, "wang2004"),
+        "precise generic (dickinson)": (flight.advance, pre, "dickinson1999"),
+        "precise dickinson points prescribed": (spec(False, d, pts, pre), pre, "dickinson1999"),
+    }
+
+
+def variants(n=None, sub=200):
+    """The flight kernel alone, generic against compiled for the swarm (warpfly.kernels.flight.specialised: one
+    lift/drag model, control points for all, one pitch model), under register caps and the lean launch (no grid-
+    stride loop), at N = 1e6 and 4e6 (VARIANT_SIZES); each row in the same session."""
+    sizes = [int(x) for x in os.environ.get("VARIANT_SIZES", "1000000,4000000").split(",")] if n is None else [n]
+    table = variant_kernels()
+    rows = []
+    for size in sizes:
+        swarms = {}
+        for label, (kernel, pitch, coeff) in table.items():
+            key = (pitch, coeff, "precise" not in label)
+            if key not in swarms:
+                swarms.clear()
+                swarms[key] = probe_swarm(size, key[2], coeff, dynamic_pitch=bool(pitch))
+            sw = swarms[key]
+            sw.kernel = kernel
+            t = timed(lambda: sw.advance(sub, check=False), 7)
+            rows.append((size, label, size * sub / t))
+        swarms.clear()
+    if dev != "cpu":
+        resources([k for k, _, _ in table.values()])
+    print(f"{'N':>8s} {'variant':40s} {'substeps/s':>11s}  (flight alone, control points, {sub} substeps a launch)")
+    for size, label, v in rows:
+        print(f"{size:8d} {label:40s} {v:11.3g}")
+
+
+def profile(n=1_000_000, sub=200):
+    """One warm-up and two launches of each flight kernel (fast math, precise) at 1e6, for Nsight Compute to
+    profile (benchmarks/gpu.sh ncu: the launches after the warm-up)."""
+    for fast in (True, False):
+        sw = probe_swarm(n, fast)
+        sw.advance(sub, check=False)
+        wp.synchronize_device(dev)
+        sw.advance(sub, check=False)
+        wp.synchronize_device(dev)
+        del sw
+
+
+STEPS = {"variants": variants, "behave": behave, "profile": profile, "specials": specials, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
          "occupancy": occupancy, "regs": lambda: flight(n=1000, sub=10),  # regs: compile both variants, ask the driver
          "render": render}
-for step in what:
-    if step in STEPS:
-        STEPS[step]()
+if __name__ == "__main__":
+    for step in what:
+        if step in STEPS:
+            STEPS[step]()

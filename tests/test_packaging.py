@@ -1,0 +1,39 @@
+"""pyproject.toml ships every package of the source tree (a non-editable `pip install .`, as the README's quick
+start and CI do, installs only the packages it lists)."""
+
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_every_package_is_listed():
+    """Every folder under warpfly/ with an __init__.py is in [tool.setuptools] packages (a missing one installs
+    a warpfly that fails on import), and kernels/ and scenes/ are mapped into the package."""
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(cfg["packages"])
+    found = {"warpfly." + ".".join(p.parent.relative_to(ROOT / "warpfly").parts) if p.parent != ROOT / "warpfly"
+             else "warpfly" for p in (ROOT / "warpfly").rglob("__init__.py")}
+    assert found <= listed, f"not in pyproject.toml's packages: {sorted(found - listed)}"
+    assert cfg["package-dir"] == {"warpfly.kernels": "kernels", "warpfly.scenes": "scenes"}
+    assert {"warpfly.kernels", "warpfly.scenes"} <= listed
+    data = cfg["package-data"]
+    assert "*.toml" in data["warpfly.presets"] and "*.toml" in data["warpfly.scenes"]
+
+
+def test_docs_name_files_that_exist():
+    """docs/architecture.md and the README's layout name only files and folders that exist (a module moved
+    or renamed fails here until the map is updated)."""
+    import re
+
+    missing = []
+    for doc in ("docs/architecture.md", "README.md"):
+        text = (ROOT / doc).read_text()
+        for m in re.finditer(r"\b((?:warpfly|kernels|scenes|docs|benchmarks)/[\w/.-]*\w)", text):
+            if not (ROOT / m.group(1)).exists():
+                missing.append(f"{doc}: {m.group(1)}")
+    names = re.findall(r"`(\w+\.py)`", (ROOT / "docs/architecture.md").read_text())
+    for name in names:
+        if not list(ROOT.glob(f"warpfly/**/{name}")) + list(ROOT.glob(f"kernels/{name}")):
+            missing.append(f"docs/architecture.md: {name}")
+    assert not missing, missing
