@@ -158,6 +158,10 @@ def targets(results: dict) -> list[tuple[str, str, bool]]:
                 f"{i['vertical_oscillation_cm']:.2f} cm, range {rng:.1f} cm ({i['height_range_after_start_cm']:.1f} "
                 f"cm after the first 2 s)",
                 i["vertical_oscillation_cm"] == least and rng < 5.0))
+    fast = [r for r in results["course"]["rows"] if r["species"] in ("ruri_tateha", "ichimonji_seseri")]
+    out.append(("Fig. 15 the fast species (Ruri-tateha, Ichimonji-seseri) sometimes miss a point and retry",
+                ", ".join(f"{r['species']} {r['retries']}" for r in fast) + " retries",
+                any(r["retries"] >= 1 for r in fast)))
     for row in results["course"]["rows"]:
         out.append((f"Fig. 15 {row['species']} passes all {row['of']} control points",
                     f"{row['points_passed']}/{row['of']}, {row['retries']} retries", row["points_passed"] == row["of"]))

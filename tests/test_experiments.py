@@ -87,6 +87,15 @@ def test_fig15_course_slow_species_pass_every_point():
     assert all(r["retries"] >= 0 for r in rows.values())
 
 
+@pytest.mark.xfail(strict=True, reason="documented miss (docs/calibration.md, Targets): with the retuned shapes "
+                   "Ruri-tateha passes Fig. 15's points without a retry")
+def test_fig15_the_fast_glider_misses_points_and_retries():
+    """Fig. 15: the fast glider's wide turns miss points and come back (the paper); the slow species do not."""
+    rows = {r["species"]: r for r in experiments.course(seconds=40.0)["rows"]}
+    assert rows["ruri_tateha"]["retries"] >= 1
+    assert max(rows["ageha"]["retries"], rows["monshiro"]["retries"]) < rows["ruri_tateha"]["retries"]
+
+
 def test_experiment_command_json_matches_table(tmp_path):
     """`warpfly experiment table1 --json` prints one JSON document with the table's numbers and writes the plot."""
     plot = tmp_path / "t1.png"
