@@ -86,7 +86,7 @@ CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this ofte
               help="recorded frames per second (default 60, or with --scene the scene's render.fps)")
 @click.option("--seed", type=click.IntRange(0, SEED_MAX), default=None,
               help="random seed of the initial placement (default 0, or the scene's)")
-@click.option("--coefficients", default="dickinson1999", show_default=True, help="lift/drag preset")
+@click.option("--coefficients", default=None, help="lift/drag preset (default: warpfly.coefficients.DEFAULT, wang2004_re1000)")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
 @click.option("--out", "out", default="trajectory.npz", show_default=True,
               help="output: .zarr (streamed, chunked, compressed) or .npz")
@@ -153,7 +153,9 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         if scene is not None:
             run = record.SceneRun.from_scene(loaded, device=device, fps=fps)
         else:
-            run = record.SpeciesRun(pairs, seed=0 if seed is None else seed, coefficients=coefficients,
+            from .coefficients import DEFAULT as DEFAULT_COEFFICIENTS
+
+            run = record.SpeciesRun(pairs, seed=0 if seed is None else seed, coefficients=coefficients or DEFAULT_COEFFICIENTS,
                                     fps=fps, device=device)
         bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
         every = (checkpoint_every or CHECKPOINT_EVERY_S) if checkpoint_path is not None else None
@@ -407,8 +409,8 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
 @main.command()
 @click.argument("name", type=click.Choice(["table1", "species", "course"]))
 @click.option("--seconds", type=FiniteFloat(min=0.1), help="simulated time (table1 60, species 20, course 60)")
-@click.option("--protocol", type=click.Choice(["fixed", "controlled"]), default=None,
-              help="table1 only: how the four configurations fly (default fixed; see above)")
+@click.option("--protocol", type=click.Choice(["controlled", "fixed"]), default=None,
+              help="table1 only: how the four configurations fly (default controlled; see above)")
 @click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document instead of a table")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
@@ -420,10 +422,11 @@ def experiment(name, seconds, protocol, plot, as_json, device):
     table1 flies Table 2's Ageha with each row's feathering and pitching angles, from rest at the top of the
     stroke, for --seconds; speeds are along the course (+x), averaged over 0.2 s. The paper says only "Table 2's
     Ageha parameters"; --protocol picks the reading:
-      fixed       (default) the controller off: flapping held at Table 2's maximum angles and frequency
-                  (+90/-75 deg, 15 Hz), offset 0, heading +x: the motions compared alone
-      controlled  the paper's controller on a straight level course (a control point kept 200 cm ahead at the
-                  start height): the controller's climb offset joins in
+      controlled  (default) the paper's controller on a straight level course (a control point kept 200 cm
+                  ahead at the start height): amplitude, frequency and head offset are the controller's (eq.
+                  10-14), as in the Ageha's ordinary flight, which the paper compares Table 1 with
+      fixed       the controller off: flapping held at Table 2's maximum angles and frequency (+90/-75 deg,
+                  15 Hz), offset 0, heading +x: the motions compared alone; nothing holds the height
     (docs/calibration.md, "Table 1 protocol")."""
     import json
 
@@ -472,7 +475,7 @@ def tune(objective, out, name, candidates, rounds, seconds, seed, device, worker
          as_json, quiet):
     """Automatic parameter tuning (the paper's future work): fly thousands of candidate parameter sets of one
     species as one batch, score them against the targets of OBJECTIVE (an objective TOML file, or a shipped one:
-    ageha, monshiro, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
+    ageha, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
     With --workers or --ray each round's candidates are split into slices flown as Ray tasks (pip install
     "warpfly[cluster]"); the result is the same as one batch's. The file format: docs/calibration.md,
     "warpfly tune"."""

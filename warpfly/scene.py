@@ -18,6 +18,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from .assets import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
+from .coefficients import DEFAULT as DEFAULT_COEFFICIENTS
 from .errors import ConfigError
 from .options import SEED_MAX
 from .species import PRESETS, Species, format_validation_error
@@ -189,7 +190,7 @@ class Scene(_Strict):
     behaviour: Behaviour = Behaviour()
     camera: Camera = Camera()
     render: Render = Render()
-    coefficients: str = "dickinson1999"
+    coefficients: str = DEFAULT_COEFFICIENTS  # the lift/drag preset (warpfly.coefficients.DEFAULT)
     species: dict[str, dict] = {}  # custom species, validated separately (by Table 2 fields)
 
 
