@@ -14,9 +14,19 @@ is drawn and its buffers), :class:`Family` (which instances, how they pick a lev
 swarm state). An array field a launch does not use stays unset (a null array): its branch never runs.
 
 Frames follow kernels/flight.py: body R_z(yaw) R_y(-pitch); wing of side s: R_x(s phi) R_y(-beta) about its root.
+
+Motion blur: at the near levels each butterfly's parts take ``View.copies`` consecutive rows, its poses at that
+many instants over the shutter (the exposure ``View.shutter`` [s] that ends at the state's time): the body
+moved back along its velocity, the wings' flapping and feathering angles where the beat phase was then
+(:func:`wing_angles_before`: the half strokes before the current one taken as its mirror image, as they are in
+steady flapping). The shaders give each pose its share of a pixel's samples. The far levels take the state's
+pose, one row.
 """
 
 import warp as wp
+
+from .kinematics import feathering, flapping
+from .types import Mode
 
 wp.set_module_options({"enable_backward": False})
 
@@ -71,6 +81,8 @@ class View:
     eye: wp.vec3  # [cm]
     focal_px: float  # pixels per unit of size / distance
     counts: wp.array(dtype=int)  # instances per level, every family's entries back to back, zeroed before
+    shutter: float  # exposure per frame, ending at the state's time [s]
+    copies: int  # sub-frame poses per butterfly at the near levels (1: the state's pose only)
 
 
 @wp.struct
@@ -83,6 +95,26 @@ class Butterflies:
     flap: wp.array(dtype=float)  # flapping angle phi [rad]
     feather: wp.array(dtype=float)  # feathering angle beta [rad]
     root: wp.array(dtype=wp.vec3)  # the left wing's root in the body frame [cm] (the right one: y mirrored)
+    # for the poses over the shutter (kernels/types.SwarmState)
+    vel: wp.array(dtype=wp.vec3)  # [cm/s]
+    phase: wp.array(dtype=float)  # beat phase in [0, 1)
+    stroke_from: wp.array(dtype=float)  # the current half stroke's flapping angles [rad] ...
+    stroke_to: wp.array(dtype=float)
+    stroke_freq: wp.array(dtype=float)  # ... and beat frequency [Hz]
+    held: wp.array(dtype=int)  # 1: wings held still
+    mode: wp.array(dtype=int)  # flight mode (kernels/types.Mode)
+
+
+@wp.struct
+class Beat:
+    """A species' wing-beat shape (kernels/kinematics.py; SpeciesParams' fields of the same meaning)."""
+
+    downstroke: float  # share of the period in the downstroke
+    cycloid: float  # flapping easing blend
+    feather_lead: float  # [periods]
+    feather_sharpness: float
+    feather_up: float  # [rad]
+    feather_down: float  # [rad]
 
 
 @wp.struct
@@ -96,6 +128,7 @@ class Family:
     px_high: float  # projected size [px] from which the high level is drawn ...
     px_low: float  # ... and the low level (below: far)
     count_at: int  # this family's first entry of View.counts (butterflies: high, low, far; static: near, far)
+    beat: Beat  # butterflies: the species' wing beat
 
 
 @wp.struct
@@ -192,14 +225,64 @@ def butterfly_pose(b: Butterflies, i: int):
     return butterfly_matrices(b.pos[i], b.yaw[i], b.pitch[i], b.flap[i], b.feather[i], b.root[i])
 
 
+@wp.func
+def wing_angles_before(b: Butterflies, i: int, beat: Beat, dt: float):
+    """The flapping and feathering angles [rad] butterfly i had ``dt`` [s] before its state: the beat phase went
+    back by f dt, through the half strokes before the current one as its mirror image (a0 <-> a1); held wings
+    (and perched butterflies) had the angles they have."""
+    f = b.stroke_freq[i]
+    if b.held[i] != 0 or b.mode[i] == int(Mode.PERCHED) or f <= 0.0 or dt <= 0.0:
+        return b.flap[i], b.feather[i]
+    d = beat.downstroke
+    tau = b.phase[i]
+    a0 = b.stroke_from[i]
+    a1 = b.stroke_to[i]
+    down = tau < d
+    share = wp.where(down, d, 1.0 - d)
+    u = wp.where(down, tau / d, (tau - d) / (1.0 - d))
+    back = f * dt  # periods
+    for _ in range(8):
+        du = back / share
+        if du <= u:
+            u -= du
+            break
+        back -= u * share
+        down = not down  # into the half stroke before, run the other way
+        share = wp.where(down, d, 1.0 - d)
+        u = 1.0
+        t = a0
+        a0 = a1
+        a1 = t
+    u = wp.clamp(u, 0.0, 1.0)
+    phi, rate = flapping(a0, a1, u, 0.0, beat.cycloid)
+    tau_then = wp.where(down, u * d, d + u * (1.0 - d))
+    beta = feathering(tau_then, d, 1.0 / d, 1.0 / (1.0 - d), beat.feather_lead, beat.feather_sharpness,
+                      beat.feather_up, beat.feather_down)
+    return phi, beta
+
+
+@wp.func
+def write_copies(out: Parts, slot: int, b: Butterflies, i: int, beat: Beat, view: View):
+    """Butterfly i's ``view.copies`` poses over the shutter into rows slot * copies ... (earliest first)."""
+    n = view.copies
+    for k in range(n):
+        dt = view.shutter * (1.0 - (float(k) + 0.5) / float(n))
+        if n == 1:
+            dt = 0.0
+        phi, beta = wing_angles_before(b, i, beat, dt)
+        body, left, right = butterfly_matrices(b.pos[i] - b.vel[i] * dt, b.yaw[i], b.pitch[i], phi, beta, b.root[i])
+        write_parts(out, slot * n + k, body, left, right)
+
+
 @wp.kernel
 def butterfly_instances(b: Butterflies, fam: Family, view: View, high: Parts, low: Parts, far: Far,
                         count_only: int):
     """Frustum culling and level of detail for one species group (one thread per member): every visible
-    butterfly's three matrices go to the next free row of its level's instance buffers; a far butterfly's
-    template vertices into the far level's merged, non-instanced mesh (``FAR_MERGED``), or its index into the
-    list kernels/splat.py draws (``FAR_SPLAT``). ``view.counts`` says how many instances each level has; with
-    ``count_only`` != 0 nothing else is written (to map just the buffers that will be written)."""
+    butterfly's three matrices go to the next free row of its level's instance buffers (the near levels: its
+    ``view.copies`` poses over the shutter); a far butterfly's template vertices into the far level's merged,
+    non-instanced mesh (``FAR_MERGED``), or its index into the list kernels/splat.py draws (``FAR_SPLAT``).
+    ``view.counts`` says how many instances each level has; with ``count_only`` != 0 nothing else is written
+    (to map just the buffers that will be written)."""
     i = fam.members[wp.tid()]
     level = view_level(b.pos[i], fam.radius, view, fam.size, fam.px_high, fam.px_low)
     if level < 0 or (level == 2 and far.mode == FAR_NONE):
@@ -210,12 +293,14 @@ def butterfly_instances(b: Butterflies, fam: Family, view: View, high: Parts, lo
     if level == 2 and far.mode == FAR_SPLAT:
         far.ids[slot] = i
         return
-    body, left, right = butterfly_pose(b, i)
     if level == 0:
-        write_parts(high, slot, body, left, right)
-    elif level == 1:
-        write_parts(low, slot, body, left, right)
-    elif far.mode == FAR_INSTANCED:
+        write_copies(high, slot, b, i, fam.beat, view)
+        return
+    if level == 1:
+        write_copies(low, slot, b, i, fam.beat, view)
+        return
+    body, left, right = butterfly_pose(b, i)
+    if far.mode == FAR_INSTANCED:
         write_parts(far.parts, slot, body, left, right)
     else:
         write_merged(far, slot, body, left, right)

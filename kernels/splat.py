@@ -12,7 +12,9 @@ grid pattern of 4x multisampling, depth-tested against GL's depth:
 2. pass 1: the triangle that owns that depth blends its flat-shaded colour over the pixel with
    alpha = covered samples / 4 (sub-pixel triangles fade in as multisampling would show them).
 
-Images are GL's: bottom row first, window depth in [0, 1]. The far instances and their mesh come in a
+Triangles are shaded flat as shaders/mesh.frag lights a surface (sun, sky and ground light, haze), without
+shadows: far butterflies and flowers neither cast nor receive them. Images are GL's: bottom row first, window
+depth in [0, 1]. The far instances and their mesh come in a
 :class:`~warpfly.kernels.poses.Far` (the pose kernels wrote its index list). On the CPU launches are
 sequential, so the frame is deterministic; on CUDA only exact depth ties between different triangles can race.
 """
@@ -36,10 +38,19 @@ class Raster:
     view_proj: wp.mat44  # world -> clip (projection x view)
     width: int
     height: int
+    # lit as shaders/mesh.frag lights a surface (warpfly/render/look.py), without shadows:
+    # c = colour^2.2 * (mix(ground_light, sky_light, (1 + n.z) / 2) + sun max(n . light, 0)), hazed towards the
+    # sky's colour with the distance from the eye, encoded (1 - exp(-exposure c))^(1/2.2)
     light: wp.vec3  # unit vector towards the sun
-    light_color: wp.vec3
-    ambient: float  # shade = (colour * (ambient + diffuse light_color max(n . light, 0)))^(1/2.2), as pyrender's
-    diffuse: float  # shader lights a one-sided, rough, dielectric surface (no specular term)
+    sun: wp.vec3  # the sun's light (linear RGB)
+    sky_light: wp.vec3
+    ground_light: wp.vec3
+    eye: wp.vec3  # the camera [cm]
+    haze: wp.vec2  # 1 / haze distance [1/cm], distance where the haze is complete [cm]
+    sky_zenith: wp.vec3  # linear RGB
+    sky_horizon: wp.vec3
+    glow: wp.vec2  # the sun's glow: strength, power
+    exposure: float  # the frame's colour: (1 - exp(-exposure c))^(1/2.2)
 
 
 @wp.func
@@ -111,6 +122,38 @@ def raster_triangle(r: Raster, a: wp.vec3, b: wp.vec3, c: wp.vec3, shade: wp.vec
 
 
 @wp.func
+def sky(r: Raster, d: wp.vec3):
+    """The sky's colour (linear) in direction d, as shaders/mesh.frag's sky()."""
+    up = wp.clamp(d[2], 0.0, 1.0)
+    c = r.sky_horizon + (r.sky_zenith - r.sky_horizon) * wp.sqrt(up)
+    cs = wp.max(wp.dot(d, r.light), 0.0)
+    c4 = cs * cs * cs * cs
+    return c + r.sun * (r.glow[0] * wp.pow(cs, r.glow[1]) + 0.25 * r.glow[0] * c4)
+
+
+@wp.func
+def shade(r: Raster, base: wp.vec3, n: wp.vec3, x: wp.vec3):
+    """RGB in [0, 255] of a surface of colour ``base`` and normal n at x, lit and hazed as the shaders do."""
+    lin = wp.vec3(wp.pow(base[0], 2.2), wp.pow(base[1], 2.2), wp.pow(base[2], 2.2))
+    a = 0.5 + 0.5 * n[2]
+    lit = r.ground_light + (r.sky_light - r.ground_light) * a + r.sun * wp.max(wp.dot(n, r.light), 0.0)
+    c = wp.cw_mul(lin, lit)
+    to = x - r.eye
+    dist = wp.length(to)
+    d = to / wp.max(dist, 1.0e-6)
+    f = 1.0 - wp.exp(-dist * r.haze[0])
+    e0 = 0.6 * r.haze[1]
+    s = wp.clamp((dist - e0) / wp.max(r.haze[1] - e0, 1.0e-6), 0.0, 1.0)
+    f = wp.max(f, s * s * (3.0 - 2.0 * s))
+    h = sky(r, wp.vec3(d[0], d[1], wp.max(d[2], 0.0)))
+    c = c + (h - c) * f
+    g = 1.0 / 2.2
+    k = -r.exposure
+    return wp.vec3(wp.pow(1.0 - wp.exp(k * wp.max(c[0], 0.0)), g), wp.pow(1.0 - wp.exp(k * wp.max(c[1], 0.0)), g),
+                   wp.pow(1.0 - wp.exp(k * wp.max(c[2], 0.0)), g)) * 255.0
+
+
+@wp.func
 def splat_mesh(r: Raster, m0: wp.mat44, m1: wp.mat44, m2: wp.mat44, t: Template, write: int):
     """Every triangle of a far template (triangle soup; ``t.part`` picks m0 / m1 / m2 per vertex)."""
     for k in range(t.pos.shape[0] // 3):
@@ -120,20 +163,20 @@ def splat_mesh(r: Raster, m0: wp.mat44, m1: wp.mat44, m2: wp.mat44, t: Template,
             m = m1
         elif t.part[j] == 2:
             m = m2
-        a, wa = to_screen(r, wp.transform_point(m, t.pos[j]))
-        b, wb = to_screen(r, wp.transform_point(m, t.pos[j + 1]))
-        c, wc = to_screen(r, wp.transform_point(m, t.pos[j + 2]))
+        pa = wp.transform_point(m, t.pos[j])
+        pb = wp.transform_point(m, t.pos[j + 1])
+        pc = wp.transform_point(m, t.pos[j + 2])
+        a, wa = to_screen(r, pa)
+        b, wb = to_screen(r, pb)
+        c, wc = to_screen(r, pc)
         if wa <= 0.0 or wb <= 0.0 or wc <= 0.0:
             continue  # (far instances lie in front of the camera; this guards the projection)
-        shade = wp.vec3(0.0)
+        rgb = wp.vec3(0.0)
         if write != 0:
             n = wp.normalize(wp.transform_vector(m, t.nrm[j]))
             base = (t.col[j] + t.col[j + 1] + t.col[j + 2]) * (1.0 / 3.0)  # GL interpolates vertex colours
-            lit = wp.vec3(r.ambient) + r.light_color * (r.diffuse * wp.max(wp.dot(n, r.light), 0.0))
-            g = 1.0 / 2.2
-            shade = wp.vec3(wp.pow(wp.min(base[0] * lit[0], 1.0), g), wp.pow(wp.min(base[1] * lit[1], 1.0), g),
-                            wp.pow(wp.min(base[2] * lit[2], 1.0), g)) * 255.0
-        raster_triangle(r, a, b, c, shade, write)
+            rgb = shade(r, base, n, (pa + pb + pc) * (1.0 / 3.0))
+        raster_triangle(r, a, b, c, rgb, write)
 
 
 @wp.kernel

@@ -18,7 +18,8 @@ W, H = 160, 120
 
 
 def small_scene(tmp_path, **over):
-    """A tiny scene: 4 Ageha, 3 flowers, fixed camera looking along +y at the origin."""
+    """A tiny scene: 4 Ageha, 3 flowers, fixed camera looking along +y at the origin; no motion blur (each
+    butterfly in one pose: masks and depths compare), shadows on (the default)."""
     text = f"""
 name = "small"
 [world]
@@ -44,6 +45,7 @@ width = {W}
 height = {H}
 fps = 30.0
 seconds = 0.2
+shutter_deg = 0.0
 """
     p = tmp_path / "small.toml"
     p.write_text(text)

@@ -46,6 +46,20 @@ class World(_Strict):
     size_cm: Vec3 = [1000.0, 1000.0, 400.0]
     sky_color: Color = [0.62, 0.78, 0.95]
     ground_color: Color = [0.36, 0.55, 0.22]
+    # the look (warpfly/render/look.py): sky, sun, haze, wind, grass, trees
+    sky_horizon_color: Color = Field([0.83, 0.89, 0.95], description="the sky at the horizon (sky_color: at the zenith)")
+    ground_dry_color: Color = Field([0.60, 0.57, 0.30], description="the grass's dry patches (ground_color: the lush grass)")
+    sun_elevation_deg: float = Field(42.0, ge=5, le=90, description="the sun's height above the horizon [deg]")
+    sun_azimuth_deg: float = Field(-60.0, ge=-360, le=360, description="where the sun is, from +x towards +y [deg]")
+    sun_color: Color = [1.0, 0.95, 0.86]
+    sun_intensity: float = Field(2.0, gt=0, le=20, description="direct sunlight on a surface facing the sun [-]")
+    sky_light: float = Field(0.5, ge=0, le=5, description="light from the sky and the ground around [-]")
+    haze_distance_cm: float = Field(6000.0, gt=0, description="distance at which the haze hides 63 % of a colour [cm]")
+    wind_sway_cm: float = Field(2.0, ge=0, le=50, description="how far plants lean in the wind per metre of height [cm]")
+    wind_gust_hz: float = Field(0.35, ge=0, le=10, description="gusts of wind passing a plant per second [Hz]")
+    wind_direction_deg: float = Field(20.0, ge=-360, le=360, description="where the wind blows to, from +x towards +y [deg]")
+    grass_tufts_per_m2: float = Field(14.0, ge=0, le=400, description="tufts of grass over the flower field's area [1/m^2]")
+    tree_canopies: bool = Field(True, description="cylinder obstacles are drawn as trees (the trunk is the obstacle)")
 
     @model_validator(mode="after")
     def _positive(self):
@@ -144,7 +158,7 @@ class Behaviour(_Strict):
 
 
 class Camera(_Strict):
-    mode: Literal["fixed", "orbit", "follow"] = "orbit"
+    mode: Literal["fixed", "orbit", "follow", "flyby"] = "orbit"
     position_cm: Vec3 = [0.0, -700.0, 250.0]  # fixed
     look_at_cm: Vec3 = [0.0, 0.0, 60.0]  # fixed and orbit
     fov_deg: float = Field(50.0, gt=1, lt=170)
@@ -153,6 +167,28 @@ class Camera(_Strict):
     orbit_period_s: float = Field(40.0, gt=0)
     follow_index: int = Field(0, ge=0)
     follow_distance_cm: float = Field(40.0, gt=0)
+    # follow: a camera on critically damped springs (warpfly/render/camera.py)
+    follow_height_cm: float = Field(20.0, ge=-100, le=1000, description="follow: the camera's height above its butterfly [cm]")
+    follow_lag_s: float = Field(0.45, gt=0, le=10, description="follow: time constant of the camera position's spring [s]")
+    look_lag_s: float = Field(0.15, gt=0, le=10, description="follow: time constant of the look-at point's spring [s]")
+    frame_box: float = Field(0.35, gt=0, le=1, description="follow: the butterfly stays within this share of the "
+                             "half-width and half-height around the centre [-]")
+    # flyby: along a spline through path_cm, looking ahead along it
+    path_cm: list[Vec3] = Field([], description="flyby: the points the camera passes (at least 2) [cm]; "
+                                "default: a loop through the population's area")
+    path_seconds: float | None = Field(None, gt=0, description="flyby: time to travel the whole path [s] (default: "
+                                       "the clip's length)")
+    look_ahead_cm: float = Field(250.0, gt=0, description="flyby: the camera looks at the path this far ahead [cm]")
+    look_height_cm: float | None = Field(None, description="flyby: ... at this height (default: the camera's) [cm]")
+
+    @model_validator(mode="after")
+    def _path(self):
+        if len(self.path_cm) == 1:
+            raise ValueError(f"path_cm = {self.path_cm}: a path needs at least 2 points")
+        for a, b in zip(self.path_cm, self.path_cm[1:]):
+            if a == b:
+                raise ValueError(f"path_cm: the point {a} is repeated: consecutive points must differ")
+        return self
 
 
 class Render(_Strict):
@@ -160,7 +196,7 @@ class Render(_Strict):
     height: int = Field(720, ge=16, le=4320)
     fps: float = Field(30.0, gt=0, le=240)
     seconds: float = Field(10.0, gt=0, le=36000)
-    shadows: bool = False
+    shadows: bool = True  # the sun's shadows (shadow_* below)
     detail: Literal["auto", "high", "low"] = "auto"  # butterfly meshes; auto: level of detail by size on screen
     # how the far level (butterflies and flowers a few pixels wide) is drawn: "splat" (rasterised by a Warp kernel into
     # the frame GL drew), "merged" (one GL mesh written by the kernel), "instanced"; auto: splat on CUDA, else instanced
@@ -172,6 +208,14 @@ class Render(_Strict):
     crf: int = Field(20, ge=0, le=51)
     preset: Literal["ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower",
                     "veryslow"] = "veryfast"
+    # shadows (`shadows` above): the sun's shadow map covers what the camera sees up to shadow_distance_cm
+    shadow_map_px: Literal[512, 1024, 2048, 4096] = Field(2048, description="shadow map size [texels per side]")
+    shadow_distance_cm: float = Field(1500.0, gt=0, description="shadows are drawn up to this far from the camera [cm]")
+    shadow_softness_cm: float = Field(1.5, ge=0, le=100, description="width of a shadow's soft edge [cm]")
+    # motion blur: butterflies drawn at blur_poses sub-frame poses over the shutter (0 deg: none)
+    shutter_deg: float = Field(180.0, ge=0, le=360, description="exposure per frame as a shutter angle (360: the whole "
+                               "frame interval) [deg]; 0: no motion blur")
+    blur_poses: Literal[2, 4, 8, 16, 32] = Field(8, description="sub-frame poses of a butterfly per frame")
 
 
 class Scene(_Strict):

@@ -7,7 +7,14 @@ pyrender draws the scene; warpfly needs a few things it does not offer, and gets
 - its framebuffer read replaced (``Renderer._read_main_framebuffer``): colour only, or the splat's read, with
   the read-back timed (:meth:`PyrenderGL.render`);
 - the multisample resolve (:meth:`PyrenderGL.blit`, from ``_main_fb_ms`` / ``_main_fb`` / ``_main_fb_dims``);
-- instance counts and GL buffer ids of a primitive (``Primitive._poses`` / ``_positions`` / ``_buffers``).
+- instance counts and GL buffer ids of a primitive (``Primitive._poses`` / ``_positions`` / ``_buffers``);
+- warpfly's shaders (``shaders/``) in place of pyrender's mesh, shadow-map and segmentation vertex shaders, with
+  warpfly's uniforms (sun, sky, haze, wind, motion blur) in every program (:class:`ShaderCache`, installed as
+  ``Renderer._program_cache``, wrapping ``ShaderProgramCache.get_program``);
+- the sun's shadow map sized to the view: its camera (``Renderer._get_light_cam_matrices``, which would read the
+  scene's bounds: they fail on an instanced mesh with no instance), its size (``pyrender.renderer.SHADOW_TEX_SZ``),
+  a filtered depth-compare texture of ours (``DirectionalLight.shadow_texture``, ``Texture._texid``), and the
+  meshes that cast shadows (``Renderer._shadow_mapping_pass`` with the others hidden) (:class:`Shadow`).
 
 :func:`check_pyrender` says, naming the attribute, when the installed pyrender lacks one of these internals
 (pyproject.toml pins the release they are written against).
@@ -16,7 +23,12 @@ pyrender draws the scene; warpfly needs a few things it does not offer, and gets
 from __future__ import annotations
 
 import os
+import re
+import shutil
+import tempfile
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
 
 
 def ensure_headless_gl() -> None:
@@ -30,9 +42,16 @@ ensure_headless_gl()
 
 import numpy as np  # noqa: E402
 import pyrender  # noqa: E402
+import pyrender.renderer  # noqa: E402
+import pyrender.shader_program  # noqa: E402
 from OpenGL import GL  # noqa: E402
 
 PINNED = "pyrender-maintained==1.0.1"  # the release these patches are written against
+SHADERS = Path(__file__).with_name("shaders")
+PYRENDER_SHADERS = Path(pyrender.shader_program.__file__).with_name("shaders")
+# pyrender's shader file -> warpfly's (those not named here are pyrender's own)
+OVERRIDES = {"mesh.vert": "mesh.vert", "mesh.frag": "mesh.frag", "mesh_depth.vert": "mesh_depth.vert",
+             "segmentation.vert": "mesh_depth.vert"}
 
 
 class PyrenderMismatch(RuntimeError):
@@ -57,6 +76,18 @@ def pyrender_internals() -> dict[str, bool]:
         "pyrender.Primitive._poses": hasattr(prim, "_poses"),
         "pyrender.Primitive._positions": hasattr(prim, "_positions"),
         "pyrender.Primitive._buffers": hasattr(prim, "_buffers"),
+        "pyrender.Renderer._program_cache": hasattr(renderer, "_program_cache"),
+        "pyrender.shader_program.ShaderProgramCache.get_program": hasattr(pyrender.shader_program.ShaderProgramCache,
+                                                                          "get_program"),
+        "pyrender.shader_program.ShaderProgram._program_id": hasattr(
+            pyrender.shader_program.ShaderProgram("a", "b"), "_program_id"),
+        "pyrender.renderer.SHADOW_TEX_SZ": hasattr(pyrender.renderer, "SHADOW_TEX_SZ"),
+        "pyrender.Renderer._get_light_cam_matrices": hasattr(pyrender.Renderer, "_get_light_cam_matrices"),
+        "pyrender.Renderer._shadow_mapping_pass": hasattr(pyrender.Renderer, "_shadow_mapping_pass"),
+        "pyrender.DirectionalLight.shadow_texture": hasattr(pyrender.DirectionalLight, "shadow_texture"),
+        "pyrender.Texture._texid": hasattr(pyrender.Texture(width=1, height=1), "_texid"),
+        "pyrender shaders mesh_depth.frag, segmentation.frag": all(
+            (PYRENDER_SHADERS / f).is_file() for f in ("mesh_depth.frag", "segmentation.frag")),
     }
 
 
@@ -117,6 +148,103 @@ def pixel_buffers(sizes: tuple[int, ...]) -> list[int]:
     return ids
 
 
+# ---------------------------------------------------------------------- shaders and their uniforms
+def expand_includes(name: str) -> str:
+    """A shader of ``shaders/`` with its ``#include "FILE"`` lines replaced by FILE's text."""
+    text = (SHADERS / name).read_text()
+    return re.sub(r'^#include "([^"]+)"\s*$', lambda m: (SHADERS / m.group(1)).read_text(), text, flags=re.M)
+
+
+def set_uniform(program_id: int, name: str, value) -> None:
+    """One uniform of a bound program (a uniform the program does not use is skipped): an int, a float, or a
+    sequence of 2 to 4 floats."""
+    loc = GL.glGetUniformLocation(program_id, name)
+    if loc < 0:
+        return
+    if isinstance(value, (bool, int, np.integer)):
+        GL.glUniform1i(loc, int(value))
+    elif isinstance(value, (float, np.floating)):
+        GL.glUniform1f(loc, float(value))
+    else:
+        v = [float(x) for x in value]
+        (GL.glUniform2f, GL.glUniform3f, GL.glUniform4f)[len(v) - 2](loc, *v)
+
+
+class ShaderCache(pyrender.shader_program.ShaderProgramCache):
+    """pyrender's shader cache with warpfly's shaders (:data:`OVERRIDES`, includes expanded into a folder of their
+    own) and with :attr:`uniforms` set in every program it hands out, once per :meth:`set_uniforms`."""
+
+    def __init__(self):
+        super().__init__()  # pyrender's folder for the shaders warpfly keeps
+        self.folder = tempfile.mkdtemp(prefix="warpfly-shaders-")
+        for ours in set(OVERRIDES.values()):
+            Path(self.folder, ours).write_text(expand_includes(ours))
+        self.uniforms: dict = {}
+        self._version = 0
+        self._set: dict[int, int] = {}  # program id -> the version of the uniforms it has
+
+    def set_uniforms(self, **values) -> None:
+        self.uniforms.update(values)
+        self._version += 1
+
+    def _path(self, name):
+        if name is None:
+            return None
+        if name in OVERRIDES:
+            return os.path.join(self.folder, OVERRIDES[name])
+        return os.path.join(self.shader_dir, name)
+
+    def get_program(self, vertex_shader, fragment_shader, geometry_shader=None, defines=None):
+        program = super().get_program(self._path(vertex_shader), self._path(fragment_shader),
+                                      self._path(geometry_shader), defines=defines)
+        if not program._in_context():
+            program._add_to_context()
+        if self._set.get(program._program_id) != self._version:
+            GL.glUseProgram(program._program_id)  # (pyrender binds it next anyway)
+            for name, value in self.uniforms.items():
+                set_uniform(program._program_id, name, value)
+            self._set[program._program_id] = self._version
+        return program
+
+    def clear(self):
+        super().clear()
+        self._set.clear()
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+@dataclass
+class Shadow:
+    """The sun's shadow map for one frame: its camera (world -> light view ``view``, orthographic ``proj``), its
+    size [texels], and the scene's meshes that do not cast shadows (hidden during the shadow pass)."""
+
+    view: np.ndarray
+    proj: np.ndarray
+    size: int
+    no_cast: list = field(default_factory=list)
+
+
+def shadow_texture(light: pyrender.DirectionalLight, size: int) -> None:
+    """Gives ``light`` a depth texture of ``size`` texels with linear filtering (the depth compare mode is set
+    once it is in GL: :func:`compare_mode`); pyrender would make one of its own size, unfiltered."""
+    tex = light.shadow_texture
+    if tex is not None and tex.width == size:
+        return
+    from pyrender.constants import GLTF
+
+    sampler = pyrender.Sampler(magFilter=GLTF.LINEAR, minFilter=GLTF.LINEAR, wrapS=GLTF.CLAMP_TO_EDGE,
+                               wrapT=GLTF.CLAMP_TO_EDGE)
+    light.shadow_texture = pyrender.Texture(width=size, height=size, source_channels="D", data_format=GL.GL_FLOAT,
+                                            sampler=sampler)
+
+
+def compare_mode(light: pyrender.DirectionalLight) -> None:
+    """The shadow map read as a sampler2DShadow: each lookup compares and filters 2x2 texels in hardware."""
+    GL.glBindTexture(GL.GL_TEXTURE_2D, light.shadow_texture._texid)
+    GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_COMPARE_MODE, GL.GL_COMPARE_REF_TO_TEXTURE)
+    GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_COMPARE_FUNC, GL.GL_LEQUAL)
+    GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
+
+
 # ---------------------------------------------------------------------- the renderer
 class PyrenderGL:
     """pyrender's offscreen renderer with warpfly's framebuffers and framebuffer reads.
@@ -132,6 +260,8 @@ class PyrenderGL:
         check_pyrender()
         self.samples, self.float_depth = samples, float_depth
         self.offscreen = pyrender.OffscreenRenderer(width, height)
+        self.shaders = ShaderCache()
+        self.offscreen._renderer._program_cache = self.shaders
         self.name = ""  # GL_RENDERER, once the framebuffers exist
         self.readback_s = 0.0  # time spent reading frames back (colour-only and splat reads) [s]
 
@@ -163,10 +293,12 @@ class PyrenderGL:
             pyrender.renderer.glRenderbufferStorageMultisample = create_ms
             pyrender.renderer.glRenderbufferStorage = create
         self.name = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
+        GL.glEnable(GL.GL_SAMPLE_ALPHA_TO_COVERAGE)  # alpha-tested wing edges blend over the samples
 
-    def render(self, scene: pyrender.Scene, flags: int, seg_node_map=None, read=None):
+    def render(self, scene: pyrender.Scene, flags: int, seg_node_map=None, read=None, shadow: Shadow | None = None):
         """pyrender's render with its framebuffer read replaced by ``read``: None (pyrender's own: colour and
-        linear depth), ``"color"`` (colour only, depth None) or a callable returning (colour, depth)."""
+        linear depth), ``"color"`` (colour only, depth None) or a callable returning (colour, depth); with
+        ``shadow``, the sun's shadow map of :class:`Shadow` (scene's directional light)."""
         inner = self.offscreen._renderer
         if read is None:
             if "_read_main_framebuffer" in vars(inner):
@@ -175,7 +307,33 @@ class PyrenderGL:
             inner._read_main_framebuffer = lambda _scene, _flags: self.read_color()
         else:
             inner._read_main_framebuffer = lambda _scene, _flags: read()
-        return self.offscreen.render(scene, flags=flags, seg_node_map=seg_node_map)
+        if shadow is None:
+            return self.offscreen.render(scene, flags=flags, seg_node_map=seg_node_map)
+        for node in scene.directional_light_nodes:
+            shadow_texture(node.light, shadow.size)
+        size = pyrender.renderer.SHADOW_TEX_SZ
+        original = type(inner)._shadow_mapping_pass
+
+        def shadow_pass(sc, light_node, fl):
+            compare_mode(light_node.light)
+            shown = [m for m in shadow.no_cast if m.is_visible]
+            for m in shown:
+                m.is_visible = False
+            try:
+                original(inner, sc, light_node, fl)
+            finally:
+                for m in shown:
+                    m.is_visible = True
+
+        pyrender.renderer.SHADOW_TEX_SZ = shadow.size
+        inner._get_light_cam_matrices = lambda _scene, _node, _flags: (shadow.view, shadow.proj)
+        inner._shadow_mapping_pass = shadow_pass
+        try:
+            return self.offscreen.render(scene, flags=flags | pyrender.RenderFlags.SHADOWS_DIRECTIONAL,
+                                         seg_node_map=seg_node_map)
+        finally:
+            pyrender.renderer.SHADOW_TEX_SZ = size
+            del inner._get_light_cam_matrices, inner._shadow_mapping_pass
 
     def blit(self, depth: bool) -> None:
         """Resolves pyrender's multisampled framebuffer (colour, and depth if asked) into its read framebuffer."""

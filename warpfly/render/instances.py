@@ -21,11 +21,15 @@ import warp as wp
 from .. import assets
 from ..kernels import poses as kp
 from . import gl
+from .look import KIND_LIT, KIND_WING, material
 
 # Level of detail: projected size [px] at which a butterfly's wing length moves to the high / low mesh (below
 # px_low: the far mesh, one quad per wing), and at which a flower's head diameter keeps its full mesh.
 BUTTERFLY_PX = {"auto": (40.0, 6.0), "high": (0.0, 0.0), "low": (math.inf, 0.0)}
 FLOWER_PX = 6.0
+TUFT_PX = 5.0  # a tuft of grass is drawn from this height on screen [px] (below: not at all)
+TUFT_HEIGHT_CM = 12.0
+MAX_TUFTS = 400_000
 LEVEL_NAMES = ("high", "low", "far")
 FAR_MODES = {"instanced": kp.FAR_INSTANCED, "merged": kp.FAR_MERGED, "splat": kp.FAR_SPLAT}
 USED_LEVELS = {"auto": (True, True, True), "high": (True, False, False), "low": (False, True, False)}
@@ -41,6 +45,18 @@ def resolve_far(far: str, on_cuda: bool) -> str:
     return far
 
 
+def beat_shape(sp) -> kp.Beat:
+    """A species' wing-beat shape (kernels/kinematics.py) as the pose kernels take it (radians)."""
+    b = kp.Beat()
+    b.downstroke = sp.shape.downstroke_fraction
+    b.cycloid = sp.shape.flap_cycloid
+    b.feather_lead = sp.shape.feather_lead
+    b.feather_sharpness = sp.shape.feather_sharpness
+    b.feather_up = math.radians(sp.feather_up_deg)
+    b.feather_down = math.radians(sp.feather_down_deg)
+    return b
+
+
 def soup(tm: trimesh.Trimesh, part=None):
     """A mesh as triangle soup, as pyrender lays out an unsmoothed mesh: position, face normal, colour (RGBA in
     [0, 1]) per vertex, and the part (0 body, 1 left wing, 2 right wing; 0 for one-part meshes) per vertex."""
@@ -49,6 +65,19 @@ def soup(tm: trimesh.Trimesh, part=None):
     t_col = (np.asarray(tm.visual.vertex_colors)[tm.faces].reshape(-1, 4) / 255.0).astype(np.float32)
     t_part = np.repeat(np.zeros(len(tm.faces), np.int32) if part is None else np.asarray(part, np.int32), 3)
     return t_pos, t_nrm, t_col, t_part
+
+
+def lit_mesh(tm, kind: int = KIND_LIT, poses: np.ndarray | None = None) -> pyrender.Mesh:
+    """A pyrender mesh of flat-shaded triangles (as :func:`soup` lays them out) for the shaders' surface ``kind``:
+    a vertex-coloured trimesh (the colours' alpha: the shaders' tag), or an :class:`warpfly.assets.TexturedMesh`
+    with its texture; instanced by ``poses`` (n, 4, 4) if given."""
+    textured = isinstance(tm, assets.TexturedMesh)
+    mesh = tm.mesh if textured else tm
+    t_pos, t_nrm, t_col, _ = soup(mesh)
+    uv = tm.uv[mesh.faces].reshape(-1, 2).astype(np.float32) if textured else None
+    prim = pyrender.Primitive(positions=t_pos, normals=t_nrm, texcoord_0=uv, color_0=t_col, poses=poses,
+                              material=material(kind, tm.image if textured else None))
+    return pyrender.Mesh([prim])
 
 
 def rot_z(angles: np.ndarray) -> np.ndarray:
@@ -70,6 +99,7 @@ class Batch:
     capacity: int
     full: np.ndarray  # the primitive's capacity-sized pose (instanced) or position (merged) array
     nv: int = 0  # merged: template vertices per instance (0: instanced)
+    copies: int = 1  # instanced: rows per instance (a butterfly's sub-frame poses)
     template: object = None  # merged: kernels.poses.Template
     node: pyrender.Node = None
     count: int = 0
@@ -93,10 +123,10 @@ class Batch:
     @property
     def shape(self) -> tuple[int, int]:
         """(rows, floats per row) of that buffer: vertices x (position, normal, RGBA), or instances x 4x4."""
-        return (self.capacity * self.nv, 10) if self.merged else (self.capacity, 16)
+        return (self.capacity * self.nv, 10) if self.merged else (self.capacity * self.copies, 16)
 
     def rows(self, count: int) -> int:
-        return count * self.nv if self.merged else count
+        return count * self.nv if self.merged else count * self.copies
 
     def set_count(self, count: int) -> None:
         self.count = count
@@ -105,7 +135,7 @@ class Batch:
         if self.merged:
             gl.set_vertices(prim, self.full[:count * self.nv])
         else:
-            gl.set_instances(prim, self.full[:count])
+            gl.set_instances(prim, self.full[:count * self.copies])
 
 
 @dataclass
@@ -147,27 +177,37 @@ class Instances:
         world: the :class:`warpfly.world.World` (its swarm's species and its flowers).
         far: how the far level is drawn: "instanced", "merged" or "splat".
         detail: "auto" (level of detail by projected size), "high" or "low" (every butterfly at that level).
-        flower_seed: seed of the flowers' random spin about their stems.
+        flower_seed: seed of the flowers' random spin about their stems (and of the grass tufts).
+        copies: sub-frame poses per butterfly at the near levels (motion blur; 1: none).
+        tufts: (count, area x, area y [cm]) of the grass tufts, spread uniformly over that area around the origin.
     """
 
-    def __init__(self, scene: pyrender.Scene, world, far: str, detail: str, flower_seed: int):
+    def __init__(self, scene: pyrender.Scene, world, far: str, detail: str, flower_seed: int, copies: int = 1,
+                 tufts: tuple[int, float, float] = (0, 0.0, 0.0)):
         self.scene, self.world, self.far, self.detail = scene, world, far, detail
+        self.copies = copies
         self.device = world.device
         self.families: list[Family] = []
         self.batches: list[Batch] = []  # every GL mesh, in the order built
         self.butterfly_batches: list[Batch] = []
+        self.far_batches: list[Batch] = []  # GL meshes of the far levels (they cast no shadow)
         self.flower_nodes: list[pyrender.Node] = []
+        self.tuft_batches: list[Batch] = []
         self.n_counts = 0  # instance counters of all families together
         self._build_flowers(world.flowers, flower_seed)
+        self._build_tufts(*tufts, seed=flower_seed)
         self._build_butterflies(world.swarm)
         # the families whose far level kernels/splat.py draws (none with detail high / low)
         self.splat_families = [(f, f.levels[-1][0]) for f in self.families if f.levels[-1] and f.levels[-1][0].splat]
 
     # ------------------------------------------------------------------ levels
-    def _instanced(self, tm: trimesh.Trimesh, capacity: int) -> Batch:
-        full = np.zeros((capacity, 4, 4), dtype=np.float32)
-        mesh = pyrender.Mesh.from_trimesh(tm, poses=full, smooth=False)
-        return self._add(Batch(mesh, capacity, full=mesh.primitives[0].poses))
+    def _instanced(self, tm, capacity: int, copies: int = 1) -> Batch:
+        """An instanced mesh of ``capacity`` instances of ``copies`` rows each: a vertex-coloured trimesh, or an
+        :class:`warpfly.assets.TexturedMesh` (a wing: the shaders' wing surface)."""
+        full = np.zeros((capacity * copies, 4, 4), dtype=np.float32)
+        kind = KIND_WING if isinstance(tm, assets.TexturedMesh) else KIND_LIT
+        mesh = lit_mesh(tm, kind, poses=full)
+        return self._add(Batch(mesh, capacity, full=mesh.primitives[0].poses, copies=copies))
 
     def _template(self, t_pos, t_nrm, t_col, t_part) -> kp.Template:
         """A triangle soup (:func:`soup`) on the device, as the kernels take it."""
@@ -184,10 +224,9 @@ class Instances:
         wing, 2 right wing)."""
         t_pos, t_nrm, t_col, t_part = soup(tm, part)
         nv = len(t_pos)
-        material = pyrender.Mesh.from_trimesh(tm, smooth=False).primitives[0].material  # as the other levels
         positions = np.zeros((capacity * nv, 3), np.float32)  # nothing drawn until the kernel writes them
         prim = pyrender.Primitive(positions=positions, normals=np.tile(t_nrm, (capacity, 1)),
-                                  color_0=np.tile(t_col, (capacity, 1)), material=material)
+                                  color_0=np.tile(t_col, (capacity, 1)), material=material(KIND_LIT))
         return self._add(Batch(pyrender.Mesh([prim]), capacity, full=prim.positions, nv=nv,
                                template=self._template(t_pos, t_nrm, t_col, t_part)))
 
@@ -227,15 +266,31 @@ class Instances:
         return fam
 
     # ------------------------------------------------------------------ flowers and butterflies
-    def _static(self, poses: np.ndarray, near: trimesh.Trimesh, far: trimesh.Trimesh | None, size: float) -> None:
-        """A flower part (fixed (n, 4, 4) transforms) with its near mesh and optional far mesh."""
+    def _static(self, poses: np.ndarray, near: trimesh.Trimesh, far: trimesh.Trimesh | None, size: float,
+                px: float = FLOWER_PX) -> Batch:
+        """A static part (fixed (n, 4, 4) transforms) with its near mesh and optional far mesh; returns the near
+        batch."""
         n = len(poses)
         radius = float(np.linalg.norm(near.vertices, axis=1).max())
         nb = self._instanced(near, n)
         fb = None if far is None else self._far_level(far, n)
-        self.flower_nodes += [b.node for b in (nb, fb) if b is not None and not b.splat]
+        if fb is not None and not fb.splat:
+            self.far_batches.append(fb)
         self._family([[nb], [fb] if fb else None], n, False, poses=poses, radius=radius, size=size,
-                     px=(math.inf, FLOWER_PX))
+                     px=(math.inf, px))
+        return nb
+
+    def _build_tufts(self, count: int, ax: float, ay: float, seed: int) -> None:
+        """Grass tufts scattered over the area, turned and scaled at random; drawn near only."""
+        count = min(int(count), MAX_TUFTS)
+        if count <= 0:
+            return
+        rng = np.random.default_rng(seed + 5)
+        poses = rot_z(rng.uniform(0, 2 * math.pi, count))
+        scale = rng.uniform(0.7, 1.3, count)
+        poses[:, :3, :3] *= scale[:, None, None]
+        poses[:, 0, 3], poses[:, 1, 3] = rng.uniform(-ax / 2, ax / 2, count), rng.uniform(-ay / 2, ay / 2, count)
+        self.tuft_batches.append(self._static(poses, assets.tuft_mesh(seed), None, size=TUFT_HEIGHT_CM, px=TUFT_PX))
 
     def _build_flowers(self, fl: dict, seed: int) -> None:
         n = len(fl["height"])
@@ -246,14 +301,15 @@ class Instances:
         stems = np.tile(np.eye(4), (n, 1, 1))
         stems[:, 0, 3], stems[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
         stems[:, 2, 2] = fl["height"]
-        self._static(stems, assets.stem_mesh(), assets.stem_mesh(3), size=8.0)
+        self.flower_nodes.append(self._static(stems, assets.stem_mesh(), assets.stem_mesh(3), size=8.0).node)
         leaves = []
         for k, a in enumerate((spin, spin + math.pi)):
             rot = rot_z(a)
             rot[:, 0, 3], rot[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
             rot[:, 2, 3] = fl["height"] * (0.25 + 0.2 * k)
             leaves.append(rot)
-        self._static(np.concatenate(leaves), assets.leaf_mesh(), None, size=8.0)  # leaves: near level only
+        leaves = self._static(np.concatenate(leaves), assets.leaf_mesh(), None, size=8.0)  # leaves: near level only
+        self.flower_nodes.append(leaves.node)
         # heads: one instanced mesh per (kind, colour) and level
         keys = np.column_stack([fl["kind"], np.round(fl["color"], 3)])
         uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
@@ -263,8 +319,10 @@ class Instances:
             poses = rot_z(spin[sel])
             poses[:, 0, 3], poses[:, 1, 3], poses[:, 2, 3] = fl["xy"][sel, 0], fl["xy"][sel, 1], fl["height"][sel]
             color = tuple(key[1:4])
-            self._static(poses, assets.flower_mesh(kind, color), assets.flower_far_mesh(kind, color),
-                         size=2.0 * assets.FLOWER_GEOMETRY[kind].head_radius)
+            self.flower_nodes.append(self._static(poses, assets.flower_mesh(kind, color),
+                                                  assets.flower_far_mesh(kind, color),
+                                                  size=2.0 * assets.FLOWER_GEOMETRY[kind].head_radius).node)
+        self.flower_nodes += [b.node for b in self.far_batches]
 
     def _build_butterflies(self, sw) -> None:
         sid = sw.species_id_np
@@ -281,17 +339,19 @@ class Instances:
                 if not on:
                     levels.append(None)
                     continue
-                res = assets.WING_RES[lvl]
-                parts = [assets.body_mesh(sp, names[k], lvl), assets.wing_mesh(sp, names[k], +1, res),
-                         assets.wing_mesh(sp, names[k], -1, res)]
+                parts = [m for _, m in assets.butterfly_parts(sp, names[k], lvl)]
                 if lvl == "far" and self.far != "instanced":  # one template: body and wings, faces tagged by part
                     tag = np.concatenate([np.full(len(tm.faces), j) for j, tm in enumerate(parts)])
                     levels.append([self._far_level(trimesh.util.concatenate(parts), len(members), part=tag)])
                 else:
-                    levels.append([self._instanced(tm, len(members)) for tm in parts])
+                    copies = 1 if lvl == "far" else self.copies
+                    levels.append([self._instanced(tm, len(members), copies) for tm in parts])
+                    if lvl == "far":
+                        self.far_batches += levels[-1]
                 self.butterfly_batches += [b for b in levels[-1] if not b.splat]
-            self._family(levels, len(members), True, members=members, radius=1.6 * sp.wing_length_cm,
-                         size=sp.wing_length_cm, px=BUTTERFLY_PX[self.detail])
+            fam = self._family(levels, len(members), True, members=members, radius=1.6 * sp.wing_length_cm,
+                               size=sp.wing_length_cm, px=BUTTERFLY_PX[self.detail])
+            fam.args.beat = beat_shape(sp)
 
     # ------------------------------------------------------------------ what was drawn
     def drawn(self, n_butterflies: int) -> dict:

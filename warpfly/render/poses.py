@@ -23,6 +23,8 @@ def swarm_arrays(world, root: wp.array) -> kp.Butterflies:
     s = world.swarm.state
     b = kp.Butterflies()
     b.pos, b.yaw, b.pitch, b.flap, b.feather, b.root = s.pos, s.yaw, s.pitch, s.flap, s.feather, root
+    b.vel, b.phase, b.stroke_from, b.stroke_to, b.stroke_freq = s.vel, s.phase, s.stroke_from, s.stroke_to, s.stroke_freq
+    b.held, b.mode = s.held, s.mode
     return b
 
 
@@ -34,9 +36,10 @@ class PoseUpload:
         world: the :class:`warpfly.world.World` drawn (its swarm state is read every frame).
         focal_px: the camera's pixels per unit of size / distance.
         use_interop: on CUDA, try CUDA-OpenGL interop (else always the host path).
+        shutter_s: exposure per frame [s] (the near levels' sub-frame poses span it; ``instances.copies`` of them).
     """
 
-    def __init__(self, instances: Instances, world, focal_px: float, use_interop: bool):
+    def __init__(self, instances: Instances, world, focal_px: float, use_interop: bool, shutter_s: float = 0.0):
         self.instances, self.world = instances, world
         self.device = world.device
         self.on_cuda = wp.get_device(self.device).is_cuda
@@ -48,6 +51,8 @@ class PoseUpload:
         self.view.planes = wp.zeros(6, dtype=wp.vec4, device=self.device)
         self.view.counts = self.counts
         self.view.focal_px = focal_px
+        self.view.shutter = shutter_s
+        self.view.copies = instances.copies
         self.interop = False  # True once the GL buffers are registered with CUDA
         self.error = ""  # why interop is off, where it failed
         self._static_pose = None  # camera pose the static instances were last culled for

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pyrender
 import warp as wp
 
-from . import camera, scenery
+from . import camera
 from .gl import PyrenderGL
 from .instances import Instances, resolve_far
 from .poses import PoseUpload
+from .scenery import Scenery
 from .settings import RenderSettings
 from .splat import SplatLevel
 
@@ -18,11 +22,13 @@ class SceneRenderer:
 
     Every frame the pose kernels cull the butterflies and flowers against the view frustum and sort the visible
     ones into levels of detail by projected size, writing their instance transforms into the GL buffers of each
-    level (:mod:`.poses`); each level's mesh is drawn with that many instances, and a splatted far level is
-    rasterised into GL's frame (:mod:`.splat`).
+    level (:mod:`.poses`; the near levels' butterflies as sub-frame poses over the shutter, for the motion
+    blur); each level's mesh is drawn with that many instances, after the sun's shadow map fitted to the view
+    (:mod:`.scenery`), and a splatted far level is rasterised into GL's frame (:mod:`.splat`).
 
-    Of the world it reads ``swarm.state`` (pos, yaw, pitch, flap, feather), ``swarm.species``,
-    ``swarm.species_id_np``, ``species_names``, ``flowers``, ``n``, ``time`` and ``device``.
+    Of the world it reads ``swarm.state`` (pos, vel, yaw, pitch, flap, feather, phase, stroke_from, stroke_to,
+    stroke_freq, held, mode), ``swarm.species``, ``swarm.species_id_np``, ``species_names``, ``flowers``,
+    ``scene`` (a flyby's default path), ``n``, ``time`` and ``device``.
 
     Args:
         world: the world to draw.
@@ -33,17 +39,30 @@ class SceneRenderer:
         self.world, self.settings = world, settings
         s = settings
         self.far = resolve_far(s.far, wp.get_device(world.device).is_cuda)
-        self.scene = scenery.new_scene(s.sky_color, s.ground_color, s.world_size_cm, s.obstacles, s.flower_seed)
-        self.instances = Instances(self.scene, world, self.far, s.detail, s.flower_seed)
+        self.scene = pyrender.Scene(bg_color=[*s.look.sky_horizon, 1.0], ambient_light=[0.0, 0.0, 0.0])
         self.lens = camera.lens(s.camera, s.width, s.height, s.world_size_cm)
-        self.cam_node = self.scene.add(self.lens, pose=camera.camera_pose(s.camera, 0.0, world))
-        scenery.add_sun(self.scene)
+        self.scenery = Scenery(self.scene, s.look, self.lens.zfar, s.obstacles, s.flower_seed)
+        self.copies = s.blur_poses if s.shutter_s > 0 else 1
+        ax, ay = s.tuft_area_cm
+        tufts = (round(s.look.grass_tufts_per_m2 * ax * ay / 1.0e4), ax, ay)
+        self.instances = Instances(self.scene, world, self.far, s.detail, s.flower_seed, self.copies, tufts)
+        self.camera = camera.make_camera(s.camera, world, s.clip_seconds)
+        self.cam_node = self.scene.add(self.lens, pose=np.eye(4))
         self.gl = PyrenderGL(s.width, s.height, s.samples, float_depth=self.far == "splat")
-        self.poses = PoseUpload(self.instances, world, camera.focal_px(s.camera, s.height), s.use_interop)
+        self.haze_end_cm = 0.98 * self.scenery.sky_radius  # the haze is complete before the sky dome
+        self.gl.shaders.set_uniforms(**s.look.uniforms(self.haze_end_cm), u_copies=self.copies,
+                                     u_samples=s.samples, u_time=0.0, u_frame=0,
+                                     u_shadow=(0.001, 0.0, 0.0, 1.0))
+        self.poses = PoseUpload(self.instances, world, camera.focal_px(s.camera, s.height), s.use_interop,
+                                shutter_s=s.shutter_s if self.copies > 1 else 0.0)
         self.splat = SplatLevel(self.instances.splat_families, self.gl, world, self.instances.root, s.width,
-                                s.height, s.use_interop)
+                                s.height, s.use_interop, s.look)
         self._gl_ready = False
         self._view_proj = None  # this frame's world -> clip matrix (for the splat)
+        self._pose = np.eye(4)
+        self.frames = 0  # frames drawn (the blur's per-pixel choice of poses changes with it)
+        self.no_cast = [*self.scenery.no_cast, *(b.mesh for b in self.instances.far_batches),
+                        *(b.mesh for b in self.instances.tuft_batches)]
 
     def upload_poses(self) -> None:
         """Camera, culling, levels of detail and instance transforms for the current state, into the existing
@@ -53,8 +72,10 @@ class SceneRenderer:
             self._gl_ready = True
             self.poses.register()
         self.gl.make_current()
-        pose = camera.camera_pose(self.settings.camera, self.world.time, self.world)
+        pose = self.camera.pose(self.world)
+        self._pose = pose
         self.scene.set_pose(self.cam_node, pose)
+        self.scenery.follow(self.scene, pose[:3, 3])
         planes, self._view_proj = camera.frustum(self.lens, self.settings.width, self.settings.height, pose)
         self.poses.upload(pose, planes)
 
@@ -68,14 +89,30 @@ class SceneRenderer:
         special = pyrender.RenderFlags.SEG | pyrender.RenderFlags.DEPTH_ONLY | pyrender.RenderFlags.RGBA
         if self.splat.families and not f & special:  # segmentation shows GL's meshes only (no splatted level)
             def read():
-                return self.splat.read(self._view_proj, self.lens.znear, self.lens.zfar, color_only)
+                return self.splat.read(self._view_proj, self.lens.znear, self.lens.zfar, color_only,
+                                       eye=self._pose[:3, 3], haze_end=self.haze_end_cm)
         elif color_only:
             read = "color"
         else:
             read = None
-        if self.settings.shadows:
-            f |= pyrender.RenderFlags.SHADOWS_DIRECTIONAL
-        return self.gl.render(self.scene, f, seg_node_map, read)
+        shadow = None
+        uniforms = {"u_time": float(self.world.time), "u_frame": self.frames}
+        if self.settings.shadows and not f & special:
+            shadow, more = self.shadow()
+            uniforms |= more
+        self.gl.shaders.set_uniforms(**uniforms)
+        self.frames += 1
+        return self.gl.render(self.scene, f, seg_node_map, read, shadow=shadow)
+
+    def shadow(self):
+        """This frame's shadow map (fitted to what the camera sees up to the shadow distance) and its uniforms."""
+        s = self.settings
+        top = max(self.scenery.top_cm, s.world_size_cm[2])
+        sh, uniforms = self.scenery.shadow(self._pose, math.radians(s.camera.fov_deg), s.width / s.height,
+                                           self.lens.znear, min(s.shadow_distance_cm, self.lens.zfar),
+                                           s.shadow_map_px, top, s.shadow_softness_cm)
+        sh.no_cast = self.no_cast
+        return sh, uniforms
 
     def drawn(self) -> dict:
         """Instances drawn in the last frame: butterflies per level (and culled), flower parts near / far."""

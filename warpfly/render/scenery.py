@@ -1,6 +1,9 @@
-"""What every frame shows besides the instances: the sky, the light, the ground and the obstacles."""
+"""What every frame shows besides the instances: the sky dome, the sun, the ground to the horizon, the rocks and
+trees of the obstacles, and the sun's shadow map fitted to the view."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pyrender
@@ -8,31 +11,110 @@ import trimesh
 
 from .. import assets
 from .camera import look_at
+from .gl import Shadow
+from .instances import lit_mesh
+from .look import KIND_GROUND, KIND_SKY, Look, material
 
-SUN_FROM = (300.0, -200.0, 800.0)  # the directional light shines from here [cm] towards the origin
-SUN_COLOR, SUN_INTENSITY, AMBIENT = (1.0, 0.97, 0.9), 3.2, 0.45
-OBSTACLE_RGB = {"sphere": (0.52, 0.50, 0.47), "cylinder": (0.40, 0.28, 0.18)}  # a boulder, a tree trunk
+SKY_RADIUS = 0.9  # the sky dome's radius in units of the far plane (the ground reaches it: no edge)
 
 
-def new_scene(sky_color, ground_color, world_size_cm, obstacles, ground_seed: int) -> pyrender.Scene:
-    """A pyrender scene with the sky colour, the ambient light, the ground (2.5 times the world's extent, with
-    ``ground_seed``'s colour variation) and the obstacles (:class:`warpfly.scene.Obstacle`) in it."""
-    scene = pyrender.Scene(bg_color=list(sky_color) + [1.0], ambient_light=[AMBIENT] * 3)
-    sx, sy, _ = world_size_cm
-    scene.add(pyrender.Mesh.from_trimesh(assets.ground_mesh(2.5 * sx, 2.5 * sy, ground_color, seed=ground_seed),
-                                         smooth=False))
-    for ob in obstacles:
-        if ob.shape == "sphere":
-            m = trimesh.creation.icosphere(subdivisions=3, radius=ob.radius_cm)
+class Scenery:
+    """The sky, the sun, the ground and the obstacles of a pyrender scene.
+
+    The sky dome and the ground follow the camera (:meth:`follow`): the dome is centred on it, the ground is a
+    plane under it out to the dome, textured by world position (so it does not move with it). Obstacles are
+    rocks (spheres) and trees (cylinders: the trunk is the obstacle, a canopy above it). The sky and the ground
+    cast no shadows (:attr:`no_cast`).
+
+    Args:
+        scene: the pyrender scene.
+        look: the sun, sky and grass.
+        zfar: the camera's far plane [cm].
+        obstacles: the scene's (:class:`warpfly.scene.Obstacle`).
+        seed: the grass texture's and the obstacles' seed.
+    """
+
+    def __init__(self, scene: pyrender.Scene, look: Look, zfar: float, obstacles, seed: int):
+        self.look, self.zfar = look, zfar
+        self.sky_radius = radius = SKY_RADIUS * zfar
+        dome = trimesh.creation.icosphere(subdivisions=2, radius=radius)
+        sky = pyrender.Primitive(positions=dome.vertices[dome.faces[:, ::-1]].reshape(-1, 3).astype(np.float32),
+                                 material=material(KIND_SKY))  # wound to face inwards
+        self.sky = scene.add(pyrender.Mesh([sky]))
+        half = zfar  # beyond the dome in every direction
+        quad = np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, -half, 0], [half, half, 0],
+                         [-half, half, 0]], np.float32)
+        ground = pyrender.Primitive(positions=quad, normals=np.tile([0.0, 0.0, 1.0], (6, 1)).astype(np.float32),
+                                    texcoord_0=np.zeros((6, 2), np.float32),
+                                    color_0=np.ones((6, 4), np.float32),
+                                    material=material(KIND_GROUND, assets.grass_texture(seed)))
+        self.ground = scene.add(pyrender.Mesh([ground]))
+        self.sun = scene.add(pyrender.DirectionalLight(color=list(look.sun_color), intensity=look.sun_intensity),
+                             pose=look_at(1000.0 * np.asarray(look.sun_dir), [0.0, 0.0, 0.0]))
+        self.obstacles = []
+        for k, ob in enumerate(obstacles):
+            if ob.shape == "sphere":
+                m = assets.rock_mesh(ob.radius_cm, seed=seed + k)
+            else:
+                m = assets.tree_mesh(ob.radius_cm, ob.height_cm, seed=seed + k, canopy=look.tree_canopies)
             m.apply_translation(ob.center_cm)
-        else:
-            m = trimesh.creation.cylinder(radius=ob.radius_cm, height=ob.height_cm, sections=24)
-            m.apply_translation(np.asarray(ob.center_cm) + [0.0, 0.0, ob.height_cm / 2])
-        m.visual.vertex_colors = (np.array(OBSTACLE_RGB[ob.shape] + (1.0,)) * 255).astype(np.uint8)
-        scene.add(pyrender.Mesh.from_trimesh(m))
-    return scene
+            self.obstacles.append(scene.add(lit_mesh(m)))
+        self.top_cm = max([ob.center_cm[2] + (ob.radius_cm if ob.shape == "sphere" else 1.6 * ob.height_cm)
+                           for ob in obstacles] + [0.0])  # the highest that casts a shadow
+
+    @property
+    def no_cast(self) -> list:
+        """Meshes that cast no shadow."""
+        return [self.sky.mesh, self.ground.mesh]
+
+    def follow(self, scene: pyrender.Scene, eye) -> None:
+        """The sky dome around the camera at ``eye`` [cm], the ground under it."""
+        scene.set_pose(self.sky, _translation(eye))
+        scene.set_pose(self.ground, _translation([eye[0], eye[1], 0.0]))
+
+    def shadow(self, view_pose: np.ndarray, yfov: float, aspect: float, znear: float, distance_cm: float,
+               size: int, top_cm: float, softness_cm: float) -> tuple[Shadow, dict]:
+        """The sun's shadow map for a camera at ``view_pose`` (camera-to-world) seeing ``distance_cm`` far: an
+        orthographic box along the sun around what that camera sees of the ground and the air up to ``top_cm``
+        (everything that can cast a shadow into the view lies inside it, towards the sun), its origin snapped to
+        whole texels so that shadows do not crawl as the camera moves. Returns the :class:`Shadow` (its
+        ``no_cast`` empty) and the shaders' shadow uniforms."""
+        corners = frustum_corners(view_pose, yfov, aspect, znear, distance_cm)
+        pts = np.vstack([np.column_stack([corners[:, :2], np.full(8, z)]) for z in (0.0, top_cm)])
+        sun = np.asarray(self.look.sun_dir)
+        centre = pts.mean(axis=0)
+        light_pose = look_at(centre + sun * 1.0e4, centre)
+        view = np.linalg.inv(light_pose)
+        q = (view[:3, :3] @ pts.T).T + view[:3, 3]
+        lo, hi = q.min(axis=0), q.max(axis=0)
+        width = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0)) * 1.02
+        texel = width / size
+        cx = math.floor(0.5 * (lo[0] + hi[0]) / texel) * texel
+        cy = math.floor(0.5 * (lo[1] + hi[1]) / texel) * texel
+        near, far = -hi[2] - 10.0, -lo[2] + 10.0  # the camera looks along -z: depth = -z
+        proj = np.eye(4)
+        proj[0, 0] = proj[1, 1] = 2.0 / width
+        proj[0, 3], proj[1, 3] = -2.0 * cx / width, -2.0 * cy / width
+        proj[2, 2] = -2.0 / (far - near)
+        proj[2, 3] = -(far + near) / (far - near)
+        depth_range = far - near
+        uniforms = {"u_shadow": (max(softness_cm, 0.75 * texel) / width, 1.5 * texel, 0.6 * texel / depth_range, 0.0)}
+        return Shadow(view=view, proj=proj, size=size), uniforms
 
 
-def add_sun(scene: pyrender.Scene) -> None:
-    sun = pyrender.DirectionalLight(color=list(SUN_COLOR), intensity=SUN_INTENSITY)
-    scene.add(sun, pose=look_at(SUN_FROM, [0.0, 0.0, 0.0]))
+def _translation(t) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m
+
+
+def frustum_corners(pose: np.ndarray, yfov: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """The 8 corners (world frame) of a perspective camera's view between distances ``near`` and ``far`` (pyrender:
+    the camera looks along its -z, +y up; ``pose`` camera-to-world)."""
+    t = math.tan(0.5 * yfov)
+    out = []
+    for d in (near, far):
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                out.append([sx * d * t * aspect, sy * d * t, -d, 1.0])
+    return (pose @ np.array(out).T).T[:, :3]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from ..scene import Camera, Obstacle, Scene
+from .look import Look
 
 
 @dataclass(frozen=True)
@@ -17,14 +18,20 @@ class RenderSettings:
         detail: butterfly meshes: "auto" (level of detail by size on screen), "high" or "low".
         far: how the far level is drawn: "auto" (splat on CUDA, else instanced), "instanced", "merged", "splat".
         samples: multisample anti-aliasing samples per pixel (0: off).
-        shadows: directional shadows (pyrender's shadow pass).
-        sky_color, ground_color: RGB in [0, 1].
-        world_size_cm: the world box (x, y, z) [cm]: the ground covers 2.5 times its x, y; the camera sees
-            4 diagonals far.
-        obstacles: drawn as grey spheres (boulders) and brown cylinders (trunks).
-        flower_seed: the flower field's seed (the ground's colour variation, the flowers' spin).
+        shadows: the sun's shadows (a shadow map fitted to the view).
+        look: sun, sky, haze, grass, wind (:class:`~warpfly.render.look.Look`).
+        world_size_cm: the world box (x, y, z) [cm]: the camera sees 4 diagonals far, the ground reaches there.
+        obstacles: drawn as rocks (spheres) and trees (cylinders: the trunk; a canopy above it).
+        flower_seed: the flower field's seed (the grass's pattern and tufts, the flowers' spin).
         use_interop: on CUDA, write the GL buffers through CUDA-OpenGL interop when it works (False: always
             through the host).
+        shadow_map_px: the shadow map's size [texels per side].
+        shadow_distance_cm: shadows are drawn up to this far from the camera [cm].
+        shadow_softness_cm: width of a shadow's soft edge [cm].
+        shutter_s: exposure per frame [s] (0: no motion blur).
+        blur_poses: sub-frame poses of a butterfly over the exposure.
+        clip_seconds: the clip's length [s] (a flyby's default path time).
+        tuft_area_cm: the area the grass tufts cover (the flower field's) [cm].
     """
 
     width: int
@@ -34,20 +41,29 @@ class RenderSettings:
     far: str
     samples: int
     shadows: bool
-    sky_color: tuple[float, float, float]
-    ground_color: tuple[float, float, float]
+    look: Look
     world_size_cm: tuple[float, float, float]
     obstacles: tuple[Obstacle, ...]
     flower_seed: int
     use_interop: bool = True
+    shadow_map_px: int = 2048
+    shadow_distance_cm: float = 1500.0
+    shadow_softness_cm: float = 1.5
+    shutter_s: float = 0.0
+    blur_poses: int = 8
+    clip_seconds: float = 10.0
+    tuft_area_cm: tuple[float, float] = (0.0, 0.0)
 
     @classmethod
     def from_scene(cls, scene: Scene, **overrides) -> RenderSettings:
-        """The settings of a scene's [render], [camera], [world], obstacles and flower seed; ``overrides``
+        """The settings of a scene's [render], [camera], [world], obstacles and flower field; ``overrides``
         (field=value; a value None keeps the scene's) replace them."""
         r, w = scene.render, scene.world
+        area = scene.flowers.area_cm or [0.9 * w.size_cm[0], 0.9 * w.size_cm[1]]
         settings = cls(width=r.width, height=r.height, camera=scene.camera, detail=r.detail, far=r.far,
-                       samples=r.samples, shadows=r.shadows, sky_color=tuple(w.sky_color),
-                       ground_color=tuple(w.ground_color), world_size_cm=tuple(w.size_cm),
-                       obstacles=tuple(scene.behaviour.obstacles), flower_seed=scene.flowers.seed)
+                       samples=r.samples, shadows=r.shadows, look=Look.from_world(w), world_size_cm=tuple(w.size_cm),
+                       obstacles=tuple(scene.behaviour.obstacles), flower_seed=scene.flowers.seed,
+                       shadow_map_px=r.shadow_map_px, shadow_distance_cm=r.shadow_distance_cm,
+                       shadow_softness_cm=r.shadow_softness_cm, shutter_s=r.shutter_deg / 360.0 / r.fps,
+                       blur_poses=r.blur_poses, clip_seconds=r.seconds, tuft_area_cm=(area[0], area[1]))
         return replace(settings, **{k: v for k, v in overrides.items() if v is not None})

@@ -8,7 +8,6 @@ device arrays and back).
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -18,12 +17,8 @@ import warp as wp
 from ..kernels.splat import Raster, splat_butterflies, splat_static
 from .camera import linear_depth
 from .gl import PyrenderGL, pixel_buffers
+from .look import EXPOSURE, GLOW_POWER, GLOW_STRENGTH, Look, unencode
 from .poses import swarm_arrays
-from .scenery import AMBIENT, SUN_COLOR, SUN_FROM, SUN_INTENSITY
-
-# Splatted triangles are shaded flat as pyrender's shader lights trimesh's vertex-coloured materials (metallic
-# 0.2, roughness 0.8): ambient + intensity * (1 - metallic) * (1 - 0.04) / pi * max(n . l, 0), specular left out
-SPLAT_DIFFUSE = SUN_INTENSITY * (1.0 - 0.2) * (1.0 - 0.04) / math.pi
 
 
 @dataclass
@@ -50,11 +45,13 @@ class SplatLevel:
         root: each butterfly's left wing root [cm] (see :class:`warpfly.render.instances.Instances`).
         width, height: frame size [px].
         use_interop: on CUDA, read through pixel buffers mapped into CUDA when possible.
+        look: the sun, sky and haze the triangles are shaded with (as GL shades them).
     """
 
     def __init__(self, families: list, gl: PyrenderGL, world, root: wp.array, width: int, height: int,
-                 use_interop: bool):
+                 use_interop: bool, look: Look):
         self.families, self.gl, self.world, self.root = families, gl, world, root
+        self.look = look
         self.width, self.height = width, height
         self.device = world.device
         self.on_cuda = wp.get_device(self.device).is_cuda
@@ -71,10 +68,13 @@ class SplatLevel:
         h, w, dev = self.height, self.width, self.device
         r = Raster()
         r.width, r.height = w, h
-        sun = np.asarray(SUN_FROM, dtype=np.float32)
-        r.light = wp.vec3(*(sun / np.linalg.norm(sun)))
-        r.light_color = wp.vec3(*SUN_COLOR)
-        r.ambient, r.diffuse = AMBIENT, SPLAT_DIFFUSE
+        lk = self.look
+        r.light = wp.vec3(*lk.sun_dir)
+        r.sun = wp.vec3(*(np.asarray(lk.sun_color) * lk.sun_intensity))
+        r.sky_light, r.ground_light = wp.vec3(*lk.sky_light_rgb), wp.vec3(*lk.ground_light_rgb)
+        r.sky_zenith, r.sky_horizon = wp.vec3(*unencode(lk.sky_zenith)), wp.vec3(*unencode(lk.sky_horizon))
+        r.glow = wp.vec2(GLOW_STRENGTH, GLOW_POWER)
+        r.exposure = EXPOSURE
         host_color = wp.zeros((h, w, 3), dtype=wp.uint8, device="cpu", pinned=self.on_cuda)
         host_depth = wp.zeros((h, w), dtype=float, device="cpu", pinned=self.on_cuda)
         fr = SplatFrame(r, host_color, host_depth, zbuf=wp.zeros((h, w), dtype=float, device=dev),
@@ -93,7 +93,8 @@ class SplatLevel:
         self._frame = fr
         return fr
 
-    def read(self, view_proj: np.ndarray, znear: float, zfar: float, color_only: bool):
+    def read(self, view_proj: np.ndarray, znear: float, zfar: float, color_only: bool, eye=(0.0, 0.0, 0.0),
+             haze_end: float = 1.0e30):
         """pyrender's framebuffer read with the far level splatted into the frame: resolve and read colour and
         depth, run kernels/splat.py, copy the frame to the host. ``view_proj`` (4, 4) is the camera's world ->
         clip matrix. Returns (colour (H, W, 3) uint8, depth [cm] or None with ``color_only``); the depth is GL's
@@ -114,6 +115,8 @@ class SplatLevel:
             color, depth = fr.color, fr.depth
         wp.synchronize_device(self.device)
         t1 = time.perf_counter()
+        fr.raster.eye = wp.vec3(*np.asarray(eye, np.float32))
+        fr.raster.haze = wp.vec2(1.0 / self.look.haze_distance_cm, haze_end)
         self._splat(fr.raster, view_proj, color, depth, fr.zbuf)
         wp.synchronize_device(self.device)
         t2 = time.perf_counter()

@@ -1,0 +1,36 @@
+// Shared by warpfly's vertex shaders (expanded where a shader says `#include "common.glsl"`).
+//
+// A vertex's tag is its colour's alpha: 1 (255) a rigid vertex; 0.5 <= tag < 1 a plant vertex that sways in the
+// wind with weight 2 (1 - tag); tag < 0.25 a butterfly part, whose instances come in groups of u_copies
+// consecutive sub-frame poses over the shutter (kernels/poses.py writes them; copy u_copies / 2 is the one at the
+// shutter's centre).
+
+uniform float u_time;    // simulated time [s]
+uniform vec4 u_wind;     // xy: the wind's direction (unit), z: sway at 1 m height [cm], w: gust frequency [Hz]
+uniform int u_copies;    // sub-frame poses per butterfly (1: no motion blur)
+
+const float TAG_BUTTERFLY = 0.25;
+
+bool is_butterfly(float tag) { return tag < TAG_BUTTERFLY; }
+
+// The shutter-centre copy of a butterfly part: the one shadows and segmentation masks show.
+bool centre_copy(float tag) { return !is_butterfly(tag) || gl_InstanceID % u_copies == u_copies / 2; }
+
+// Plants lean with the wind: a shear along the wind that grows with the height above the ground, in gusts that
+// travel with the wind (a function of the world position, so a flower's stem, leaves and head move together).
+vec3 sway(vec3 p, float tag)
+{
+    if (tag >= 0.999 || is_butterfly(tag)) {
+        return p;
+    }
+    float weight = 2.0 * (1.0 - tag);
+    float phase = dot(p.xy, u_wind.xy) * 0.006 - 6.2831853 * u_wind.w * u_time;
+    float gust = 0.65 + 0.35 * sin(phase) + 0.15 * sin(2.7 * phase + 0.013 * (p.x - p.y));
+    vec2 side = vec2(-u_wind.y, u_wind.x) * 0.25 * sin(1.9 * phase + 0.011 * (p.x + p.y));
+    float lean = u_wind.z * weight * max(p.z, 0.0) * 0.01;
+    p.xy += (u_wind.xy * gust + side) * lean;
+    return p;
+}
+
+// Vertices a pass must not draw go outside the clip volume (every triangle made of them is clipped away).
+const vec4 NOWHERE = vec4(2.0, 2.0, 2.0, 1.0);

@@ -1,0 +1,198 @@
+#version 410 core
+// warpfly's surfaces, in place of pyrender's mesh.frag: Lambert sun light with soft shadows (four taps of the
+// shadow map in a cross turned per pixel, each a hardware-filtered 2x2 compare), sky and ground light, distance haze towards the sky's colour, the
+// sky dome's gradient and sun glow, the ground's procedural grass, alpha-tested wing textures, and the motion
+// blur of butterflies: each of the u_copies sub-frame poses writes its own share of the pixel's samples.
+// kernels/splat.py lights the splatted far level the same way (warpfly/render/look.py holds the constants).
+
+struct DirectionalLight {
+    vec3 color;
+    float intensity;
+    vec3 direction;
+#ifdef DIRECTIONAL_LIGHT_SHADOWS
+    sampler2DShadow shadow_map;
+    mat4 light_matrix;
+#endif
+};
+
+struct Material {
+    vec3 emissive_factor;
+    vec4 base_color_factor;
+    float metallic_factor;  // warpfly: which surface (KIND_*, in tenths)
+    float roughness_factor;
+#ifdef HAS_BASE_COLOR_TEX
+    sampler2D base_color_texture;
+#endif
+};
+
+uniform Material material;
+uniform DirectionalLight directional_lights[MAX_DIRECTIONAL_LIGHTS];
+uniform int n_directional_lights;
+uniform vec3 cam_pos;
+
+uniform vec3 u_sun_dir;      // towards the sun (unit)
+uniform vec3 u_sky_zenith;   // linear RGB
+uniform vec3 u_sky_horizon;
+uniform vec3 u_sky_light;    // light from the sky above (linear RGB) ...
+uniform vec3 u_ground_light; // ... and bounced from the ground below
+uniform vec4 u_glow;         // sun glow: strength, power; sun disc: strength, cosine of its radius
+uniform vec4 u_haze;         // 1 / haze distance [1/cm], distance where the haze is complete [cm]
+uniform vec4 u_shadow;       // filter radius [shadow-map uv], normal offset [cm], depth bias
+uniform vec4 u_ground;       // grass: frequencies [1/cm] of blades, clumps, patches; blade contrast
+uniform vec3 u_ground_lush;  // linear RGB
+uniform vec3 u_ground_dry;
+uniform int u_samples;       // multisample samples per pixel (0: off)
+uniform int u_frame;         // frame counter (the blur's per-pixel choice of poses changes every frame)
+uniform int u_copies;
+uniform float u_exposure;
+
+in vec3 frag_position;
+#ifdef NORMAL_LOC
+in vec3 frag_normal;
+#endif
+#ifdef TEXCOORD_0_LOC
+in vec2 uv_0;
+#endif
+#ifdef COLOR_0_LOC
+in vec4 color_multiplier;
+#endif
+flat in int frag_copy;
+
+out vec4 frag_color;
+
+const int KIND_LIT = 0;
+const int KIND_GROUND = 1;
+const int KIND_SKY = 2;
+const int KIND_WING = 3;
+
+const int BAYER[16] = int[](0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5);
+
+uint hash(uvec3 v)
+{
+    v = v * 1664525u + 1013904223u;
+    v.x += v.y * v.z; v.y += v.z * v.x; v.z += v.x * v.y;
+    v ^= v >> 16u;
+    v.x += v.y * v.z; v.y += v.z * v.x; v.z += v.x * v.y;
+    return v.x ^ v.y ^ v.z;
+}
+
+vec3 to_linear(vec3 c) { return pow(c, vec3(2.2)); }
+
+// linear light -> the frame's colour: a soft shoulder instead of clipping (exposure u_exposure), gamma 2.2
+vec3 encode(vec3 c) { return pow(vec3(1.0) - exp(-u_exposure * max(c, vec3(0.0))), vec3(1.0 / 2.2)); }
+
+vec3 sky(vec3 d)
+{
+    float up = clamp(d.z, 0.0, 1.0);
+    vec3 c = mix(u_sky_horizon, u_sky_zenith, sqrt(up));
+    float cs = max(dot(d, u_sun_dir), 0.0);
+    vec3 sun = directional_lights[0].color * directional_lights[0].intensity;
+    return c + sun * (u_glow.x * pow(cs, u_glow.y) + 0.25 * u_glow.x * cs * cs * cs * cs);
+}
+
+vec3 hazed(vec3 c, float dist, vec3 d)
+{
+    float f = 1.0 - exp(-dist * u_haze.x);
+    f = max(f, smoothstep(0.6 * u_haze.y, u_haze.y, dist));
+    return mix(c, sky(vec3(d.xy, max(d.z, 0.0))), f);
+}
+
+float sun_visible(vec3 n)
+{
+#ifdef DIRECTIONAL_LIGHT_SHADOWS
+    vec4 q = directional_lights[0].light_matrix * vec4(frag_position + n * u_shadow.y, 1.0);
+    vec3 c = q.xyz / q.w * 0.5 + 0.5;
+    float a = 6.2831853 * fract(52.9829189 * fract(dot(gl_FragCoord.xy, vec2(0.06711056, 0.00583715))));
+    vec2 r1 = vec2(cos(a), sin(a)) * u_shadow.x;
+    vec2 r2 = vec2(-r1.y, r1.x);
+    float z = c.z - u_shadow.z;
+    float lit = textureLod(directional_lights[0].shadow_map, vec3(c.xy + 0.5 * r1, z), 0.0)
+              + textureLod(directional_lights[0].shadow_map, vec3(c.xy - 0.5 * r1, z), 0.0)
+              + textureLod(directional_lights[0].shadow_map, vec3(c.xy + r2, z), 0.0)
+              + textureLod(directional_lights[0].shadow_map, vec3(c.xy - r2, z), 0.0);
+    float outside = step(1.0, max(max(abs(c.x - 0.5), abs(c.y - 0.5)) * 2.0, c.z));
+    return max(0.25 * lit, outside);
+#else
+    return 1.0;
+#endif
+}
+
+// Motion blur: sample s of the pixel shows one of the u_copies / samples sub-frame poses of its stratum, by an
+// ordered dither over the pixels (shifted every frame); with fewer poses than samples every pose writes samples / u_copies of them. Without
+// multisampling a pixel shows one of the poses.
+void blur_mask()
+{
+    gl_SampleMask[0] = -1;  // (a shader that writes the mask must write it on every path)
+    if (frag_copy < 0 || u_copies <= 1) {
+        return;
+    }
+    int samples = max(u_samples, 1);
+    if (u_copies <= samples) {
+        int mask = 0;
+        for (int s = frag_copy; s < samples; s += u_copies) {
+            mask |= 1 << s;
+        }
+        gl_SampleMask[0] = mask;
+        return;
+    }
+    int per = u_copies / samples;
+    int stratum = frag_copy / per;
+    ivec2 px = ivec2(gl_FragCoord.xy) + ivec2(u_frame, 3 * u_frame);
+    int bayer = BAYER[(px.y & 3) * 4 + (px.x & 3)];  // an ordered dither: neighbouring pixels show other poses
+    if (frag_copy % per != (bayer * per / 16 + stratum) % per) {
+        discard;
+    }
+    if (samples > 1) {
+        gl_SampleMask[0] = 1 << stratum;
+    }
+}
+
+void main()
+{
+    int kind = int(material.metallic_factor * 10.0 + 0.5);
+    vec3 to_eye = cam_pos - frag_position;
+    float dist = length(to_eye);
+    vec3 d = -to_eye / max(dist, 1e-6);
+    if (kind == KIND_SKY) {
+        vec3 c = sky(d);
+        float cs = dot(d, u_sun_dir);
+        c += directional_lights[0].color * u_glow.z * smoothstep(u_glow.w, mix(u_glow.w, 1.0, 0.4), cs);
+        frag_color = vec4(encode(c), 1.0);
+        return;
+    }
+    blur_mask();
+    vec3 albedo = vec3(0.8);
+    float alpha = 1.0;
+#ifdef COLOR_0_LOC
+    albedo = to_linear(color_multiplier.rgb);
+#endif
+#ifdef HAS_BASE_COLOR_TEX
+    if (kind == KIND_GROUND) {
+        vec2 xy = frag_position.xy;
+        vec4 fine = texture(material.base_color_texture, xy * u_ground.x);
+        vec4 coarse = texture(material.base_color_texture, xy * u_ground.z + vec2(0.37, 0.71));
+        float patches = smoothstep(0.25, 0.75, coarse.b * 0.7 + fine.b * 0.3);
+        albedo = mix(u_ground_lush, u_ground_dry, patches * 0.8);
+        albedo *= 1.0 + u_ground.w * (fine.r - 0.5) + 0.35 * (coarse.g - 0.5);
+    } else {
+        vec4 t = texture(material.base_color_texture, uv_0);
+        if (t.a < 0.08) {
+            discard;
+        }
+        alpha = clamp((t.a - 0.5) / max(fwidth(t.a), 1e-3) + 0.5, 0.0, 1.0);
+        albedo = to_linear(t.rgb);
+    }
+#endif
+    vec3 n = vec3(0.0, 0.0, 1.0);
+#ifdef NORMAL_LOC
+    n = normalize(frag_normal);
+#endif
+    vec3 l = -normalize(directional_lights[0].direction);
+    vec3 sun = directional_lights[0].color * directional_lights[0].intensity;
+    float nl = dot(n, l);
+    vec3 light = mix(u_ground_light, u_sky_light, 0.5 + 0.5 * n.z);
+    float facing = nl > 0.0 ? nl : (kind == KIND_WING ? -0.3 * nl : 0.0);  // thin wings glow when backlit
+    light += sun * (facing * sun_visible(nl > 0.0 ? n : -n));
+    vec3 c = hazed(albedo * light, dist, d);
+    frag_color = vec4(encode(c), alpha);
+}
