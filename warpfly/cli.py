@@ -140,17 +140,21 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
 @click.option("--samples", type=click.Choice(["0", "2", "4", "8"]), help="anti-aliasing samples per pixel, 0 = off (scene's render.samples)")
 @click.option("--far", "far_level", type=click.Choice(["auto", "instanced", "merged", "splat"]),
               help="how butterflies and flowers a few pixels wide are drawn (scene's render.far; auto: splat on CUDA)")
-@click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow"]), help="camera mode")
+@click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow", "flyby"]),
+              help="camera mode (flyby: along the scene's camera.path_cm, or a loop through the swarm)")
 @click.option("--camera-position", nargs=3, type=float, help="fixed camera position X Y Z [cm]")
 @click.option("--look-at", nargs=3, type=float, help="camera target X Y Z [cm]")
 @click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
 @click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
+@click.option("--preview", is_flag=True, help="instead of the video: a contact sheet of 12 evenly spaced frames at a "
+              "third of the size, as OUT-preview.png (OUT.mp4) or OUT/preview.png (a folder)")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
 def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, far_level, camera_mode,
-           camera_position, look_at, follow_index, device, quiet):
+           camera_position, look_at, follow_index, device, preview, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from pathlib import Path
 
+    from .errors import ConfigError
     from .render import render_job
     from .runtime import resolve_device
     from .scene import load_scene, scale_population
@@ -182,6 +186,16 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
             over[key] = over.get(key, {}) | value
     if over:
         loaded = load_scene(scene, over)
+    if preview:
+        from .render.job import preview_path, render_preview
+
+        sheet = preview_path(Path(out))
+        if not sheet.parent.is_dir():
+            raise ConfigError(f"--out = {out!r}: the folder {str(sheet.parent)!r} does not exist")
+        res = render_preview(loaded, sheet, device=device, frames=frames)
+        if not quiet:
+            click.echo(f"wrote {res['output']}: frames {', '.join(map(str, res['frames']))} in {res['seconds']:.1f} s")
+        return
     meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet)
     if not quiet:
         t = meta["ms_per_frame"]

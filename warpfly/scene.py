@@ -211,7 +211,7 @@ class Render(_Strict):
     # shadows (`shadows` above): the sun's shadow map covers what the camera sees up to shadow_distance_cm
     shadow_map_px: Literal[512, 1024, 2048, 4096] = Field(2048, description="shadow map size [texels per side]")
     shadow_distance_cm: float = Field(1500.0, gt=0, description="shadows are drawn up to this far from the camera [cm]")
-    shadow_softness_cm: float = Field(1.5, ge=0, le=100, description="width of a shadow's soft edge [cm]")
+    shadow_softness_cm: float = Field(0.6, ge=0, le=100, description="width of a shadow's soft edge [cm]")
     # motion blur: butterflies drawn at blur_poses sub-frame poses over the shutter (0 deg: none)
     shutter_deg: float = Field(180.0, ge=0, le=360, description="exposure per frame as a shutter angle (360: the whole "
                                "frame interval) [deg]; 0: no motion blur")

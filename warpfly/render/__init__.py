@@ -9,22 +9,25 @@ re-creating meshes. docs/rendering.md walks through a frame.
 The modules, one idea each:
 
 - :mod:`.gl`: the one adapter around pyrender's internals and direct GL calls (framebuffers, reads, buffers);
-- :mod:`.camera`: camera poses per mode, the lens, the view frustum, depth conversion;
-- :mod:`.scenery`: sky, sun, ground and obstacles;
+- :mod:`.camera`: camera poses per mode (fixed, orbit, follow on springs, flyby along a spline), the lens, the
+  view frustum, depth conversion;
+- :mod:`.look`: the sun, sky, haze, grass and wind the shaders (``shaders/``) and the splat share;
+- :mod:`.scenery`: sky dome, sun and its shadow map, ground, rocks and trees;
 - :mod:`.instances`: batches, families and levels of detail (the GL meshes the instances are drawn with);
 - :mod:`.poses`: the per-frame pose upload (culling launches; CUDA-GL interop or host staging);
 - :mod:`.splat`: the splatted far level (frame arrays, read-back, compositing);
 - :mod:`.settings`: :class:`RenderSettings`, what a renderer is told;
 - :mod:`.renderer`: :class:`SceneRenderer`, the facade composing them;
-- :mod:`.job`: :func:`render_job` (``warpfly render``), :class:`RenderTimes` and the sidecar.
+- :mod:`.job`: :func:`render_job` (``warpfly render``), :class:`RenderTimes`, the sidecar and poster,
+  :func:`render_preview` (``warpfly render --preview``).
 """
 
 from .gl import ensure_headless_gl  # first: it selects the headless GL platform before pyrender loads
 
 from .camera import camera_pose, linear_depth, look_at
-from .job import RenderTimes, render_job
+from .job import RenderTimes, render_job, render_preview
 from .renderer import SceneRenderer
 from .settings import RenderSettings
 
 __all__ = ["RenderSettings", "RenderTimes", "SceneRenderer", "camera_pose", "ensure_headless_gl", "linear_depth",
-           "look_at", "render_job"]
+           "look_at", "render_job", "render_preview"]

@@ -14,7 +14,8 @@ pyrender draws the scene; warpfly needs a few things it does not offer, and gets
 - the sun's shadow map sized to the view: its camera (``Renderer._get_light_cam_matrices``, which would read the
   scene's bounds: they fail on an instanced mesh with no instance), its size (``pyrender.renderer.SHADOW_TEX_SZ``),
   a filtered depth-compare texture of ours (``DirectionalLight.shadow_texture``, ``Texture._texid``), and the
-  meshes that cast shadows (``Renderer._shadow_mapping_pass`` with the others hidden) (:class:`Shadow`).
+  meshes that cast shadows (``Renderer._shadow_mapping_pass`` with the others hidden; with none, the map just
+  cleared by ``Renderer._configure_shadow_mapping_viewport``) (:class:`Shadow`).
 
 :func:`check_pyrender` says, naming the attribute, when the installed pyrender lacks one of these internals
 (pyproject.toml pins the release they are written against).
@@ -84,6 +85,8 @@ def pyrender_internals() -> dict[str, bool]:
         "pyrender.renderer.SHADOW_TEX_SZ": hasattr(pyrender.renderer, "SHADOW_TEX_SZ"),
         "pyrender.Renderer._get_light_cam_matrices": hasattr(pyrender.Renderer, "_get_light_cam_matrices"),
         "pyrender.Renderer._shadow_mapping_pass": hasattr(pyrender.Renderer, "_shadow_mapping_pass"),
+        "pyrender.Renderer._configure_shadow_mapping_viewport": hasattr(pyrender.Renderer,
+                                                                        "_configure_shadow_mapping_viewport"),
         "pyrender.DirectionalLight.shadow_texture": hasattr(pyrender.DirectionalLight, "shadow_texture"),
         "pyrender.Texture._texid": hasattr(pyrender.Texture(width=1, height=1), "_texid"),
         "pyrender shaders mesh_depth.frag, segmentation.frag": all(
@@ -320,7 +323,10 @@ class PyrenderGL:
             for m in shown:
                 m.is_visible = False
             try:
-                original(inner, sc, light_node, fl)
+                if any(n.mesh.is_visible for n in sc.mesh_nodes):
+                    original(inner, sc, light_node, fl)
+                else:  # nothing casts a shadow (pyrender's pass would fail): the cleared map
+                    inner._configure_shadow_mapping_viewport(light_node.light, fl)
             finally:
                 for m in shown:
                     m.is_visible = True

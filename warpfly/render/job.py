@@ -1,16 +1,19 @@
 """The render job (``warpfly render``): a scene simulated and drawn frame by frame into an MP4 or a PNG folder,
-each stage timed, with a JSON sidecar that says how the frames were made."""
+each stage timed, with a JSON sidecar that says how the frames were made and (for an MP4) a poster frame PNG
+beside it; and the preview (``warpfly render --preview``): a contact sheet of evenly spaced frames."""
 
 from __future__ import annotations
 
 import json
+import math
 import platform
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib.metadata import version
 from pathlib import Path
 
+import numpy as np
 import warp as wp
 from tqdm import tqdm
 
@@ -41,10 +44,10 @@ class RenderTimes:
         return {k: 1000.0 * getattr(self, k) / n for k in ("simulation", "poses", "draw", "splat", "readback",
                                                             "encode")}
 
-    def frame(self, world: World, renderer: SceneRenderer, sink, step: bool = True) -> None:
+    def frame(self, world: World, renderer: SceneRenderer, sink, step: bool = True):
         """One video frame, each stage timed: simulate (unless ``step`` is False: the first frame shows the
-        initial state), pose upload, draw, read-back, hand to the encoder. The device is synchronised after the
-        simulation and the upload, so GPU work is counted in the stage that launched it."""
+        initial state), pose upload, draw, read-back, hand to the encoder; returns the frame. The device is
+        synchronised after the simulation and the upload, so GPU work is counted in the stage that launched it."""
         dev = world.device
         t0 = time.perf_counter()
         if step:
@@ -67,6 +70,41 @@ class RenderTimes:
         self.readback += rb
         self.encode += t4 - t3
         self.frames += 1
+        return color
+
+
+class Poster:
+    """Keeps the frame with the most butterflies drawn at the near levels (the first of equals): the clip's
+    poster. Costs a frame's copy when a better one comes."""
+
+    def __init__(self):
+        self.image: np.ndarray | None = None
+        self.frame, self.score = -1, -1
+
+    def offer(self, k: int, image: np.ndarray, drawn: dict) -> None:
+        b = drawn["butterflies"]
+        score = 4 * b["high"] + b["low"]
+        if score > self.score:
+            self.image, self.frame, self.score = image.copy(), k, score
+
+    def write(self, path: Path) -> None:
+        from PIL import Image
+
+        with atomic_output(path) as tmp:
+            Image.fromarray(self.image).save(tmp, format="PNG")
+
+
+def poster_path(out: Path) -> Path:
+    """The poster frame of an MP4: beside it and its sidecar, ``clip.mp4`` -> ``clip.png``."""
+    return Path(out).with_suffix(".png")
+
+
+def preview_path(out: Path) -> Path:
+    """The contact sheet of ``render --preview``: ``clip.mp4`` -> ``clip-preview.png``, a folder -> in it."""
+    out = Path(out)
+    if out.suffix.lower() == ".mp4":
+        return out.with_name(out.stem + "-preview.png")
+    return out / "preview.png"
 
 
 def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | None = None, quiet: bool = False,
@@ -91,16 +129,20 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
     renderer = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, camera=camera))
     sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset)
     times = RenderTimes()
+    poster = Poster()
     bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
     try:
         for k in range(n_frames):
-            times.frame(world, renderer, sink, step=k > 0)
+            poster.offer(k, times.frame(world, renderer, sink, step=k > 0), renderer.drawn())
             bar.update(1)
         bar.close()
         t0 = time.perf_counter()
         sink.commit()  # the encoder's last frames
         times.encode += time.perf_counter() - t0
         meta = sidecar(loaded, out, kind, n_frames, world, renderer, times)
+        if kind == "mp4":
+            poster.write(poster_path(out))
+            meta |= {"poster": str(poster_path(out)), "poster_frame": poster.frame}
         side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
         with atomic_output(side) as tmp:
             tmp.write_text(json.dumps(meta, indent=2))
@@ -139,6 +181,9 @@ def sidecar(loaded: LoadedScene, out: Path, kind: str, n_frames: int, world: Wor
         "frame_readback": paths["frame_readback"],
         "detail": renderer.settings.detail,
         "samples": renderer.settings.samples,
+        "shadows": renderer.settings.shadows,
+        "shutter_deg": r.shutter_deg,
+        "blur_poses": renderer.copies,
         "drawn_last_frame": renderer.drawn(),
         "simulated_seconds": world.time,
         "substeps_per_frame": world.substeps_per_frame,
@@ -146,3 +191,49 @@ def sidecar(loaded: LoadedScene, out: Path, kind: str, n_frames: int, world: Wor
         "python": platform.python_version(),
         "ms_per_frame": times.per_frame_ms(),
     }
+
+
+def render_preview(loaded: LoadedScene, out, *, device: str = "cpu", tiles: int = 12, scale: float = 1 / 3,
+                   frames: int | None = None, camera: Camera | None = None) -> dict:
+    """A contact sheet of the clip ``render_job`` would make: ``tiles`` evenly spaced frames (the first and the
+    last among them) at ``scale`` of the frame size, in a grid with their times, as one PNG at ``out``. The whole
+    clip is simulated (and a follow camera moved every frame); only the tiles are drawn. Returns
+    {"output", "frames": the frame indices, "seconds"}."""
+    from PIL import Image, ImageDraw
+
+    out = Path(out)
+    r = loaded.scene.render
+    n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
+    tiles = max(1, min(tiles, n_frames))
+    picks = sorted({round(k * (n_frames - 1) / max(tiles - 1, 1)) for k in range(tiles)})
+    settings = RenderSettings.from_scene(loaded.scene, camera=camera)
+    w, h = (max(16, 2 * round(scale * v / 2)) for v in (settings.width, settings.height))
+    t0 = time.perf_counter()
+    world = World(loaded, device=device, fps=r.fps)
+    renderer = SceneRenderer(world, replace(settings, width=w, height=h))
+    cols = min(4, math.ceil(math.sqrt(len(picks))))
+    rows = -(-len(picks) // cols)
+    sheet = Image.new("RGB", (cols * w, rows * h), (0, 0, 0))
+    draw = ImageDraw.Draw(sheet)
+    try:
+        todo = iter(picks)
+        nxt = next(todo)
+        for k in range(n_frames):
+            if k:
+                world.step_frame()
+            if k != nxt:
+                renderer.camera.pose(world)  # (a follow camera's springs see every frame)
+                continue
+            image, _ = renderer.draw(color_only=True)
+            i = picks.index(k)
+            x, y = (i % cols) * w, (i // cols) * h
+            sheet.paste(Image.fromarray(image), (x, y))
+            draw.text((x + 4, y + 3), f"{k / r.fps:.1f} s", fill=(255, 255, 255))
+            nxt = next(todo, None)
+            if nxt is None:
+                break
+    finally:
+        renderer.close()
+    with atomic_output(out) as tmp:
+        sheet.save(tmp, format="PNG")
+    return {"output": str(out), "frames": picks, "seconds": time.perf_counter() - t0}

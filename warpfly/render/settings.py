@@ -48,7 +48,7 @@ class RenderSettings:
     use_interop: bool = True
     shadow_map_px: int = 2048
     shadow_distance_cm: float = 1500.0
-    shadow_softness_cm: float = 1.5
+    shadow_softness_cm: float = 0.6
     shutter_s: float = 0.0
     blur_poses: int = 8
     clip_seconds: float = 10.0
