@@ -13,6 +13,10 @@
 #   tests:        the CUDA half of the test suite
 #   ncu:          Nsight Compute on the fast-math and precise flight kernels at 1e6 (occupancy, warp stalls, pipes)
 #   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
+#   look:         issue 17's target: 1e5 at 1080p end to end with shadows and motion blur on (and off), the bench
+#                 scene's overview (benchmarks/look_ab.py); with an older checkout's package in .device/old/warpfly,
+#                 its default frame too (the before); then the CUDA tests of the look, and a 1080p frame of the
+#                 default clip (flyby) and of the 1e5 overview as PNGs
 # e.g. `bash benchmarks/gpu.sh probe bench-render bench-sim`. Logs under $OUT.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
@@ -76,6 +80,22 @@ ncu)
   ;;
 tests)
   timeout ${T_TESTS:-300} python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
+  ;;
+look)
+  timeout ${T_LOOK:-300} python3 benchmarks/look_ab.py --device cuda --n ${LOOK_N:-100000} --size 1920x1080 \
+    --frames ${LOOK_FRAMES:-120} --json "$OUT/look_ab.json" 2>&1 | grep -v "^Warp\|^Module" | tee "$OUT/look_ab.txt"
+  if [ -d .device/old/warpfly ]; then
+    here=$PWD
+    (cd /tmp && PYTHONPATH="$here/.device/old:${PYTHONPATH:-}" timeout ${T_LOOK:-300} python3 "$here/benchmarks/look_ab.py" \
+      --device cuda --n ${LOOK_N:-100000} --size 1920x1080 --frames ${LOOK_FRAMES:-120}) 2>&1 | grep -v "^Warp\|^Module" \
+      | tee "$OUT/look_ab_old.txt"
+  fi
+  timeout ${T_TESTS:-300} python3 -m pytest -q tests/test_render.py tests/test_render_look.py -p no:cacheprovider \
+    -k "cuda" 2>&1 | tail -6 | tee "$OUT/tests_look.txt"
+  (cd "$OUT" && timeout 200 python3 -m warpfly.cli render --device cuda --width 1920 --height 1080 --frames 120 -q \
+    --out "$OUT/meadow.mp4" && timeout 200 python3 -m warpfly.cli render --device cuda --butterflies 100000 \
+    --camera orbit --width 1920 --height 1080 --fps 60 --frames 60 -q --out "$OUT/swarm1e5_look.mp4") 2>&1 | tail -3
+  rm -f "$OUT/meadow.mp4" "$OUT/swarm1e5_look.mp4"  # (their posters, meadow.png and swarm1e5_look.png, stay)
   ;;
 render)
   (cd "$OUT" && timeout 150 python3 -m warpfly.cli render --device cuda --butterflies 100000 --width 1920 --height 1080 \

@@ -333,3 +333,40 @@ def test_render_preview_command(tmp_path):
 def test_look_fields_are_validated(tmp_path, table, field, value, message):
     with pytest.raises(ConfigError, match=message):
         small_scene(tmp_path, **{table: {field: value}})
+
+
+@pytest.mark.parametrize("use_interop", [True, False], ids=["interop", "host-copy"])
+def test_look_on_every_device(tmp_path, device, use_interop):
+    """Shadows and motion blur through every pose-upload path (on CUDA: CUDA-GL interop or the host copy) with the
+    far level splatted: the near butterflies' sub-frame poses are uploaded (the blurred frame differs from the
+    unblurred one around the butterflies (and their shadows), not elsewhere) and the frame shows them."""
+    if device == "cpu" and not use_interop:
+        pytest.skip("the CPU always copies through the host")
+    pos = [[-12, 0, 40], [12, 0, 40], [0, 150, 55], [0, 0, 25]]  # three near, one far
+    images = {}
+    for shutter in (0.0, 1 / 60):
+        world = World(small_scene(tmp_path), device=device)
+        for _ in range(2):
+            world.step_frame()
+        place(world, pos)
+        r = renderer(world, far="splat", use_interop=use_interop, shutter_s=shutter)
+        images[shutter] = r.draw(color_only=True)[0].astype(int)
+        mask = butterfly_mask(r)
+        drawn = r.drawn()["butterflies"]
+        assert drawn["high"] + drawn["low"] == 3 and drawn["far"] == 1, drawn
+        assert r.paths()["pose_upload"] == ("cuda-gl-interop" if device != "cpu" and use_interop else "host-copy")
+        r.close()
+    changed = np.abs(images[0.0] - images[1 / 60]).max(axis=2) > 20
+    assert changed.sum() > 20 and (changed & dilate(mask, 8)).sum() > 0.8 * changed.sum()
+
+
+def test_docs_beat_table_is_current():
+    """docs/rendering.md's table of the wing beat at 24, 30 and 60 fps is benchmarks/beat_table.py's output."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("beat_table", root / "benchmarks" / "beat_table.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.table() in (root / "docs" / "rendering.md").read_text()

@@ -1,0 +1,85 @@
+"""The before/after frames of docs/rendering.md (docs/img/): the default clip's frame at 5 s (the code before issue
+17: its default, the orbit camera; after: the default flyby, and the orbit camera too), 480x270, quantised to a
+96-colour palette (a few tens of KB each); and (with --species) the close-up of the four species, one pose and
+blurred.
+
+    PYTHONPATH=<an older checkout's package> python benchmarks/look_frames.py --tag before   (before.png)
+    python benchmarks/look_frames.py --tag after --species                 (after.png, after-orbit.png, species.png)
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from warpfly.runtime import quiet_warp
+from warpfly.scene import load_scene
+from warpfly.world import World
+from warpfly import render
+
+W, H, T = 480, 270, 5.0
+
+
+def save(image: np.ndarray, path: Path) -> None:
+    Image.fromarray(image).quantize(96, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(path, optimize=True)
+    print(path, path.stat().st_size // 1024, "KB")
+
+
+def frame_at(camera: dict, t: float) -> np.ndarray:
+    loaded = load_scene("meadow", {"render": {"width": W, "height": H}, "camera": camera})
+    world = World(loaded)
+    r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene))
+    while world.time < t - 1e-6:
+        world.step_frame()
+        if camera.get("mode") == "follow":
+            r.camera.pose(world)
+    image, _ = r.draw(color_only=True)
+    r.close()
+    return image
+
+
+def species_strip() -> np.ndarray:
+    """The four species side by side, a little from above, each once unblurred and once with the meadow's shutter."""
+    rows = []
+    for blur in (False, True):
+        over = {"population": {"mix": {"ageha": 1, "monshiro": 1, "ruri_tateha": 1, "ichimonji_seseri": 1}},
+                "flowers": {"count": 0}, "behaviour": {"mode": "wander", "obstacles": []},
+                "camera": {"mode": "fixed", "position_cm": [0.0, -34.0, 60.0], "look_at_cm": [0.0, 0.0, 40.0],
+                           "fov_deg": 42.0},
+                "render": {"width": W, "height": H // 2} | ({} if blur else {"shutter_deg": 0.0})}
+        loaded = load_scene("meadow", over)
+        world = World(loaded)
+        for _ in range(4):
+            world.step_frame()
+        s = world.swarm.state
+        s.pos.assign(np.array([[-15, 0, 42], [-5, 0, 40], [5, 0, 42], [15, 0, 40]], np.float32))
+        s.vel.zero_()
+        s.yaw.assign(np.full(4, math.radians(70), np.float32))
+        r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene))
+        rows.append(r.draw(color_only=True)[0])
+        r.close()
+    return np.vstack(rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--tag", required=True)
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "img"))
+    ap.add_argument("--species", action="store_true")
+    a = ap.parse_args()
+    quiet_warp()
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    save(frame_at({}, T), out / f"{a.tag}.png")
+    if a.tag != "before":
+        save(frame_at({"mode": "orbit"}, T), out / f"{a.tag}-orbit.png")
+    if a.species:
+        save(species_strip(), out / "species.png")
+
+
+if __name__ == "__main__":
+    main()
