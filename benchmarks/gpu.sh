@@ -13,18 +13,21 @@
 #   tests:        the CUDA half of the test suite
 #   ncu:          Nsight Compute on the fast-math and precise flight kernels at 1e6 (occupancy, warp stalls, pipes)
 #   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
-#   look:         issue 17's target: 1e5 at 1080p end to end with shadows and motion blur on (and off), the bench
-#                 scene's overview (benchmarks/look_ab.py); with an older checkout's package in .device/old/warpfly,
-#                 its default frame too (the before); then the CUDA tests of the look, and a 1080p frame of the
-#                 default clip (flyby) and of the 1e5 overview as PNGs
+#   look:         issue 17's target: 1e5 at 1080p end to end with shadows and motion blur on and off (4 variants in
+#                 one process: benchmarks/look_ab.py, the bench scene's overview); with the code before issue 17 in
+#                 .device/old/warpfly (benchmarks/make_old.sh), its default frame too (the before); the CUDA tests of
+#                 the look; the default clip and the 1e5 overview through `warpfly render` (sidecars, posters);
+#                 a table last (look_table.md). CPU check: LOOK_DEVICE=cpu LOOK_N=300 LOOK_SIZE=160x90 LOOK_FRAMES=3
 # e.g. `bash benchmarks/gpu.sh probe bench-render bench-sim`. Logs under $OUT.
 set -uo pipefail
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
-. /tmp/site/env.sh
+[ -f /tmp/site/env.sh ] && . /tmp/site/env.sh  # (absent: this machine's own Python, e.g. the CPU check of a step)
 if [ -f .device/part3/iff.tar.xz ] && [ ! -d /tmp/site/imageio_ffmpeg ]; then tar xJf .device/part3/iff.tar.xz -C /tmp/site; fi
 chmod +x /tmp/site/imageio_ffmpeg/binaries/ffmpeg-* 2>/dev/null  # zip extraction drops the exec bit
-nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv,noheader | tee "$OUT/gpu.txt"
+if command -v nvidia-smi >/dev/null; then
+  nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv,noheader | tee "$OUT/gpu.txt"
+else echo "no nvidia-smi: $(nproc) CPU cores" | tee "$OUT/gpu.txt"; fi
 for step in "${@:-probe}"; do
 case "$step" in
 probe)
@@ -81,21 +84,28 @@ ncu)
 tests)
   timeout ${T_TESTS:-300} python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
   ;;
-look)
-  timeout ${T_LOOK:-300} python3 benchmarks/look_ab.py --device cuda --n ${LOOK_N:-100000} --size 1920x1080 \
-    --frames ${LOOK_FRAMES:-120} --json "$OUT/look_ab.json" 2>&1 | grep -v "^Warp\|^Module" | tee "$OUT/look_ab.txt"
-  if [ -d .device/old/warpfly ]; then
+look)  # LOOK_DEVICE (cuda), LOOK_N (1e5), LOOK_SIZE (1920x1080), LOOK_FRAMES (120 timed), T_LOOK (s per run)
+  ld=${LOOK_DEVICE:-cuda}; ln=${LOOK_N:-100000}; ls=${LOOK_SIZE:-1920x1080}; lf=${LOOK_FRAMES:-120}
+  lw=${ls%x*}; lh=${ls#*x}
+  timeout ${T_LOOK:-300} python3 benchmarks/look_ab.py --device $ld --n $ln --size $ls --frames $lf \
+    --json "$OUT/look_ab.json" 2>&1 | grep -v "^Warp\|^Module" | tee "$OUT/look_ab.txt"
+  if [ -d .device/old/warpfly ]; then  # the code before issue 17 (benchmarks/make_old.sh), same machine and call
     here=$PWD
     (cd /tmp && PYTHONPATH="$here/.device/old:${PYTHONPATH:-}" timeout ${T_LOOK:-300} python3 "$here/benchmarks/look_ab.py" \
-      --device cuda --n ${LOOK_N:-100000} --size 1920x1080 --frames ${LOOK_FRAMES:-120}) 2>&1 | grep -v "^Warp\|^Module" \
+      --device $ld --n $ln --size $ls --frames $lf --json "$OUT/look_ab_old.json") 2>&1 | grep -v "^Warp\|^Module" \
       | tee "$OUT/look_ab_old.txt"
   fi
-  timeout ${T_TESTS:-300} python3 -m pytest -q tests/test_render.py tests/test_render_look.py -p no:cacheprovider \
-    -k "cuda" 2>&1 | tail -6 | tee "$OUT/tests_look.txt"
-  (cd "$OUT" && timeout 200 python3 -m warpfly.cli render --device cuda --width 1920 --height 1080 --frames 120 -q \
-    --out "$OUT/meadow.mp4" && timeout 200 python3 -m warpfly.cli render --device cuda --butterflies 100000 \
-    --camera orbit --width 1920 --height 1080 --fps 60 --frames 60 -q --out "$OUT/swarm1e5_look.mp4") 2>&1 | tail -3
-  rm -f "$OUT/meadow.mp4" "$OUT/swarm1e5_look.mp4"  # (their posters, meadow.png and swarm1e5_look.png, stay)
+  if [ "$ld" != cpu ]; then
+    timeout ${T_TESTS:-300} python3 -m pytest -q tests/test_render.py tests/test_render_look.py -p no:cacheprovider \
+      -k "cuda" 2>&1 | tail -6 | tee "$OUT/tests_look.txt"
+  fi
+  # the default clip (flyby) and the N overview through `warpfly render`: sidecars (time per stage) and posters
+  (cd "$OUT" && timeout ${T_LOOK:-300} python3 -m warpfly.cli render --device $ld --width $lw --height $lh \
+    --frames $lf -q --out "$OUT/meadow.mp4" && timeout ${T_LOOK:-300} python3 -m warpfly.cli render --device $ld \
+    --butterflies $ln --camera orbit --width $lw --height $lh --fps 60 --frames $lf -q --out "$OUT/swarm_look.mp4") 2>&1 | tail -3
+  rm -f "$OUT/meadow.mp4" "$OUT/swarm_look.mp4"  # (their sidecars and posters, meadow.png and swarm_look.png, stay)
+  python3 benchmarks/look_ab.py --table "$OUT"/look_ab.json $( [ -f "$OUT/look_ab_old.json" ] && echo "$OUT/look_ab_old.json" ) \
+    --sidecars "$OUT/meadow.json" "$OUT/swarm_look.json" | tee "$OUT/look_table.md"
   ;;
 render)
   (cd "$OUT" && timeout 150 python3 -m warpfly.cli render --device cuda --butterflies 100000 --width 1920 --height 1080 \

@@ -48,9 +48,9 @@ def species_strip() -> np.ndarray:
     for blur in (False, True):
         over = {"population": {"mix": {"ageha": 1, "monshiro": 1, "ruri_tateha": 1, "ichimonji_seseri": 1}},
                 "flowers": {"count": 0}, "behaviour": {"mode": "wander", "obstacles": []},
-                "camera": {"mode": "fixed", "position_cm": [0.0, -34.0, 60.0], "look_at_cm": [0.0, 0.0, 40.0],
+                "camera": {"mode": "fixed", "position_cm": [0.0, -16.0, 78.0], "look_at_cm": [0.0, 0.0, 41.0],
                            "fov_deg": 42.0},
-                "render": {"width": W, "height": H // 2} | ({} if blur else {"shutter_deg": 0.0})}
+                "render": {"width": W, "height": 136} | ({} if blur else {"shutter_deg": 0.0})}
         loaded = load_scene("meadow", over)
         world = World(loaded)
         for _ in range(4):
@@ -58,7 +58,7 @@ def species_strip() -> np.ndarray:
         s = world.swarm.state
         s.pos.assign(np.array([[-15, 0, 42], [-5, 0, 40], [5, 0, 42], [15, 0, 40]], np.float32))
         s.vel.zero_()
-        s.yaw.assign(np.full(4, math.radians(70), np.float32))
+        s.yaw.assign(np.full(4, math.radians(90), np.float32))
         r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene))
         rows.append(r.draw(color_only=True)[0])
         r.close()
@@ -70,14 +70,16 @@ def main() -> None:
     ap.add_argument("--tag", required=True)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "img"))
     ap.add_argument("--species", action="store_true")
+    ap.add_argument("--species-only", action="store_true", help="only species.png")
     a = ap.parse_args()
     quiet_warp()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    save(frame_at({}, T), out / f"{a.tag}.png")
-    if a.tag != "before":
-        save(frame_at({"mode": "orbit"}, T), out / f"{a.tag}-orbit.png")
-    if a.species:
+    if not a.species_only:
+        save(frame_at({}, T), out / f"{a.tag}.png")
+        if a.tag != "before":
+            save(frame_at({"mode": "orbit"}, T), out / f"{a.tag}-orbit.png")
+    if a.species or a.species_only:
         save(species_strip(), out / "species.png")
 
 

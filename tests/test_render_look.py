@@ -370,3 +370,19 @@ def test_docs_beat_table_is_current():
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     assert mod.table() in (root / "docs" / "rendering.md").read_text()
+
+
+def test_blur_dither_follows_the_clip_frame(tmp_path):
+    """The blur's per-pixel choice of poses (mesh.frag's ordered dither) changes with the clip's frame, not with the
+    frames a renderer has drawn: a window of the clip rendered on its own (render --start-frame, --chunks) draws
+    the frames of one render of the whole clip. A renderer made at frame 3 draws frame 3's dither, then frame 4's."""
+    world = World(small_scene(tmp_path), device="cpu")
+    world.advance_to(3)
+    r = renderer(world, shutter_s=1 / 60)
+    seen = []
+    for _ in range(2):
+        r.draw(color_only=True)
+        seen.append(r.gl.shaders.uniforms["u_frame"])
+        world.step_frame()
+    r.close()
+    assert seen == [3, 4]

@@ -270,6 +270,7 @@ class TexturedMesh:
 
 LEVELS = ("high", "low", "far")  # levels of detail, nearest first (warpfly.render picks one per butterfly)
 OUTLINE_POINTS = {"high": 28, "low": 10}  # points along each wing's outline
+WING_RES = {"high": 13, "low": 5, "far": 2}  # wing_mesh's res per level (its callers: warpfly.export)
 BODY_SIDES = {"high": 10, "low": 6}
 
 
@@ -506,6 +507,23 @@ def _periodic_noise(n: int, rng: np.random.Generator, lo: float, hi: float) -> n
     band[0, 0] = 0.0
     f = np.real(np.fft.ifft2(np.fft.fft2(rng.standard_normal((n, n))) * band))
     return (np.argsort(np.argsort(f.ravel())).reshape(n, n) + 0.5) / f.size
+
+
+def ground_mesh(size_x: float, size_y: float, color, seed: int = 0) -> trimesh.Trimesh:
+    """A ground plane z = 0 of ``size_x`` x ``size_y`` [cm] with a little colour variation (for exporters: the
+    renderer draws the ground to the horizon with :func:`grass_texture`)."""
+    n = 40
+    xs = np.linspace(-size_x / 2, size_x / 2, n)
+    ys = np.linspace(-size_y / 2, size_y / 2, n)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    verts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    rng = np.random.default_rng(seed)
+    col = np.clip(np.array(color)[None, :] * rng.uniform(0.85, 1.12, (X.size, 1)), 0, 1)
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a, b = (i * n + j).ravel(), ((i + 1) * n + j).ravel()
+    c, d = b + 1, a + 1
+    faces = np.column_stack([a, b, c, a, c, d]).reshape(-1, 3)
+    return trimesh.Trimesh(verts, faces, vertex_colors=(col * 255).astype(np.uint8), process=False)
 
 
 def grass_texture(seed: int, n: int = 256) -> np.ndarray:

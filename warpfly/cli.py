@@ -51,77 +51,80 @@ def main():
     quiet_warp()
 
 
+CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this often [s of wall time]
+
+
 @main.command()
 @click.option("--scene", "scene", default=None, help="simulate a scene file or shipped scene (behaviours included) instead of --species")
 @click.option("--species", "mix", default="ageha:1,monshiro:1,ruri_tateha:1,ichimonji_seseri:1", show_default=True,
               help="species mix, NAME[:COUNT],... (Table 2 presets: ageha, monshiro, ruri_tateha, ichimonji_seseri)")
-@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), default=1.0, show_default=True, help="simulated time [s]")
-@click.option("--fps", type=click.FloatRange(min=1, max=12000), default=60.0, show_default=True, help="recorded frames per second")
+@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="simulated time [s] (default 1, or with --scene the scene's render.seconds)")
+@click.option("--fps", type=click.FloatRange(min=1, max=12000), default=None,
+              help="recorded frames per second (default 60, or with --scene the scene's render.fps)")
 @click.option("--seed", type=int, default=None, help="random seed of the initial placement (default 0, or the scene's)")
 @click.option("--coefficients", default="dickinson1999", show_default=True, help="lift/drag preset")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
-@click.option("--out", "out", default="trajectory.npz", show_default=True, help="output .npz file")
+@click.option("--out", "out", default="trajectory.npz", show_default=True,
+              help="output: .zarr (streamed, chunked, compressed) or .npz")
+@click.option("--checkpoint", "checkpoint_path", default=None, help="save the complete state to this .npz file "
+              "every --checkpoint-every seconds and at the end (resume with --resume)")
+@click.option("--checkpoint-every", "checkpoint_every", type=click.FloatRange(min=0, min_open=True), default=None,
+              help=f"seconds of wall time between checkpoints (default {CHECKPOINT_EVERY_S:g})")
+@click.option("--resume", "resume_path", default=None, help="continue the run of this checkpoint into its output")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, quiet):
+def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoint_path, checkpoint_every, resume_path,
+             quiet):
     """Simulate butterflies and write their trajectory (positions, velocities, wing angles, flight modes, and
-    with --scene the behaviour states, per frame) to an .npz file. Without --scene: the --species mix in level
-    manual flight from random positions."""
-    import numpy as np
+    with --scene the behaviour states, per frame) to a .zarr folder or an .npz file, streamed as the run goes.
+    Without --scene: the --species mix in level manual flight from random positions."""
     from tqdm import tqdm
 
-    from .io import check_output_path
-    from .species import get_species
-    from .swarm import Swarm
-    from .trajectory import Recorder, save_npz
-    from .trajectory import simulate as run
-
-    out_path = check_output_path(out, (".npz",), "--out")
-    if scene is not None:
-        _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet)
-        return
-    seed = 0 if seed is None else seed
-    pairs = parse_mix(mix)
-    species = [get_species(name) for name, _ in pairs]
-    sid = np.concatenate([np.full(k, i) for i, (_, k) in enumerate(pairs)])
-    rng = np.random.default_rng(seed)
-    n = sid.size
-    pos = np.column_stack([rng.uniform(-50, 50, n), rng.uniform(-50, 50, n), rng.uniform(80, 120, n)])
-    swarm = Swarm(species, sid, pos, yaw_deg=rng.uniform(-180, 180, n), phase=rng.uniform(0, 1, n),
-                  coefficients=coefficients, device=device)
-    frames = max(1, round(seconds * fps))
-    bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
-    rec = run(swarm, seconds, fps, Recorder(), progress=bar.update)
-    bar.close()
-    meta = {"species": [name for name, _ in pairs], "species_id": sid.tolist(), "seed": seed, "dt": swarm.dt,
-            "fps": fps, "device": swarm.device, "coefficients": swarm.coefficients.name}
-    save_npz(out_path, rec, meta)
-    if not quiet:
-        click.echo(f"wrote {out_path}: {n} butterflies, {len(rec.time)} frames, {swarm.time:.3f} s simulated")
-
-
-def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
-    """`simulate --scene`: a scene's world (behaviours included), recorded per frame."""
-    from tqdm import tqdm
-
+    from . import checkpoint, record, trajectory
+    from .errors import ConfigError
     from .runtime import resolve_device
-    from .scene import load_scene
-    from .trajectory import save_npz
-    from .trajectory import simulate as run
-    from .world import World
 
-    device = resolve_device(device)
-    over = {"render": {"fps": fps}} | ({"population": {"seed": seed}} if seed is not None else {})
-    loaded = load_scene(scene, over)
-    seed = loaded.scene.population.seed
-    world = World(loaded, device=device, fps=fps)
-    bar = tqdm(total=max(1, round(seconds * fps)), unit="frame", disable=quiet or not sys.stderr.isatty())
-    rec = run(world, seconds, progress=bar.update)
-    bar.close()
-    meta = {"scene": loaded.where, "species": loaded.species_names, "species_id": world.swarm.species_id_np.tolist(),
-            "seed": seed, "dt": world.swarm.dt, "fps": fps, "device": world.device}
-    save_npz(out_path, rec, meta)
+    if checkpoint_every is not None and checkpoint_path is None and resume_path is None:
+        raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
+    ctx = click.get_current_context()
+    given = [k for k in ctx.params if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
+    if resume_path is not None:
+        extra = [k for k in given if k not in ("resume_path", "device", "quiet", "checkpoint_every")]
+        if extra:
+            raise ConfigError(f"--resume: continues the checkpointed run as it was; not with {_option(extra[0])}")
+        device = resolve_device(device) if "device" in given else None
+        run, meta = record.load_run(resume_path, device)  # validates the checkpoint before any work
+        rec = meta["record"]
+        trajectory.check_path(rec["out"])
+        bar = tqdm(total=rec["frames"], initial=run.frame, unit="frame", disable=quiet or not sys.stderr.isatty())
+        run, out_path = record.resume(resume_path, device=device, progress=bar.update, every_s=checkpoint_every)
+        bar.close()
+    else:
+        out_path = trajectory.check_path(out)
+        if checkpoint_path is not None:
+            checkpoint.check_path(checkpoint_path)
+        device = resolve_device(device)
+        if scene is not None:
+            from .scene import load_scene
+
+            over = {"population": {"seed": seed}} if seed is not None else {}
+            loaded = load_scene(scene, over or None)
+            fps = fps or loaded.scene.render.fps
+            seconds = seconds or loaded.scene.render.seconds
+            if fps != loaded.scene.render.fps:
+                loaded = load_scene(scene, over | {"render": {"fps": fps}})
+            run = record.SceneRun.from_scene(loaded, device=device, fps=fps)
+        else:
+            fps, seconds = fps or 60.0, seconds or 1.0
+            run = record.SpeciesRun(parse_mix(mix), seed=0 if seed is None else seed, coefficients=coefficients,
+                                    fps=fps, device=device)
+        frames = max(1, round(seconds * fps))
+        bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
+        every = (checkpoint_every or CHECKPOINT_EVERY_S) if checkpoint_path is not None else None
+        record.record(run, out_path, frames, checkpoint_path=checkpoint_path, every_s=every, progress=bar.update)
+        bar.close()
     if not quiet:
-        click.echo(f"wrote {out_path}: {world.n} butterflies, {len(rec.time)} frames, {world.time:.3f} s simulated")
+        click.echo(f"wrote {out_path}: {run.swarm.n} butterflies, {run.frame + 1} frames, {run.swarm.time:.3f} s simulated")
 
 
 @main.command()
@@ -146,11 +149,29 @@ def _simulate_scene(scene, seconds, fps, seed, device, out_path, quiet):
 @click.option("--look-at", nargs=3, type=float, help="camera target X Y Z [cm]")
 @click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
 @click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
+@click.option("--start-frame", "start_frame", type=click.IntRange(min=0), default=0, show_default=True,
+              help="first frame to draw (0 = the initial state); the world gets there by simulating (with --from: "
+              "directly); with --frames M a window of the clip")
+@click.option("--from", "from_path", default=None, help="replay a trajectory (simulate --scene ... --out run.zarr) "
+              "instead of simulating: its scene, with this command's camera and render options")
+@click.option("--checkpoint", "checkpoint_path", default=None, help="render in segments, saving the complete state "
+              "to this .npz file after each (about every --checkpoint-every seconds); resume with --resume")
+@click.option("--checkpoint-every", "checkpoint_every", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="seconds of wall time between checkpoints (default 300)")
+@click.option("--resume", "resume_path", default=None, help="continue the render of this checkpoint")
+@click.option("--chunks", type=click.IntRange(min=1), default=None,
+              help="render the clip as this many windows of frames on Ray workers, joined without re-encoding "
+                   "(pip install \"warpfly[cluster]\")")
+@click.option("--ray", "ray_address", default=None, help="with --chunks: join the Ray cluster at ADDRESS (default: a local Ray)")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="with --chunks, a local Ray: CPUs (default: all)")
+@click.option("--gpus-per-chunk", type=click.FloatRange(min=0), default=0.0, show_default=True,
+              help="with --chunks: GPUs each window asks Ray for (with --device cuda)")
 @click.option("--preview", is_flag=True, help="instead of the video: a contact sheet of 12 evenly spaced frames at a "
               "third of the size, as OUT-preview.png (OUT.mp4) or OUT/preview.png (a folder)")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
 def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, far_level, camera_mode,
-           camera_position, look_at, follow_index, device, preview, quiet):
+           camera_position, look_at, follow_index, device, start_frame, from_path, checkpoint_path, checkpoint_every,
+           resume_path, chunks, ray_address, workers, gpus_per_chunk, preview, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from pathlib import Path
 
@@ -160,7 +181,39 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
     from .scene import load_scene, scale_population
     from .video import check_output
 
+    ctx = click.get_current_context()
+    given = [k for k, v in ctx.params.items() if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
+    if resume_path is not None:
+        from .render.resumable import resume
+
+        extra = [k for k in given if k not in ("resume_path", "device", "quiet")]
+        if extra:
+            raise ConfigError(f"--resume: continues the checkpointed render as it was; not with {_option(extra[0])}")
+        meta = resume(resume_path, device=resolve_device(device) if "device" in given else None, quiet=quiet)
+        _render_summary(meta, quiet)
+        return
+    if checkpoint_every is not None and checkpoint_path is None:
+        raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
+    for name in ("ray_address", "workers", "gpus_per_chunk"):
+        if name in given and chunks is None:
+            raise ConfigError(f"{_option(name)}: needs --chunks K")
+    if chunks is not None:
+        for name in ("from_path", "checkpoint_path"):
+            if name in given:
+                raise ConfigError(f"--chunks: not with {_option(name)}")
+    if preview:
+        for name in ("from_path", "checkpoint_path", "chunks", "start_frame"):
+            if name in given:
+                raise ConfigError(f"--preview: not with {_option(name)}")
+    if from_path is not None:
+        extra = [k for k in given if k in ("scene", "fps", "seconds", "seed", "butterflies", "keep_world", "checkpoint_path")]
+        if extra:
+            raise ConfigError(f"--from: the trajectory's scene and frames are replayed; not with {_option(extra[0])}")
     check_output(Path(out))
+    if checkpoint_path is not None:
+        from .checkpoint import check_path
+
+        check_path(checkpoint_path)
     device = resolve_device(device)
     over: dict = {}
     rnd = {k: v for k, v in (("width", width), ("height", height), ("fps", fps), ("seconds", seconds),
@@ -180,6 +233,21 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
         cam["look_at_cm"] = list(look_at)
     if cam:
         over["camera"] = cam
+    if from_path is not None:
+        from .replay import ReplayWorld
+        from .trajectory import open_trajectory
+
+        traj = open_trajectory(from_path)
+        loaded = traj.load_scene(over or None)
+        if frames is None:
+            frames = traj.frames - start_frame
+        if start_frame + frames > traj.frames or frames < 1:
+            raise ConfigError(f"--start-frame {start_frame} --frames {frames}: the trajectory {from_path} has "
+                              f"{traj.frames} frames")
+        world = ReplayWorld(traj, loaded, device)
+        meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame, world=world)
+        _render_summary(meta | {"replayed_from": str(from_path)}, quiet)
+        return
     loaded = load_scene(scene)
     if butterflies is not None:
         for key, value in scale_population(loaded.scene, butterflies, keep_density=not keep_world).items():
@@ -196,12 +264,112 @@ def render(scene, out, width, height, fps, seconds, frames, seed, butterflies, k
         if not quiet:
             click.echo(f"wrote {res['output']}: frames {', '.join(map(str, res['frames']))} in {res['seconds']:.1f} s")
         return
-    meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet)
+    if chunks is not None:
+        from .chunked import render_chunked
+
+        meta = render_chunked(loaded, out, chunks=chunks, device=device, frames=frames, start_frame=start_frame,
+                              ray_address=ray_address, workers=workers, gpus_per_chunk=gpus_per_chunk, quiet=quiet)
+    elif checkpoint_path is not None:
+        from .render.resumable import render_resumable
+
+        meta = render_resumable(loaded, out, checkpoint_path=checkpoint_path, every_s=checkpoint_every or CHECKPOINT_EVERY_S,
+                                device=device, frames=frames, start_frame=start_frame, quiet=quiet)
+    else:
+        meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame)
+    _render_summary(meta, quiet)
+
+
+def _option(param: str) -> str:
+    """A click parameter's option name (``from_path`` -> ``--from``)."""
+    names = {"from_path": "--from", "checkpoint_path": "--checkpoint", "resume_path": "--resume", "mix": "--species",
+             "ray_address": "--ray",
+             "far_level": "--far", "camera_mode": "--camera", "follow_index": "--follow", "scene": "SCENE"}
+    return names.get(param, "--" + param.replace("_", "-"))
+
+
+def _render_summary(meta: dict, quiet: bool) -> None:
     if not quiet:
         t = meta["ms_per_frame"]
         click.echo(f"wrote {meta['output']}: {meta['frames']} frames {meta['width']}x{meta['height']} at {meta['fps']:g} fps, "
                    f"{meta['butterflies']} butterflies, {meta['flowers']} flowers ({meta['gl_renderer']}); ms/frame: "
                    + ", ".join(f"{k} {v:.1f}" for k, v in t.items() if k != "splat" or meta["far_level"] == "splat"))
+
+
+@main.command()
+@click.argument("scene", required=False)
+@click.option("--out", "out", default="warpfly.usd", show_default=True,
+              help="output: .usd / .usdc (binary), .usda (text), or with --format glb a .glb")
+@click.option("--format", "fmt", type=click.Choice(["usd", "glb"]), default=None,
+              help="usd: the animated clip; glb: one frame (--start-frame) as glTF binary (default: from --out)")
+@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), help="clip length [s] (scene's render.seconds)")
+@click.option("--frames", type=click.IntRange(min=1), help="number of frames (instead of --seconds)")
+@click.option("--start-frame", "start_frame", type=click.IntRange(min=0), default=0, show_default=True,
+              help="first frame exported (0 = the initial state; glb: the frame exported)")
+@click.option("--seed", type=int, help="population seed (scene's population.seed)")
+@click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies")
+@click.option("--from", "from_path", default=None, help="export a trajectory (simulate --scene ... --out run.zarr) "
+              "instead of simulating")
+@click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
+@click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
+def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, from_path, device, quiet):
+    """Export SCENE's animated swarm as USD (one PointInstancer per species, body and wings as prototypes, a time
+    sample per frame; flowers, obstacles, ground and the camera), or one frame as glTF binary (--format glb)."""
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from . import export as ex
+    from .errors import ConfigError
+    from .runtime import resolve_device
+    from .scene import load_scene, scale_population
+
+    fmt = fmt or ("glb" if Path(out).suffix.lower() == ".glb" else "usd")
+    ex.check_usd_path(out)
+    if (fmt == "glb") != (Path(out).suffix.lower() == ".glb"):
+        raise ConfigError(f"--out = {out!r}: --format {fmt} writes {'a .glb' if fmt == 'glb' else '.usd, .usda or .usdc'}")
+    if fmt == "usd":
+        ex.require_usd()
+    device = resolve_device(device)
+    world = None
+    if from_path is not None:
+        ctx = click.get_current_context()
+        bad = [k for k in ("scene", "seconds", "seed", "butterflies")
+               if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
+        if bad:
+            raise ConfigError(f"--from: the trajectory's scene and frames are exported; not with {_option(bad[0])}")
+        from .replay import ReplayWorld
+        from .trajectory import open_trajectory
+
+        traj = open_trajectory(from_path)
+        loaded = traj.load_scene()
+        world = ReplayWorld(traj, loaded, device)
+        if frames is None:
+            frames = traj.frames - start_frame
+    else:
+        over: dict = {}
+        if seconds is not None:
+            over["render"] = {"seconds": seconds}
+        if seed is not None:
+            over["population"] = {"seed": seed}
+        loaded = load_scene(scene, over or None)
+        if butterflies is not None:
+            for key, value in scale_population(loaded.scene, butterflies).items():
+                over[key] = over.get(key, {}) | value
+            loaded = load_scene(scene, over)
+    if fmt == "glb":
+        meta = ex.export_glb(loaded, out, device=device, frame=start_frame, world=world)
+    else:
+        from .world import window_length
+
+        bar = tqdm(total=window_length(loaded.scene, frames, start_frame), unit="frame",
+                   disable=quiet or not sys.stderr.isatty(), desc="warpfly export")
+        meta = ex.export_usd(loaded, out, device=device, frames=frames, start_frame=start_frame, world=world,
+                             progress=bar.update)
+        bar.close()
+    if not quiet:
+        extra = f", {meta['clips']} clip layers in {meta['frames_folder']}" if meta.get("clips") else ""
+        click.echo(f"wrote {meta['output']}: {meta['butterflies']} butterflies, {meta['frames']} frame(s) from frame "
+                   f"{meta['start_frame']}{extra}")
 
 
 @main.command()
@@ -236,13 +404,23 @@ def experiment(name, seconds, plot, as_json, device):
 
 @main.command()
 @click.argument("name", required=False)
-def scenes(name):
+@click.option("--schema", is_flag=True, help="print the scene file's JSON schema (every field, its type and default)")
+def scenes(name, schema):
     """List the shipped scenes, or print scene NAME (to copy and change: warpfly scenes meadow > mine.toml)."""
     from importlib import resources
 
     from .errors import ConfigError
     from .scene import shipped_scenes
 
+    if schema:
+        import json
+
+        from .scenedoc import json_schema
+
+        if name is not None:
+            raise ConfigError(f"--schema: prints the schema of every scene file; not with a scene name ({name!r})")
+        click.echo(json.dumps(json_schema(), indent=2))
+        return
     names = shipped_scenes()
     if name is None:
         click.echo("\n".join(names))

@@ -20,7 +20,7 @@ from tqdm import tqdm
 from ..io import atomic_output
 from ..scene import Camera, LoadedScene
 from ..video import FrameSink, check_output
-from ..world import World
+from ..world import World, window_length
 from .renderer import SceneRenderer
 from .settings import RenderSettings
 
@@ -94,6 +94,30 @@ class Poster:
             Image.fromarray(self.image).save(tmp, format="PNG")
 
 
+def bring_to(world, cam, frame: int, camera_state: dict | None = None) -> None:
+    """Steps ``world`` to ``frame`` (simulating, drawing nothing). A camera with a state (the follow camera's
+    springs) starts from ``camera_state`` if given, else it sees each frame on the way, so that it is where one
+    render from the world's frame would have it."""
+    if not hasattr(cam, "state_dict"):
+        world.advance_to(frame)
+        return
+    if camera_state is not None:
+        cam.load_state_dict(camera_state)
+        world.advance_to(frame)
+        return
+    if world.frame < frame:
+        cam.pose(world)
+        while world.frame < frame:
+            world.step_frame()
+            cam.pose(world)
+
+
+def camera_state_json(cam) -> dict | None:
+    """A camera's state (:meth:`FollowCamera.state_dict`) as JSON (None for the cameras without one)."""
+    st = cam.state_dict() if hasattr(cam, "state_dict") else None
+    return None if st is None else {k: (float(v) if k == "t" else [float(x) for x in v]) for k, v in st.items()}
+
+
 def poster_path(out: Path) -> Path:
     """The poster frame of an MP4: beside it and its sidecar, ``clip.mp4`` -> ``clip.png``."""
     return Path(out).with_suffix(".png")
@@ -108,7 +132,7 @@ def preview_path(out: Path) -> Path:
 
 
 def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | None = None, quiet: bool = False,
-               camera: Camera | None = None) -> dict:
+               camera: Camera | None = None, start_frame: int = 0, world=None, camera_state: dict | None = None) -> dict:
     """Renders a validated scene to ``out`` (.mp4 or a PNG folder) with a JSON sidecar; returns the sidecar.
 
     Args:
@@ -118,15 +142,28 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         frames: number of frames (default: the scene's seconds x fps).
         quiet: no progress bar.
         camera: instead of the scene's camera.
+        start_frame: the first frame drawn is frame ``start_frame`` of the clip (frame 0 shows the initial state);
+            the world gets there by simulating (or from wherever ``world`` is: e.g. a checkpoint at an earlier frame).
+        world: the world to draw (a :class:`World` at a frame <= ``start_frame``, or a
+            :class:`warpfly.replay.ReplayWorld`); default: a new world of ``loaded``.
+        camera_state: a follow camera's springs after frame ``start_frame - 1`` (the sidecar's ``camera_state`` of
+            the window before, as warpfly.chunked computes it); without it a follow camera starting after the world's
+            frame sees every frame on the way (as in one render from the world's frame).
 
     Nothing appears under ``out`` unless the whole render succeeds.
     """
     out = Path(out)
     kind = check_output(out)
     r = loaded.scene.render
-    n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
-    world = World(loaded, device=device, fps=r.fps)
+    n_frames = window_length(loaded.scene, frames, start_frame)
+    if world is None:
+        world = World(loaded, device=device, fps=r.fps)
     renderer = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, camera=camera))
+    try:
+        bring_to(world, renderer.camera, start_frame, camera_state)
+    except BaseException:
+        renderer.close()
+        raise
     sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset)
     times = RenderTimes()
     poster = Poster()
@@ -139,10 +176,12 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         t0 = time.perf_counter()
         sink.commit()  # the encoder's last frames
         times.encode += time.perf_counter() - t0
-        meta = sidecar(loaded, out, kind, n_frames, world, renderer, times)
+        meta = sidecar(loaded, out, kind, n_frames, world, renderer, times) | {"start_frame": start_frame}
+        meta["camera_state"] = camera_state_json(renderer.camera)
         if kind == "mp4":
             poster.write(poster_path(out))
-            meta |= {"poster": str(poster_path(out)), "poster_frame": poster.frame}
+            meta |= {"poster": str(poster_path(out)), "poster_frame": start_frame + poster.frame,
+                     "poster_score": poster.score}
         side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
         with atomic_output(side) as tmp:
             tmp.write_text(json.dumps(meta, indent=2))

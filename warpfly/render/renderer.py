@@ -42,7 +42,8 @@ class SceneRenderer:
         self.scene = pyrender.Scene(bg_color=[*s.look.sky_horizon, 1.0], ambient_light=[0.0, 0.0, 0.0])
         self.lens = camera.lens(s.camera, s.width, s.height, s.world_size_cm)
         self.scenery = Scenery(self.scene, s.look, self.lens.zfar, s.obstacles, s.flower_seed)
-        self.copies = s.blur_poses if s.shutter_s > 0 else 1
+        # motion blur: sub-frame poses from the beat's state (a replayed trajectory has none: one pose)
+        self.copies = s.blur_poses if s.shutter_s > 0 and getattr(world, "sub_frame_poses", True) else 1
         ax, ay = s.tuft_area_cm
         tufts = (round(s.look.grass_tufts_per_m2 * ax * ay / 1.0e4), ax, ay)
         self.instances = Instances(self.scene, world, self.far, s.detail, s.flower_seed, self.copies, tufts)
@@ -60,7 +61,7 @@ class SceneRenderer:
         self._gl_ready = False
         self._view_proj = None  # this frame's world -> clip matrix (for the splat)
         self._pose = np.eye(4)
-        self.frames = 0  # frames drawn (the blur's per-pixel choice of poses changes with it)
+        self.frames = 0  # frames drawn
         self.no_cast = [*self.scenery.no_cast, *(b.mesh for b in self.instances.far_batches),
                         *(b.mesh for b in self.instances.tuft_batches)]
 
@@ -96,7 +97,10 @@ class SceneRenderer:
         else:
             read = None
         shadow = None
-        uniforms = {"u_time": float(self.world.time), "u_frame": self.frames}
+        # the blur's dither follows the clip's frame (not this renderer's count): a window of the clip rendered
+        # on its own (render --start-frame, --chunks) draws the frames one render of the whole clip draws
+        frame = getattr(self.world, "frame", None)
+        uniforms = {"u_time": float(self.world.time), "u_frame": int(frame if frame is not None else self.frames)}
         if self.settings.shadows and not f & special:
             shadow, more = self.shadow()
             uniforms |= more

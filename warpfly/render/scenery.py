@@ -51,14 +51,7 @@ class Scenery:
         self.ground = scene.add(pyrender.Mesh([ground]))
         self.sun = scene.add(pyrender.DirectionalLight(color=list(look.sun_color), intensity=look.sun_intensity),
                              pose=look_at(1000.0 * np.asarray(look.sun_dir), [0.0, 0.0, 0.0]))
-        self.obstacles = []
-        for k, ob in enumerate(obstacles):
-            if ob.shape == "sphere":
-                m = assets.rock_mesh(ob.radius_cm, seed=seed + k)
-            else:
-                m = assets.tree_mesh(ob.radius_cm, ob.height_cm, seed=seed + k, canopy=look.tree_canopies)
-            m.apply_translation(ob.center_cm)
-            self.obstacles.append(scene.add(lit_mesh(m)))
+        self.obstacles = [scene.add(lit_mesh(m)) for m in obstacle_meshes(obstacles, seed, look.tree_canopies)]
         self.top_cm = max([ob.center_cm[2] + (ob.radius_cm if ob.shape == "sphere" else 1.6 * ob.height_cm)
                            for ob in obstacles] + [0.0])  # the highest that casts a shadow
 
@@ -100,6 +93,29 @@ class Scenery:
         depth_range = far - near
         uniforms = {"u_shadow": (max(softness_cm, 0.75 * texel) / width, 1.5 * texel, 0.6 * texel / depth_range, 0.0)}
         return Shadow(view=view, proj=proj, size=size), uniforms
+
+
+def obstacle_meshes(obstacles, seed: int, canopies: bool = True) -> list[trimesh.Trimesh]:
+    """The obstacles as drawn, in world coordinates [cm]: rocks (spheres) and trees (cylinders: the trunk is the
+    obstacle, with a canopy above it unless ``canopies`` is off); ``seed`` shapes them."""
+    out = []
+    for k, ob in enumerate(obstacles):
+        if ob.shape == "sphere":
+            m = assets.rock_mesh(ob.radius_cm, seed=seed + k)
+        else:
+            m = assets.tree_mesh(ob.radius_cm, ob.height_cm, seed=seed + k, canopy=canopies)
+        m.apply_translation(ob.center_cm)
+        out.append(m)
+    return out
+
+
+def static_meshes(ground_color, world_size_cm, obstacles, ground_seed: int, canopies: bool = True):
+    """For exporters (warpfly.export): the ground (a plane of 2.5 times the world's extent with ``ground_seed``'s
+    colour variation; the renderer draws it to the horizon with a grass texture instead) and the obstacles as the
+    renderer draws them (:func:`obstacle_meshes`), in world coordinates [cm]."""
+    sx, sy, _ = world_size_cm
+    ground = assets.ground_mesh(2.5 * sx, 2.5 * sy, ground_color, seed=ground_seed)
+    return ground, obstacle_meshes(obstacles, ground_seed, canopies)
 
 
 def _translation(t) -> np.ndarray:
