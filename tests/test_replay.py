@@ -112,6 +112,33 @@ def test_an_interrupted_render_resumes_to_the_whole_clip(tmp_path, monkeypatch):
         np.testing.assert_array_equal(saved[key], value, err_msg=key)
 
 
+def test_a_resumed_follow_render_keeps_the_camera_and_the_poster(tmp_path, monkeypatch):
+    """A follow camera's springs go on across segments and across --resume (the segment sidecars carry them): the
+    resumed MP4's camera ends where one render's does, and its poster is one render's poster frame."""
+    loaded = small_scene(tmp_path, {"camera": {"mode": "follow", "follow_index": 0}})
+    full = render.render_job(loaded, tmp_path / "full.mp4", frames=7, quiet=True)
+    monkeypatch.setattr(resumable, "FIRST_SEGMENT", 2)
+    monkeypatch.setattr(resumable, "MIN_SEGMENT", 2)
+    calls = []
+    job = resumable.render_job
+
+    def interrupted(*args, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return job(*args, **kw)
+
+    monkeypatch.setattr(resumable, "render_job", interrupted)
+    out, ck = tmp_path / "clip.mp4", tmp_path / "ck.npz"
+    with pytest.raises(KeyboardInterrupt):
+        resumable.render_resumable(loaded, out, checkpoint_path=ck, every_s=1e-9, frames=7)
+    monkeypatch.setattr(resumable, "render_job", job)
+    meta = resumable.resume(ck)
+    assert meta["segments"] >= 2 and meta["camera_state"] == full["camera_state"]
+    assert meta["poster_frame"] == full["poster_frame"] and (tmp_path / "clip.png").exists()
+    assert close_frames(np.asarray(Image.open(tmp_path / "clip.png")), np.asarray(Image.open(tmp_path / "full.png")))
+
+
 def test_cli_replays_a_window_and_joins_mp4_segments(tmp_path):
     """`simulate --scene --out run.zarr`, `render --from run.zarr --start-frame 2 --frames 3 --camera fixed`, and a
     checkpointed `render` whose segments are joined into one MP4 with every frame."""
