@@ -28,7 +28,7 @@ from warpfly.world import World
 
 VARIANTS = {  # RenderSettings fields
     "shadows + blur (default)": {},
-    "shadows + blur of 4 poses": {"blur_poses": 4},
+    "shadows + blur of 8 poses": {"blur_poses": 8},
     "shadows, no blur": {"shutter_s": 0.0},
     "blur, no shadows": {"shadows": False},
     "neither": {"shadows": False, "shutter_s": 0.0},
