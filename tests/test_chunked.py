@@ -5,6 +5,7 @@ Two live CPU renders of one frame can differ in a few pixels (a known issue bein
 frames are compared with tests/test_replay.py's tolerance; the windows' start states are the single run's
 exactly (warpfly.checkpoint, tested there)."""
 
+import json
 import os
 import signal
 import subprocess
@@ -61,6 +62,22 @@ def test_chunked_frames_equal_a_single_render(tmp_path, local_ray):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
+def test_chunked_look_and_follow_camera_equal_a_single_render(tmp_path, local_ray):
+    """With issue 17's look on (shadows, motion blur of 8 poses over 4 samples: the poses' dither follows the
+    clip's frame) and a follow camera (its springs carried into each window from the checkpoint pass): 16 frames
+    from frame 2 as 2 windows are the frames of one render."""
+    loaded = small_scene(tmp_path, {"camera": {"mode": "follow", "follow_index": 0},
+                                    "render": {"samples": 4, "shadows": True, "shutter_deg": 180.0, "blur_poses": 8}})
+    single = render_job(loaded, tmp_path / "single", frames=16, start_frame=2, quiet=True)
+    meta = render_chunked(loaded, tmp_path / "chunked", chunks=2, frames=16, start_frame=2, quiet=True)
+    assert single["shadows"] and single["blur_poses"] == 8 and meta["blur_poses"] == 8
+    assert meta["camera_state"] == single["camera_state"]  # the springs where one render leaves them
+    a, b = pngs(tmp_path / "single"), pngs(tmp_path / "chunked")
+    assert len(a) == len(b) == 16
+    for k, (x, y) in enumerate(zip(a, b)):
+        assert close_frames(x, y), f"frame {k} differs"
+
+
 def test_a_chunked_mp4_has_every_frame(tmp_path, local_ray):
     """An MP4 of 3 windows joined by stream copy decodes to every frame, like the single-process MP4."""
     from warpfly.video import probe
@@ -69,6 +86,10 @@ def test_a_chunked_mp4_has_every_frame(tmp_path, local_ray):
     render_chunked(loaded, tmp_path / "c.mp4", chunks=3, frames=27, quiet=True)
     render_job(loaded, tmp_path / "s.mp4", frames=27, quiet=True)
     assert probe(tmp_path / "c.mp4")["frames"] == probe(tmp_path / "s.mp4")["frames"] == 27
+    # the poster beside it: the single render's (the best frame of all windows)
+    c, s = (json.loads((tmp_path / f"{x}.json").read_text()) for x in ("c", "s"))
+    assert c["poster"] == str(tmp_path / "c.png") and c["poster_frame"] == s["poster_frame"]
+    assert close_frames(np.asarray(Image.open(tmp_path / "c.png")), np.asarray(Image.open(tmp_path / "s.png")))
 
 
 def test_a_killed_worker_is_retried(tmp_path, local_ray):

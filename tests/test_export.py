@@ -27,6 +27,7 @@ def render_kernel_poses(world) -> dict[str, np.ndarray]:
     view = kp.View()
     view.planes = wp.array(np.tile([0.0, 0.0, 0.0, 1.0], (6, 1)).astype(np.float32), dtype=wp.vec4)
     view.eye, view.focal_px = wp.vec3(0.0, 0.0, 1.0e4), 1.0e9
+    view.copies, view.shutter = 1, 0.0  # one pose per butterfly (no motion blur)
     out = {}
     sid = world.swarm.species_id_np
     for k, name in enumerate(world.species_names):

@@ -36,7 +36,7 @@ def windows(start: int, frames: int, chunks: int, min_frames: int = MIN_CHUNK_FR
 
 
 def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start: int, count: int, kind: str,
-                   device: str, fps: float) -> dict:
+                   device: str, fps: float, camera_state: dict | None = None) -> dict:
     """One window (a Ray task): the world from the checkpoint (or the scene at frame 0), ``count`` frames from
     ``start`` rendered into a temporary piece; returns its bytes (MP4) or its PNG frames, and the sidecar."""
     import ray
@@ -61,11 +61,23 @@ def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start:
             loaded = parse_scene(scene_toml, where)
             world = World(loaded, device=resolve_device(device), fps=fps)
         out = tmp / ("piece.mp4" if kind == "mp4" else "piece")
-        meta = render_job(loaded, out, device=world.device, frames=count, quiet=True, start_frame=start, world=world)
+        meta = render_job(loaded, out, device=world.device, frames=count, quiet=True, start_frame=start, world=world,
+                          camera_state=camera_state)
         if kind == "mp4":
-            return {"start": start, "count": count, "mp4": out.read_bytes(), "meta": meta}
+            poster = Path(meta["poster"]).read_bytes()
+            return {"start": start, "count": count, "mp4": out.read_bytes(), "poster": poster, "meta": meta}
         pngs = sorted(out.glob("*.png"))
         return {"start": start, "count": count, "pngs": [p.read_bytes() for p in pngs], "meta": meta}
+
+
+def _stateful_camera(loaded, world):
+    """The scene's camera if it has a state that depends on every frame before (the follow camera), else None."""
+    from .render import camera as cm
+    from .render.settings import RenderSettings
+
+    s = RenderSettings.from_scene(loaded.scene)
+    c = cm.make_camera(s.camera, world, s.clip_seconds)
+    return c if hasattr(c, "state_dict") else None
 
 
 def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int | None = None, start_frame: int = 0,
@@ -77,6 +89,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     ray = import_ray("warpfly render --chunks")
     from tqdm import tqdm
 
+    from .render.job import bring_to, camera_state_json, poster_path
     from .render.resumable import concat_mp4
     from .scenedoc import to_toml
     from .video import check_encoder, check_output
@@ -94,12 +107,20 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     t0 = time.perf_counter()
     # the one fast pass: a checkpoint at each window's first frame (the first window starts from the scene)
     world = World(loaded, device=device, fps=sc.render.fps)
-    starts = []
+    cam = _stateful_camera(loaded, world)
+    starts, cams = [], []
     with tempfile.TemporaryDirectory(prefix="warpfly-chunks-") as tmp:
         for first, _ in wins:
             if first == 0:
                 starts.append(None)
+                cams.append(None)
                 continue
+            if cam is not None:  # a follow camera: its springs after the frame before the window
+                bring_to(world, cam, first - 1)
+                cam.pose(world)
+                cams.append(camera_state_json(cam))
+            else:
+                cams.append(None)
             world.advance_to(first)
             path = Path(tmp) / f"frame{first}.npz"
             world.save_checkpoint(path)
@@ -111,7 +132,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
                           retry_exceptions=False)(_render_window)
         text = to_toml(sc)
         refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count, kind, device,
-                            sc.render.fps) for (first, count), ck in zip(wins, starts)]
+                            sc.render.fps, cs) for (first, count), ck, cs in zip(wins, starts, cams)]
         bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
         pieces = {}
         try:
@@ -130,8 +151,15 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
             bar.close()
     t_render = time.perf_counter() - t0 - t_sim
     ordered = [pieces[first] for first, _ in wins]
-    _join(ordered, out, kind, concat_mp4)
     meta = dict(ordered[0]["meta"])
+    _join(ordered, out, kind, concat_mp4)
+    if kind == "mp4":  # the poster: the best of the pieces' (the first of equals, as in one render)
+        best = max(ordered, key=lambda p: (p["meta"]["poster_score"], -p["start"]))
+        with atomic_output(poster_path(out)) as tmp:
+            tmp.write_bytes(best["poster"])
+        meta |= {"poster": str(poster_path(out)), "poster_frame": best["meta"]["poster_frame"],
+                 "poster_score": best["meta"]["poster_score"]}
+    meta["camera_state"] = ordered[-1]["meta"].get("camera_state")
     meta.update({"output": str(out), "frames": n_frames, "start_frame": start_frame, "chunks": [
         {"start_frame": p["start"], "frames": p["count"], "ms_per_frame": p["meta"]["ms_per_frame"]} for p in ordered],
         "chunked": {"windows": len(wins), "workers": workers, "ray_address": ray_address,

@@ -183,7 +183,8 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 @click.option("--samples", type=click.Choice(["0", "2", "4", "8"]), help="anti-aliasing samples per pixel, 0 = off (scene's render.samples)")
 @click.option("--far", "far_level", type=click.Choice(["auto", "instanced", "merged", "splat"]),
               help="how butterflies and flowers a few pixels wide are drawn (scene's render.far; auto: splat on CUDA)")
-@click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow"]), help="camera mode")
+@click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow", "flyby"]),
+              help="camera mode (flyby: along the scene's camera.path_cm, or a loop through the swarm)")
 @click.option("--camera-position", nargs=3, type=FiniteFloat(), help="fixed camera position X Y Z [cm]")
 @click.option("--look-at", nargs=3, type=FiniteFloat(), help="camera target X Y Z [cm]")
 @click.option("--follow", "follow_index", type=click.IntRange(min=0), help="follow butterfly N (implies --camera follow)")
@@ -205,10 +206,12 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="with --chunks, a local Ray: CPUs (default: all)")
 @click.option("--gpus-per-chunk", type=click.FloatRange(min=0), default=0.0, show_default=True,
               help="with --chunks: GPUs each window asks Ray for (with --device cuda)")
+@click.option("--preview", is_flag=True, help="instead of the video: a contact sheet of 12 evenly spaced frames at a "
+              "third of the size, as OUT-preview.png (OUT.mp4) or OUT/preview.png (a folder)")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
 def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, far_level, camera_mode,
            camera_position, look_at, follow_index, device, start_frame, from_path, checkpoint_path, checkpoint_every,
-           resume_path, chunks, ray_address, workers, gpus_per_chunk, quiet):
+           resume_path, chunks, ray_address, workers, gpus_per_chunk, preview, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from pathlib import Path
 
@@ -242,6 +245,10 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         for name in ("from_path", "checkpoint_path"):
             if name in given:
                 raise ConfigError(f"--chunks: not with {_option(name)}")
+    if preview:
+        for name in ("from_path", "checkpoint_path", "chunks", "start_frame"):
+            if name in given:
+                raise ConfigError(f"--preview: not with {_option(name)}")
     if from_path is not None:
         extra = [k for k in given if k in ("scene", "fps", "seconds", "seed", "butterflies", "keep_world", "checkpoint_path")]
         if extra:
@@ -291,6 +298,16 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
             over[key] = over.get(key, {}) | value
     if over:
         loaded = load_with_options(scene, over, given, derived)
+    if preview:
+        from .render.job import preview_path, render_preview
+
+        sheet = preview_path(Path(out))
+        if not sheet.parent.is_dir():
+            raise ConfigError(f"--out = {out!r}: the folder {str(sheet.parent)!r} does not exist")
+        res = render_preview(loaded, sheet, device=device, frames=frames)
+        if not quiet:
+            click.echo(f"wrote {res['output']}: frames {', '.join(map(str, res['frames']))} in {res['seconds']:.1f} s")
+        return
     r = loaded.scene.render
     n_frames = window_length(loaded.scene, frames, start_frame)
     guard.check(guard.estimate_render(sum(loaded.scene.population.mix.values()), start_frame + n_frames,

@@ -105,7 +105,8 @@ def static_parts(loaded, world):
     from .render.scenery import static_meshes
 
     sc = loaded.scene
-    ground, solids = static_meshes(sc.world.ground_color, sc.world.size_cm, sc.behaviour.obstacles, sc.flowers.seed)
+    ground, solids = static_meshes(sc.world.ground_color, sc.world.size_cm, sc.behaviour.obstacles, sc.flowers.seed,
+                                   canopies=sc.world.tree_canopies)
     return ground, solids, flower_parts(world.flowers, sc.flowers.seed)
 
 

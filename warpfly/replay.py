@@ -19,8 +19,9 @@ from .world import WorldView
 
 
 class ReplaySwarm:
-    """The part of a :class:`~warpfly.swarm.Swarm` the renderer reads: ``state`` (pos, yaw, pitch, flap, feather),
-    species, ids, size, device and time."""
+    """The part of a :class:`~warpfly.swarm.Swarm` the renderer reads: ``state`` (pos, vel, yaw, pitch, flap,
+    feather), species, ids, size, device and time. A trajectory has no half strokes (stroke_from, stroke_to, ...):
+    a replay draws one pose per frame (no motion blur: :attr:`ReplayWorld.sub_frame_poses`)."""
 
     def __init__(self, traj: Trajectory, species, device: str):
         self.n = traj.n
@@ -31,6 +32,12 @@ class ReplaySwarm:
         self.time = 0.0
         s = self.state = SwarmState()
         s.pos = wp.zeros(self.n, dtype=wp.vec3, device=device)
+        s.vel = wp.zeros(self.n, dtype=wp.vec3, device=device)  # (the follow camera's direction of flight)
+        # what the pose kernels read for sub-frame poses (unused with one pose, but never a null array)
+        for a in ("phase", "stroke_from", "stroke_to", "stroke_freq"):
+            setattr(s, a, wp.zeros(self.n, dtype=float, device=device))
+        s.held = wp.zeros(self.n, dtype=int, device=device)
+        s.mode = wp.zeros(self.n, dtype=int, device=device)
         for a in ANGLES:
             setattr(s, a, wp.zeros(self.n, dtype=float, device=device))
 
@@ -43,6 +50,8 @@ class ReplayWorld(WorldView):
         loaded: its scene (:meth:`Trajectory.load_scene`, with render overrides such as another camera).
         device: where the pose kernels run.
     """
+
+    sub_frame_poses = False  # the renderer's motion blur needs the beat's half strokes, which are not recorded
 
     def __init__(self, traj: Trajectory, loaded, device: str = "cpu"):
         if traj.attrs.get("species") != loaded.species_names:
@@ -63,6 +72,7 @@ class ReplayWorld(WorldView):
             raise ConfigError(f"frame {k}: the trajectory {self.traj.path} has frames 0 to {self.frames - 1}")
         s, t = self.swarm.state, self.traj
         s.pos.assign(np.asarray(t["pos_cm"][k], dtype=np.float32))
+        s.vel.assign(np.asarray(t["vel_cm_s"][k], dtype=np.float32))
         for a in ANGLES:
             getattr(s, a).assign(np.radians(np.asarray(t[f"{a}_deg"][k], dtype=np.float64)).astype(np.float32))
         self.swarm.time = float(t["time_s"][k])

@@ -1,19 +1,22 @@
 """The render job (``warpfly render``): a scene simulated and drawn frame by frame into an MP4 or a PNG folder,
-each stage timed, with a JSON sidecar that says how the frames were made."""
+each stage timed, with a JSON sidecar that says how the frames were made and (for an MP4) a poster frame PNG
+beside it; and the preview (``warpfly render --preview``): a contact sheet of evenly spaced frames."""
 
 from __future__ import annotations
 
+import math
 import platform
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib.metadata import version
 from pathlib import Path
 
+import numpy as np
 import warp as wp
 from tqdm import tqdm
 
-from ..io import strict_json
+from ..io import atomic_output, strict_json
 from ..scene import Camera, LoadedScene
 from ..video import FrameSink, check_encoder, check_output
 from ..world import World, window_length
@@ -40,10 +43,10 @@ class RenderTimes:
         return {k: 1000.0 * getattr(self, k) / n for k in ("simulation", "poses", "draw", "splat", "readback",
                                                             "encode")}
 
-    def frame(self, world: World, renderer: SceneRenderer, sink, step: bool = True) -> None:
+    def frame(self, world: World, renderer: SceneRenderer, sink, step: bool = True):
         """One video frame, each stage timed: simulate (unless ``step`` is False: the first frame shows the
-        initial state), pose upload, draw, read-back, hand to the encoder. The device is synchronised after the
-        simulation and the upload, so GPU work is counted in the stage that launched it."""
+        initial state), pose upload, draw, read-back, hand to the encoder; returns the frame. The device is
+        synchronised after the simulation and the upload, so GPU work is counted in the stage that launched it."""
         dev = world.device
         t0 = time.perf_counter()
         if step:
@@ -66,10 +69,69 @@ class RenderTimes:
         self.readback += rb
         self.encode += t4 - t3
         self.frames += 1
+        return color
+
+
+class Poster:
+    """Keeps the frame with the most butterflies drawn at the near levels (the first of equals): the clip's
+    poster. Costs a frame's copy when a better one comes."""
+
+    def __init__(self):
+        self.image: np.ndarray | None = None
+        self.frame, self.score = -1, -1
+
+    def offer(self, k: int, image: np.ndarray, drawn: dict) -> None:
+        b = drawn["butterflies"]
+        score = 4 * b["high"] + b["low"]
+        if score > self.score:
+            self.image, self.frame, self.score = image.copy(), k, score
+
+    def write(self, path: Path) -> None:
+        from PIL import Image
+
+        with atomic_output(path) as tmp:
+            Image.fromarray(self.image).save(tmp, format="PNG")
+
+
+def bring_to(world, cam, frame: int, camera_state: dict | None = None) -> None:
+    """Steps ``world`` to ``frame`` (simulating, drawing nothing). A camera with a state (the follow camera's
+    springs) starts from ``camera_state`` if given, else it sees each frame on the way, so that it is where one
+    render from the world's frame would have it."""
+    if not hasattr(cam, "state_dict"):
+        world.advance_to(frame)
+        return
+    if camera_state is not None:
+        cam.load_state_dict(camera_state)
+        world.advance_to(frame)
+        return
+    if world.frame < frame:
+        cam.pose(world)
+        while world.frame < frame:
+            world.step_frame()
+            cam.pose(world)
+
+
+def camera_state_json(cam) -> dict | None:
+    """A camera's state (:meth:`FollowCamera.state_dict`) as JSON (None for the cameras without one)."""
+    st = cam.state_dict() if hasattr(cam, "state_dict") else None
+    return None if st is None else {k: (float(v) if k == "t" else [float(x) for x in v]) for k, v in st.items()}
+
+
+def poster_path(out: Path) -> Path:
+    """The poster frame of an MP4: beside it and its sidecar, ``clip.mp4`` -> ``clip.png``."""
+    return Path(out).with_suffix(".png")
+
+
+def preview_path(out: Path) -> Path:
+    """The contact sheet of ``render --preview``: ``clip.mp4`` -> ``clip-preview.png``, a folder -> in it."""
+    out = Path(out)
+    if out.suffix.lower() == ".mp4":
+        return out.with_name(out.stem + "-preview.png")
+    return out / "preview.png"
 
 
 def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | None = None, quiet: bool = False,
-               camera: Camera | None = None, start_frame: int = 0, world=None) -> dict:
+               camera: Camera | None = None, start_frame: int = 0, world=None, camera_state: dict | None = None) -> dict:
     """Renders a validated scene to ``out`` (.mp4 or a PNG folder) with a JSON sidecar; returns the sidecar.
 
     Args:
@@ -83,6 +145,9 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
             the world gets there by simulating (or from wherever ``world`` is: e.g. a checkpoint at an earlier frame).
         world: the world to draw (a :class:`World` at a frame <= ``start_frame``, or a
             :class:`warpfly.replay.ReplayWorld`); default: a new world of ``loaded``.
+        camera_state: a follow camera's springs after frame ``start_frame - 1`` (the sidecar's ``camera_state`` of
+            the window before, as warpfly.chunked computes it); without it a follow camera starting after the world's
+            frame sees every frame on the way (as in one render from the world's frame).
 
     Nothing appears under ``out`` unless the whole render succeeds.
     """
@@ -94,23 +159,30 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
     n_frames = window_length(loaded.scene, frames, start_frame)
     if world is None:
         world = World(loaded, device=device, fps=r.fps)
-    world.advance_to(start_frame)
     renderer = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, camera=camera))
     sink = None
     bar = None
     try:
+        bring_to(world, renderer.camera, start_frame, camera_state)
         sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset, encoder=r.encoder)
         times = RenderTimes()
+        poster = Poster()
         bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
         for k in range(n_frames):
-            times.frame(world, renderer, sink, step=k > 0)
+            poster.offer(k, times.frame(world, renderer, sink, step=k > 0), renderer.drawn())
             bar.update(1)
         bar.close()
         t0 = time.perf_counter()
         sink.finish()  # the encoder's last frames, its exit status and the finished file checked
         times.encode += time.perf_counter() - t0
         meta = sidecar(loaded, out, kind, n_frames, world, renderer, times) | {"start_frame": start_frame}
+        meta["camera_state"] = camera_state_json(renderer.camera)
+        if kind == "mp4":
+            meta |= {"poster": str(poster_path(out)), "poster_frame": start_frame + poster.frame,
+                     "poster_score": poster.score}
         sink.publish(strict_json(meta))  # the output and its sidecar replace what was there only now
+        if kind == "mp4":
+            poster.write(poster_path(out))
         return meta
     except BaseException:
         if bar is not None:
@@ -148,6 +220,9 @@ def sidecar(loaded: LoadedScene, out: Path, kind: str, n_frames: int, world: Wor
         "frame_readback": paths["frame_readback"],
         "detail": renderer.settings.detail,
         "samples": renderer.settings.samples,
+        "shadows": renderer.settings.shadows,
+        "shutter_deg": r.shutter_deg,
+        "blur_poses": renderer.copies,
         "drawn_last_frame": renderer.drawn(),
         "simulated_seconds": world.time,
         "substeps_per_frame": world.substeps_per_frame,
@@ -155,3 +230,49 @@ def sidecar(loaded: LoadedScene, out: Path, kind: str, n_frames: int, world: Wor
         "python": platform.python_version(),
         "ms_per_frame": times.per_frame_ms(),
     }
+
+
+def render_preview(loaded: LoadedScene, out, *, device: str = "cpu", tiles: int = 12, scale: float = 1 / 3,
+                   frames: int | None = None, camera: Camera | None = None) -> dict:
+    """A contact sheet of the clip ``render_job`` would make: ``tiles`` evenly spaced frames (the first and the
+    last among them) at ``scale`` of the frame size, in a grid with their times, as one PNG at ``out``. The whole
+    clip is simulated (and a follow camera moved every frame); only the tiles are drawn. Returns
+    {"output", "frames": the frame indices, "seconds"}."""
+    from PIL import Image, ImageDraw
+
+    out = Path(out)
+    r = loaded.scene.render
+    n_frames = frames if frames is not None else max(1, round(r.seconds * r.fps))
+    tiles = max(1, min(tiles, n_frames))
+    picks = sorted({round(k * (n_frames - 1) / max(tiles - 1, 1)) for k in range(tiles)})
+    settings = RenderSettings.from_scene(loaded.scene, camera=camera)
+    w, h = (max(16, 2 * round(scale * v / 2)) for v in (settings.width, settings.height))
+    t0 = time.perf_counter()
+    world = World(loaded, device=device, fps=r.fps)
+    renderer = SceneRenderer(world, replace(settings, width=w, height=h))
+    cols = min(4, math.ceil(math.sqrt(len(picks))))
+    rows = -(-len(picks) // cols)
+    sheet = Image.new("RGB", (cols * w, rows * h), (0, 0, 0))
+    draw = ImageDraw.Draw(sheet)
+    try:
+        todo = iter(picks)
+        nxt = next(todo)
+        for k in range(n_frames):
+            if k:
+                world.step_frame()
+            if k != nxt:
+                renderer.camera.pose(world)  # (a follow camera's springs see every frame)
+                continue
+            image, _ = renderer.draw(color_only=True)
+            i = picks.index(k)
+            x, y = (i % cols) * w, (i // cols) * h
+            sheet.paste(Image.fromarray(image), (x, y))
+            draw.text((x + 4, y + 3), f"{k / r.fps:.1f} s", fill=(255, 255, 255))
+            nxt = next(todo, None)
+            if nxt is None:
+                break
+    finally:
+        renderer.close()
+    with atomic_output(out) as tmp:
+        sheet.save(tmp, format="PNG")
+    return {"output": str(out), "frames": picks, "seconds": time.perf_counter() - t0}

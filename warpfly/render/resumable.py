@@ -26,7 +26,7 @@ from ..io import atomic_output, publish, strict_json
 from ..scene import LoadedScene
 from ..video import check_output, mp4_frames
 from ..world import World, window_length
-from .job import render_job
+from .job import poster_path, render_job
 
 FIRST_SEGMENT = 10  # frames of the first segment, before the time per frame is known
 # Segments are at least this long (the last takes what remains): H.264 segments of one or two frames have no
@@ -92,8 +92,9 @@ def _segments(world: World, loaded: LoadedScene, job: dict, checkpoint_path: Pat
             m = left
         name = f"segment_{len(job['segments']):04d}{suffix}"
         t0 = time.perf_counter()
+        cam_state = job["segments"][-1]["sidecar"].get("camera_state") if job["segments"] else None
         meta = render_job(loaded, parts / name, device=world.device, frames=m, start_frame=k0, world=world,
-                          quiet=quiet)
+                          quiet=quiet, camera_state=cam_state)  # (a follow camera goes on where it was)
         job["ms_per_frame"] = 1000.0 * (time.perf_counter() - t0) / m
         job["segments"].append({"name": name, "frames": m, "sidecar": meta})
         done += m
@@ -107,9 +108,17 @@ def _join(out: Path, parts: Path, job: dict) -> dict:
     """The segments joined into ``out`` and the output's sidecar (the last segment's, with the whole clip's frames
     and the per-stage times averaged over the segments)."""
     names = [s["name"] for s in job["segments"]]
+    segs = [s["sidecar"] for s in job["segments"]]
+    poster = {}
     if out.suffix.lower() == ".mp4":
         concat_mp4([parts / n for n in names], out)
         side = out.with_suffix(".json")
+        # the poster: the best of the segments' (the first of equals, as in one render)
+        best = max(range(len(segs)), key=lambda i: (segs[i]["poster_score"], -i))
+        with atomic_output(poster_path(out)) as tmp:
+            tmp.write_bytes(Path(segs[best]["poster"]).read_bytes())
+        poster = {"poster": str(poster_path(out)), "poster_frame": segs[best]["poster_frame"],
+                  "poster_score": segs[best]["poster_score"]}
     else:
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
         k = 0
@@ -119,8 +128,7 @@ def _join(out: Path, parts: Path, job: dict) -> dict:
                 k += 1
         publish(tmp, out)  # replaces only a missing, empty or earlier warpfly PNG folder (warpfly.io.publish)
         side = out / "render.json"
-    segs = [s["sidecar"] for s in job["segments"]]
-    meta = dict(segs[-1])
+    meta = dict(segs[-1]) | poster
     meta |= {"output": str(out), "frames": job["frames"], "start_frame": job["start_frame"],
              "segments": len(segs),
              "ms_per_frame": {k: sum(s["ms_per_frame"][k] * s["frames"] for s in segs) / job["frames"]
