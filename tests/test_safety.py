@@ -465,15 +465,24 @@ def test_no_cuda_warning_on_a_cpu_run(tmp_path):
 ])
 def test_sigterm_during_a_streamed_trajectory_or_export(here, args, prefix):
     """SIGTERM while a trajectory (.zarr, streamed .npz) or a USD export is written: exit 143, one line, nothing
-    left beside base.toml (the hidden .NAME.XXXX.partial folders are removed)."""
+    left beside base.toml (the hidden .NAME.XXXX.partial folders are removed). Each is tried at a few moments
+    after the start: with .zarr the signal was lost about every other time and the run went on
+    (warpfly.signals.check)."""
     if args[0] == "export":
         pytest.importorskip("pxr", reason="USD export is the [export] extra")
-    p = start(args + ["-q"], here)
-    wait_for_hidden(here, p, prefix)
-    p.send_signal(signal.SIGTERM)
-    _, err = p.communicate(timeout=300)  # (once over 120 s on the loaded 2-core machine: see notes)
-    assert p.returncode == 143 and "interrupted" in err and "Traceback" not in err, err
-    assert sorted(x.name for x in here.iterdir()) == ["base.toml"]
+    for delay in (0.0, 0.3, 0.6):
+        p = start(args + ["-q"], here)
+        wait_for_hidden(here, p, prefix)
+        time.sleep(delay)
+        p.send_signal(signal.SIGTERM)
+        try:
+            _, err = p.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.communicate()
+            raise AssertionError(f"still running 60 s after SIGTERM (sent {delay} s after the start)") from None
+        assert p.returncode == 143 and "interrupted" in err and "Traceback" not in err, err
+        assert sorted(x.name for x in here.iterdir()) == ["base.toml"]
 
 
 def test_chunk_join_replaces_only_an_earlier_sequence(tmp_path):

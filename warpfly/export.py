@@ -31,6 +31,7 @@ import numpy as np
 import warp as wp
 
 from .errors import ConfigError
+from . import signals
 from .io import atomic_output, check_output_path, publish
 from .kernels import export as kx
 from .kernels import poses as kp
@@ -390,6 +391,7 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
         for j in range(n_frames):
             if j:
                 world.step_frame()
+            signals.check()  # a signal whose Terminated a finalizer swallowed (warpfly.signals.check)
             w.frame(start_frame + j)
             if progress is not None:
                 progress(1)

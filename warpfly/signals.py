@@ -12,7 +12,7 @@ from .errors import Terminated
 
 SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasattr(signal, name))
 
-_raised = False
+_raised = 0  # the signal raised as Terminated (0: none yet)
 
 
 def _handler(signum, _frame):
@@ -21,8 +21,17 @@ def _handler(signum, _frame):
         signal.signal(signum, signal.SIG_DFL)
         os.kill(os.getpid(), signum)
         return
-    _raised = True
+    _raised = signum
     raise Terminated(signum)
+
+
+def check() -> None:
+    """Raises Terminated again if a signal came and its Terminated was swallowed on the way: with `simulate --out
+    x.zarr` the SIGTERM was lost about every other time (the main thread went on writing frames, no message),
+    somewhere in zarr's synchronous wrapper over its I/O thread (not pinned down). Called once per frame by the
+    writers (trajectory, video, USD); after a Terminated that unwound, no code calls it."""
+    if _raised:
+        raise Terminated(_raised)
 
 
 def install() -> dict:
@@ -31,7 +40,7 @@ def install() -> dict:
     global _raised
     if threading.current_thread() is not threading.main_thread():
         return {}
-    _raised = False
+    _raised = 0
     return {sig: signal.signal(sig, _handler) for sig in SIGNALS}
 
 

@@ -275,6 +275,9 @@ class TrajectoryWriter:
     # ------------------------------------------------------------------ frames
     def write(self, values: dict[str, np.ndarray], time_s: float) -> None:
         """Appends one frame (every per-frame array; ``time_s`` the simulated time [s])."""
+        from . import signals
+
+        signals.check()  # a signal whose Terminated a finalizer swallowed (warpfly.signals.check)
         if self.written >= self.frames:
             raise ValueError(f"trajectory {self.path}: all {self.frames} frames were written")
         if self.kind == "npz":

@@ -196,6 +196,9 @@ class FrameSink:
         raise OutputError(f"encoding {str(self.path)!r} failed: {err}") from err
 
     def write(self, frame: np.ndarray) -> None:
+        from . import signals
+
+        signals.check()  # a signal whose Terminated a finalizer swallowed (warpfly.signals.check)
         self._raise()
         self._queue.put(np.ascontiguousarray(frame[:, :, :3], dtype=np.uint8))
         self.frames += 1
