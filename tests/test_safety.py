@@ -535,3 +535,18 @@ def test_a_failed_folder_publish_puts_the_older_trajectory_back(tmp_path, monkey
         trajectory.publish_folder(new, old)
     assert (old / "zarr.json").read_text() == "old"
     assert hidden(tmp_path) == [new.name]  # the caller's temporary folder, which its abort() removes
+
+
+def test_a_signal_right_after_a_temp_file_is_made_leaves_nothing(here, monkeypatch):
+    """A signal landing after the hidden file exists but before its owner has its name (the full suite once left
+    .t.XXXX.partial.mp4 after a SIGTERM sent the moment it appeared): the CLI sweeps every registered temp path."""
+    from warpfly import io, video
+
+    def interrupted(self, *_a):
+        io.temp_file(self.path, ".partial.mp4")  # made, but never stored in self.tmp
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(video.FrameSink, "_start", interrupted)
+    code, _, err = cli("render", "base.toml", "--out", "t.mp4", "--frames", "2", "-q")
+    assert code == 130 and "interrupted" in err
+    assert sorted(p.name for p in here.iterdir()) == ["base.toml"]

@@ -39,6 +39,9 @@ class _Group(click.Group):
             click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
             sys.exit(128 + signum)
         finally:
+            from .io import sweep
+
+            sweep()  # a temporary file whose owner never learned its name (a signal right after it was made)
             signals.restore(previous)
 
 

@@ -93,28 +93,62 @@ def write_error(path: Path, err: OSError) -> OutputError:
     return OutputError(f"writing {str(path)!r} failed: {err.strerror or err}; nothing was written under that name")
 
 
+# every temporary file or folder made here and not yet removed or published: a signal that lands between its
+# creation and the caller's bookkeeping (``self.tmp = temp_file(...)``) cannot leak it, the CLI sweeps these
+LIVE: set[Path] = set()
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT, SIGTERM and SIGHUP held back (main thread) while a temporary path is made and registered."""
+    import signal
+    import threading
+
+    sigs = {getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n)}
+    if threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def sweep() -> None:
+    """Removes every temporary path still registered (the CLI, when a run fails or is interrupted)."""
+    for tmp in list(LIVE):
+        remove(tmp)
+
+
 def temp_file(path: Path, suffix: str) -> Path:
     """A new hidden empty file beside ``path`` (``.NAME.XXXX<suffix>``)."""
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=_folder_of(path))
-    except OSError as err:
-        raise write_error(path, err) from None
-    os.close(fd)
+    with _signals_held():
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=_folder_of(path))
+        except OSError as err:
+            raise write_error(path, err) from None
+        os.close(fd)
+        LIVE.add(Path(tmp))
     return Path(tmp)
 
 
 def temp_folder(path: Path) -> Path:
     """A new hidden empty folder beside ``path`` (``.NAME.XXXX.partial``)."""
-    try:
-        return Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".partial", dir=_folder_of(path)))
-    except OSError as err:
-        raise write_error(path, err) from None
+    with _signals_held():
+        try:
+            tmp = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".partial", dir=_folder_of(path)))
+        except OSError as err:
+            raise write_error(path, err) from None
+        LIVE.add(tmp)
+    return tmp
 
 
 def remove(tmp: Path | None) -> None:
     """Removes a temporary file or folder if it is there (never raises: used while unwinding)."""
     if tmp is None:
         return
+    LIVE.discard(Path(tmp))
     try:
         if tmp.is_dir() and not tmp.is_symlink():
             shutil.rmtree(tmp, ignore_errors=True)
@@ -134,6 +168,7 @@ def publish(tmp: Path, path: Path) -> None:
     """Moves a finished temporary file or folder into place, with the permissions a plain open() would give.
     A folder replaces only a missing, empty or earlier warpfly PNG folder, and the earlier one is removed only
     once the new one is in place."""
+    LIVE.discard(Path(tmp))  # (moved into place, or removed by its owner on a failure)
     try:
         _open_permissions(tmp)
         if not Path(tmp).is_dir():
@@ -150,7 +185,7 @@ def publish(tmp: Path, path: Path) -> None:
         os.rename(path, old)
         try:
             os.rename(tmp, path)
-        except OSError:
+        except BaseException:  # (a signal too): the earlier sequence goes back under its name
             os.rename(old, path)
             raise
         remove(old)
