@@ -124,7 +124,8 @@ def test_a_blow_up_is_reported_not_fatal(tmp_path, local_ray):
     assert res["ran"] == 2 and res["failed"] == 1
     by_mass = {r["axis.species.feather.mass_g"]: r for r in rows(tmp_path / "out")}
     assert by_mass["0.3"]["status"] == "ok"
-    assert by_mass["0.0001"]["status"] == "failed" and "Featherweight" in by_mass["0.0001"]["error"]
+    # named by the scene's name for the species (issue 15), not its common name "Featherweight"
+    assert by_mass["0.0001"]["status"] == "failed" and "(feather)" in by_mass["0.0001"]["error"]
     assert by_mass["0.0001"]["blowups"] == "1"
 
 
