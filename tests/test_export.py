@@ -15,7 +15,7 @@ from small_world import small_scene, small_scene_file
 from warpfly import export as ex
 from warpfly.errors import ConfigError
 from warpfly.kernels import poses as kp
-from warpfly.render.instances import wing_roots
+from warpfly.render.instances import UNBOUNDED, wing_roots
 from warpfly.render.poses import swarm_arrays
 from warpfly.world import World
 
@@ -36,13 +36,14 @@ def render_kernel_poses(world) -> dict[str, np.ndarray]:
         fam = kp.Family()
         fam.members = wp.array(members, dtype=int)
         fam.radius, fam.size, fam.px_high, fam.px_low, fam.count_at = 1.0, 1.0, 0.0, 0.0, 0
+        fam.cap_high = fam.cap_low = UNBOUNDED  # no level full (a zero cap demotes everyone, to nothing drawn)
         high = kp.Parts()
         high.body, high.left, high.right = (wp.zeros((len(members), 16), dtype=float) for _ in range(3))
         far = kp.Far()
         far.mode = kp.FAR_NONE
         wp.launch(kp.butterfly_instances, len(members), inputs=[swarm_arrays(world, root), fam, view, high, kp.Parts(),
                                                                   far, 0])
-        assert view.counts.numpy()[0] == len(members)
+        assert list(view.counts.numpy()) == [len(members), 0, 0]  # all at high detail, none passed on
         rows = np.concatenate([p.numpy() for p in (high.body, high.left, high.right)])
         out[name] = rows.reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major rows -> matrices
     return out
