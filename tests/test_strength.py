@@ -323,17 +323,24 @@ def test_lift_and_drag_formulas_at_every_5_degrees(device, model):
 # ---------------------------------------------------------------------- the course's retries
 def test_retries_count_the_approaches_that_missed():
     """A butterfly that comes near its point, leaves without reaching it, comes back and reaches it: one retry;
-    one that reaches it at once: none (test_fig15 only asserted retries >= 0)."""
+    one that reaches it at once: none (test_fig15 only asserted retries >= 0); once the course is done (every point
+    passed: the target stays on the last one), circling that last point is no retry."""
     from warpfly.experiments import retries
+
+    def fake(x, idx):  # a CourseRun's fields retries() reads; cp_passed counts the points reached, as the kernel's
+        x, idx = np.asarray(x, float), np.asarray(idx)
+        return SimpleNamespace(x=x[:, None], y=np.zeros((len(x), 1)), z=np.zeros((len(x), 1)), cp_index=idx[:, None],
+                               cp_passed=idx[:, None].copy())
 
     points = np.array([[100.0, 0.0, 0.0, 1.0], [200.0, 0.0, 0.0, 1.0]])
     x = np.concatenate([np.linspace(0, 95, 20), np.linspace(95, 20, 10), np.linspace(20, 100, 10), [150, 199]])
     idx = np.concatenate([np.zeros(39, int), [1, 1, 1]])
-    run = SimpleNamespace(x=x[:, None], y=np.zeros((42, 1)), z=np.zeros((42, 1)), cp_index=idx[:, None])
-    assert retries(run, 0, points) == 1
-    straight = SimpleNamespace(x=np.linspace(0, 100, 30)[:, None], y=np.zeros((30, 1)), z=np.zeros((30, 1)),
-                               cp_index=np.r_[np.zeros(29, int), 1][:, None])
-    assert retries(straight, 0, points) == 0
+    assert retries(fake(x, idx), 0, points) == 1
+    assert retries(fake(np.linspace(0, 100, 30), np.r_[np.zeros(29, int), 1]), 0, points) == 0
+    # both points reached at once, then the butterfly flies away from the last one and back, twice: no retry
+    x = np.concatenate([np.linspace(0, 200, 40)] + [np.linspace(200, 100, 10), np.linspace(100, 200, 10)] * 2)
+    idx = np.r_[np.zeros(20, int), np.ones(19, int), np.full(len(x) - 39, 2)]  # cp_index past the end: done
+    assert retries(fake(x, idx), 0, points) == 0
 
 
 def test_a_flower_beside_an_obstacle_is_reachable():
