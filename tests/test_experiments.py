@@ -112,10 +112,13 @@ def test_experiment_command_json_matches_table(tmp_path):
     lines = [ln for ln in t.stdout.splitlines() if "|" in ln][1:]  # the table's rows, after its header
     assert len(lines) == len(doc["rows"])
     for row, line in zip(doc["rows"], lines):  # each row of the table is that row of the JSON, in the same order
-        numbers = " ".join(f"{v:.0f} / {p:g}" for v, p in zip(row["speed_cm_s"], row["paper_cm_s"]))
-        left, right = (" ".join(part.split()) for part in line.split("|"))
-        assert left == f"{row['feathering_deg']} {row['pitching_deg']}" and right == numbers, (line, numbers)
-        assert all(np.isfinite(row["speed_cm_s"]))
+        # columns: feathering pitching | one "warpfly / paper" speed per time | the height change
+        cells = [" ".join(part.split()) for part in line.split("|")]
+        assert len(cells) == len(row["times_s"]) + 2, line
+        speeds = [f"{v:.0f} / {p:g}" for v, p in zip(row["speed_cm_s"], row["paper_cm_s"])]
+        assert cells[0] == f"{row['feathering_deg']} {row['pitching_deg']}", (line, row)
+        assert cells[1:-1] == speeds and cells[-1] == f"{row['height_change_cm']:.0f}", (line, speeds)
+        assert all(np.isfinite(row["speed_cm_s"])) and np.isfinite(row["height_change_cm"])
 
 
 def test_fixed_protocol_row_a_stays_exactly_still_with_the_prescribed_pitch():
