@@ -17,10 +17,10 @@ Frames follow kernels/flight.py: body R_z(yaw) R_y(-pitch); wing of side s: R_x(
 
 Motion blur: at the near levels each butterfly's parts take ``View.copies`` consecutive rows, its poses at that
 many instants over the shutter (the exposure ``View.shutter`` [s] that ends at the state's time): the body
-moved back along its velocity, the wings' flapping and feathering angles where the beat phase was then
-(:func:`wing_angles_before`: the half strokes before the current one taken as its mirror image, as they are in
-steady flapping). The shaders give each pose its share of a pixel's samples. The far levels take the state's
-pose, one row.
+moved back along its velocity and its pitch back along its rate (a dynamic pitch, issue 14; 0 when prescribed),
+the wings' flapping and feathering angles where the beat phase was then (:func:`wing_angles_before`: the half
+strokes before the current one taken as its mirror image, as they are in steady flapping). The shaders give
+each pose its share of a pixel's samples. The far levels take the state's pose, one row.
 """
 
 import warp as wp
@@ -103,6 +103,7 @@ class Butterflies:
     stroke_freq: wp.array(dtype=float)  # ... and beat frequency [Hz]
     held: wp.array(dtype=int)  # 1: wings held still
     mode: wp.array(dtype=int)  # flight mode (kernels/types.Mode)
+    pitch_rate: wp.array(dtype=float)  # d pitch / dt [rad/s] (a dynamic pitch's state; 0 when prescribed)
 
 
 @wp.struct
@@ -272,7 +273,8 @@ def write_copies(out: Parts, slot: int, b: Butterflies, i: int, beat: Beat, view
         if n == 1:
             dt = 0.0
         phi, beta = wing_angles_before(b, i, beat, dt)
-        body, left, right = butterfly_matrices(b.pos[i] - b.vel[i] * dt, b.yaw[i], b.pitch[i], phi, beta, b.root[i])
+        body, left, right = butterfly_matrices(b.pos[i] - b.vel[i] * dt, b.yaw[i], b.pitch[i] - b.pitch_rate[i] * dt,
+                                               phi, beta, b.root[i])
         write_parts(out, slot * n + k, body, left, right)
 
 

@@ -34,7 +34,7 @@ class ReplaySwarm:
         s.pos = wp.zeros(self.n, dtype=wp.vec3, device=device)
         s.vel = wp.zeros(self.n, dtype=wp.vec3, device=device)  # (the follow camera's direction of flight)
         # what the pose kernels read for sub-frame poses (unused with one pose, but never a null array)
-        for a in ("phase", "stroke_from", "stroke_to", "stroke_freq"):
+        for a in ("phase", "stroke_from", "stroke_to", "stroke_freq", "pitch_rate"):
             setattr(s, a, wp.zeros(self.n, dtype=float, device=device))
         s.held = wp.zeros(self.n, dtype=int, device=device)
         s.mode = wp.zeros(self.n, dtype=int, device=device)

@@ -24,7 +24,7 @@ def swarm_arrays(world, root: wp.array) -> kp.Butterflies:
     b = kp.Butterflies()
     b.pos, b.yaw, b.pitch, b.flap, b.feather, b.root = s.pos, s.yaw, s.pitch, s.flap, s.feather, root
     b.vel, b.phase, b.stroke_from, b.stroke_to, b.stroke_freq = s.vel, s.phase, s.stroke_from, s.stroke_to, s.stroke_freq
-    b.held, b.mode = s.held, s.mode
+    b.held, b.mode, b.pitch_rate = s.held, s.mode, s.pitch_rate
     return b
 
 
