@@ -339,7 +339,7 @@ def test_look_fields_are_validated(tmp_path, table, field, value, message):
 def test_look_on_every_device(tmp_path, device, use_interop):
     """Shadows and motion blur through every pose-upload path (on CUDA: CUDA-GL interop or the host copy) with the
     far level splatted: the near butterflies' sub-frame poses are uploaded (the blurred frame differs from the
-    unblurred one around the butterflies (and their shadows), not elsewhere) and the frame shows them."""
+    unblurred one around the butterflies and their shadows, not elsewhere) and the frame shows them."""
     if device == "cpu" and not use_interop:
         pytest.skip("the CPU always copies through the host")
     pos = [[-12, 0, 40], [12, 0, 40], [0, 150, 55], [0, 0, 25]]  # three near, one far
@@ -355,9 +355,15 @@ def test_look_on_every_device(tmp_path, device, use_interop):
         drawn = r.drawn()["butterflies"]
         assert drawn["high"] + drawn["low"] == 3 and drawn["far"] == 1, drawn
         assert r.paths()["pose_upload"] == ("cuda-gl-interop" if device != "cpu" and use_interop else "host-copy")
+        if shutter == 0.0:  # where the unblurred butterflies and their shadows are: the frame without them differs
+            place(world, [[0.0, -200.0 - 5.0 * k, 40.0] for k in range(len(pos))])
+            empty = r.draw(color_only=True)[0].astype(int)
+            assert r.drawn()["butterflies"]["culled"] == len(pos)
+            shown = (np.abs(images[0.0] - empty).max(axis=2) > 20) | mask
         r.close()
     changed = np.abs(images[0.0] - images[1 / 60]).max(axis=2) > 20
-    assert changed.sum() > 20 and (changed & dilate(mask, 8)).sum() > 0.8 * changed.sum()
+    near = dilate(shown | mask, 8)  # (the blurred butterflies' mask too: a sub-frame pose reaches further)
+    assert changed.sum() > 20 and (changed & near).sum() > 0.95 * changed.sum(), (changed.sum(), (changed & near).sum())
 
 
 def test_docs_beat_table_is_current():
