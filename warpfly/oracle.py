@@ -103,7 +103,7 @@ def from_swarm(swarm) -> tuple[ref.RefParams, Species, State, World]:
     st = State(pos=f(s.pos), vel=f(s.vel), phase=f(s.phase), a0=f(s.stroke_from), a1=f(s.stroke_to),
                freq=f(s.stroke_freq), held=i(s.held), yaw=f(s.yaw), offset=f(s.offset), mode=i(s.mode),
                sharp=i(s.sharp), cp_index=i(s.cp_index), cp_passed=i(s.cp_passed), cmd=f(s.cmd), cmd_hold=i(s.cmd_hold),
-               cmd_hold_angle=f(s.cmd_hold_angle), bearing=f(s.bearing))
+               cmd_hold_angle=f(s.cmd_hold_angle), bearing=f(s.bearing), pitch=f(s.pitch), pitch_rate=f(s.pitch_rate))
     manual = {k: f(getattr(c, k)) for k in ("up", "down", "freq", "offset", "yaw", "hold_angle")}
     manual["hold"] = i(c.hold)
     w = World(cp_points=f(c.cp_points), cp_start=i(c.cp_start), cp_count=i(c.cp_count), cp_loop=i(c.cp_loop),
