@@ -99,7 +99,10 @@ def test_controller_matches_the_oracle_step_by_step(device):
 
 
 def contact_swarm(device, hold):
-    """Manual butterflies dropped onto the ground, into a sphere and into a cylinder, wings held or moving."""
+    """Manual butterflies dropped onto the ground, into a sphere and into a cylinder, wings held or moving. Those
+    dropped onto the ground hold their wings raised (30-60 deg, as a butterfly at rest does): the half-stroke that
+    takes the wings to a low hold angle is a full downstroke, and with issue 14's defaults (retuned shapes, the
+    wang2004_re1000 lift/drag) it throws most of them, sliding on the ground, back into the air (3 of 24 rested)."""
     rng = np.random.default_rng(8)
     n = 24
     starts = np.array([[0.0, 0.0, 0.5], [40.0, 0.0, 12.0], [-40.0, 0.0, 20.0]])
@@ -108,7 +111,9 @@ def contact_swarm(device, hold):
     sw = Swarm(SPECIES, np.arange(n) % 4, pos, vel=vel, yaw_deg=rng.uniform(-180, 180, n), phase=rng.uniform(0, 1, n),
                device=device, fast_math=False)
     sw.set_bounds(0.0, spheres=[(40.0, 0.0, 10.0, 6.0)], cylinders=[(-40.0, 0.0, 0.0, 5.0, 50.0)])
-    sw.set_manual(hold=hold, hold_angle_deg=rng.uniform(-30, 60, n))
+    angle = rng.uniform(-30, 60, n)
+    angle[::3] = 30.0 + (angle[::3] + 30.0) / 3.0  # the ground group: -30..60 -> 30..60 deg
+    sw.set_manual(hold=hold, hold_angle_deg=angle)
     return sw
 
 
