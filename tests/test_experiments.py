@@ -80,13 +80,13 @@ def test_glider_alternates():
 
 
 def test_fig15_course_slow_species_pass_every_point():
-    """Fig. 15: Ageha and Monshiro pass all eight control points (1 cm spheres) of the course."""
+    """Fig. 15: Ageha and Monshiro pass all eight control points (1 cm spheres) of the course, without a miss."""
     rows = {r["species"]: r for r in experiments.course(seconds=40.0)["rows"]}
     for name in ("ageha", "monshiro"):
         assert rows[name]["points_passed"] == 8 and rows[name]["time_s"] is not None
-    # the fast glider's wide turns miss points and come back (docs/calibration.md); the slow species do not
-    assert rows["ruri_tateha"]["retries"] >= 1
-    assert max(rows["ageha"]["retries"], rows["monshiro"]["retries"]) < rows["ruri_tateha"]["retries"]
+        assert rows[name]["retries"] == 0, rows[name]  # the slow species do not miss a point and come back
+    # (that the fast glider does, more than they, is test_fig15_the_fast_glider_misses_points_and_retries: a
+    # documented miss with the retuned shapes)
 
 
 @pytest.mark.xfail(strict=True, reason="documented miss (docs/calibration.md, Targets): with the retuned shapes "
