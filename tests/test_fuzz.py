@@ -233,14 +233,16 @@ def test_a_fuzzed_render_succeeds_or_exits_2_and_leaves_the_old_output(tmp_path_
 
     folder = tmp_path_factory.mktemp("render")
     (folder / "fuzz.toml").write_text(to_toml(scene))
-    before = {"out.mp4": b"old video", "out.json": b'{"old": 1}'}
+    # an MP4 comes with its sidecar and its poster frame (issue 17): all three are the old output until a success
+    before = {"out.mp4": b"old video", "out.json": b'{"old": 1}', "out.png": b"old poster"}
     for name, content in before.items():
         (folder / name).write_bytes(content)
     code, err = run(["render", "fuzz.toml", "--out", "out.mp4", "--frames", "2", "-q", *options], folder)
-    check_outcome(code, err, folder, before, ("out.mp4", "out.json"))
+    check_outcome(code, err, folder, before, ("out.mp4", "out.json", "out.png"))
     if code == 0:
         assert mp4_frames(folder / "out.mp4") == 2
         json.loads((folder / "out.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+        assert (folder / "out.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
 
 
 @budget(ci=12, long=400)
