@@ -59,6 +59,13 @@ def place(world, positions, yaw_deg=0.0):
     sw.state.yaw.assign(np.full(len(pos), math.radians(yaw_deg), dtype=np.float32))
 
 
+def pose(world, flap_deg=0.0, feather_deg=0.0, pitch_deg=0.0):
+    """Every butterfly in one pose (its wings' flapping and feathering angles and its body pitch) until the next step."""
+    s = world.swarm.state
+    for a, deg in ((s.flap, flap_deg), (s.feather, feather_deg), (s.pitch, pitch_deg)):
+        a.fill_(math.radians(deg))
+
+
 def seg(renderer, nodes_colors):
     color, _ = renderer.draw(flags=pyrender.RenderFlags.SEG, seg_node_map=nodes_colors)
     return color
@@ -147,12 +154,17 @@ def test_level_of_detail_by_distance(tmp_path, device, far, use_interop):
     if device == "cpu" and not use_interop:
         pytest.skip("the CPU always copies through the host")
     world = World(small_scene(tmp_path), device=device)
-    # camera at (0, -60, 40) looking along +y: 10 cm, 60 cm and 290 cm away, and one behind the camera
-    place(world, [[-2, -50, 40], [12, 0, 40], [-60, 230, 40], [0, -100, 40]])
+    # camera at (0, -60, 40) looking along +y: 10 cm (left), 63 cm (right) and 230 cm away (in the middle), and one
+    # behind the camera; seen from the side in one known pose (the species' beat and body pitch would put other
+    # poses here: the near one's antennae reached the right half with pitch 0 and wings at their top)
+    place(world, [[-5, -50, 40], [18, 0, 40], [2, 170, 40], [0, -100, 40]])
+    pose(world, flap_deg=60.0)
     r = renderer(world, far=far, use_interop=use_interop)
     mask = butterfly_mask(r)
     assert r.drawn()["butterflies"] == {"high": 1, "low": 1, "far": 1, "culled": 1}
-    assert count_blobs(mask[:, W // 2 + 10:]) == 1 and mask[:, :W // 2 - 10].sum() > 0  # near/middle, far
+    left, middle, right = mask[:, :W // 2 - 10], mask[:, W // 2 - 10:W // 2 + 10], mask[:, W // 2 + 10:]
+    assert count_blobs(mask) == 3  # three butterflies apart, none hidden behind another
+    assert left.sum() > 500 and count_blobs(middle) == 1 and count_blobs(right) == 1  # near, far, middle
     r.close()
     world = World(small_scene(tmp_path, render={"detail": "low"}), device=device)
     place(world, [[-2, -50, 40], [12, 0, 40], [-60, 230, 40], [0, -100, 40]])
