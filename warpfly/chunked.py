@@ -127,7 +127,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
             starts.append(path.read_bytes())
     del world
     t_sim = time.perf_counter() - t0
-    with ray_session("warpfly render --chunks", ray_address, workers):
+    with ray_session("warpfly render --chunks", ray_address, workers) as session:
         task = ray.remote(num_cpus=1, num_gpus=gpus_per_chunk, max_retries=max_retries,
                           retry_exceptions=False)(_render_window)
         text = to_toml(sc)
@@ -144,8 +144,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
                     pieces[piece["start"]] = piece
                     bar.update(1)
         except BaseException:
-            for ref in refs:
-                ray.cancel(ref, force=True)
+            session.cancel(refs)
             raise
         finally:
             bar.close()

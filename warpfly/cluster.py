@@ -28,8 +28,25 @@ def import_ray(command: str):
     return ray
 
 
+class RaySession:
+    """Ray as :func:`ray_session` gives it: ``ray`` the module, ``started_here`` whether this command started it."""
+
+    def __init__(self, ray, started_here: bool):
+        self.ray, self.started_here = ray, started_here
+
+    def cancel(self, refs) -> None:
+        """Stops the tasks of ``refs`` still running (Ctrl-C, an error). A Ray started here goes down with its
+        workers when the session ends, so nothing is cancelled one by one: force-cancelling a task that is just
+        finishing trips a check in Ray's core ("Tried to complete task that was not pending") and aborts the
+        process. On a cluster each task is cancelled (without force: the task gets a KeyboardInterrupt)."""
+        if self.started_here:
+            return
+        for ref in refs:
+            self.ray.cancel(ref)
+
+
 @contextmanager
-def ray_session(command: str, address: str | None = None, workers: int | None = None) -> Iterator:
+def ray_session(command: str, address: str | None = None, workers: int | None = None) -> Iterator[RaySession]:
     """Ray, joined at ``address`` or started locally with ``workers`` CPUs (default: all), shut down on leaving
     if it was started here (an initialised Ray, e.g. a caller's, is used as it is)."""
     ray = import_ray(command)
@@ -40,7 +57,7 @@ def ray_session(command: str, address: str | None = None, workers: int | None = 
         else:
             ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
     try:
-        yield ray
+        yield RaySession(ray, started_here)
     finally:
         if started_here:
             ray.shutdown()
@@ -65,7 +82,8 @@ def tune_on_ray(objective, *, address: str | None = None, workers: int | None = 
     result, are those of one local batch (tests/test_tune.py)."""
     from . import tune
 
-    with ray_session("warpfly tune --workers", address, workers) as ray:
+    with ray_session("warpfly tune --workers", address, workers) as session:
+        ray = session.ray
         n_slices = slices or max(1, int(ray.cluster_resources().get("GPU" if gpus_per_task else "CPU", 1)
                                         / (gpus_per_task or 1)))
         task = ray.remote(num_cpus=1, num_gpus=gpus_per_task, max_retries=max_retries,
@@ -91,8 +109,7 @@ def tune_on_ray(objective, *, address: str | None = None, workers: int | None = 
                         progress(now - reported)
                         reported = now
             except BaseException:
-                for ref in refs:
-                    ray.cancel(ref, force=True)
+                session.cancel(refs)
                 raise
             parts = [done[k] for k in range(len(refs))]
             scores = np.concatenate([p[0] for p in parts])

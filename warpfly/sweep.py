@@ -270,18 +270,19 @@ def run_sweep(sweep: Sweep, out: Path, *, ray_address: str | None = None, worker
     summary = {"runs": len(sweep.runs), "skipped": len(sweep.runs) - len(todo), "ran": 0, "failed": 0,
                "interrupted": False, "out": str(out)}
     if todo:
-        with ray_session("warpfly sweep", ray_address, workers) as ray:
-            _run_todo(ray, sweep, todo, out, summary, progress)
+        with ray_session("warpfly sweep", ray_address, workers) as session:
+            _run_todo(session, sweep, todo, out, summary, progress)
     results = [r for r in finished(out).values() if r["run"] in {x.id for x in sweep.runs}]
     write_table(results, out, list(sweep.spec.axes))
     summary["table"] = str(out / "results.csv")
     return summary
 
 
-def _run_todo(ray, sweep: Sweep, todo: list, out: Path, summary: dict, progress: bool) -> None:
+def _run_todo(session, sweep: Sweep, todo: list, out: Path, summary: dict, progress: bool) -> None:
     """The runs ``todo`` as Ray tasks, each result written as it arrives (a failed run recorded, Ctrl-C stops)."""
     from tqdm import tqdm
 
+    ray = session.ray
     spec = sweep.spec
     res = spec.resources
     task = ray.remote(num_cpus=res.num_cpus, num_gpus=res.num_gpus, max_retries=res.max_retries,
@@ -306,8 +307,7 @@ def _run_todo(ray, sweep: Sweep, todo: list, out: Path, summary: dict, progress:
                 bar.update(1)
     except KeyboardInterrupt:
         summary["interrupted"] = True
-        for ref in pending:
-            ray.cancel(ref, force=True)
+        session.cancel(list(pending))
     finally:
         bar.close()
 
