@@ -450,14 +450,10 @@ def run(objective: Objective, *, device: str = "cpu", progress=None, evaluate_ba
 
 # ---------------------------------------------------------------------- the result as a species TOML
 def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(round(v, 6))
-    s = str(v).replace("\\", "\\\\").replace('"', '\\"')
-    return f'"{s}"'
+    """A species field as TOML (warpfly.scenedoc's writer), floats to 6 decimals."""
+    from .scenedoc import _toml_value as toml_value
+
+    return toml_value(round(v, 6) if isinstance(v, float) else v)
 
 
 def species_toml(name: str, sp: Species, header: list[str] = ()) -> str:
