@@ -231,6 +231,28 @@ def test_sigterm_and_sighup_clean_up_like_ctrl_c(here, sig, out):
     assert sorted(x.name for x in here.iterdir()) == ["base.toml"]
 
 
+def test_sigterm_wrapped_by_a_c_library_is_still_the_signal(here):
+    """A SIGTERM that lands inside a C call comes back as another exception (PyOpenGL's ctypes callbacks wrap it:
+    ctypes.ArgumentError "argument 2: Terminated: 15", seen in the full suite): still exit 143, one line, no
+    traceback, nothing left behind."""
+    code = ("import ctypes, os, signal\n"
+            "from warpfly.cli import main\n"
+            "from warpfly.errors import Terminated\n"
+            "from warpfly.render import renderer\n"
+            "real = renderer.SceneRenderer.upload_poses\n"
+            "def wrapped(self, *a, **kw):\n"
+            "    try:\n"
+            "        os.kill(os.getpid(), signal.SIGTERM)\n"
+            "    except Terminated as err:\n"
+            "        raise ctypes.ArgumentError(f'argument 2: {err!r}')\n"
+            "    return real(self, *a, **kw)\n"
+            "renderer.SceneRenderer.upload_poses = wrapped\n"
+            "main(['render', 'base.toml', '--out', 't.mp4', '--frames', '3', '-q'])\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=here, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 143 and "interrupted" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert sorted(x.name for x in here.iterdir()) == ["base.toml"]
+
+
 def test_sigterm_while_the_npz_is_written(here):
     """SIGTERM arriving while the trajectory is being saved: the hidden .NAME.XXXX.npz is removed."""
     code = ("import os, signal, sys, numpy as np\n"

@@ -38,6 +38,14 @@ class _Group(click.Group):
             signum = err.signum if isinstance(err, Terminated) else 2
             click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
             sys.exit(128 + signum)
+        except Exception:
+            # a Terminated raised inside a C call comes back wrapped (PyOpenGL's ctypes callbacks turn it into
+            # ctypes.ArgumentError "argument 2: Terminated: 15"): still the signal, not a failure of warpfly
+            signum = signals.received()
+            if not signum:
+                raise
+            click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
+            sys.exit(128 + signum)
         finally:
             from .io import sweep
 

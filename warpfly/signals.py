@@ -34,6 +34,11 @@ def check() -> None:
         raise Terminated(_raised)
 
 
+def received() -> int:
+    """The signal raised as Terminated since :func:`install` (0: none)."""
+    return _raised
+
+
 def install() -> dict:
     """Installs the handlers (main thread only; a no-op elsewhere, where Python cannot set them); returns the
     handlers they replace, for :func:`restore`."""
