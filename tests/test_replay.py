@@ -75,12 +75,8 @@ def test_a_window_of_the_clip_is_the_clip_s_frames(tmp_path):
         assert close_frames(a, b), j
 
 
-def test_an_interrupted_render_resumes_to_the_whole_clip(tmp_path, monkeypatch):
-    """A checkpointed render interrupted in its third segment resumes from the checkpoint: the PNG folder then
-    holds every frame of the uninterrupted render; nothing appeared under the output's name before."""
-    loaded = small_scene(tmp_path)
-    full = tmp_path / "full"
-    render.render_job(loaded, full, frames=7, quiet=True)
+def interrupt_segmented_render(monkeypatch, loaded, out, ck, segment: int) -> None:
+    """A checkpointed render of 7 frames in segments of 2, interrupted (Ctrl-C) as segment ``segment`` starts."""
     monkeypatch.setattr(resumable, "FIRST_SEGMENT", 2)
     monkeypatch.setattr(resumable, "MIN_SEGMENT", 2)
     calls = []
@@ -88,16 +84,25 @@ def test_an_interrupted_render_resumes_to_the_whole_clip(tmp_path, monkeypatch):
 
     def interrupted(*args, **kw):
         calls.append(1)
-        if len(calls) == 3:
+        if len(calls) == segment:
             raise KeyboardInterrupt
         return job(*args, **kw)
 
     monkeypatch.setattr(resumable, "render_job", interrupted)
-    out, ck = tmp_path / "clip", tmp_path / "ck.npz"
     with pytest.raises(KeyboardInterrupt):
         resumable.render_resumable(loaded, out, checkpoint_path=ck, every_s=1e-9, frames=7)
-    assert not out.exists() and ck.exists()
     monkeypatch.setattr(resumable, "render_job", job)
+
+
+def test_an_interrupted_render_resumes_to_the_whole_clip(tmp_path, monkeypatch):
+    """A checkpointed render interrupted in its third segment resumes from the checkpoint: the PNG folder then
+    holds every frame of the uninterrupted render; nothing appeared under the output's name before."""
+    loaded = small_scene(tmp_path)
+    full = tmp_path / "full"
+    render.render_job(loaded, full, frames=7, quiet=True)
+    out, ck = tmp_path / "clip", tmp_path / "ck.npz"
+    interrupt_segmented_render(monkeypatch, loaded, out, ck, segment=3)
+    assert not out.exists() and ck.exists()
     meta = resumable.resume(ck)
     frames = sorted(out.glob("frame_*.png"))
     assert len(frames) == 7 and meta["frames"] == 7 and meta["segments"] >= 3
@@ -117,22 +122,8 @@ def test_a_resumed_follow_render_keeps_the_camera_and_the_poster(tmp_path, monke
     resumed MP4's camera ends where one render's does, and its poster is one render's poster frame."""
     loaded = small_scene(tmp_path, {"camera": {"mode": "follow", "follow_index": 0}})
     full = render.render_job(loaded, tmp_path / "full.mp4", frames=7, quiet=True)
-    monkeypatch.setattr(resumable, "FIRST_SEGMENT", 2)
-    monkeypatch.setattr(resumable, "MIN_SEGMENT", 2)
-    calls = []
-    job = resumable.render_job
-
-    def interrupted(*args, **kw):
-        calls.append(1)
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        return job(*args, **kw)
-
-    monkeypatch.setattr(resumable, "render_job", interrupted)
     out, ck = tmp_path / "clip.mp4", tmp_path / "ck.npz"
-    with pytest.raises(KeyboardInterrupt):
-        resumable.render_resumable(loaded, out, checkpoint_path=ck, every_s=1e-9, frames=7)
-    monkeypatch.setattr(resumable, "render_job", job)
+    interrupt_segmented_render(monkeypatch, loaded, out, ck, segment=2)
     meta = resumable.resume(ck)
     assert meta["segments"] >= 2 and meta["camera_state"] == full["camera_state"]
     assert meta["poster_frame"] == full["poster_frame"] and (tmp_path / "clip.png").exists()
