@@ -71,13 +71,30 @@ def old_params(new):
     return p
 
 
+def as_old(swarm):
+    """Makes ``swarm`` launch REF's flight kernel; a REF from before kernels.types.LiftDrag takes the lift/drag
+    model as (kind, C_l table, C_d table) instead."""
+    swarm.kernel = old_flight.advance
+    if "table_cl" not in [a.label for a in old_flight.advance.adj.args]:
+        return
+    st, m = swarm.stepper, swarm.stepper.model
+    from warpfly.kernels.types import CONTROL_INTERVAL
+
+    def launch(kernel, state, control, bounds, n_substeps, step0, first, count):
+        wp.launch(kernel, dim=count, inputs=[m.species_params, m.species_id, m.lift_drag.kind, m.lift_drag.cl,
+                                             m.lift_drag.cd, float(m.dt), int(n_substeps), int(first),
+                                             int(step0 % CONTROL_INTERVAL), control, bounds, state, st.blowup_count],
+                  device=m.device, block_dim=st.block_dim)
+    st._launch = launch
+
+
 def autopilot_pair():
     out = []
     for k in range(2):
         w = World(bench_scene(n), device="cpu", fps=60.0, fast_math=False)
         w.swarm.stepper.cpu_threads = threads
         if k == 1:
-            w.swarm.kernel = old_flight.advance
+            as_old(w.swarm)
         for _ in range(3):
             w.step_frame()
         out.append(w.swarm)
@@ -94,7 +111,7 @@ def manual_pair():
                   phase=rng.uniform(0, 1, n), device="cpu", fast_math=False)
         m.stepper.cpu_threads = threads
         if k == 1:
-            m.kernel = old_flight.advance
+            as_old(m)
         m.advance(SUBSTEPS)
         out.append(m)
     return out

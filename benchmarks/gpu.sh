@@ -12,7 +12,10 @@
 #   variants:     the flight kernel alone, generic against compiled for the swarm (specialised), caps, lean launch
 #   scale:        memory per butterfly (device, host), pipeline substeps/s and 1080p end to end at 1e6 and 1e7
 #   specials:     the flight kernel with polynomial or libm/hardware sines, cosines and lift/drag coefficients
-#   tests:        the CUDA half of the test suite
+#   tests:        the CUDA half of the test suite (TESTS_PATHS: some test files only)
+#   overlap:      the next frame's simulation overlapped with this frame's drawing (a timing experiment, 1e6 1080p)
+#   poses:        the pose upload's stages at 1e6, 1080p (counting launch, counts, map, writing launch, unmap)
+#   ncu-src:      executed instructions per SASS line of the fast-math flight kernel (where a substep's issue slots go)
 #   ncu:          Nsight Compute on the fast-math and precise flight kernels (as the stepper picks them) at 1e6 (occupancy, warp stalls, pipes)
 #   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
 #   look:         issue 17's target: 1e5 at 1080p end to end with shadows and motion blur on and off (4 variants in
@@ -90,8 +93,21 @@ ncu)
     grep -E "Registers Per|Achieved Occupancy|Theoretical Occupancy|Block Limit Registers|Warp Cycles Per Issued|Issue Slots Busy|Executed Ipc Active|Compute \(SM\) Throughput|Memory Throughput|Duration|Local|Stall|No Eligible|Active Warps Per" "$OUT/ncu_${k%%_\[*}.txt" | head -40
   done
   ;;
+ncu-src)  # executed instructions per SASS instruction of the fast-math flight kernel (lineinfo: Python lines), and its cubin
+  WARPFLY_LINEINFO=1 timeout ${T_NCU:-200} ncu --clock-control none -k "regex:^advance_fast_math" --launch-skip 2 --launch-count 1 \
+    --section SourceCounters --section InstructionStats -f -o "$OUT/ncu_src" python3 benchmarks/gpu_probe.py profile > "$OUT/ncu_src.log" 2>&1
+  ncu -i "$OUT/ncu_src.ncu-rep" --page source --csv --print-source sass > "$OUT/ncu_src_sass.csv" 2> "$OUT/ncu_src_sass.err"
+  find "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -path "*advance_fast_math*" -name "*.cubin" -newer "$OUT/gpu.txt" -exec cp {} "$OUT/" \;
+  tail -3 "$OUT/ncu_src.log"; wc -l "$OUT/ncu_src_sass.csv"; head -c 400 "$OUT/ncu_src_sass.csv"; ls "$OUT"/*.cubin
+  ;;
+overlap)  # the next frame's simulation on a second stream while this frame is drawn (OVERLAP_N, default 1e6; 1080p)
+  timeout ${T_OVERLAP:-150} python3 benchmarks/gpu_probe.py overlap 2>&1 | grep -v "^$" | tail -8 | tee "$OUT/overlap.txt"
+  ;;
+poses)  # where the pose upload's time goes at POSES_N (default 1e6), 1080p
+  timeout ${T_POSES:-150} python3 benchmarks/gpu_probe.py poses 2>&1 | grep -v "^$" | tail -12 | tee "$OUT/poses.txt"
+  ;;
 tests)
-  timeout ${T_TESTS:-300} python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
+  timeout ${T_TESTS:-300} python3 -m pytest -q ${TESTS_PATHS:-tests} -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
   ;;
 look)  # LOOK_DEVICE (cuda), LOOK_N (1e5), LOOK_SIZE (1920x1080), LOOK_FRAMES (120 timed), T_LOOK (s per run)
   ld=${LOOK_DEVICE:-cuda}; ln=${LOOK_N:-100000}; ls=${LOOK_SIZE:-1920x1080}; lf=${LOOK_FRAMES:-120}

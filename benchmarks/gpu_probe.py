@@ -19,6 +19,9 @@ import types
 import numpy as np
 import warp as wp
 
+if os.environ.get("WARPFLY_LINEINFO"):  # Python source lines in the SASS, for Nsight Compute's source page (gpu.sh ncu-src)
+    wp.config.lineinfo = True
+
 from warpfly import bench
 from warpfly.bench import bench_scene
 from warpfly.swarm import Swarm
@@ -223,6 +226,131 @@ def readback(n=100_000, w=1920, h=1080):
     r.close()
 
 
+def poses(n=None, w=1920, h=1080, frames=20):
+    """Where the pose upload's time goes at N = POSES_N (default 1e6; bench scene, 1080p): the counting launch,
+    the counts' read-back, mapping the GL buffers, the writing launch, unmapping [ms per frame], each stage
+    timed between a glFinish and a device synchronisation (so their sum exceeds the upload's own time)."""
+    import collections
+    import time
+
+    from OpenGL import GL
+
+    from warpfly.render import RenderSettings, SceneRenderer
+    from warpfly.world import World
+
+    n = n or int(os.environ.get("POSES_N", "1000000"))
+    loaded = bench_scene(n)
+    world = World(loaded, device=dev, fps=60, fast_math=True)
+    r = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, width=w, height=h))
+    r.draw(color_only=True)
+    acc = collections.defaultdict(float)
+
+    def sync():
+        GL.glFinish()
+        wp.synchronize_device(dev)
+
+    def timing(label, fn):
+        def wrapped(*a, **k):
+            sync()
+            t0 = time.perf_counter()
+            out = fn(*a, **k)
+            sync()
+            acc[label(*a, **k) if callable(label) else label] += time.perf_counter() - t0
+            return out
+        return wrapped
+
+    up = r.poses
+    cull, counts = up._cull, up._counts
+    up._cull = timing(lambda *a, count_only=False, **k: "cull: count" if count_only else "cull: write", cull)
+    up._counts = timing("counts to host", counts)
+    reg = wp.RegisteredGLBuffer
+    saved = reg.map, reg.unmap
+    reg.map, reg.unmap = timing("map", reg.map), timing("unmap", reg.unmap)
+    try:
+        whole = 0.0
+        for _ in range(frames):
+            world.step_frame()
+            sync()
+            t0 = time.perf_counter()
+            r.upload_poses()
+            sync()
+            whole += time.perf_counter() - t0
+    finally:
+        reg.map, reg.unmap = saved
+    print(f"pose upload at N={n}, {w}x{h}: {1000 * whole / frames:.2f} ms per frame (stages synchronised); drawn {r.drawn()}")
+    for label, t in sorted(acc.items(), key=lambda x: -x[1]):
+        print(f"  {label:18s} {1000 * t / frames:8.2f} ms")
+    r.close()
+
+
+def overlap(n=None, w=1920, h=1080, frames=60):
+    """How much overlapping the next frame's simulation with this frame's drawing could give (N = OVERLAP_N,
+    default 1e6; bench scene, 1080p, no encoder): frames/s with the stages in sequence (as warpfly renders),
+    against the frame's captured simulation replayed on a second CUDA stream while the frame is posed, drawn,
+    splatted and read back, the device synchronisations of the drawing narrowed to its own stream. A timing
+    experiment only: the splat then reads a state that moves under it. Also each part alone."""
+    import time
+
+    from warpfly.render import RenderSettings, SceneRenderer
+    from warpfly.world import World
+
+    if dev == "cpu":
+        print("overlap: needs CUDA (two streams)")
+        return
+    n = n or int(os.environ.get("OVERLAP_N", "1000000"))
+    loaded = bench_scene(n)
+    world = World(loaded, device=dev, fps=60, fast_math=True)
+    world.capture()
+    r = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, width=w, height=h))
+    r.draw(color_only=True)
+    main, side = wp.get_stream(dev), wp.Stream(dev)
+    sync_device = wp.synchronize_device
+
+    def sequential():
+        world.step_frame()
+        sync_device(dev)
+        r.upload_poses()
+        sync_device(dev)
+        r.draw(upload=False, color_only=True)
+
+    def overlapped():
+        r.upload_poses()
+        side.wait_stream(main)  # the next frame's simulation starts once this frame's poses are taken
+        wp.capture_launch(world.graph, stream=side)
+        r.draw(upload=False, color_only=True)
+        main.wait_stream(side)
+
+    def render_only():
+        r.upload_poses()
+        r.draw(upload=False, color_only=True)
+
+    def sim_only():
+        wp.capture_launch(world.graph)
+        sync_device(dev)
+
+    rows = []
+    for label, fn in (("in sequence", sequential), ("overlapped", overlapped), ("in sequence", sequential),
+                      ("overlapped", overlapped), ("drawing alone", render_only), ("simulation alone", sim_only)):
+        narrow = label in ("overlapped", "drawing alone")
+        if narrow:  # the drawing's device synchronisations wait for its own stream only
+            wp.synchronize_device = lambda device=None: wp.synchronize_stream(main)
+        try:
+            for _ in range(5):
+                fn()
+            sync_device(dev)
+            t0 = time.perf_counter()
+            for _ in range(frames):
+                fn()
+            sync_device(dev)
+            rows.append((label, (time.perf_counter() - t0) / frames))
+        finally:
+            wp.synchronize_device = sync_device
+    print(f"frame at N={n}, {w}x{h} (no encoder), {frames} frames each:")
+    for label, t in rows:
+        print(f"  {label:18s} {1000 * t:7.2f} ms  {1 / t:6.1f} fps")
+    r.close()
+
+
 def pipeline(sizes=None, sub=200):
     """The full per-frame pipeline (graph, fast math) of the bench scene and its parts, for the warpfly that is
     imported (run it with PYTHONPATH at an older checkout for an A/B in one session)."""
@@ -368,7 +496,7 @@ def profile(n=1_000_000, sub=200):
         del sw
 
 
-STEPS = {"variants": variants, "behave": behave, "profile": profile, "specials": specials, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
+STEPS = {"overlap": overlap, "poses": poses, "variants": variants, "behave": behave, "profile": profile, "specials": specials, "smem": smem, "pipeline": pipeline, "readback": readback, "flight": flight,
          "occupancy": occupancy, "regs": lambda: flight(n=1000, sub=10),  # regs: compile both variants, ask the driver
          "render": render}
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import functools
 
 import warp as wp
 
-from .types import RHO_AIR, Coefficients
+from .types import RHO_AIR, Coefficients, LiftDrag
 
 wp.set_module_options({"enable_backward": False})
 
@@ -92,79 +92,87 @@ def dickinson1999_libm(x: float):
 
 @functools.cache
 def force_functions(polynomials: bool = True, model: int | None = None):
-    """``coefficients`` and ``wing_force`` (below), with Dickinson 1999 from its polynomials (``polynomials=True``:
-    the CPU and the precise CUDA kernel) or from asin, sin and cos (the fast-math CUDA kernel). ``model`` compiles
-    one :class:`Coefficients` model in (the others' code left out); None: the ``model`` argument chooses."""
+    """``coefficients``, ``lift_over_cos``, ``wing_gains`` and ``wing_force`` (below), with Dickinson 1999 from its
+    polynomials (``polynomials=True``: the CPU and the precise CUDA kernel) or from asin, sin and cos (the fast-math
+    CUDA kernel). ``model`` compiles one :class:`Coefficients` model in (the others' code left out); None: the
+    :class:`LiftDrag`'s ``kind`` chooses at run time."""
     dickinson = dickinson1999 if polynomials else dickinson1999_libm
     any_model = model is None
     dickinson_only = model == int(Coefficients.DICKINSON1999)
     wang_only = model == int(Coefficients.WANG2004)
 
     @wp.func
-    def coefficients(s_alpha: float, model: int, table_cl: wp.array(dtype=float), table_cd: wp.array(dtype=float)):
+    def coefficients(s_alpha: float, ld: LiftDrag):
         """C_l, C_d at the angle of attack alpha in [-pi/2, pi/2] given as s_alpha = sin(alpha); C_l odd and C_d even
         by construction. The Wang 2004 form is exact from s (sin 2a = 2 s cos a, sin^2 a = s^2); tables take asin."""
         x = wp.abs(s_alpha)
         sgn = wp.sign(s_alpha)
         cl = float(0.0)
         cd = float(0.0)
-        if wp.static(dickinson_only) or (wp.static(any_model) and model == int(Coefficients.DICKINSON1999)):
+        if wp.static(dickinson_only) or (wp.static(any_model) and ld.kind == int(Coefficients.DICKINSON1999)):
             cl, cd = dickinson(x)
-        elif wp.static(wang_only) or (wp.static(any_model) and model == int(Coefficients.WANG2004)):
-            # C_l = A sin 2a, C_d = D0 + (D90 - D0) sin^2 a; the preset's own table holds A = C_l(45 deg),
-            # D0 = C_d(0) and D90 = C_d(90 deg) (Wang 2004: 1.2, 0.4, 2.4)
-            cl = 2.0 * table_cl[45] * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))
-            cd = table_cd[0] + (table_cd[TABLE_SIZE - 1] - table_cd[0]) * x * x
+        elif wp.static(wang_only) or (wp.static(any_model) and ld.kind == int(Coefficients.WANG2004)):
+            # C_l = A sin 2a, C_d = D0 + (D90 - D0) sin^2 a; ld.wang = (2 A, D0, D90 - D0) from the preset's table
+            # (A = C_l(45 deg), D0 = C_d(0), D90 = C_d(90 deg); Wang 2004: 1.2, 0.4, 2.4)
+            cl = ld.wang[0] * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))
+            cd = ld.wang[1] + ld.wang[2] * x * x
         else:
             a = wp.min(wp.asin(x) * DEG, 90.0)
             i = wp.min(int(a), TABLE_SIZE - 2)
             w = a - float(i)
-            cl = table_cl[i] * (1.0 - w) + table_cl[i + 1] * w
-            cd = table_cd[i] * (1.0 - w) + table_cd[i + 1] * w
+            cl = ld.cl[i] * (1.0 - w) + ld.cl[i + 1] * w
+            cd = ld.cd[i] * (1.0 - w) + ld.cd[i + 1] * w
         return sgn * cl, cd
 
     @wp.func
-    def wing_force(
-        v_body: wp.vec3,
-        v_wing: wp.vec3,
-        normal: wp.vec3,
-        area: float,
-        model: int,
-        table_cl: wp.array(dtype=float),
-        table_cd: wp.array(dtype=float),
-    ):
-        """Lift + drag on one wing [dyn], eq. (1)-(4), in whichever frame the vectors are given (the flight kernel:
-        the body frame).
+    def lift_over_cos(s_alpha: float, ld: LiftDrag):
+        """C_l / cos(alpha) and C_d at s_alpha = sin(alpha): the lift's factor in :func:`wing_gains` (0 where the air
+        meets the wing head-on, cos(alpha) = 0). Wang's form needs no square root: C_l / cos = 2 A sin(alpha)."""
+        if wp.static(wang_only) or (wp.static(any_model) and ld.kind == int(Coefficients.WANG2004)):
+            return ld.wang[0] * s_alpha, ld.wang[1] + ld.wang[2] * s_alpha * s_alpha
+        cl, cd = coefficients(s_alpha, ld)
+        cos_alpha2 = 1.0 - s_alpha * s_alpha
+        inv_cos = float(0.0)
+        if cos_alpha2 > 1.0e-12:
+            inv_cos = 1.0 / wp.sqrt(cos_alpha2)
+        return cl * inv_cos, cd
+
+    @wp.func
+    def wing_gains(speed2: float, vr_dot_n: float, area: float, ld: LiftDrag):
+        """Lift + drag on one wing, eq. (1)-(3), as F = g_r v_r + g_n n: its two gains from |v_r|^2 and v_r . n
+        (v_r the relative airflow, n the unit normal of the wing's upper surface; any frame).
+
+        With q = rho |v_r|^2 S / 2 and the unit flow direction u = v_r / |v_r|: drag q C_d u (3), along v_r; lift
+        q C_l (n - s u) / cos(alpha) (2), s = sin(alpha) = u . n, perpendicular to v_r towards the upper side
+        (|n - s u| = cos(alpha), n and u unit vectors). Their sum, written in v_r and n (no unit vectors formed):
+        g_r = k (C_d - s C_l / cos), g_n = k |v_r| C_l / cos, k = rho S |v_r| / 2 [dyn s/cm]."""
+        if speed2 < 1.0e-12:
+            return 0.0, 0.0
+        inv_speed = 1.0 / wp.sqrt(speed2)  # one reciprocal square root on CUDA
+        speed = speed2 * inv_speed
+        s_alpha = wp.clamp(vr_dot_n * inv_speed, -1.0, 1.0)  # sin(alpha) > 0: air hits the lower surface
+        cl_cos, cd = lift_over_cos(s_alpha, ld)
+        k = 0.5 * RHO_AIR * area * speed
+        return k * (cd - cl_cos * s_alpha), k * speed * cl_cos
+
+    @wp.func
+    def wing_force(v_body: wp.vec3, v_wing: wp.vec3, normal: wp.vec3, area: float, ld: LiftDrag):
+        """Lift + drag on one wing [dyn], eq. (1)-(4), in whichever frame the vectors are given.
 
         Args:
             v_body: body velocity v [cm/s].
             v_wing: velocity of the representative point p from flapping, v_w [cm/s] (eq. 5).
             normal: unit normal of the wing's upper surface.
             area: wing area S [cm^2].
+            ld: the lift/drag model.
         Returns:
             F = L + D [dyn].
         """
         vr = -(v_body + v_wing)  # (4)
-        speed2 = wp.dot(vr, vr)
-        if speed2 < 1.0e-12:
-            return wp.vec3(0.0)
-        inv_speed = 1.0 / wp.sqrt(speed2)  # one reciprocal square root on CUDA
-        speed = speed2 * inv_speed
-        s_alpha = wp.clamp(wp.dot(vr, normal) * inv_speed, -1.0, 1.0)  # sin(alpha) > 0: air hits the lower surface
-        cl, cd = coefficients(s_alpha, model, table_cl, table_cd)
-        # With q = rho |v_r|^2 S / 2 and the unit flow direction u = v_r / |v_r|: drag q C_d u (3), along v_r; lift
-        # q C_l (n - s u) / cos(alpha) (2), perpendicular to v_r towards the upper side (|n - s u| = cos(alpha), n and
-        # u unit vectors; no lift where the air meets the wing head-on, cos(alpha) = 0). Their sum, written in v_r
-        # and n (no unit vectors formed): F = k (C_d - C_l s / cos) v_r + k |v_r| (C_l / cos) n, k = rho S |v_r| / 2.
-        cos_alpha2 = 1.0 - s_alpha * s_alpha
-        inv_cos = float(0.0)
-        if cos_alpha2 > 1.0e-12:
-            inv_cos = 1.0 / wp.sqrt(cos_alpha2)
-        k = 0.5 * RHO_AIR * area * speed
-        cl_cos = cl * inv_cos
-        return vr * (k * (cd - cl_cos * s_alpha)) + normal * (k * speed * cl_cos)  # (1) = (2) + (3)
+        g_r, g_n = wing_gains(wp.dot(vr, vr), wp.dot(vr, normal), area, ld)
+        return vr * g_r + normal * g_n  # (1) = (2) + (3)
 
-    return coefficients, wing_force
+    return coefficients, lift_over_cos, wing_gains, wing_force
 
 
-coefficients, wing_force = force_functions(True)
+coefficients, lift_over_cos, wing_gains, wing_force = force_functions(True)

@@ -6,6 +6,7 @@ turn are resolved at the model's 12 kHz, not at the video rate.
 
 import warp as wp
 
+from .special import atan2
 from .types import Mode, SpeciesParams
 
 wp.set_module_options({"enable_backward": False})
@@ -14,10 +15,10 @@ wp.set_module_options({"enable_backward": False})
 @wp.func
 def target_angles(p: wp.vec3, hx: float, hy: float, target: wp.vec3):
     """phi_h (signed horizontal angle from the heading (hx, hy) = (cos yaw, sin yaw) to the target) and psi_v
-    (elevation of the target) [rad]."""
+    (elevation of the target) [rad], by the polynomial atan2 of kernels/special.py."""
     d = target - p
-    phi_h = wp.atan2(hx * d[1] - hy * d[0], hx * d[0] + hy * d[1])
-    psi_v = wp.atan2(d[2], wp.sqrt(d[0] * d[0] + d[1] * d[1]))
+    phi_h = atan2(hx * d[1] - hy * d[0], hx * d[0] + hy * d[1])
+    psi_v = atan2(d[2], wp.sqrt(d[0] * d[0] + d[1] * d[1]))
     return phi_h, psi_v
 
 

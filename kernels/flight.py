@@ -28,8 +28,8 @@ import warp as wp
 from .aero import force_functions
 from .control import altitude_mode, mode_command, target_angles, wrap_angle
 from .kinematics import half_stroke_phase, phase_functions
-from .types import (BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, ControlKind, Mode, SpeciesParams, SwarmControl,
-                    SwarmState, WorldBounds)
+from .types import (BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, ControlKind, LiftDrag, Mode, SpeciesParams,
+                    SwarmControl, SwarmState, WorldBounds)
 
 wp.set_module_options({"enable_backward": False})
 
@@ -219,7 +219,7 @@ def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = Tr
     """The stages that differ between the kernel's variants (see :func:`advance_function`):
     ``wing_angles`` and ``wings_force``."""
     flapping, feathering, pitching = phase_functions(phase_polynomials)
-    _, wing_force = force_functions(force_polynomials, coefficients)
+    wing_gains = force_functions(force_polynomials, coefficients)[2]
 
     @wp.func
     def wing_angles(sp: SpeciesParams, tau: float, a0: float, a1: float, f_cur: float, held: int, offset: float,
@@ -238,27 +238,37 @@ def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = Tr
 
     @wp.func
     def wings_force(v: wp.vec3, fwd: wp.vec3, left: wp.vec3, upv: wp.vec3, phi: float, beta: float, lp: float,
-                    omega: float, q: float, arm: float, area: float, coeff_model: int, table_cl: wp.array(dtype=float),
-                    table_cd: wp.array(dtype=float)):
+                    omega: float, q: float, arm: float, area: float, ld: LiftDrag):
         """Eq. (1)-(5) on both wings, in the body frame: v is turned into it once and the sum of the two wings'
         forces back once (the equations hold in any frame). The representative point p lies lp = l k_p [cm] out
         along the span from a root ``arm`` [cm] ahead of the centre of mass; it moves at lp dphi/dt (flapping,
         eq. 5) and, while the body pitches at ``q`` [rad/s] (dynamic pitch; 0 when prescribed), at q x (its
-        position). Returns F_r + F_l in the world frame [dyn] and their head-up moment about the centre of mass
-        [dyn cm]."""
+        position). The two wings' airflows differ only in the sign of their flapping velocity's lateral part, so
+        |v_r|^2 and v_r . n are a shared part plus or minus a wing's part (computed once each). Returns F_r + F_l in
+        the world frame [dyn] and their head-up moment about the centre of mass [dyn cm]."""
         cphi = wp.cos(phi)
         sphi = wp.sin(phi)
         cb = wp.cos(beta)
         sb = wp.sin(beta)
         z_p = lp * sphi  # height of p above the root (the same for both wings)
-        v_b = wp.vec3(wp.dot(v, fwd) - q * z_p, wp.dot(v, left), wp.dot(v, upv) + q * arm)
         v_tip = lp * omega
-        f_b = wp.vec3(0.0)
-        for side in range(2):
-            s = 1.0 - 2.0 * float(side)  # +1 left, -1 right
-            n0 = wp.vec3(0.0, -s * sphi, cphi)
-            n_b = n0 * cb - wp.vec3(sb, 0.0, 0.0)
-            f_b += wing_force(v_b, n0 * v_tip, n_b, area, coeff_model, table_cl, table_cd)  # (5)
+        # v_r = -(v_b + v_w) (4, 5) of the wing on side s (+1 left, -1 right), body frame: (ex, ey + s a, ez)
+        ex = q * z_p - wp.dot(v, fwd)
+        ey = -wp.dot(v, left)
+        ez = -(wp.dot(v, upv) + q * arm) - cphi * v_tip
+        a = sphi * v_tip
+        # its upper-surface normal after feathering: (-sin beta, -s ny, nz)
+        ny = sphi * cb
+        nz = cphi * cb
+        speed2 = ex * ex + ey * ey + ez * ez + a * a
+        cross = 2.0 * ey * a
+        dn = ez * nz - ex * sb - a * ny
+        dn_side = -ey * ny
+        gr_l, gn_l = wing_gains(speed2 + cross, dn + dn_side, area, ld)  # F = g_r v_r + g_n n (1)-(3)
+        gr_r, gn_r = wing_gains(speed2 - cross, dn - dn_side, area, ld)
+        gr = gr_l + gr_r
+        gn = gn_l + gn_r
+        f_b = wp.vec3(ex * gr - sb * gn, ey * gr + a * (gr_l - gr_r) - ny * (gn_l - gn_r), ez * gr + nz * gn)
         moment = arm * f_b[2] - z_p * f_b[0]
         return fwd * f_b[0] + left * f_b[1] + upv * f_b[2], moment
 
@@ -273,7 +283,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
     kernel of kernels/flight_fast.py (hardware sine and cosine).
 
     The other three arguments specialise the kernel at compile time, leaving out the code a swarm does not use
-    (:func:`specialised`): ``coefficients`` one :class:`Coefficients` model (the ``coeff_model`` argument is then
+    (:func:`specialised`): ``coefficients`` one :class:`Coefficients` model (the ``lift_drag`` argument's kind is then
     ignored), ``control`` one :class:`ControlKind` (POINTS or MANUAL) for every butterfly, ``pitch`` one :class:`PitchModel` for every
     species. None: chosen per launch, per butterfly and per species at run time (the generic kernel)."""
     wing_angles, wings_force = stage_functions(phase_polynomials, force_polynomials, coefficients)
@@ -285,9 +295,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         # Model:
         species: wp.array(dtype=SpeciesParams),
         species_id: wp.array(dtype=int),
-        coeff_model: int,
-        table_cl: wp.array(dtype=float),
-        table_cd: wp.array(dtype=float),
+        lift_drag: LiftDrag,
         dt: float,
         n_substeps: int,
         first: int,  # this launch covers butterflies first .. first + dim - 1 (CPU threads split the swarm)
@@ -385,8 +393,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
             fwd, left, upv = body_axes(theta, cy, sy)
 
             # ---- 3. forces on both wings (section 3.2.2), (7): F_r + F_l + M g
-            f, moment = wings_force(v, fwd, left, upv, phi, beta, lp, omega, q, sp.pitch_arm, sp.wing_area,
-                                    coeff_model, table_cl, table_cd)
+            f, moment = wings_force(v, fwd, left, upv, phi, beta, lp, omega, q, sp.pitch_arm, sp.wing_area, lift_drag)
             f = f + wp.vec3(0.0, 0.0, weight)
 
             # ---- 4. explicit Euler (8)(9) and the contacts; the dynamic pitch

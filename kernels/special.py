@@ -29,3 +29,19 @@ def cos_pi(v: float):
     return ((0.9999999998457044 - 4.934802152346891 * z) + (4.058709712534128 - 1.3352188882816178 * z) * z2
             + (0.23497183496816526 - 0.0244562660725103 * z) * (z2 * z2))
 
+
+
+@wp.func
+def atan2(y: float, x: float):
+    """atan2(y, x) [rad] in [-pi, pi]: atan on [0, 1] as t times a polynomial of degree 6 in t^2 (a least-squares
+    fit weighted to the minimax error, 3.3e-7 rad), with the octant folded in; no libm call and, on CUDA, one
+    division (libdevice's atan2f has its own, with a slow path). atan2(0, 0) = 0."""
+    ax = wp.abs(x)
+    ay = wp.abs(y)
+    t = wp.min(ax, ay) / wp.max(wp.max(ax, ay), 1.0e-30)
+    z = t * t
+    r = t * (0.9999961115219389 + z * (-0.333173680222582 + z * (0.198078156334896 + z * (-0.13233343349122503 + z * (
+        0.07962370859834796 + z * (-0.033604260665445224 + z * 0.006811808738035492))))))
+    r = wp.where(ay > ax, 1.5707963267948966 - r, r)
+    r = wp.where(x < 0.0, 3.141592653589793 - r, r)
+    return wp.where(y < 0.0, -r, r)

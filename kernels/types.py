@@ -74,6 +74,18 @@ class Coefficients(enum.IntEnum):
 
 # ---------------------------------------------------------------------- the model (what does not change)
 @wp.struct
+class LiftDrag:
+    """The lift/drag model the kernels evaluate (kernels/aero.py; packed by warpfly.sim.model): its
+    :class:`Coefficients` kind, C_l and C_d on alpha = 0, 1, ..., 90 deg, and for the Wang 2004 form its three
+    numbers taken from those tables once (2 C_l(45 deg), C_d(0), C_d(90 deg) - C_d(0)), not per substep."""
+
+    kind: int
+    cl: wp.array(dtype=float)
+    cd: wp.array(dtype=float)
+    wang: wp.vec3
+
+
+@wp.struct
 class SpeciesParams:
     """One species, radians and CGS (packed from :class:`warpfly.species.Species` by warpfly.sim.model)."""
 

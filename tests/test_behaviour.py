@@ -99,11 +99,15 @@ def test_never_below_ground_or_inside_an_obstacle(garden):
     assert not inside_cyl.any()
 
 
-def test_separation_holds_but_for_a_moment(garden):
-    """No two flying butterflies stay closer than the separation distance for more than 0.2 s."""
-    world, rec = garden
+def test_separation_holds_but_for_a_moment(tmp_path):
+    """No two flying butterflies stay closer than the separation distance for more than 0.1 s, where all six
+    start within 30 cm of each other and head for the one flower (planted: separation_cm 0.5 instead of 6 keeps
+    pairs closer than 6 cm for 4 frames; the garden's own flight crossed paths only by chance)."""
+    scene = (SCENE.replace("count = 6", "count = 1").replace("capacity = 2", "capacity = 6")
+             .replace("area_cm = [150.0, 150.0]", "area_cm = [30.0, 30.0]"))
+    world, rec = run(tmp_path, seconds=8.0, scene=scene)
     flying = rec["behaviour"] != int(Behaviour.FEEDING)
-    limit = int(0.2 * world.fps)
+    limit = int(0.1 * world.fps)
     reached = False
     for i, j in itertools.combinations(range(world.n), 2):
         close = (np.linalg.norm(rec["pos"][:, i] - rec["pos"][:, j], axis=1) < 6.0) & flying[:, i] & flying[:, j]

@@ -3,7 +3,9 @@
 import numpy as np
 import pytest
 import warp as wp
-from warpfly.kernels.aero import coefficients
+from warpfly.kernels.aero import coefficients, lift_over_cos
+from warpfly.kernels.types import LiftDrag
+from warpfly.sim.model import pack_lift_drag
 
 import warpfly.coefficients as coefficients_module
 from warpfly.coefficients import (
@@ -16,23 +18,37 @@ from warpfly.errors import ConfigError
 
 
 @wp.kernel
-def _eval(s_alpha: wp.array(dtype=float), model: int, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float),
-          cl: wp.array(dtype=float), cd: wp.array(dtype=float)):
+def _eval(s_alpha: wp.array(dtype=float), ld: LiftDrag, cl: wp.array(dtype=float), cd: wp.array(dtype=float),
+          cl_cos: wp.array(dtype=float), cd2: wp.array(dtype=float)):
     i = wp.tid()
-    a, b = coefficients(s_alpha[i], model, tcl, tcd)
+    a, b = coefficients(s_alpha[i], ld)
     cl[i] = a
     cd[i] = b
+    a, b = lift_over_cos(s_alpha[i], ld)
+    cl_cos[i] = a
+    cd2[i] = b
 
 
-def kernel_coefficients(model, alpha_deg, device):
-    """The kernel's C_l, C_d at angles of attack [deg] (it takes sin(alpha), rounded to float32 here)."""
+def kernel_coefficients(model, alpha_deg, device, over_cos=False):
+    """The kernel's C_l, C_d at angles of attack [deg] (it takes sin(alpha), rounded to float32 here); with
+    ``over_cos`` also what the flight kernel takes, C_l / cos(alpha) and C_d (kernels.aero.lift_over_cos)."""
     a = wp.array(np.sin(np.radians(alpha_deg)).astype(np.float32), dtype=float, device=device)
-    cl = wp.zeros(len(alpha_deg), dtype=float, device=device)
-    cd = wp.zeros(len(alpha_deg), dtype=float, device=device)
-    tcl = wp.array(model.cl_table.astype(np.float32), dtype=float, device=device)
-    tcd = wp.array(model.cd_table.astype(np.float32), dtype=float, device=device)
-    wp.launch(_eval, len(alpha_deg), inputs=[a, int(model.kind), tcl, tcd, cl, cd], device=device)
-    return cl.numpy(), cd.numpy()
+    out = [wp.zeros(len(alpha_deg), dtype=float, device=device) for _ in range(4)]
+    wp.launch(_eval, len(alpha_deg), inputs=[a, pack_lift_drag(model, device), *out], device=device)
+    cl, cd, cl_cos, cd2 = (x.numpy() for x in out)
+    return (cl, cd, cl_cos, cd2) if over_cos else (cl, cd)
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_lift_over_cos_is_lift_divided_by_cos(name, device):
+    """The flight kernel's C_l / cos(alpha) (Wang's form without square roots: 2 A sin(alpha)) times cos(alpha) is
+    the kernel's C_l, and its C_d is the same, for every preset (planted: Wang's 2 A halved in lift_over_cos)."""
+    m = PRESETS[name]
+    alpha = np.concatenate([-np.arange(1.0, 89.0, 3.7), np.arange(0.0, 89.5, 3.7)])
+    cl, cd, cl_cos, cd2 = kernel_coefficients(m, alpha, device, over_cos=True)
+    s = np.sin(np.radians(alpha)).astype(np.float32).astype(np.float64)  # the kernel's sin(alpha)
+    np.testing.assert_allclose(cl_cos * np.sqrt(1.0 - s * s), cl, rtol=2e-5, atol=2e-6)
+    np.testing.assert_allclose(cd2, cd, rtol=1e-6, atol=1e-7)
 
 
 def test_dickinson_check_values(device):

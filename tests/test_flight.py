@@ -9,7 +9,8 @@ import warp as wp
 from warpfly import reference as ref
 from warpfly.coefficients import get_coefficients
 from warpfly.kernels.aero import wing_force
-from warpfly.kernels.types import Mode
+from warpfly.kernels.types import LiftDrag, Mode
+from warpfly.sim.model import pack_lift_drag
 from warpfly.species import PRESETS, with_shape
 from warpfly.swarm import DT, Swarm
 
@@ -112,19 +113,16 @@ def test_free_fall_with_wings_held_is_exact_euler(device):
 
 @wp.kernel
 def _force(vb: wp.array(dtype=wp.vec3), vw: wp.array(dtype=wp.vec3), nrm: wp.array(dtype=wp.vec3),
-           area: float, model: int, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float),
-           out: wp.array(dtype=wp.vec3)):
+           area: float, ld: LiftDrag, out: wp.array(dtype=wp.vec3)):
     i = wp.tid()
-    out[i] = wing_force(vb[i], vw[i], nrm[i], area, model, tcl, tcd)
+    out[i] = wing_force(vb[i], vw[i], nrm[i], area, ld)
 
 
 def eval_force(vb, vw, nrm, device, area=10.0):
     m = get_coefficients()
     arr = lambda x: wp.array(np.asarray(x, np.float32), dtype=wp.vec3, device=device)  # noqa: E731
     out = wp.zeros(len(vb), dtype=wp.vec3, device=device)
-    tcl = wp.array(m.cl_table.astype(np.float32), dtype=float, device=device)
-    tcd = wp.array(m.cd_table.astype(np.float32), dtype=float, device=device)
-    wp.launch(_force, len(vb), inputs=[arr(vb), arr(vw), arr(nrm), area, int(m.kind), tcl, tcd, out], device=device)
+    wp.launch(_force, len(vb), inputs=[arr(vb), arr(vw), arr(nrm), area, pack_lift_drag(m, device), out], device=device)
     return out.numpy()
 
 

@@ -295,21 +295,20 @@ def test_lift_and_drag_formulas_at_every_5_degrees(device, model):
     cos 2a (planted: a shared Dickinson constant changed with the polynomials refit to it)."""
     from warpfly.coefficients import get_coefficients
     from warpfly.kernels.aero import coefficients
+    from warpfly.kernels.types import LiftDrag
+    from warpfly.sim.model import pack_lift_drag
 
     @wp.kernel
-    def k(s: wp.array(dtype=float), kind: int, tcl: wp.array(dtype=float), tcd: wp.array(dtype=float),
-          out: wp.array(dtype=wp.vec2)):
+    def k(s: wp.array(dtype=float), ld: LiftDrag, out: wp.array(dtype=wp.vec2)):
         i = wp.tid()
-        a, b = coefficients(s[i], kind, tcl, tcd)
+        a, b = coefficients(s[i], ld)
         out[i] = wp.vec2(a, b)
 
     a = np.arange(2.5, 90.0, 5.0)
     m = get_coefficients(model)
     out = wp.zeros(len(a), dtype=wp.vec2, device=device)
     wp.launch(k, len(a), inputs=[wp.array(np.sin(np.radians(a)).astype(np.float32), dtype=float, device=device),
-                                 int(m.kind), wp.array(m.cl_table.astype(np.float32), dtype=float, device=device),
-                                 wp.array(m.cd_table.astype(np.float32), dtype=float, device=device), out],
-              device=device)
+                                 pack_lift_drag(m, device), out], device=device)
     got = out.numpy()
     r = np.radians
     if model == "dickinson1999":

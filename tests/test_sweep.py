@@ -141,10 +141,13 @@ def test_a_killed_worker_is_retried(tmp_path, local_ray):
             r = subprocess.run(["pgrep", "-f", "ray::run_one"], capture_output=True, text=True)
             pids = [int(p) for p in r.stdout.split()]
             if pids:
-                time.sleep(1.0)  # well inside the run
-                os.kill(pids[0], signal.SIGKILL)
-                killed.append(pids[0])
-            time.sleep(0.2)
+                time.sleep(0.3)  # inside the run (a run here takes seconds)
+                try:
+                    os.kill(pids[0], signal.SIGKILL)
+                    killed.append(pids[0])
+                except ProcessLookupError:  # that task ended first: wait for the next one
+                    pass
+            time.sleep(0.05)
 
     t = threading.Thread(target=kill_one)
     t.start()

@@ -15,7 +15,7 @@ import warp as wp
 
 from ..coefficients import CoefficientModel, get_coefficients
 from ..errors import ConfigError
-from ..kernels.types import DT, PitchModel, SpeciesParams
+from ..kernels.types import DT, LiftDrag, PitchModel, SpeciesParams
 from ..runtime import resolve_device
 from ..species import Species
 
@@ -64,6 +64,20 @@ def pack_species(sp: Species) -> SpeciesParams:
     return p
 
 
+def pack_lift_drag(coefficients: CoefficientModel, device) -> LiftDrag:
+    """A lift/drag model as the kernels take it: its kind, its C_l / C_d tables on alpha = 0..90 deg (float32)
+    and the Wang 2004 form's numbers read back from them (2 C_l(45 deg), C_d(0), C_d(90 deg) - C_d(0); float32
+    arithmetic, as the kernel would do it)."""
+    cl = coefficients.cl_table.astype(np.float32)
+    cd = coefficients.cd_table.astype(np.float32)
+    ld = LiftDrag()
+    ld.kind = int(coefficients.kind)
+    ld.cl = wp.array(cl, dtype=float, device=device)
+    ld.cd = wp.array(cd, dtype=float, device=device)
+    ld.wang = wp.vec3(np.float32(2.0) * cl[45], cd[0], cd[-1] - cd[0])
+    return ld
+
+
 def per_butterfly(x, n: int, name: str, dtype=np.float64) -> np.ndarray:
     """A scalar or one value per butterfly -> shape (n,)."""
     a = np.asarray(x, dtype=dtype)
@@ -87,7 +101,7 @@ class Model:
         n: number of butterflies.
         species_params: wp.array(SpeciesParams), one per species (radians, CGS).
         species_id: wp.array(int), shape (N,); ``species_id_np`` its host copy.
-        table_cl, table_cd: wp.array(float), C_l and C_d on alpha = 0..90 deg (the table model; filled for all).
+        lift_drag: the :class:`LiftDrag` the flight kernel evaluates (:func:`pack_lift_drag`).
         dt: the paper's time step [s].
         pitch_kind: the :class:`PitchModel` of every butterfly's species, None where the swarm has both.
     """
@@ -109,8 +123,7 @@ class Model:
         dev = self.device
         self.species_params = wp.array([pack_species(s) for s in self.species], dtype=SpeciesParams, device=dev)
         self.species_id = wp.array(sid, dtype=int, device=dev)
-        self.table_cl = wp.array(self.coefficients.cl_table.astype(np.float32), dtype=float, device=dev)
-        self.table_cd = wp.array(self.coefficients.cd_table.astype(np.float32), dtype=float, device=dev)
+        self.lift_drag = pack_lift_drag(self.coefficients, dev)
         used = {PitchModel[self.species[k].shape.pitch_model.upper()] for k in np.unique(sid)}
         self.pitch_kind: PitchModel | None = used.pop() if len(used) == 1 else None  # None: the swarm mixes both
 

@@ -80,7 +80,7 @@ class Stepper:
         wp.launch(
             kernel,
             dim=count,
-            inputs=[m.species_params, m.species_id, int(m.coefficients.kind), m.table_cl, m.table_cd, float(m.dt),
+            inputs=[m.species_params, m.species_id, m.lift_drag, float(m.dt),
                     int(n_substeps), int(first), int(step0 % CONTROL_INTERVAL), control, bounds, state,
                     self.blowup_count],
             device=m.device,
