@@ -58,8 +58,11 @@ def one(n: int, dev: str, w: int, h: int, frames: int, encoder: str | None) -> d
             "host_render_B_per_butterfly": (m2 - m1) / n, "device_render_B_per_butterfly": (d2 - d1) / n,
             "host_rss_GB": m2 / 1e9, "device_used_GB": d2 / 1e9}
     out["draw_fps"] = 1.0 / bench.timed(lambda: r.draw(color_only=True), 5, dev)
+    t, times, _ = bench.end_to_end(world, r, w, h, frames, encoder or "libx264", overlap=False)
+    out["end_to_end_fps_in_sequence"] = 1.0 / t
+    out["ms_per_frame_in_sequence"] = times.per_frame_ms()
     t, times, out["drain_ms"] = bench.end_to_end(world, r, w, h, frames, encoder or "libx264")
-    out["end_to_end_fps"] = 1.0 / t
+    out["end_to_end_fps"] = 1.0 / t  # as `warpfly render` draws: the next frame simulated behind this one
     out["ms_per_frame"] = times.per_frame_ms()
     out["drawn"] = r.drawn()
     out["gl_renderer"] = r.paths()["gl_renderer"]
@@ -86,13 +89,15 @@ def main() -> None:
                 json.dump(rows, fh, indent=2, default=str)
         gc.collect()
     print(f"{'N':>9s} {'B/bfly dev':>10s} {'B/bfly host':>11s} {'rss GB':>7s} {'dev GB':>7s} {'substeps/s':>11s} "
-          f"{'draw fps':>9s} {'e2e fps':>8s}  per frame ms (sim poses draw splat readback encode)")
+          f"{'draw fps':>9s} {'e2e fps':>8s} {'in seq.':>8s}  per frame ms (sim poses draw splat readback encode; "
+          "sim: the part not behind the drawing)")
     for o in rows:
         ms = " ".join(f"{v:.1f}" for v in o["ms_per_frame"].values())
         dev_b = o["device_world_B_per_butterfly"] + o["device_render_B_per_butterfly"]
         host_b = o["host_world_B_per_butterfly"] + o["host_render_B_per_butterfly"]
         print(f"{o['n']:9d} {dev_b:10.0f} {host_b:11.0f} {o['host_rss_GB']:7.2f} {o['device_used_GB']:7.2f} "
-              f"{o['pipeline_substeps_per_s']:11.3g} {o['draw_fps']:9.1f} {o['end_to_end_fps']:8.1f}  {ms}")
+              f"{o['pipeline_substeps_per_s']:11.3g} {o['draw_fps']:9.1f} {o['end_to_end_fps']:8.1f} "
+              f"{o['end_to_end_fps_in_sequence']:8.1f}  {ms}")
 
 
 if __name__ == "__main__":

@@ -341,18 +341,18 @@ def test_failed_render_leaves_no_output(tmp_path):
 
     loaded = small_scene(tmp_path)
     out = tmp_path / "boom.mp4"
-    original = World.step_frame
+    original = World.launch_frame  # (the render job steps in halves: launch, draw the frame before, finish)
 
     def exploding(self):
         self.swarm.state.vel.assign(np.full((self.n, 3), 1e6, dtype=np.float32))
         original(self)
 
-    World.step_frame = exploding
+    World.launch_frame = exploding
     try:
         with pytest.raises(SimulationError):
             render.render_job(loaded, out, frames=5, quiet=True)
     finally:
-        World.step_frame = original
+        World.launch_frame = original
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small.toml"]
 
 
@@ -404,3 +404,33 @@ def test_full_near_levels_pass_butterflies_on_and_bound_the_buffers(tmp_path, de
     assert capped["high"] == 3 and capped["low"] == 4
     assert capped["far"] == free["far"] + (free["high"] + free["low"] - 7)
     assert capped["culled"] == free["culled"]
+
+
+@pytest.mark.parametrize("far", ["instanced", "splat"])
+def test_frames_drawn_behind_the_next_simulation_are_the_frames_drawn_after_it(tmp_path, device, far):
+    """The render job draws each frame while the next one is simulated (RenderTimes.overlapped): its frames are
+    the frames of stepping first and drawing after, bit for bit, with the far level splatted too and motion
+    blur on (planted: the splat reading the live state instead of the copy taken at the pose upload; the
+    shaders' frame and time read at the draw)."""
+    loaded = small_scene(tmp_path, population={"mix": {"ageha": 30}}, render={"shutter_deg": 180.0})
+    rng = np.random.default_rng(5)
+    pos = np.column_stack([rng.uniform(-30, 30, 30), rng.uniform(-45, 300, 30), rng.uniform(30, 50, 30)])
+    frames = {}
+    for how in ("sequential", "overlapped"):
+        world = World(loaded, device=device, fps=30.0)
+        place(world, pos, yaw_deg=90.0)
+        r = renderer(world, far=far)
+        times, out = render.RenderTimes(), []
+        sink = type("Collect", (), {"write": lambda self, image: out.append(image.copy())})()
+        for k in range(4):
+            if how == "sequential":
+                times.frame(world, r, sink, step=k > 0)
+            else:
+                times.overlapped(world, r, sink, step_next=k < 3)
+        r.close()
+        frames[how] = out
+        drawn = r.drawn()["butterflies"]
+    assert drawn["far"] > 0 and drawn["high"] + drawn["low"] > 0  # both kinds of level are in the frames
+    for a, b in zip(frames["sequential"], frames["overlapped"]):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(frames["sequential"][0], frames["sequential"][3])  # the swarm moved

@@ -199,14 +199,15 @@ def rendering(n: int, device: str, sizes=((1280, 720), (1920, 1080)), frames: in
     return out
 
 
-def end_to_end(world: World, r, width: int, height: int, frames: int, encoder: str = "libx264"):
+def end_to_end(world: World, r, width: int, height: int, frames: int, encoder: str = "libx264", overlap: bool = True):
     """Seconds per video frame end to end (simulate, pose upload, draw, read-back, hand to the encoder) in the
     steady state, the per-stage :class:`~warpfly.render.RenderTimes`, and the final drain [ms].
 
     Steady state: the encoder (its own thread, and x264's frame threads and lookahead) needs ~10 frames to start
     up and flushes the last ones at the end, fixed costs per video that would dominate a short run (8 frames at
     1080p: 54 ms per frame through the drain vs 16 ms per frame over 60 on the 2-core CPU). So: 10 frames
-    untimed, then ``frames`` timed; the final drain is reported apart."""
+    untimed, then ``frames`` timed; the final drain is reported apart. ``overlap``: as the render job draws, each
+    frame while the next is simulated (:meth:`RenderTimes.overlapped`); False: the stages one after another."""
     from .render import RenderTimes
     from .video import FrameSink
 
@@ -214,12 +215,12 @@ def end_to_end(world: World, r, width: int, height: int, frames: int, encoder: s
         sink = FrameSink(Path(tmp) / "bench.mp4", width, height, FPS, encoder=encoder)
         warm = RenderTimes()
         for _ in range(10 if frames >= 20 else 1):
-            warm.frame(world, r, sink)
+            warm.overlapped(world, r, sink) if overlap else warm.frame(world, r, sink)
         times = RenderTimes()
         wp.synchronize_device(world.device)
         t0 = time.perf_counter()
         for _ in range(frames):
-            times.frame(world, r, sink)
+            times.overlapped(world, r, sink) if overlap else times.frame(world, r, sink)
         t = (time.perf_counter() - t0) / frames
         t4 = time.perf_counter()
         sink.commit()

@@ -69,3 +69,13 @@ def resolve_device(device: str | None) -> str:
         if not index.isdigit() or int(index) >= wp.get_cuda_device_count():
             raise ConfigError(f"device = {device!r}: this machine has {wp.get_cuda_device_count()} CUDA device(s)")
     return str(wp.get_device(device))
+
+
+def sync_stream(device) -> None:
+    """Waits for the work queued on ``device``'s current stream (the CPU: all its work), not for other streams':
+    the drawing synchronises with its own work while the next frame's simulation runs on another stream."""
+    d = wp.get_device(device)
+    if d.is_cuda:
+        wp.synchronize_stream(d.stream)
+    else:
+        wp.synchronize_device(d)

@@ -53,6 +53,14 @@ class WorldView:
     def time(self) -> float:
         return self.swarm.time
 
+    def launch_frame(self) -> None:
+        """Goes to the next frame, possibly without waiting for it (see :meth:`World.launch_frame`); here: all of
+        :meth:`step_frame`."""
+        self.step_frame()
+
+    def finish_frame(self) -> None:
+        """Completes :meth:`launch_frame` (nothing left to do here)."""
+
 
 class World(WorldView):
     """Owns the swarm and the scene's device data; :meth:`step_frame` advances one frame.
@@ -140,12 +148,22 @@ class World(WorldView):
     def step_frame(self) -> None:
         """Behaviours (once per frame), then the substeps of one frame in one launch (or one graph replay);
         raises :class:`warpfly.errors.SimulationError` on numerical blow-up."""
+        self.launch_frame()
+        self.finish_frame()
+
+    def launch_frame(self) -> None:
+        """The first half of :meth:`step_frame`: queues the frame's work on the device's current stream without
+        waiting for it (a renderer may draw the frame before meanwhile). Until :meth:`finish_frame` the state is
+        the next frame's in the making: read nothing of it."""
         if self.graph is not None:
             wp.capture_launch(self.graph)
             self.swarm.stepper.launches.append((self.swarm.steps, self.substeps_per_frame))
             self.swarm.steps += self.substeps_per_frame
         else:
             self._frame_work()
+
+    def finish_frame(self) -> None:
+        """The second half of :meth:`step_frame`: waits for the frame's work and checks it for blow-up."""
         self.swarm.check()
         self.frame += 1
 

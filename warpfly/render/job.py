@@ -8,7 +8,7 @@ import math
 import platform
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from importlib.metadata import version
 from pathlib import Path
 
@@ -17,6 +17,7 @@ import warp as wp
 from tqdm import tqdm
 
 from ..io import atomic_output, strict_json
+from ..runtime import sync_stream
 from ..scene import Camera, LoadedScene
 from ..video import FrameSink, check_encoder, check_output
 from ..world import World, window_length
@@ -37,6 +38,7 @@ class RenderTimes:
     readback: float = 0.0  # colour (and for the splat, depth) buffer read, and the frame to the host
     encode: float = 0.0  # waiting for the encoder (it runs on its own thread, overlapping the next frames)
     frames: int = 0
+    _side: object = field(default=None, repr=False, compare=False)  # overlapped(): the simulation's CUDA stream
 
     def per_frame_ms(self) -> dict[str, float]:
         n = max(self.frames, 1)
@@ -64,6 +66,49 @@ class RenderTimes:
         rb, sp = renderer.readback_s - rb0, renderer.splat_s - sp0
         self.simulation += t1 - t0
         self.poses += t2 - t1
+        self.draw += t3 - t2 - rb - sp
+        self.splat += sp
+        self.readback += rb
+        self.encode += t4 - t3
+        self.frames += 1
+        return color
+
+    def overlapped(self, world: World, renderer: SceneRenderer, sink, step_next: bool = True):
+        """One video frame of the current state with the next frame's simulation behind its drawing: the pose
+        upload (which also takes the splatted level's copy of the state: SceneRenderer.hold_state), then, unless
+        ``step_next`` is False (the clip's last frame), the world's next frame queued (on CUDA on a stream of its
+        own, after the upload), this frame drawn, read back and handed to the encoder, and the next frame waited
+        for and checked for blow-up (before anything draws it). Returns the frame: the frames :meth:`frame` gives
+        when it steps before each draw (the CPU does the same work, in this order). ``simulation`` counts the time
+        spent queueing the next frame and waiting for it after the encoder took this one."""
+        dev = wp.get_device(world.device)
+        renderer.hold_state()
+        t0 = time.perf_counter()
+        renderer.upload_poses()
+        sync_stream(dev)
+        t1 = time.perf_counter()
+        if step_next:
+            if dev.is_cuda:
+                if self._side is None:
+                    self._side = wp.Stream(dev)
+                with wp.ScopedStream(self._side):  # (waits for this frame's upload first)
+                    world.launch_frame()
+            else:
+                world.launch_frame()
+        t2 = time.perf_counter()
+        rb0, sp0 = renderer.readback_s, renderer.splat_s
+        color, _ = renderer.draw(upload=False, color_only=True)
+        t3 = time.perf_counter()
+        sink.write(color)
+        t4 = time.perf_counter()
+        if step_next:
+            if dev.is_cuda:
+                dev.stream.wait_stream(self._side)  # the blow-up check reads what the side stream wrote
+            world.finish_frame()
+        t5 = time.perf_counter()
+        rb, sp = renderer.readback_s - rb0, renderer.splat_s - sp0
+        self.simulation += (t2 - t1) + (t5 - t4)
+        self.poses += t1 - t0
         self.draw += t3 - t2 - rb - sp
         self.splat += sp
         self.readback += rb
@@ -169,7 +214,8 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         poster = Poster()
         bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
         for k in range(n_frames):
-            poster.offer(k, times.frame(world, renderer, sink, step=k > 0), renderer.drawn())
+            frame = times.overlapped(world, renderer, sink, step_next=k + 1 < n_frames)
+            poster.offer(k, frame, renderer.drawn())
             bar.update(1)
         bar.close()
         t0 = time.perf_counter()

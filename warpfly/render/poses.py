@@ -14,6 +14,7 @@ import numpy as np
 import warp as wp
 
 from ..kernels import poses as kp
+from ..runtime import sync_stream
 from . import gl
 from .instances import Batch, Family, Instances
 
@@ -110,7 +111,7 @@ class PoseUpload:
 
     def _counts(self) -> np.ndarray:
         wp.copy(self.counts_host, self.counts)
-        wp.synchronize_device(self.device)
+        sync_stream(self.device)
         return self.counts_host.numpy()
 
     def _staging(self, b: Batch) -> None:

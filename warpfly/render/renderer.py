@@ -8,6 +8,7 @@ import numpy as np
 import pyrender
 import warp as wp
 
+from ..kernels import poses as kp
 from . import camera
 from .gl import PyrenderGL, deterministic_draw_order
 from .instances import Instances, resolve_far
@@ -62,7 +63,9 @@ class SceneRenderer:
         self._gl_ready = False
         self._view_proj = None  # this frame's world -> clip matrix (for the splat)
         self._pose = np.eye(4)
+        self._clock = (0.0, 0)  # the posed state's time [s] and frame (the shaders' u_time, the blur's dither)
         self.frames = 0  # frames drawn
+        self._held = None  # the far level's copy of the posed state (see hold_state)
         self.no_cast = [*self.scenery.no_cast, *(b.mesh for b in self.instances.far_batches),
                         *(b.mesh for b in self.instances.tuft_batches)]
 
@@ -80,6 +83,27 @@ class SceneRenderer:
         self.scenery.follow(self.scene, pose[:3, 3])
         planes, self._view_proj = camera.frustum(self.lens, self.settings.width, self.settings.height, pose)
         self.poses.upload(pose, planes)
+        # the blur's dither follows the clip's frame (not this renderer's count): a window of the clip rendered
+        # on its own (render --start-frame, --chunks) draws the frames one render of the whole clip draws
+        frame = getattr(self.world, "frame", None)
+        self._clock = (float(self.world.time), int(frame if frame is not None else self.frames))
+        if self._held is not None:
+            s, h = self.world.swarm.state, self._held
+            for name in ("pos", "yaw", "pitch", "flap", "feather"):
+                wp.copy(getattr(h, name), getattr(s, name))
+
+    def hold_state(self) -> None:
+        """From now on :meth:`upload_poses` also copies the state the splatted far level is drawn from (its
+        positions and angles, 28 B per butterfly on the device), so that the world may go on to the next frame
+        (on another stream) while this one is drawn: everything a frame draws is then taken at its pose upload."""
+        if self._held is not None or not self.splat.families:
+            return
+        s = self.world.swarm.state
+        h = kp.Butterflies()
+        for name in ("pos", "yaw", "pitch", "flap", "feather"):
+            setattr(h, name, wp.empty_like(getattr(s, name)))
+        h.root = self.instances.root
+        self._held = self.splat.held = h
 
     def draw(self, flags: int | None = None, seg_node_map=None, *, upload: bool = True, color_only: bool = False):
         """Renders the current state: (colour (H, W, 3) uint8, depth (H, W) [cm] or None with ``color_only``);
@@ -98,10 +122,7 @@ class SceneRenderer:
         else:
             read = None
         shadow = None
-        # the blur's dither follows the clip's frame (not this renderer's count): a window of the clip rendered
-        # on its own (render --start-frame, --chunks) draws the frames one render of the whole clip draws
-        frame = getattr(self.world, "frame", None)
-        uniforms = {"u_time": float(self.world.time), "u_frame": int(frame if frame is not None else self.frames)}
+        uniforms = {"u_time": self._clock[0], "u_frame": self._clock[1]}
         if self.settings.shadows and not f & special:
             shadow, more = self.shadow()
             uniforms |= more

@@ -14,7 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from ..kernels.poses import Butterflies
 from ..kernels.splat import Raster, splat_butterflies, splat_static
+from ..runtime import sync_stream
 from .camera import linear_depth
 from .gl import PyrenderGL, pixel_buffers
 from .look import EXPOSURE, GLOW_POWER, GLOW_STRENGTH, Look, unencode
@@ -51,6 +53,7 @@ class SplatLevel:
     def __init__(self, families: list, gl: PyrenderGL, world, root: wp.array, width: int, height: int,
                  use_interop: bool, look: Look):
         self.families, self.gl, self.world, self.root = families, gl, world, root
+        self.held: Butterflies | None = None  # the state the far butterflies are drawn from, if not the swarm's own
         self.look = look
         self.width, self.height = width, height
         self.device = world.device
@@ -113,12 +116,12 @@ class SplatLevel:
                 wp.copy(fr.color, fr.host_color)
                 wp.copy(fr.depth, fr.host_depth)
             color, depth = fr.color, fr.depth
-        wp.synchronize_device(self.device)
+        sync_stream(self.device)
         t1 = time.perf_counter()
         fr.raster.eye = wp.vec3(*np.asarray(eye, np.float32))
         fr.raster.haze = wp.vec2(1.0 / self.look.haze_distance_cm, haze_end)
         self._splat(fr.raster, view_proj, color, depth, fr.zbuf)
-        wp.synchronize_device(self.device)
+        sync_stream(self.device)
         t2 = time.perf_counter()
         if self.on_cuda:
             wp.copy(fr.host_color, color)
@@ -127,7 +130,7 @@ class SplatLevel:
         if fr.pbo:
             for g in fr.pbo_gl:
                 g.unmap()
-        wp.synchronize_device(self.device)
+        sync_stream(self.device)
         image = np.flip(fr.host_color.numpy(), axis=0).copy()  # the host buffer is reused by the next frame
         dep = None if color_only else linear_depth(fr.host_depth.numpy(), znear, zfar)
         self.gl.readback_s += (t1 - t0) + (time.perf_counter() - t2)
@@ -139,7 +142,7 @@ class SplatLevel:
         wp.copy(zbuf, depth)
         r.color, r.depth, r.zbuf = color, depth, zbuf
         r.view_proj = wp.mat44(*view_proj.ravel())
-        swarm = swarm_arrays(self.world, self.root)
+        swarm = self.held if self.held is not None else swarm_arrays(self.world, self.root)
         jobs = [(f, far) for f, far in self.families if far.count]
         for write in (0, 1):
             for f, far in jobs:
