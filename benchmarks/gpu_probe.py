@@ -284,70 +284,54 @@ def poses(n=None, w=1920, h=1080, frames=20):
 
 
 def overlap(n=None, w=1920, h=1080, frames=60):
-    """How much overlapping the next frame's simulation with this frame's drawing could give (N = OVERLAP_N,
-    default 1e6; bench scene, 1080p, no encoder): frames/s with the stages in sequence (as warpfly renders),
-    against the frame's captured simulation replayed on a second CUDA stream while the frame is posed, drawn,
-    splatted and read back, the device synchronisations of the drawing narrowed to its own stream. A timing
-    experiment only: the splat then reads a state that moves under it. Also each part alone."""
+    """The frame loop in sequence against the next frame simulated behind this frame's drawing (N = OVERLAP_N,
+    default 1e6; bench scene, OVERLAP_SIZE 1920x1080, OVERLAP_FRAMES 60; the frames dropped instead of encoded): frames/s and the stages of
+    warpfly.render.RenderTimes (``frame`` and ``overlapped``, alternating twice), and the drawing alone and the
+    simulation alone."""
     import time
 
-    from warpfly.render import RenderSettings, SceneRenderer
+    from warpfly.render import RenderSettings, RenderTimes, SceneRenderer
     from warpfly.world import World
 
-    if dev == "cpu":
-        print("overlap: needs CUDA (two streams)")
-        return
     n = n or int(os.environ.get("OVERLAP_N", "1000000"))
+    frames = int(os.environ.get("OVERLAP_FRAMES", frames))
+    w, h = (int(x) for x in os.environ.get("OVERLAP_SIZE", f"{w}x{h}").split("x"))
     loaded = bench_scene(n)
     world = World(loaded, device=dev, fps=60, fast_math=True)
     world.capture()
     r = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, width=w, height=h))
     r.draw(color_only=True)
-    main, side = wp.get_stream(dev), wp.Stream(dev)
-    sync_device = wp.synchronize_device
 
-    def sequential():
-        world.step_frame()
-        sync_device(dev)
-        r.upload_poses()
-        sync_device(dev)
-        r.draw(upload=False, color_only=True)
+    class Drop:
+        def write(self, image):
+            pass
 
-    def overlapped():
-        r.upload_poses()
-        side.wait_stream(main)  # the next frame's simulation starts once this frame's poses are taken
-        wp.capture_launch(world.graph, stream=side)
-        r.draw(upload=False, color_only=True)
-        main.wait_stream(side)
-
-    def render_only():
-        r.upload_poses()
-        r.draw(upload=False, color_only=True)
-
-    def sim_only():
-        wp.capture_launch(world.graph)
-        sync_device(dev)
-
+    sink = Drop()
     rows = []
-    for label, fn in (("in sequence", sequential), ("overlapped", overlapped), ("in sequence", sequential),
-                      ("overlapped", overlapped), ("drawing alone", render_only), ("simulation alone", sim_only)):
-        narrow = label in ("overlapped", "drawing alone")
-        if narrow:  # the drawing's device synchronisations wait for its own stream only
-            wp.synchronize_device = lambda device=None: wp.synchronize_stream(main)
-        try:
-            for _ in range(5):
-                fn()
-            sync_device(dev)
-            t0 = time.perf_counter()
-            for _ in range(frames):
-                fn()
-            sync_device(dev)
-            rows.append((label, (time.perf_counter() - t0) / frames))
-        finally:
-            wp.synchronize_device = sync_device
-    print(f"frame at N={n}, {w}x{h} (no encoder), {frames} frames each:")
-    for label, t in rows:
-        print(f"  {label:18s} {1000 * t:7.2f} ms  {1 / t:6.1f} fps")
+    for label in ("in sequence", "overlapped", "in sequence", "overlapped", "drawing alone", "simulation alone"):
+        times = RenderTimes()
+        def one():
+            if label == "in sequence":
+                times.frame(world, r, sink)
+            elif label == "overlapped":
+                times.overlapped(world, r, sink)
+            elif label == "drawing alone":
+                times.frame(world, r, sink, step=False)
+            else:
+                world.step_frame()
+        for _ in range(5):
+            one()
+        wp.synchronize_device(dev)
+        times.__init__()
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            one()
+        wp.synchronize_device(dev)
+        rows.append((label, (time.perf_counter() - t0) / frames, times.per_frame_ms()))
+    print(f"frame at N={n}, {w}x{h} (frames dropped, not encoded), {frames} frames each; ms: sim poses draw splat readback:")
+    for label, t, ms in rows:
+        split = " ".join(f"{v:.1f}" for k, v in ms.items() if k != "encode")
+        print(f"  {label:18s} {1000 * t:7.2f} ms {1 / t:6.1f} fps   {split}")
     r.close()
 
 
