@@ -58,18 +58,23 @@ class RenderTimes:
         renderer.upload_poses()
         wp.synchronize_device(dev)
         t2 = time.perf_counter()
-        rb0, sp0 = renderer.readback_s, renderer.splat_s
-        color, _ = renderer.draw(upload=False, color_only=True)
-        t3 = time.perf_counter()
-        sink.write(color)
-        t4 = time.perf_counter()
-        rb, sp = renderer.readback_s - rb0, renderer.splat_s - sp0
+        color = self._draw_and_hand_over(renderer, sink)
         self.simulation += t1 - t0
         self.poses += t2 - t1
-        self.draw += t3 - t2 - rb - sp
+        return color
+
+    def _draw_and_hand_over(self, renderer: SceneRenderer, sink):
+        """Draws the posed frame, reads it back and gives it to the encoder, timing those stages."""
+        t0 = time.perf_counter()
+        rb0, sp0 = renderer.readback_s, renderer.splat_s
+        color, _ = renderer.draw(upload=False, color_only=True)
+        t1 = time.perf_counter()
+        sink.write(color)
+        rb, sp = renderer.readback_s - rb0, renderer.splat_s - sp0
+        self.draw += t1 - t0 - rb - sp
         self.splat += sp
         self.readback += rb
-        self.encode += t4 - t3
+        self.encode += time.perf_counter() - t1
         self.frames += 1
         return color
 
@@ -96,24 +101,14 @@ class RenderTimes:
             else:
                 world.launch_frame()
         t2 = time.perf_counter()
-        rb0, sp0 = renderer.readback_s, renderer.splat_s
-        color, _ = renderer.draw(upload=False, color_only=True)
+        color = self._draw_and_hand_over(renderer, sink)
         t3 = time.perf_counter()
-        sink.write(color)
-        t4 = time.perf_counter()
         if step_next:
             if dev.is_cuda:
                 dev.stream.wait_stream(self._side)  # the blow-up check reads what the side stream wrote
             world.finish_frame()
-        t5 = time.perf_counter()
-        rb, sp = renderer.readback_s - rb0, renderer.splat_s - sp0
-        self.simulation += (t2 - t1) + (t5 - t4)
+        self.simulation += (t2 - t1) + (time.perf_counter() - t3)
         self.poses += t1 - t0
-        self.draw += t3 - t2 - rb - sp
-        self.splat += sp
-        self.readback += rb
-        self.encode += t4 - t3
-        self.frames += 1
         return color
 
 
