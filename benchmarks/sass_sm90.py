@@ -3,7 +3,7 @@
 Warp compiles the modules ahead of time through NVRTC (bundled with warp-lang, no driver needed); cuobjdump reads
 the cubins. cuobjdump comes from the CUDA toolkit or from PyPI: ``pip install nvidia-cuda-cuobjdump``.
 
-    python benchmarks/sass_sm90.py [MODULE ...] [--cap N ...]
+    python benchmarks/sass_sm90.py [MODULE ...] [--cap N ...] [--variants]
 
 Default modules: warpfly.kernels.flight_fast, warpfly.kernels.flight, warpfly.kernels.behaviour. With ``--cap``,
 the fast-math flight kernel is also compiled under each register cap. Useful before spending device time: the
@@ -69,6 +69,8 @@ def main() -> None:
     ap.add_argument("modules", nargs="*", default=["warpfly.kernels.flight_fast", "warpfly.kernels.flight",
                                                     "warpfly.kernels.behaviour"])
     ap.add_argument("--cap", type=int, action="append", default=[], help="register cap for the fast flight kernel")
+    ap.add_argument("--variants", action="store_true",
+                    help="also the flight variants the stepper launches on CUDA (warpfly.sim.stepper.cuda_variants)")
     args = ap.parse_args()
     wp.config.quiet = True
     wp.init()
@@ -77,6 +79,12 @@ def main() -> None:
         for name in args.modules:
             __import__(name)
             report(name, tool, Path(tmp))
+        if args.variants:
+            from warpfly.sim.stepper import cuda_variants
+
+            for k in cuda_variants():
+                print(k.key)
+                report(k.module, tool, Path(tmp))
         if args.cap:
             from warpfly.kernels import flight
 
