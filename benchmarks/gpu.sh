@@ -99,6 +99,9 @@ ncu-src)  # executed instructions per SASS instruction of the fast-math flight k
   ncu -i "$OUT/ncu_src.ncu-rep" --page source --csv --print-source sass > "$OUT/ncu_src_sass.csv" 2> "$OUT/ncu_src_sass.err"
   find "${WARP_CACHE_PATH:-$HOME/.cache/warp}" -path "*advance_fast_math*" -name "*.cubin" -newer "$OUT/gpu.txt" -exec cp {} "$OUT/" \;
   tail -3 "$OUT/ncu_src.log"; wc -l "$OUT/ncu_src_sass.csv"; head -c 400 "$OUT/ncu_src_sass.csv"; ls "$OUT"/*.cubin
+  for c in "$OUT"/*.cubin; do  # executed instructions by Python line (needs nvdisasm; else run it on the files here)
+    python3 benchmarks/sass_lines.py "$c" --ncu "$OUT/ncu_src_sass.csv" --loop 2>&1 | tail -32 | tee "$OUT/ncu_src_lines.txt"
+  done
   ;;
 overlap)  # the next frame's simulation on a second stream while this frame is drawn (OVERLAP_N, default 1e6; 1080p)
   timeout ${T_OVERLAP:-150} python3 benchmarks/gpu_probe.py overlap 2>&1 | grep -v "^$" | tail -8 | tee "$OUT/overlap.txt"
