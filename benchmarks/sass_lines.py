@@ -16,26 +16,13 @@ import argparse
 import collections
 import csv
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
-
-def nvdisasm() -> str:
-    found = shutil.which("nvdisasm")
-    if found:
-        return found
-    try:
-        import nvidia
-
-        for root in nvidia.__path__:
-            for p in sorted(Path(root).glob("cu*/bin/nvdisasm")):
-                return str(p)
-    except ImportError:
-        pass
-    sys.exit("nvdisasm not found: install the CUDA toolkit or `pip install nvidia-cuda-nvdisasm`")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from sass_sm90 import cuda_tool  # noqa: E402
 
 
 def bench_variant_cubin(out: Path) -> Path:
@@ -101,7 +88,7 @@ def main() -> None:
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         cubin = Path(a.cubin) if a.cubin else bench_variant_cubin(Path(tmp))
-        text = subprocess.run([nvdisasm(), "-gi", "-c", str(cubin)], capture_output=True, text=True, check=True).stdout
+        text = subprocess.run([cuda_tool("nvdisasm"), "-gi", "-c", str(cubin)], capture_output=True, text=True, check=True).stdout
     rows, spans = parse(text)
     lo, hi = spans[1] if a.loop and len(spans) > 1 else (0, 1 << 40)
     weight = executed(Path(a.ncu)) if a.ncu else None

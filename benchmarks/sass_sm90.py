@@ -23,19 +23,25 @@ from pathlib import Path
 import warp as wp
 
 
-def cuobjdump() -> str:
-    found = shutil.which("cuobjdump")
+def cuda_tool(name: str) -> str:
+    """A CUDA toolkit binary (cuobjdump, nvdisasm): on the PATH, or from its PyPI wheel (nvidia-cuda-NAME installs
+    nvidia/cu*/bin/NAME)."""
+    found = shutil.which(name)
     if found:
         return found
     try:
-        import nvidia  # the nvidia-cuda-cuobjdump wheel installs nvidia/cu*/bin/cuobjdump
+        import nvidia
 
         for root in nvidia.__path__:
-            for p in sorted(Path(root).glob("cu*/bin/cuobjdump")):
+            for p in sorted(Path(root).glob(f"cu*/bin/{name}")):
                 return str(p)
     except ImportError:
         pass
-    sys.exit("cuobjdump not found: install the CUDA toolkit or `pip install nvidia-cuda-cuobjdump`")
+    sys.exit(f"{name} not found: install the CUDA toolkit or `pip install nvidia-cuda-{name}`")
+
+
+def cuobjdump() -> str:
+    return cuda_tool("cuobjdump")
 
 
 def loops(sass: str) -> int:
