@@ -136,16 +136,9 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
         bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
         pieces = {}
         try:
-            pending = list(refs)
-            while pending:
-                ready, pending = ray.wait(pending, num_returns=1)
-                for ref in ready:
-                    piece = ray.get(ref)
-                    pieces[piece["start"]] = piece
-                    bar.update(1)
-        except BaseException:
-            session.cancel(refs)
-            raise
+            for _, piece in session.as_completed(refs):
+                pieces[piece["start"]] = piece
+                bar.update(1)
         finally:
             bar.close()
     t_render = time.perf_counter() - t0 - t_sim

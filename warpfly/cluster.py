@@ -44,6 +44,19 @@ class RaySession:
         for ref in refs:
             self.ray.cancel(ref)
 
+    def as_completed(self, refs):
+        """Yields (ref, result) for the tasks of ``refs`` in the order they finish; if waiting or a task fails (Ctrl-C,
+        an error), or the caller stops early, the rest are cancelled (:meth:`cancel`) and the error goes on."""
+        try:
+            pending = list(refs)
+            while pending:
+                ready, pending = self.ray.wait(pending, num_returns=1)
+                for ref in ready:
+                    yield ref, self.ray.get(ref)
+        except BaseException:
+            self.cancel(refs)
+            raise
+
 
 @contextmanager
 def ray_session(command: str, address: str | None = None, workers: int | None = None) -> Iterator[RaySession]:
@@ -97,20 +110,13 @@ def tune_on_ray(objective, *, address: str | None = None, workers: int | None = 
             order = {ref: k for k, ref in enumerate(refs)}
             done: dict[int, tuple] = {}
             reported = 0
-            try:
-                pending = list(refs)
-                while pending:
-                    ready, pending = ray.wait(pending, num_returns=1)
-                    for ref in ready:
-                        done[order[ref]] = ray.get(ref)
-                    if progress is not None:  # the round's samples, in proportion to the candidates flown
-                        flown = sum(int(cuts[k + 1] - cuts[k]) for k in done)
-                        now = samples * flown // len(params)
-                        progress(now - reported)
-                        reported = now
-            except BaseException:
-                session.cancel(refs)
-                raise
+            for ref, result in session.as_completed(refs):
+                done[order[ref]] = result
+                if progress is not None:  # the round's samples, in proportion to the candidates flown
+                    flown = sum(int(cuts[k + 1] - cuts[k]) for k in done)
+                    now = samples * flown // len(params)
+                    progress(now - reported)
+                    reported = now
             parts = [done[k] for k in range(len(refs))]
             scores = np.concatenate([p[0] for p in parts])
             values = {label: np.concatenate([p[1][label] for p in parts]) for label in parts[0][1]}
