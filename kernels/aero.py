@@ -90,6 +90,14 @@ def dickinson1999_libm(x: float):
     return CL_0 + CL_1 * wp.sin(CL_K * a - CL_OFFSET), CD_0 - CD_1 * wp.cos(CD_K * a - CD_OFFSET)
 
 
+@wp.func
+def wang2004_over_cos(s_alpha: float, ld: LiftDrag):
+    """The Wang 2004 form at s_alpha = sin(alpha): C_l / cos(alpha) = 2 A sin(alpha) and C_d = D0 + (D90 - D0)
+    sin^2(alpha) (C_l = A sin 2a), from ld.wang = (2 A, D0, D90 - D0), read from the preset's table (A = C_l(45 deg),
+    D0 = C_d(0), D90 = C_d(90 deg); Wang 2004: 1.2, 0.4, 2.4)."""
+    return ld.wang[0] * s_alpha, ld.wang[1] + ld.wang[2] * s_alpha * s_alpha
+
+
 @functools.cache
 def force_functions(polynomials: bool = True, model: int | None = None):
     """``coefficients``, ``lift_over_cos``, ``wing_gains`` and ``wing_force`` (below), with Dickinson 1999 from its
@@ -112,10 +120,8 @@ def force_functions(polynomials: bool = True, model: int | None = None):
         if wp.static(dickinson_only) or (wp.static(any_model) and ld.kind == int(Coefficients.DICKINSON1999)):
             cl, cd = dickinson(x)
         elif wp.static(wang_only) or (wp.static(any_model) and ld.kind == int(Coefficients.WANG2004)):
-            # C_l = A sin 2a, C_d = D0 + (D90 - D0) sin^2 a; ld.wang = (2 A, D0, D90 - D0) from the preset's table
-            # (A = C_l(45 deg), D0 = C_d(0), D90 = C_d(90 deg); Wang 2004: 1.2, 0.4, 2.4)
-            cl = ld.wang[0] * x * wp.sqrt(wp.max(1.0 - x * x, 0.0))
-            cd = ld.wang[1] + ld.wang[2] * x * x
+            cl_cos, cd = wang2004_over_cos(x, ld)
+            cl = cl_cos * wp.sqrt(wp.max(1.0 - x * x, 0.0))
         else:
             a = wp.min(wp.asin(x) * DEG, 90.0)
             i = wp.min(int(a), TABLE_SIZE - 2)
@@ -129,7 +135,7 @@ def force_functions(polynomials: bool = True, model: int | None = None):
         """C_l / cos(alpha) and C_d at s_alpha = sin(alpha): the lift's factor in :func:`wing_gains` (0 where the air
         meets the wing head-on, cos(alpha) = 0). Wang's form needs no square root: C_l / cos = 2 A sin(alpha)."""
         if wp.static(wang_only) or (wp.static(any_model) and ld.kind == int(Coefficients.WANG2004)):
-            return ld.wang[0] * s_alpha, ld.wang[1] + ld.wang[2] * s_alpha * s_alpha
+            return wang2004_over_cos(s_alpha, ld)
         cl, cd = coefficients(s_alpha, ld)
         cos_alpha2 = 1.0 - s_alpha * s_alpha
         inv_cos = float(0.0)

@@ -213,14 +213,15 @@ def end_to_end(world: World, r, width: int, height: int, frames: int, encoder: s
 
     with tempfile.TemporaryDirectory() as tmp:
         sink = FrameSink(Path(tmp) / "bench.mp4", width, height, FPS, encoder=encoder)
+        one = RenderTimes.overlapped if overlap else RenderTimes.frame
         warm = RenderTimes()
         for _ in range(10 if frames >= 20 else 1):
-            warm.overlapped(world, r, sink) if overlap else warm.frame(world, r, sink)
+            one(warm, world, r, sink)
         times = RenderTimes()
         wp.synchronize_device(world.device)
         t0 = time.perf_counter()
         for _ in range(frames):
-            times.overlapped(world, r, sink) if overlap else times.frame(world, r, sink)
+            one(times, world, r, sink)
         t = (time.perf_counter() - t0) / frames
         t4 = time.perf_counter()
         sink.commit()

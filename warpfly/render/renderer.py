@@ -17,6 +17,8 @@ from .scenery import Scenery
 from .settings import RenderSettings
 from .splat import SplatLevel
 
+HELD = ("pos", "yaw", "pitch", "flap", "feather")  # the state a splatted far butterfly is drawn from (butterfly_pose)
+
 
 class SceneRenderer:
     """Draws a :class:`warpfly.world.World` offscreen. ``draw()`` returns an (H, W, 3) uint8 frame.
@@ -89,18 +91,18 @@ class SceneRenderer:
         self._clock = (float(self.world.time), int(frame if frame is not None else self.frames))
         if self._held is not None:
             s, h = self.world.swarm.state, self._held
-            for name in ("pos", "yaw", "pitch", "flap", "feather"):
+            for name in HELD:
                 wp.copy(getattr(h, name), getattr(s, name))
 
     def hold_state(self) -> None:
         """From now on :meth:`upload_poses` also copies the state the splatted far level is drawn from (its
-        positions and angles, 28 B per butterfly on the device), so that the world may go on to the next frame
-        (on another stream) while this one is drawn: everything a frame draws is then taken at its pose upload."""
+        positions and angles, :data:`HELD`, on the device), so that the world may go on to the next frame (on
+        another stream) while this one is drawn: everything a frame draws is then taken at its pose upload."""
         if self._held is not None or not self.splat.families:
             return
         s = self.world.swarm.state
         h = kp.Butterflies()
-        for name in ("pos", "yaw", "pitch", "flap", "feather"):
+        for name in HELD:
             setattr(h, name, wp.empty_like(getattr(s, name)))
         h.root = self.instances.root
         self._held = self.splat.held = h
