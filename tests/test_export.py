@@ -190,3 +190,21 @@ def test_a_failed_publish_leaves_no_frames_folder(tmp_path, monkeypatch):
         ex.export_usd(loaded, out, frames=4, clip_frames=2)
     assert out.read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["small.toml", "swarm.usd", first["frames_folder"]])
+
+
+def test_every_usd_module_is_loaded_before_the_export_writes(tmp_path):
+    """require_usd() imports every pxr module the export goes on to use, so none loads lazily once the hidden
+    output exists: USD's loader turns a SIGTERM raised inside it into its own warning with a traceback (seen in
+    test_safety's SIGTERM test when UsdShade first loaded Sdr mid-export). Planted: require_usd importing only
+    pxr.Usd loads pxr.UsdShade, pxr.Sdr and others during the export."""
+    small_scene_file(tmp_path)
+    code = ("import sys\n"
+            "from warpfly import export as ex\n"
+            "from warpfly.scene import load_scene\n"
+            "ex.require_usd()\n"
+            "before = {m for m in sys.modules if m.startswith('pxr')}\n"
+            "ex.export_usd(load_scene('small.toml'), 'a.usda', frames=2)\n"
+            "print(sorted({m for m in sys.modules if m.startswith('pxr')} - before))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]", r.stdout

@@ -346,9 +346,11 @@ def _prim_name(name: str) -> str:
 
 
 def require_usd() -> None:
-    """A clear error when usd-core (the ``export`` extra) is not installed."""
+    """A clear error when usd-core (the ``export`` extra) is not installed. Imports every USD module the export
+    uses, before any output exists: USD loads its libraries' Python modules lazily at a module's first import, and
+    a SIGTERM arriving inside that loader comes out as USD's own warning with a traceback."""
     try:
-        import pxr.Usd  # noqa: F401
+        from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, Vt  # noqa: F401
     except ImportError:
         raise ConfigError("USD export needs usd-core: pip install \"warpfly[export]\"") from None
 
