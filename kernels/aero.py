@@ -11,9 +11,9 @@ import functools
 
 import warp as wp
 
-from .types import RHO_AIR, Coefficients, LiftDrag
+from .types import MODULE_OPTIONS, RHO_AIR, Coefficients, LiftDrag
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 # Dickinson, Lehmann & Sane 1999: C_l = a + b sin(c alpha - d deg), C_d = a - b cos(c alpha - d deg) with (a, b, c, d)
 # below; the one source of these numbers (this module's formula and polynomials, warpfly.coefficients' NumPy

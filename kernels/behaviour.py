@@ -14,9 +14,10 @@ Random draws advance one generator per butterfly and frame; every stage that dra
 import warp as wp
 
 from .grid import ColumnGrid, query_columns, row_range
-from .types import NO_FLOWER, Behaviour, BehaviourData, BehaviourParams, Flowers, SwarmControl, SwarmState, WorldBounds
+from .types import (MODULE_OPTIONS, NO_FLOWER, Behaviour, BehaviourData, BehaviourParams, Flowers, SwarmControl,
+                    SwarmState, WorldBounds)
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 TWO_PI = wp.constant(6.2831853)
 FREE_TARGET_RADIUS = wp.constant(5.0)  # control-point radius of a target in free flight [cm]

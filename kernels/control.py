@@ -7,9 +7,9 @@ turn are resolved at the model's 12 kHz, not at the video rate.
 import warp as wp
 
 from .special import atan2
-from .types import Mode, SpeciesParams
+from .types import MODULE_OPTIONS, Mode, SpeciesParams
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.func

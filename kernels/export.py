@@ -10,8 +10,9 @@ wings).
 import warp as wp
 
 from .poses import Butterflies, butterfly_pose
+from .types import MODULE_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.func

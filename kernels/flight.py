@@ -28,10 +28,10 @@ import warp as wp
 from .aero import force_functions
 from .control import altitude_mode, mode_command, target_angles, wrap_angle
 from .kinematics import half_stroke_phase, phase_functions
-from .types import (BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, ControlKind, LiftDrag, Mode, SpeciesParams,
-                    SwarmControl, SwarmState, WorldBounds)
+from .types import (BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, MODULE_OPTIONS, ControlKind, LiftDrag, Mode,
+                    SpeciesParams, SwarmControl, SwarmState, WorldBounds)
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.func
@@ -458,5 +458,5 @@ def specialised(fast_math: bool, coefficients: int | None = None, control: int |
     return wp.kernel(advance_function(not fast_math, not fast_math, coefficients, control, pitch),
                      name=f"advance_{'fast_math' if fast_math else 'precise'}_{tag}_r{max_registers}",
                      cuda_max_registers=max_registers or None, grid_stride=grid_stride, module="unique",
-                     module_options={"enable_backward": False, "fast_math": fast_math})
+                     module_options={**MODULE_OPTIONS, "fast_math": fast_math})
 

@@ -5,8 +5,9 @@ side by side. Used on CUDA, where tests/test_flight.py checks its accuracy again
 import warp as wp
 
 from . import flight
+from .types import MODULE_OPTIONS
 
-wp.set_module_options({"enable_backward": False, "fast_math": True})
+wp.set_module_options({**MODULE_OPTIONS, "fast_math": True})
 
 # capped at 128 registers, like the precise kernel: more warps per SM hide the latency of the substep's long
 # dependent chains better than the few spills cost (BENCHMARKS.md, "Third pass")

@@ -17,7 +17,9 @@ import math
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+from .types import MODULE_OPTIONS
+
+wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.struct

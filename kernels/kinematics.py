@@ -43,8 +43,9 @@ import functools
 import warp as wp
 
 from .special import cos_pi, sin_pi
+from .types import MODULE_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 PI = wp.constant(3.14159265358979)
 

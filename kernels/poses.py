@@ -26,9 +26,9 @@ each pose its share of a pixel's samples. The far levels take the state's pose, 
 import warp as wp
 
 from .kinematics import feathering, flapping
-from .types import Mode
+from .types import MODULE_OPTIONS, Mode
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.func

@@ -9,7 +9,9 @@ wp.sin / wp.cos instead (kinematics.phase_functions(False)).
 
 import warp as wp
 
-wp.set_module_options({"enable_backward": False})
+from .types import MODULE_OPTIONS
+
+wp.set_module_options(MODULE_OPTIONS)
 
 
 @wp.func

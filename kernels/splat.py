@@ -22,8 +22,9 @@ sequential, so the frame is deterministic; on CUDA only exact depth ties between
 import warp as wp
 
 from .poses import Butterflies, Family, Far, Template, butterfly_pose
+from .types import MODULE_OPTIONS
 
-wp.set_module_options({"enable_backward": False})
+wp.set_module_options(MODULE_OPTIONS)
 
 MAX_SPAN = wp.constant(96)  # a far triangle's bounding box is clamped to this many pixels per side
 

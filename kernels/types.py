@@ -9,6 +9,15 @@ import enum
 
 import warp as wp
 
+# ---------------------------------------------------------------------- compilation
+MODULE_OPTIONS = {
+    "enable_backward": False,
+    # The CPU compile: Warp's flags plus FMA contraction across statements. Warp's generated C++ has one
+    # operation per statement, where clang's default contracts nothing; a fused multiply-add rounds once.
+    "cpu_compiler_flags": (wp.config.cpu_compiler_flags or "-march=native") + " -ffp-contract=fast",
+}
+"""Every kernel module's options (``wp.set_module_options(MODULE_OPTIONS)``)."""
+
 # ---------------------------------------------------------------------- time and physics
 SUBSTEPS_PER_SECOND = 12000
 """The paper's model rate (section 5): explicit-Euler substeps per simulated second."""

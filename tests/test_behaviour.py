@@ -100,14 +100,17 @@ def test_never_below_ground_or_inside_an_obstacle(garden):
 
 
 def test_separation_holds_but_for_a_moment(tmp_path):
-    """No two flying butterflies stay closer than the separation distance for more than 0.1 s, where all six
-    start within 30 cm of each other and head for the one flower (planted: separation_cm 0.5 instead of 6 keeps
-    pairs closer than 6 cm for 4 frames; the garden's own flight crossed paths only by chance)."""
+    """No two flying butterflies stay closer than the separation distance for more than 0.15 s, where all six
+    start within 20 cm across and 6 cm in height of each other (some pairs closer than 6 cm at the start) and head
+    for the one flower. With population seeds 5-8 the longest run is 1-3 frames at 30 fps; planted: separation_cm
+    0.5 instead of 6 keeps a pair closer than 6 cm for 8-19 frames. (Starting 30 cm apart the encounter depended on
+    rounding: it came or not as the paths happened to cross.)"""
     scene = (SCENE.replace("count = 6", "count = 1").replace("capacity = 2", "capacity = 6")
-             .replace("area_cm = [150.0, 150.0]", "area_cm = [30.0, 30.0]"))
+             .replace("area_cm = [150.0, 150.0]", "area_cm = [20.0, 20.0]")
+             .replace("height_cm = [50.0, 100.0]", "height_cm = [60.0, 66.0]"))
     world, rec = run(tmp_path, seconds=8.0, scene=scene)
     flying = rec["behaviour"] != int(Behaviour.FEEDING)
-    limit = int(0.1 * world.fps)
+    limit = int(0.15 * world.fps)
     reached = False
     for i, j in itertools.combinations(range(world.n), 2):
         close = (np.linalg.norm(rec["pos"][:, i] - rec["pos"][:, j], axis=1) < 6.0) & flying[:, i] & flying[:, j]

@@ -252,7 +252,8 @@ SPECIALISED_CASES = {  # lift/drag preset, control, pitch of the swarm's species
 @pytest.mark.parametrize("case", list(SPECIALISED_CASES))
 def test_specialised_kernels_compute_what_the_generic_kernel_computes(device, case):
     """The flight kernel compiled for one lift/drag model, control kind and pitch model (what CUDA launches) gives
-    the generic kernel's trajectory: bit for bit on the CPU, to float32 rounding on CUDA (another compilation)."""
+    the generic kernel's trajectory to float32 rounding: each compilation fuses multiply-adds its own way (on the
+    CPU too: kernels.types.MODULE_OPTIONS)."""
     from warpfly.kernels.types import ControlKind
 
     coeff, control, dynamic = SPECIALISED_CASES[case]
@@ -280,9 +281,6 @@ def test_specialised_kernels_compute_what_the_generic_kernel_computes(device, ca
     assert sw.controls.kind == {"points": ControlKind.POINTS, "manual": ControlKind.MANUAL,
                                 "mixed": ControlKind.MIXED}[control]
     for generic, special in zip(runs[False], runs[True]):
-        if device == "cpu":
-            np.testing.assert_array_equal(special, generic)
-        else:
-            np.testing.assert_allclose(special, generic, rtol=1e-4, atol=1e-2)
+        np.testing.assert_allclose(special, generic, rtol=1e-4, atol=1e-2)
     assert np.abs(runs[True][1]).max() > 10.0  # they flew
 
