@@ -50,7 +50,8 @@ TESTS = {
     "warpfly/guard.py": ["test_guard.py"],
     "warpfly/species.py": ["test_species.py", "test_scene.py"],
     "warpfly/coefficients.py": ["test_coefficients.py", "test_oracle.py"],
-    "warpfly/cli.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
+    "warpfly/cli/__init__.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
+    "warpfly/cli/runs.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
     "warpfly/trajectory.py": ["test_trajectory.py", "test_cli.py", "test_guard.py", "test_safety.py"],
     # merged from main (not in the first random run, which predates the merge)
     "warpfly/record.py": ["test_trajectory.py", "test_checkpoint.py", "test_safety.py"],

@@ -89,14 +89,14 @@ class InstancePoses:
 
 def butterfly_meshes(world) -> dict[str, list]:
     """Per species name: the body, left wing and right wing meshes the renderer draws at high detail."""
-    from . import assets
+    from .assets import butterflies
 
     out = {}
     for k, name in enumerate(world.species_names):
         sp = world.swarm.species[k]
-        res = assets.WING_RES["high"]
-        out[name] = [assets.body_mesh(sp, name, "high"), assets.wing_mesh(sp, name, +1, res),
-                     assets.wing_mesh(sp, name, -1, res)]
+        res = butterflies.WING_RES["high"]
+        out[name] = [butterflies.body_mesh(sp, name, "high"), butterflies.wing_mesh(sp, name, +1, res),
+                     butterflies.wing_mesh(sp, name, -1, res)]
     return out
 
 

@@ -17,7 +17,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .assets import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
+from .assets.flowers import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
 from .coefficients import DEFAULT as DEFAULT_COEFFICIENTS
 from .errors import ConfigError
 from .options import SEED_MAX

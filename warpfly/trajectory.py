@@ -59,7 +59,7 @@ ANGLES = ("yaw", "pitch", "flap", "feather")
 
 def enums() -> dict[str, dict[str, int]]:
     """The enums trajectories store by value: flight mode, behaviour state, flower kind (name -> value)."""
-    from .assets import FLOWER_KINDS
+    from .assets.flowers import FLOWER_KINDS
     from .kernels.types import Behaviour, Mode
 
     return {"mode": {m.name: int(m) for m in Mode}, "behaviour": {b.name: int(b) for b in Behaviour},

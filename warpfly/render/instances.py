@@ -18,7 +18,7 @@ import pyrender
 import trimesh
 import warp as wp
 
-from .. import assets
+from ..assets import butterflies, flowers, scenery
 from ..kernels import poses as kp
 from . import gl
 from .look import KIND_LIT, KIND_WING, material
@@ -73,9 +73,9 @@ def soup(tm: trimesh.Trimesh, part=None):
 
 def lit_mesh(tm, kind: int = KIND_LIT, poses: np.ndarray | None = None) -> pyrender.Mesh:
     """A pyrender mesh of flat-shaded triangles (as :func:`soup` lays them out) for the shaders' surface ``kind``:
-    a vertex-coloured trimesh (the colours' alpha: the shaders' tag), or an :class:`warpfly.assets.TexturedMesh`
+    a vertex-coloured trimesh (the colours' alpha: the shaders' tag), or an :class:`warpfly.butterflies.TexturedMesh`
     with its texture; instanced by ``poses`` (n, 4, 4) if given."""
-    textured = isinstance(tm, assets.TexturedMesh)
+    textured = isinstance(tm, butterflies.TexturedMesh)
     mesh = tm.mesh if textured else tm
     t_pos, t_nrm, t_col, _ = soup(mesh)
     uv = tm.uv[mesh.faces].reshape(-1, 2).astype(np.float32) if textured else None
@@ -112,25 +112,25 @@ def flower_parts(fl: dict, seed: int) -> list[tuple[np.ndarray, trimesh.Trimesh,
     stems = np.tile(np.eye(4), (n, 1, 1))
     stems[:, 0, 3], stems[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
     stems[:, 2, 2] = fl["height"]
-    out.append((stems, assets.stem_mesh(), assets.stem_mesh(3), 8.0))
+    out.append((stems, flowers.stem_mesh(), flowers.stem_mesh(3), 8.0))
     leaves = []
     for k, a in enumerate((spin, spin + math.pi)):
         rot = rot_z(a)
         rot[:, 0, 3], rot[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
         rot[:, 2, 3] = fl["height"] * (0.25 + 0.2 * k)
         leaves.append(rot)
-    out.append((np.concatenate(leaves), assets.leaf_mesh(), None, 8.0))  # leaves: near level only
+    out.append((np.concatenate(leaves), flowers.leaf_mesh(), None, 8.0))  # leaves: near level only
     # heads: one instanced mesh per (kind, colour) and level
     keys = np.column_stack([fl["kind"], np.round(fl["color"], 3)])
     uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
     for u, key in enumerate(uniq):
         sel = np.flatnonzero(inverse.ravel() == u)
-        kind = assets.FLOWER_KINDS[int(key[0])]
+        kind = flowers.FLOWER_KINDS[int(key[0])]
         poses = rot_z(spin[sel])
         poses[:, 0, 3], poses[:, 1, 3], poses[:, 2, 3] = fl["xy"][sel, 0], fl["xy"][sel, 1], fl["height"][sel]
         color = tuple(key[1:4])
-        out.append((poses, assets.flower_mesh(kind, color), assets.flower_far_mesh(kind, color),
-                    2.0 * assets.FLOWER_GEOMETRY[kind].head_radius))
+        out.append((poses, flowers.flower_mesh(kind, color), flowers.flower_far_mesh(kind, color),
+                    2.0 * flowers.FLOWER_GEOMETRY[kind].head_radius))
     return out
 
 
@@ -252,9 +252,9 @@ class Instances:
     # ------------------------------------------------------------------ levels
     def _instanced(self, tm, capacity: int, copies: int = 1) -> Batch:
         """An instanced mesh of ``capacity`` instances of ``copies`` rows each: a vertex-coloured trimesh, or an
-        :class:`warpfly.assets.TexturedMesh` (a wing: the shaders' wing surface)."""
+        :class:`warpfly.butterflies.TexturedMesh` (a wing: the shaders' wing surface)."""
         full = np.zeros((capacity * copies, 4, 4), dtype=np.float32)
-        kind = KIND_WING if isinstance(tm, assets.TexturedMesh) else KIND_LIT
+        kind = KIND_WING if isinstance(tm, butterflies.TexturedMesh) else KIND_LIT
         mesh = lit_mesh(tm, kind, poses=full)
         return self._add(Batch(mesh, capacity, full=mesh.primitives[0].poses, copies=copies))
 
@@ -340,7 +340,7 @@ class Instances:
         scale = rng.uniform(0.7, 1.3, count)
         poses[:, :3, :3] *= scale[:, None, None]
         poses[:, 0, 3], poses[:, 1, 3] = rng.uniform(-ax / 2, ax / 2, count), rng.uniform(-ay / 2, ay / 2, count)
-        self.tuft_batches.append(self._static(poses, assets.tuft_mesh(seed), None, size=TUFT_HEIGHT_CM, px=TUFT_PX))
+        self.tuft_batches.append(self._static(poses, scenery.tuft_mesh(seed), None, size=TUFT_HEIGHT_CM, px=TUFT_PX))
 
     def _build_flowers(self, fl: dict, seed: int) -> None:
         for poses, near, far, size in flower_parts(fl, seed):
@@ -359,12 +359,12 @@ class Instances:
             used = USED_LEVELS[self.detail]
             # a level is capped only where a lower one takes the butterflies it has no room for
             caps = tuple(min(len(members), cap) if used[j + 1] else UNBOUNDED for j, cap in enumerate(self.near_capacity))
-            for j, (lvl, on) in enumerate(zip(assets.LEVELS, used)):
+            for j, (lvl, on) in enumerate(zip(butterflies.LEVELS, used)):
                 if not on:
                     levels.append(None)
                     continue
                 room = caps[j] if j < 2 and caps[j] < UNBOUNDED else len(members)
-                parts = [m for _, m in assets.butterfly_parts(sp, names[k], lvl)]
+                parts = [m for _, m in butterflies.butterfly_parts(sp, names[k], lvl)]
                 if lvl == "far" and self.far != "instanced":  # one template: body and wings, faces tagged by part
                     tag = np.concatenate([np.full(len(tm.faces), j) for j, tm in enumerate(parts)])
                     levels.append([self._far_level(trimesh.util.concatenate(parts), len(members), part=tag)])

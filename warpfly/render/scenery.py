@@ -9,7 +9,7 @@ import numpy as np
 import pyrender
 import trimesh
 
-from .. import assets
+from ..assets.scenery import grass_texture, ground_mesh, rock_mesh, tree_mesh
 from .camera import look_at
 from .gl import Shadow
 from .instances import lit_mesh
@@ -47,7 +47,7 @@ class Scenery:
         ground = pyrender.Primitive(positions=quad, normals=np.tile([0.0, 0.0, 1.0], (6, 1)).astype(np.float32),
                                     texcoord_0=np.zeros((6, 2), np.float32),
                                     color_0=np.ones((6, 4), np.float32),
-                                    material=material(KIND_GROUND, assets.grass_texture(seed)))
+                                    material=material(KIND_GROUND, grass_texture(seed)))
         self.ground = scene.add(pyrender.Mesh([ground]))
         self.sun = scene.add(pyrender.DirectionalLight(color=list(look.sun_color), intensity=look.sun_intensity),
                              pose=look_at(1000.0 * np.asarray(look.sun_dir), [0.0, 0.0, 0.0]))
@@ -101,9 +101,9 @@ def obstacle_meshes(obstacles, seed: int, canopies: bool = True) -> list[trimesh
     out = []
     for k, ob in enumerate(obstacles):
         if ob.shape == "sphere":
-            m = assets.rock_mesh(ob.radius_cm, seed=seed + k)
+            m = rock_mesh(ob.radius_cm, seed=seed + k)
         else:
-            m = assets.tree_mesh(ob.radius_cm, ob.height_cm, seed=seed + k, canopy=canopies)
+            m = tree_mesh(ob.radius_cm, ob.height_cm, seed=seed + k, canopy=canopies)
         m.apply_translation(ob.center_cm)
         out.append(m)
     return out
@@ -114,7 +114,7 @@ def static_meshes(ground_color, world_size_cm, obstacles, ground_seed: int, cano
     colour variation; the renderer draws it to the horizon with a grass texture instead) and the obstacles as the
     renderer draws them (:func:`obstacle_meshes`), in world coordinates [cm]."""
     sx, sy, _ = world_size_cm
-    ground = assets.ground_mesh(2.5 * sx, 2.5 * sy, ground_color, seed=ground_seed)
+    ground = ground_mesh(2.5 * sx, 2.5 * sy, ground_color, seed=ground_seed)
     return ground, obstacle_meshes(obstacles, ground_seed, canopies)
 
 

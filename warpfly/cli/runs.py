@@ -1,4 +1,4 @@
-"""The ``warpfly`` command line."""
+"""``warpfly simulate``, ``warpfly render`` and ``warpfly export``: fly a scene and write an output."""
 
 from __future__ import annotations
 
@@ -6,85 +6,8 @@ import sys
 
 import click
 
-from .errors import Terminated, WarpflyError
-from .options import SEED_MAX, FiniteFloat
-
-SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
-
-
-class _Group(click.Group):
-    """Prints user errors (bad scene, bad option, blow-up, a failed write) as one clear line, never a traceback,
-    and exits with the error's code (warpfly.errors); a signal (Ctrl-C, SIGTERM, SIGHUP) exits with 128 + its
-    number once every temporary file is gone."""
-
-    def invoke(self, ctx):
-        from . import signals
-
-        previous = signals.install()
-        try:
-            return super().invoke(ctx)
-        except WarpflyError as err:
-            click.echo(f"warpfly: error: {'; '.join(str(err).splitlines())}", err=True)
-            sys.exit(err.exit_code)
-        except click.UsageError as err:  # a bad option value or name: one line too, with where to look
-            hint = f" ({err.ctx.command_path} -h for help)" if err.ctx is not None else ""
-            click.echo(f"warpfly: error: {err.format_message()}{hint}", err=True)
-            sys.exit(err.exit_code)
-        except OSError as err:  # the environment failed us (a read or write the code did not expect to fail)
-            where = f": {err.filename}" if err.filename else ""
-            click.echo(f"warpfly: error: {err.strerror or err}{where}", err=True)
-            sys.exit(1)
-        except KeyboardInterrupt as err:
-            signum = err.signum if isinstance(err, Terminated) else 2
-            click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
-            sys.exit(128 + signum)
-        except Exception:
-            # a Terminated raised inside a C call comes back wrapped (PyOpenGL's ctypes callbacks turn it into
-            # ctypes.ArgumentError "argument 2: Terminated: 15"): still the signal, not a failure of warpfly
-            signum = signals.received()
-            if not signum:
-                raise
-            click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
-            sys.exit(128 + signum)
-        finally:
-            from .io import sweep
-
-            sweep()  # a temporary file whose owner never learned its name (a signal right after it was made)
-            signals.restore(previous)
-
-
-def parse_mix(text: str) -> list[tuple[str, int]]:
-    """'ageha:10,monshiro:5' -> [('ageha', 10), ('monshiro', 5)]; a bare name means 1."""
-    from .errors import ConfigError
-
-    out = []
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        name, _, count = part.partition(":")
-        try:
-            k = int(count) if count else 1
-        except ValueError:
-            raise ConfigError(f"--species {text!r}: count {count!r} of {name!r} is not a whole number") from None
-        if not 1 <= k <= SPECIES_COUNT_MAX:
-            raise ConfigError(f"--species {text!r}: count of {name!r} must be from 1 to {SPECIES_COUNT_MAX}, got {k}")
-        out.append((name.strip(), k))
-    if not out:
-        raise ConfigError(f"--species {text!r}: name at least one species")
-    return out
-
-
-@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(package_name="warpfly")
-def main():
-    """warpfly: butterfly swarms by the flight model of Anzai et al. (IPSJ 2000), on NVIDIA Warp."""
-    from .runtime import quiet_warp
-
-    quiet_warp()
-
-
-CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this often [s of wall time]
+from ..options import SEED_MAX, FiniteFloat
+from . import CHECKPOINT_EVERY_S, main, option_name, parse_mix
 
 
 @main.command()
@@ -114,10 +37,10 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
     Without --scene: the --species mix in level manual flight from random positions."""
     from tqdm import tqdm
 
-    from . import checkpoint, guard, record, trajectory
-    from .errors import ConfigError
-    from .kernels.types import SUBSTEPS_PER_SECOND
-    from .runtime import resolve_device
+    from .. import checkpoint, guard, record, trajectory
+    from ..errors import ConfigError
+    from ..kernels.types import SUBSTEPS_PER_SECOND
+    from ..runtime import resolve_device
 
     if checkpoint_every is not None and checkpoint_path is None and resume_path is None:
         raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
@@ -126,7 +49,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
     if resume_path is not None:
         extra = [k for k in given if k not in ("resume_path", "device", "quiet", "checkpoint_every")]
         if extra:
-            raise ConfigError(f"--resume: continues the checkpointed run as it was; not with {_option(extra[0])}")
+            raise ConfigError(f"--resume: continues the checkpointed run as it was; not with {option_name(extra[0])}")
         device = resolve_device(device) if "device" in given else None
         run, meta = record.load_run(resume_path, device)  # validates the checkpoint before any work
         rec = meta["record"]
@@ -140,7 +63,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
             checkpoint.check_path(checkpoint_path)
         device = resolve_device(device)
         if scene is not None:
-            from .options import load_with_options
+            from ..options import load_with_options
 
             # option -> (the scene field it sets, its value): checked as options, blamed as options
             opts = {k: v for k, v in (("--seed", ("population.seed", seed)), ("--fps", ("render.fps", fps)))
@@ -164,7 +87,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         if scene is not None:
             run = record.SceneRun.from_scene(loaded, device=device, fps=fps)
         else:
-            from .coefficients import DEFAULT as DEFAULT_COEFFICIENTS
+            from ..coefficients import DEFAULT as DEFAULT_COEFFICIENTS
 
             run = record.SpeciesRun(pairs, seed=0 if seed is None else seed, coefficients=coefficients or DEFAULT_COEFFICIENTS,
                                     fps=fps, device=device)
@@ -174,7 +97,6 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         bar.close()
     if not quiet:
         click.echo(f"wrote {out_path}: {run.swarm.n} butterflies, {run.frame + 1} frames, {run.swarm.time:.3f} s simulated")
-
 
 @main.command()
 @click.argument("scene", required=False)
@@ -226,24 +148,24 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from pathlib import Path
 
-    from . import guard
-    from .errors import ConfigError
-    from .kernels.types import SUBSTEPS_PER_SECOND
-    from .options import check_option, load_with_options
-    from .render import render_job
-    from .runtime import resolve_device
-    from .scene import scale_population
-    from .video import check_output
-    from .world import window_length
+    from .. import guard
+    from ..errors import ConfigError
+    from ..kernels.types import SUBSTEPS_PER_SECOND
+    from ..options import check_option, load_with_options
+    from ..render import render_job
+    from ..runtime import resolve_device
+    from ..scene import scale_population
+    from ..video import check_output
+    from ..world import window_length
 
     ctx = click.get_current_context()
     given = [k for k, v in ctx.params.items() if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
     if resume_path is not None:
-        from .render.resumable import resume
+        from ..render.resumable import resume
 
         extra = [k for k in given if k not in ("resume_path", "device", "quiet")]
         if extra:
-            raise ConfigError(f"--resume: continues the checkpointed render as it was; not with {_option(extra[0])}")
+            raise ConfigError(f"--resume: continues the checkpointed render as it was; not with {option_name(extra[0])}")
         meta = resume(resume_path, device=resolve_device(device) if "device" in given else None, quiet=quiet)
         _render_summary(meta, quiet)
         return
@@ -251,22 +173,22 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
     for name in ("ray_address", "workers", "gpus_per_chunk"):
         if name in given and chunks is None:
-            raise ConfigError(f"{_option(name)}: needs --chunks K")
+            raise ConfigError(f"{option_name(name)}: needs --chunks K")
     if chunks is not None:
         for name in ("from_path", "checkpoint_path"):
             if name in given:
-                raise ConfigError(f"--chunks: not with {_option(name)}")
+                raise ConfigError(f"--chunks: not with {option_name(name)}")
     if preview:
         for name in ("from_path", "checkpoint_path", "chunks", "start_frame"):
             if name in given:
-                raise ConfigError(f"--preview: not with {_option(name)}")
+                raise ConfigError(f"--preview: not with {option_name(name)}")
     if from_path is not None:
         extra = [k for k in given if k in ("scene", "fps", "seconds", "seed", "butterflies", "keep_world", "checkpoint_path")]
         if extra:
-            raise ConfigError(f"--from: the trajectory's scene and frames are replayed; not with {_option(extra[0])}")
+            raise ConfigError(f"--from: the trajectory's scene and frames are replayed; not with {option_name(extra[0])}")
     check_output(Path(out))
     if checkpoint_path is not None:
-        from .checkpoint import check_path
+        from ..checkpoint import check_path
 
         check_path(checkpoint_path)
     device = resolve_device(device)
@@ -285,8 +207,8 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     if follow_index is not None:
         over["camera"].setdefault("mode", "follow")
     if from_path is not None:
-        from .replay import ReplayWorld
-        from .trajectory import open_trajectory
+        from ..replay import ReplayWorld
+        from ..trajectory import open_trajectory
 
         traj = open_trajectory(from_path)
         for option, (path, value) in given.items():  # checked alone, blamed as options
@@ -310,7 +232,7 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     if over:
         loaded = load_with_options(scene, over, given, derived)
     if preview:
-        from .render.job import preview_path, render_preview
+        from ..render.job import preview_path, render_preview
 
         sheet = preview_path(Path(out))
         if not sheet.parent.is_dir():
@@ -327,12 +249,12 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
                                       png=check_output(Path(out)) == "png", on_cuda=device.startswith("cuda")),
                 device=device, out=Path(out), quiet=quiet or chunks is not None)  # (chunks: the time is split)
     if chunks is not None:
-        from .chunked import render_chunked
+        from ..chunked import render_chunked
 
         meta = render_chunked(loaded, out, chunks=chunks, device=device, frames=frames, start_frame=start_frame,
                               ray_address=ray_address, workers=workers, gpus_per_chunk=gpus_per_chunk, quiet=quiet)
     elif checkpoint_path is not None:
-        from .render.resumable import render_resumable
+        from ..render.resumable import render_resumable
 
         meta = render_resumable(loaded, out, checkpoint_path=checkpoint_path, every_s=checkpoint_every or CHECKPOINT_EVERY_S,
                                 device=device, frames=frames, start_frame=start_frame, quiet=quiet)
@@ -340,22 +262,12 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame)
     _render_summary(meta, quiet)
 
-
-def _option(param: str) -> str:
-    """A click parameter's option name (``from_path`` -> ``--from``)."""
-    names = {"from_path": "--from", "checkpoint_path": "--checkpoint", "resume_path": "--resume", "mix": "--species",
-             "ray_address": "--ray",
-             "far_level": "--far", "camera_mode": "--camera", "follow_index": "--follow", "scene": "SCENE"}
-    return names.get(param, "--" + param.replace("_", "-"))
-
-
 def _render_summary(meta: dict, quiet: bool) -> None:
     if not quiet:
         t = meta["ms_per_frame"]
         click.echo(f"wrote {meta['output']}: {meta['frames']} frames {meta['width']}x{meta['height']} at {meta['fps']:g} fps, "
                    f"{meta['butterflies']} butterflies, {meta['flowers']} flowers ({meta['gl_renderer']}); ms/frame: "
                    + ", ".join(f"{k} {v:.1f}" for k, v in t.items() if k != "splat" or meta["far_level"] == "splat"))
-
 
 @main.command()
 @click.argument("scene", required=False)
@@ -380,10 +292,10 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
 
     from tqdm import tqdm
 
-    from . import export as ex
-    from .errors import ConfigError
-    from .runtime import resolve_device
-    from .scene import load_scene, scale_population
+    from .. import export as ex
+    from ..errors import ConfigError
+    from ..runtime import resolve_device
+    from ..scene import load_scene, scale_population
 
     fmt = fmt or ("glb" if Path(out).suffix.lower() == ".glb" else "usd")
     ex.check_usd_path(out)
@@ -398,9 +310,9 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         bad = [k for k in ("scene", "seconds", "seed", "butterflies")
                if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
         if bad:
-            raise ConfigError(f"--from: the trajectory's scene and frames are exported; not with {_option(bad[0])}")
-        from .replay import ReplayWorld
-        from .trajectory import open_trajectory
+            raise ConfigError(f"--from: the trajectory's scene and frames are exported; not with {option_name(bad[0])}")
+        from ..replay import ReplayWorld
+        from ..trajectory import open_trajectory
 
         traj = open_trajectory(from_path)
         loaded = traj.load_scene()
@@ -421,7 +333,7 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
     if fmt == "glb":
         meta = ex.export_glb(loaded, out, device=device, frame=start_frame, world=world)
     else:
-        from .world import window_length
+        from ..world import window_length
 
         bar = tqdm(total=window_length(loaded.scene, frames, start_frame), unit="frame",
                    disable=quiet or not sys.stderr.isatty(), desc="warpfly export")
@@ -432,219 +344,3 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         extra = f", {meta['clips']} clip layers in {meta['frames_folder']}" if meta.get("clips") else ""
         click.echo(f"wrote {meta['output']}: {meta['butterflies']} butterflies, {meta['frames']} frame(s) from frame "
                    f"{meta['start_frame']}{extra}")
-
-
-@main.command()
-@click.argument("name", type=click.Choice(["table1", "species", "course"]))
-@click.option("--seconds", type=FiniteFloat(min=0.1), help="simulated time (table1 60, species 20, course 60)")
-@click.option("--protocol", type=click.Choice(["controlled", "fixed"]), default=None,
-              help="table1 only: how the four configurations fly (default controlled; see above)")
-@click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
-@click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document instead of a table")
-@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
-def experiment(name, seconds, protocol, plot, as_json, device):
-    """Reproduce the paper's experiments: table1 (feathering/pitching, Table 1), species (Fig. 14: straight
-    course per species), course (Fig. 15: eight control points).
-
-    \b
-    table1 flies Table 2's Ageha with each row's feathering and pitching angles, from rest at the top of the
-    stroke, for --seconds; speeds are along the course (+x), averaged over 0.2 s. The paper says only "Table 2's
-    Ageha parameters"; --protocol picks the reading:
-      controlled  (default) the paper's controller on a straight level course (a control point kept 200 cm
-                  ahead at the start height): amplitude, frequency and head offset are the controller's (eq.
-                  10-14), as in the Ageha's ordinary flight, which the paper compares Table 1 with
-      fixed       the controller off: flapping held at Table 2's maximum angles and frequency (+90/-75 deg,
-                  15 Hz), offset 0, heading +x: the motions compared alone; nothing holds the height
-    (docs/calibration.md, "Table 1 protocol")."""
-    import json
-
-    from . import experiments
-    from .errors import ConfigError
-    from .io import atomic_output, check_output_path
-    from .runtime import resolve_device
-
-    if protocol is not None and name != "table1":
-        raise ConfigError(f"--protocol = {protocol!r}: applies to table1 only, not {name}")
-    plot_path = check_output_path(plot or f"warpfly-{name}.png", (".png",), "--plot")
-    device = resolve_device(device)
-    fn = getattr(experiments, name)
-    kwargs = {"device": device}
-    if seconds is not None:
-        kwargs["seconds"] = seconds
-    if protocol is not None:
-        kwargs["protocol"] = protocol
-    with atomic_output(plot_path) as tmp:  # the plot replaces an earlier one only once it is complete
-        result = fn(**kwargs, plot=tmp)
-    result["plot"] = str(plot_path)
-    if as_json:
-        click.echo(json.dumps(result, indent=2))
-    else:
-        click.echo(experiments.format_table(result))
-        click.echo(f"plot: {plot_path}")
-
-
-@main.command()
-@click.argument("objective")
-@click.option("--out", "out", default=None, help="species TOML to write (default: tuned-SPECIES.toml)")
-@click.option("--name", "name", default=None, help="the species' name in the TOML (default: the objective's species)")
-@click.option("--candidates", type=click.IntRange(min=2), help="candidates per round (objective's search.candidates)")
-@click.option("--rounds", type=click.IntRange(min=1, max=20), help="search rounds (objective's search.rounds)")
-@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), help="simulated time per flight [s] (objective's search.seconds)")
-@click.option("--seed", type=int, help="random seed of the search (objective's search.seed)")
-@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
-@click.option("--workers", type=click.IntRange(min=1), default=None,
-              help="fly each round as this many slices, Ray tasks on a local Ray of as many CPUs")
-@click.option("--ray", "ray_address", default=None, help="fly each round's slices on the Ray cluster at ADDRESS")
-@click.option("--gpus-per-task", type=click.FloatRange(min=0), default=0.0, show_default=True,
-              help="with --workers/--ray: GPUs per slice (with --device cuda)")
-@click.option("--json", "as_json", is_flag=True, help="print the best candidate's targets as one JSON document")
-@click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def tune(objective, out, name, candidates, rounds, seconds, seed, device, workers, ray_address, gpus_per_task,
-         as_json, quiet):
-    """Automatic parameter tuning (the paper's future work): fly thousands of candidate parameter sets of one
-    species as one batch, score them against the targets of OBJECTIVE (an objective TOML file, or a shipped one:
-    ageha, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
-    With --workers or --ray each round's candidates are split into slices flown as Ray tasks (pip install
-    "warpfly[cluster]"); the result is the same as one batch's. The file format: docs/calibration.md,
-    "warpfly tune"."""
-    import json
-
-    from tqdm import tqdm
-
-    from . import tune as tn
-    from .errors import ConfigError
-    from .io import atomic_output, check_output_path
-    from .runtime import resolve_device
-
-    obj = tn.load_objective(objective)
-    over = {k: v for k, v in (("candidates", candidates), ("rounds", rounds), ("seconds", seconds), ("seed", seed))
-            if v is not None}
-    if over:
-        obj = tn.with_search(obj, **over)
-    out_path = check_output_path(out or f"tuned-{name or obj.name}.toml", (".toml",), "--out")
-    device = resolve_device(device)
-    bar = tqdm(total=obj.samples() * obj.search.rounds, unit="sample", disable=quiet or not sys.stderr.isatty(),
-               desc=f"tune {obj.name}: {obj.search.rounds} x {obj.search.candidates} candidates")
-    if gpus_per_task and not (workers or ray_address):
-        raise ConfigError(f"--gpus-per-task {gpus_per_task}: only with --workers or --ray")
-    if gpus_per_task and not device.startswith("cuda"):
-        raise ConfigError(f"--gpus-per-task {gpus_per_task}: the slices fly on the CPU (--device {device})")
-    if workers or ray_address:
-        from .cluster import import_ray, tune_on_ray
-
-        import_ray("warpfly tune --workers")  # before any work: a clear error if Ray is missing
-        try:
-            result = tune_on_ray(obj, address=ray_address, workers=workers, slices=workers, gpus_per_task=gpus_per_task,
-                                 device=device, progress=bar.update)
-        finally:
-            bar.close()
-    else:
-        result = tn.run(obj, device=device, progress=bar.update)
-        bar.close()
-    with atomic_output(out_path) as tmp:
-        tmp.write_text(tn.result_toml(result, name), encoding="utf-8")
-    report = result.report()
-    if as_json:
-        click.echo(json.dumps({"objective": obj.where, "out": str(out_path), "score": float(result.scores[result.best_index]),
-                               "parameters": result.params[result.best_index], "targets": report}, indent=2))
-    elif not quiet:
-        click.echo(tn.format_report(result))
-        click.echo(f"wrote {out_path}")
-
-
-@main.command()
-@click.argument("name", required=False)
-@click.option("--schema", is_flag=True, help="print the scene file's JSON schema (every field, its type and default)")
-def scenes(name, schema):
-    """List the shipped scenes, or print scene NAME (to copy and change: warpfly scenes meadow > mine.toml)."""
-    from importlib import resources
-
-    from .errors import ConfigError
-    from .scene import shipped_scenes
-
-    if schema:
-        import json
-
-        from .scenedoc import json_schema
-
-        if name is not None:
-            raise ConfigError(f"--schema: prints the schema of every scene file; not with a scene name ({name!r})")
-        click.echo(json.dumps(json_schema(), indent=2))
-        return
-    names = shipped_scenes()
-    if name is None:
-        click.echo("\n".join(names))
-        return
-    if name not in names:
-        raise ConfigError(f"scene {name!r}: not a shipped scene ({', '.join(names)})")
-    click.echo(resources.files("warpfly.scenes").joinpath(f"{name}.toml").read_text(encoding="utf-8"), nl=False)
-
-
-@main.command()
-@click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
-@click.option("--sizes", default=None, help="populations for the simulation, comma-separated (CPU 100,1000,10000; CUDA 10000,...,4000000)")
-@click.option("--render-sizes", default=None, help="populations for rendering (CPU 100,1000,10000; CUDA 10000,100000,1000000); 0 = none")
-@click.option("--behaviour-sizes", default=None, help="populations for the behaviour/neighbour cost (CPU 1000,10000,100000; CUDA 10000,100000,1000000); 0 = none")
-@click.option("--frames", type=click.IntRange(min=1), default=3, show_default=True, help="timed frames per measurement (at least; simulation cases run for >= 0.5 s)")
-@click.option("--e2e-frames", type=click.IntRange(min=1), default=40, show_default=True,
-              help="timed end-to-end frames per rendering size (after 10 to start the encoder)")
-@click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document")
-def bench(device, sizes, render_sizes, behaviour_sizes, frames, e2e_frames, as_json):
-    """Simulation and rendering throughput, variants side by side in one run (see BENCHMARKS.md)."""
-    import json
-
-    from . import bench as b
-    from .errors import ConfigError
-    from .runtime import resolve_device
-
-    device = resolve_device(device)
-    cuda = device.startswith("cuda")
-
-    def parse(text, default, name):
-        if text is None:
-            return default
-        try:
-            vals = [int(float(x)) for x in text.split(",") if x.strip()]
-        except ValueError:
-            raise ConfigError(f"{name} = {text!r}: expected comma-separated whole numbers") from None
-        if any(v < 0 for v in vals):
-            raise ConfigError(f"{name} = {text!r}: populations cannot be negative")
-        return [v for v in vals if v > 0]
-
-    sim = parse(sizes, [10_000, 100_000, 1_000_000, 4_000_000] if cuda else [100, 1000, 10_000], "--sizes")
-    ren = parse(render_sizes, [10_000, 100_000, 1_000_000] if cuda else [100, 1000, 10_000], "--render-sizes")
-    beh = parse(behaviour_sizes, [10_000, 100_000, 1_000_000] if cuda else [1000, 10_000, 100_000], "--behaviour-sizes")
-    res = b.run(device, sim, ren, frames=frames, sizes_behaviour=beh, e2e_frames=e2e_frames)
-    click.echo(json.dumps(res, indent=2) if as_json else b.format_results(res))
-
-
-@main.command()
-@click.argument("sweep_file", metavar="SWEEP.toml")
-@click.option("--out", "out", default=None, help="output folder (default: sweep-NAME); rerun to resume")
-@click.option("--ray", "ray_address", default=None, help="join a Ray cluster at ADDRESS (default: start a local Ray)")
-@click.option("--workers", type=click.IntRange(min=1), default=None, help="local Ray: CPUs to use (default: all)")
-@click.option("--retry-failed", is_flag=True, help="run again the runs that failed last time")
-@click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def sweep(sweep_file, out, ray_address, workers, retry_failed, quiet):
-    """Run every combination of a sweep file's axes (scene fields by dotted path, seeds, coefficient presets,
-    population sizes) as Ray tasks and gather their metrics (mean speed per species, flower visits, dance time,
-    nearest-neighbour distance, blow-ups, wall time) into results.csv / results.parquet and one plot per metric.
-    Finished runs are kept as they finish: an interrupted sweep resumes where it stopped."""
-    from pathlib import Path
-
-    from .sweep import load_sweep, run_sweep
-
-    sw = load_sweep(sweep_file)
-    out_path = Path(out or f"sweep-{sw.spec.name}")
-    res = run_sweep(sw, out_path, ray_address=ray_address, workers=workers, retry_failed=retry_failed,
-                    progress=not quiet and sys.stderr.isatty())
-    if not quiet:
-        click.echo(f"{res['out']}: {res['runs']} runs ({res['skipped']} done before, {res['ran']} run now, "
-                   f"{res['failed']} failed); table {res.get('table')}")
-    if res["interrupted"]:
-        click.echo("warpfly: interrupted; finished runs are kept: run the same command again to resume", err=True)
-        sys.exit(130)
-
-
-if __name__ == "__main__":
-    main()

@@ -1,16 +1,5 @@
-"""Meshes generated in code (trimesh): butterflies per species, flowers of several kinds, the ground.
-
-Butterfly parts are built in their own frames so that the kernels' angles apply directly (kernels/flight.py):
-body frame x forward, y left, z up, origin at the centre of mass; each side's wings in their rest frame with the
-root at the origin, the leading edge along the span axis (+y left wing, -y right wing) and the chord towards -x,
-so that flapping is a rotation about x and feathering a rotation about the span (leading-edge) axis. A side's
-forewing and hindwing are one part (they beat together), outlined per species and painted into a texture
-(veins, bands, margins, spots, tails); wings are double-sided (every face twice, opposite windings). The far
-level is vertex-coloured (the kernels of kernels/splat.py and the merged far level read vertex colours).
-
-Vertex colours' alpha is the shaders' tag (shaders/common.glsl): butterfly parts, plants that sway, and
-everything rigid. Plants and the meadow's scenery (trees, rocks, grass tufts, the grass texture) are here too.
-"""
+"""Butterfly meshes per species: wings (a side's forewing and hindwing, outlined and painted into a texture)
+and the body, at the levels of detail the renderer picks from (see the package's docstring for the frames)."""
 
 from __future__ import annotations
 
@@ -21,8 +10,12 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from .species import Species
+from ..species import Species
+from .common import TAG_BUTTERFLY, TAG_RIGID, colored, double_sided, lathe
 
+# Butterflies: each side's wings are a forewing over a hindwing (one part: they beat together), outlined per species
+# in units of the wing length l (x towards the head, y out along the span from the root), painted into a
+# texture; species fall back to the preset of their flight type.
 # Butterflies: each side's wings are a forewing over a hindwing (one part: they beat together), outlined per species
 # in units of the wing length l (x towards the head, y out along the span from the root), painted into a
 # texture; species fall back to the preset of their flight type.
@@ -51,6 +44,8 @@ OUTLINES = {
         [(-0.08, 0.02), (-0.10, 0.18), (-0.18, 0.32), (-0.30, 0.40), (-0.44, 0.40), (-0.54, 0.32), (-0.56, 0.20),
          (-0.48, 0.08), (-0.32, 0.02), (-0.18, 0.00)]),
 }
+
+
 # body: length and radius (in wing lengths), colour above and below
 BODIES = {
     "ageha": (0.62, 0.055, (0.07, 0.06, 0.04), (0.80, 0.70, 0.35)),
@@ -60,13 +55,6 @@ BODIES = {
 }
 FALLBACK = {"fluttering": "ageha", "gliding": "ruri_tateha", "darting": "ichimonji_seseri"}
 TEXTURE_PX = 256  # wing textures: texels along the span (and the chord)
-TAG_BUTTERFLY = 0  # vertex alpha (the shaders' tag) of butterfly parts drawn as sub-frame copies (0-63)
-TAG_RIGID = 255  # ... of everything that neither sways nor is a butterfly (shaders/common.glsl)
-
-
-def sway_tag(weight: float) -> int:
-    """Vertex alpha (the shaders' tag) of a plant part that sways in the wind with ``weight`` in (0, 1]."""
-    return int(round(255 * (1.0 - 0.5 * weight)))
 
 
 def preset_for(name: str, sp: Species) -> str:
@@ -246,18 +234,6 @@ def wing_set(preset: str, length_cm: float, area_cm2: float, side: int) -> WingS
     return WingSet(fore * scale, hind * scale, image, (x0 * k * length_cm, x1 * k * length_cm, y1 * length_cm))
 
 
-def _double_sided(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray) -> trimesh.Trimesh:
-    """Both windings, with the back faces on their own vertices so normals are not averaged away."""
-    n = len(vertices)
-    v = np.vstack([vertices, vertices])
-    f = np.vstack([faces, faces[:, ::-1] + n])
-    c = np.vstack([colors, colors])
-    c = np.clip(c, 0, 1) * 255 if c.shape[1] == 3 else c
-    if c.shape[1] == 3:
-        c = np.column_stack([c, np.full(len(c), TAG_RIGID)])
-    return trimesh.Trimesh(v, f, vertex_colors=np.round(c).astype(np.uint8), process=False)
-
-
 @dataclass(frozen=True)
 class TexturedMesh:
     """A mesh with texture coordinates (``uv`` per vertex) into ``image`` (H, W, 4) uint8, row 0 at the top; its
@@ -266,8 +242,6 @@ class TexturedMesh:
     mesh: trimesh.Trimesh
     uv: np.ndarray
     image: np.ndarray
-
-
 LEVELS = ("high", "low", "far")  # levels of detail, nearest first (warpfly.render picks one per butterfly)
 OUTLINE_POINTS = {"high": 28, "low": 10}  # points along each wing's outline
 WING_RES = {"high": 13, "low": 5, "far": 2}  # wing_mesh's res per level (its callers: warpfly.export)
@@ -298,7 +272,7 @@ def wings(sp: Species, name: str, side: int, level: str = "high"):
         v = np.vstack([[0.0, 0.0, 0.0], np.column_stack([np.array(rim), np.zeros(4)])])
         f = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4]])
         mean = ws.image[:, :, :3][ws.image[:, :, 3] > 127].mean(axis=0) / 255.0
-        return _double_sided(v, _ccw_up(v, f), np.tile(mean, (5, 1)))
+        return double_sided(v, _ccw_up(v, f), np.tile(mean, (5, 1)))
     n = OUTLINE_POINTS[level]
     verts, faces = [], []
     for poly, z in ((ws.fore, 0.0), (ws.hind, -lift)):
@@ -309,7 +283,7 @@ def wings(sp: Species, name: str, side: int, level: str = "high"):
     v = np.array(verts)
     f = _ccw_up(v, np.array(faces))
     colours = np.tile([255, 255, 255, TAG_BUTTERFLY], (len(v), 1))
-    mesh = _double_sided(v, f, colours)
+    mesh = double_sided(v, f, colours)
     return TexturedMesh(mesh, np.tile(ws.uv(v[:, :2]), (2, 1)), ws.image)
 
 
@@ -336,27 +310,6 @@ def wing_mesh(sp: Species, name: str, side: int, res: int = 13) -> trimesh.Trime
     return m
 
 
-def _lathe(profile, sides: int) -> trimesh.Trimesh:
-    """A closed surface of revolution about the x axis through (x, radius) points from the tail to the head."""
-    prof = np.asarray(profile, float)
-    a = np.linspace(0, 2 * np.pi, sides, endpoint=False)
-    rings = [np.column_stack([np.full(sides, x), r * np.cos(a), r * np.sin(a)]) for x, r in prof]
-    v = np.vstack(rings + [[prof[0, 0] - 1e-4, 0, 0], [prof[-1, 0] + 1e-4, 0, 0]])
-    n, k = len(prof), sides
-    f = []
-    for i in range(n - 1):
-        for j in range(k):
-            a0, a1 = i * k + j, i * k + (j + 1) % k
-            b0, b1 = a0 + k, a1 + k
-            f += [[a0, b0, b1], [a0, b1, a1]]
-    tail, head = n * k, n * k + 1
-    f += [[tail, (j + 1) % k, j] for j in range(k)]
-    f += [[head, (n - 1) * k + j, (n - 1) * k + (j + 1) % k] for j in range(k)]
-    m = trimesh.Trimesh(v, np.array(f), process=False)
-    m.fix_normals()
-    return m
-
-
 def body_mesh(sp: Species, name: str, detail: str = "high") -> trimesh.Trimesh:
     """Abdomen, thorax and head along the body x axis (origin at the centre of mass), darker above than below,
     with two clubbed antennae (high detail); the far level is a stretched octahedron (8 triangles)."""
@@ -369,14 +322,14 @@ def body_mesh(sp: Species, name: str, detail: str = "high") -> trimesh.Trimesh:
         v *= [0.5 * length * l, r, r]
         v[:, 0] -= 0.25 * length * l
         f = [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]]
-        return _colored(trimesh.Trimesh(v, f, process=False), top)
+        return colored(trimesh.Trimesh(v, f, process=False), top)
     L, R = length * l, radius * l
     head_x = 0.2 * l
     profile = [(head_x - L, 0.25 * R), (head_x - 0.92 * L, 0.7 * R), (head_x - 0.7 * L, 0.95 * R),
                (head_x - 0.45 * L, 0.9 * R), (head_x - 0.32 * L, 0.75 * R), (head_x - 0.24 * L, 1.25 * R),
                (head_x - 0.12 * L, 1.3 * R), (head_x - 0.04 * L, 0.9 * R), (head_x, 1.05 * R),
                (head_x + 0.08 * L, 0.9 * R), (head_x + 0.12 * L, 0.2 * R)]
-    parts = [_lathe(profile, BODY_SIDES[detail])]
+    parts = [lathe(profile, BODY_SIDES[detail])]
     if detail == "high":
         for s in (1, -1):
             ant = trimesh.creation.cylinder(radius=0.012 * l, height=0.45 * l, sections=4)
@@ -401,244 +354,3 @@ def butterfly_parts(sp: Species, name: str, level: str = "high") -> list[tuple[s
     :class:`TexturedMesh` at the high and low levels, else trimeshes."""
     return [("body", body_mesh(sp, name, level)), ("left", wings(sp, name, +1, level)),
             ("right", wings(sp, name, -1, level))]
-
-
-# ------------------------------------------------------------------ flowers
-FLOWER_KINDS = ("daisy", "tulip", "cosmos", "sunflower")
-DEFAULT_COLORS = {
-    "daisy": (0.97, 0.97, 0.95),
-    "tulip": (0.90, 0.15, 0.20),
-    "cosmos": (0.95, 0.45, 0.75),
-    "sunflower": (1.00, 0.80, 0.10),
-}
-CENTRE = {"daisy": (1.0, 0.82, 0.1), "tulip": (0.35, 0.25, 0.05), "cosmos": (1.0, 0.85, 0.2), "sunflower": (0.35, 0.2, 0.08)}
-STEM = (0.20, 0.50, 0.15)
-
-
-@dataclass(frozen=True)
-class FlowerGeometry:
-    """Head radius [cm] per kind, for landing (the head sits at the stem's top, z = height)."""
-
-    head_radius: float
-    petals: int
-
-
-FLOWER_GEOMETRY = {
-    "daisy": FlowerGeometry(3.0, 14),
-    "tulip": FlowerGeometry(2.5, 6),
-    "cosmos": FlowerGeometry(4.0, 8),
-    "sunflower": FlowerGeometry(7.0, 20),
-}
-
-
-PLANT = sway_tag(1.0)  # flowers and grass sway fully
-
-
-def _colored(m: trimesh.Trimesh, rgb, tag: int = TAG_RIGID) -> trimesh.Trimesh:
-    m.visual.vertex_colors = np.array([*(np.clip(np.asarray(rgb, float), 0, 1) * 255).round(), tag]).astype(np.uint8)
-    return m
-
-
-def flower_mesh(kind: str, color) -> trimesh.Trimesh:
-    """A flower head (petals and centre) in cm, centred on the origin; instances place it on the stem's top.
-
-    Stems (:func:`stem_mesh`) have unit height and are scaled along z per instance, so heads stay unsquashed.
-    """
-    g = FLOWER_GEOMETRY[kind]
-    parts = []
-    centre = trimesh.creation.icosphere(subdivisions=1, radius=0.35 * g.head_radius)
-    centre.apply_scale([1, 1, 0.6])
-    parts.append(_colored(centre, CENTRE[kind], PLANT))
-    if kind == "tulip":
-        for k in range(g.petals):
-            a = 2 * math.pi * k / g.petals
-            p = trimesh.creation.icosphere(subdivisions=0, radius=g.head_radius * 0.55)
-            p.apply_scale([0.6, 0.35, 1.3])
-            p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
-            p.apply_translation([0.45 * g.head_radius * math.cos(a), 0.45 * g.head_radius * math.sin(a), 0.5 * g.head_radius])
-            parts.append(_colored(p, color, PLANT))
-    else:
-        for k in range(g.petals):
-            a = 2 * math.pi * k / g.petals
-            p = trimesh.creation.icosphere(subdivisions=0, radius=1.0)
-            p.apply_scale([0.5 * g.head_radius, 0.16 * g.head_radius * (14 / g.petals) ** 0.5, 0.05 * g.head_radius])
-            p.apply_translation([0.55 * g.head_radius, 0, 0])
-            p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
-            parts.append(_colored(p, color, PLANT))
-    return trimesh.util.concatenate(parts)
-
-
-def flower_far_mesh(kind: str, color) -> trimesh.Trimesh:
-    """A flower head seen from afar: a flat hexagon in the petal colour around the centre's colour, both sides
-    (12 triangles; the far level of :func:`flower_mesh`)."""
-    g = FLOWER_GEOMETRY[kind]
-    a = np.linspace(0, 2 * np.pi, 7)[:-1]
-    r = g.head_radius * (0.6 if kind == "tulip" else 1.0)
-    z = 0.5 * g.head_radius if kind == "tulip" else 0.0
-    v = np.vstack([[0, 0, z], np.column_stack([r * np.cos(a), r * np.sin(a), np.full(6, z)])])
-    f = np.array([[0, 1 + k, 1 + (k + 1) % 6] for k in range(6)])
-    c = np.vstack([CENTRE[kind], np.tile(color, (6, 1))])
-    return _double_sided(v, f, c)
-
-
-def stem_mesh(sections: int = 6) -> trimesh.Trimesh:
-    """A stem of unit height (scaled along z per instance)."""
-    stem = trimesh.creation.cylinder(radius=0.35, height=1.0, sections=sections)
-    stem.apply_translation([0, 0, 0.5])
-    return _colored(stem, STEM, PLANT if sections > 3 else TAG_RIGID)
-
-
-def leaf_mesh() -> trimesh.Trimesh:
-    """A leaf (placed per instance near the stem's foot)."""
-    leaf = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
-    leaf.apply_scale([5.0, 1.6, 0.3])
-    leaf.apply_translation([5.0, 0, 0])
-    leaf.apply_transform(trimesh.transformations.rotation_matrix(math.radians(-25), [0, 1, 0]))
-    return _colored(leaf, (0.25, 0.58, 0.18), PLANT)
-
-
-# ------------------------------------------------------------------ the meadow's scenery
-def _periodic_noise(n: int, rng: np.random.Generator, lo: float, hi: float) -> np.ndarray:
-    """(n, n) tileable noise in [0, 1] of spatial frequencies lo..hi (cycles per tile), by filtering white noise in
-    Fourier space (periodic by construction), equalised to a uniform histogram."""
-    k = np.fft.fftfreq(n) * n
-    kk = np.hypot(*np.meshgrid(k, k, indexing="ij"))
-    band = np.exp(-0.5 * ((np.log(np.maximum(kk, 1e-3)) - np.log(np.sqrt(lo * hi))) / (0.5 * np.log(hi / lo) + 0.3)) ** 2)
-    band[0, 0] = 0.0
-    f = np.real(np.fft.ifft2(np.fft.fft2(rng.standard_normal((n, n))) * band))
-    return (np.argsort(np.argsort(f.ravel())).reshape(n, n) + 0.5) / f.size
-
-
-def ground_mesh(size_x: float, size_y: float, color, seed: int = 0) -> trimesh.Trimesh:
-    """A ground plane z = 0 of ``size_x`` x ``size_y`` [cm] with a little colour variation (for exporters: the
-    renderer draws the ground to the horizon with :func:`grass_texture`)."""
-    n = 40
-    xs = np.linspace(-size_x / 2, size_x / 2, n)
-    ys = np.linspace(-size_y / 2, size_y / 2, n)
-    X, Y = np.meshgrid(xs, ys, indexing="ij")
-    verts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
-    rng = np.random.default_rng(seed)
-    col = np.clip(np.array(color)[None, :] * rng.uniform(0.85, 1.12, (X.size, 1)), 0, 1)
-    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
-    a, b = (i * n + j).ravel(), ((i + 1) * n + j).ravel()
-    c, d = b + 1, a + 1
-    faces = np.column_stack([a, b, c, a, c, d]).reshape(-1, 3)
-    return trimesh.Trimesh(verts, faces, vertex_colors=(col * 255).astype(np.uint8), process=False)
-
-
-def grass_texture(seed: int, n: int = 256) -> np.ndarray:
-    """The ground's texture (n, n, 4) uint8, tileable: three noise fields the ground shader mixes at two scales:
-    R fine blades and their shadows, G clumps, B patches (lush or dry); A unused (255)."""
-    rng = np.random.default_rng(seed + 17)
-    blades = _periodic_noise(n, rng, 40.0, 110.0)
-    clumps = _periodic_noise(n, rng, 8.0, 24.0)
-    patches = _periodic_noise(n, rng, 1.5, 4.0)
-    img = np.stack([blades, clumps, patches, np.ones((n, n))], axis=-1)
-    return (img * 255).round().astype(np.uint8)
-
-
-def tuft_mesh(seed: int = 0) -> trimesh.Trimesh:
-    """A tuft of grass: six curved blades 7-15 cm high from one foot, both sides, swaying (darker at the foot)."""
-    rng = np.random.default_rng(seed)
-    verts, faces, cols = [], [], []
-    for _ in range(6):
-        a = rng.uniform(0, 2 * np.pi)
-        h = rng.uniform(7.0, 15.0)
-        lean = rng.uniform(0.15, 0.5)
-        w = rng.uniform(0.4, 0.7)
-        d = np.array([math.cos(a), math.sin(a), 0.0])
-        side = np.array([-d[1], d[0], 0.0])
-        foot = d * rng.uniform(0.0, 1.2)
-        base = len(verts)
-        for k, t in enumerate((0.0, 0.55)):
-            c = foot + d * lean * h * t * t + np.array([0, 0, h * t])
-            half = 0.5 * w * (1.0 - t)
-            verts += [c - side * half, c + side * half]
-            g = 0.55 + 0.45 * t
-            cols += [[0.22 * g, 0.42 * g, 0.12 * g]] * 2
-        verts.append(foot + d * lean * h + np.array([0, 0, h]))  # the tip
-        cols.append([0.24, 0.45, 0.13])
-        faces += [[base, base + 2, base + 3], [base, base + 3, base + 1], [base + 2, base + 4, base + 3]]
-    m = _double_sided(np.array(verts), np.array(faces), np.array(cols))
-    m.visual.vertex_colors[:, 3] = PLANT
-    return m
-
-
-def _noise3(p: np.ndarray, seed: int) -> np.ndarray:
-    """Smooth lattice noise in [-1, 1] at points (n, 3) (trilinear between hashed lattice values)."""
-    rng = np.random.default_rng(seed)
-    table = rng.uniform(-1, 1, 4096)
-    perm = rng.permutation(4096)
-    i = np.floor(p).astype(np.int64)
-    f = p - i
-    f = f * f * (3 - 2 * f)
-    out = 0.0
-    for dx in (0, 1):
-        for dy in (0, 1):
-            for dz in (0, 1):
-                h = perm[(perm[(perm[(i[:, 0] + dx) % 4096] + i[:, 1] + dy) % 4096] + i[:, 2] + dz) % 4096]
-                w = (f[:, 0] if dx else 1 - f[:, 0]) * (f[:, 1] if dy else 1 - f[:, 1]) * (f[:, 2] if dz else 1 - f[:, 2])
-                out = out + w * table[h]
-    return out
-
-
-def rock_mesh(radius: float, seed: int = 0) -> trimesh.Trimesh:
-    """A boulder around a collision sphere of ``radius`` centred at the origin: a lumpy, faceted ball within about
-    -10 / +6 % of the sphere, grey-brown with speckles and moss on its top."""
-    m = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
-    d = m.vertices
-    bump = 0.07 * _noise3(d * 1.6 + 3.1, seed) + 0.035 * _noise3(d * 4.3, seed + 1)
-    m.vertices = d * (radius * (0.97 + bump))[:, None]
-    m = trimesh.Trimesh(m.vertices, m.faces, process=False)
-    n = m.vertex_normals
-    speck = 0.5 + 0.5 * _noise3(d * 9.0, seed + 2)
-    base = np.array([0.50, 0.47, 0.42]) * (0.75 + 0.4 * speck[:, None])
-    moss = np.clip((n[:, 2] - 0.55) * 3.0, 0, 1) * np.clip(0.5 + _noise3(d * 3.0, seed + 3), 0, 1)
-    rgb = base * (1 - moss[:, None]) + np.array([0.28, 0.40, 0.15]) * moss[:, None]
-    m.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255, np.full(len(rgb), TAG_RIGID)]).round().astype(np.uint8)
-    return m
-
-
-def tree_mesh(radius: float, height: float, seed: int = 0, canopy: bool = True) -> trimesh.Trimesh:
-    """A tree over a trunk obstacle (a cylinder of ``radius`` and ``height`` from the origin up): the bark-coloured
-    trunk, flared at the foot and tapering, three branches, and a canopy of lumpy foliage clusters around its top
-    (rigid trunk; the foliage sways a little)."""
-    rng = np.random.default_rng(seed)
-    rings = 12
-    z = np.linspace(0.0, height, rings)
-    r = radius * (1.0 + 0.45 * np.exp(-z / (0.6 * radius)) - 0.3 * z / height)
-    trunk = _lathe(np.column_stack([z, r]), 18)
-    trunk.apply_transform(trimesh.transformations.rotation_matrix(-math.pi / 2, [0, 1, 0]))  # x axis -> z axis
-    v = trunk.vertices
-    bark = 0.5 + 0.5 * _noise3(np.column_stack([v[:, 0] * 0.4, v[:, 1] * 0.4, v[:, 2] * 0.03]), seed)
-    rgb = np.array([0.33, 0.24, 0.16]) * (0.7 + 0.5 * bark[:, None])
-    parts = [(trunk, rgb, TAG_RIGID)]
-    if canopy:
-        crown = max(3.5 * radius, 50.0)
-        top = np.array([0.0, 0.0, height])
-        for k in range(3):  # branches into the crown
-            a = 2 * math.pi * k / 3 + rng.uniform(-0.4, 0.4)
-            br = trimesh.creation.cylinder(radius=0.28 * radius, height=0.9 * crown, sections=8)
-            br.apply_translation([0, 0, 0.45 * crown])
-            br.apply_transform(trimesh.transformations.rotation_matrix(math.radians(50), [-math.sin(a), math.cos(a), 0]))
-            br.apply_translation(top - [0, 0, 0.25 * height])
-            parts.append((br, np.tile([0.30, 0.22, 0.15], (len(br.vertices), 1)), TAG_RIGID))
-        centres = [top + [0, 0, 0.45 * crown]]
-        for k in range(7):
-            a = 2 * math.pi * k / 7 + rng.uniform(-0.3, 0.3)
-            centres.append(top + [0.65 * crown * math.cos(a), 0.65 * crown * math.sin(a), rng.uniform(-0.1, 0.5) * crown])
-        for j, c in enumerate(centres):
-            blob = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
-            d = blob.vertices
-            s = crown * rng.uniform(0.5, 0.68) * (1.0 + 0.22 * _noise3(d * 2.2 + j, seed + 10 + j))
-            blob = trimesh.Trimesh(d * s[:, None] + c, blob.faces, process=False)
-            leaf = 0.5 + 0.5 * _noise3(blob.vertices * 0.09, seed + 30 + j)
-            under = np.clip(0.6 + 0.4 * d[:, 2], 0.35, 1.0)[:, None]  # darker underneath and inside
-            rgb = np.array([0.20, 0.38, 0.12]) * (0.65 + 0.6 * leaf[:, None]) * under
-            parts.append((blob, rgb, sway_tag(0.12)))
-    meshes = []
-    for m, rgb, tag in parts:
-        m = trimesh.Trimesh(m.vertices, m.faces, process=False)
-        m.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255, np.full(len(rgb), tag)]).round().astype(np.uint8)
-        meshes.append(m)
-    return trimesh.util.concatenate(meshes)

@@ -1,0 +1,94 @@
+"""Flower meshes of several kinds (head, centre, stem, leaves; a far level), and the kinds' default colours and
+geometry (the scene's flowers take them)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from .common import PLANT, TAG_RIGID, colored, double_sided
+
+FLOWER_KINDS = ("daisy", "tulip", "cosmos", "sunflower")
+DEFAULT_COLORS = {
+    "daisy": (0.97, 0.97, 0.95),
+    "tulip": (0.90, 0.15, 0.20),
+    "cosmos": (0.95, 0.45, 0.75),
+    "sunflower": (1.00, 0.80, 0.10),
+}
+CENTRE = {"daisy": (1.0, 0.82, 0.1), "tulip": (0.35, 0.25, 0.05), "cosmos": (1.0, 0.85, 0.2), "sunflower": (0.35, 0.2, 0.08)}
+STEM = (0.20, 0.50, 0.15)
+
+
+@dataclass(frozen=True)
+class FlowerGeometry:
+    """Head radius [cm] per kind, for landing (the head sits at the stem's top, z = height)."""
+
+    head_radius: float
+    petals: int
+FLOWER_GEOMETRY = {
+    "daisy": FlowerGeometry(3.0, 14),
+    "tulip": FlowerGeometry(2.5, 6),
+    "cosmos": FlowerGeometry(4.0, 8),
+    "sunflower": FlowerGeometry(7.0, 20),
+}
+
+
+def flower_mesh(kind: str, color) -> trimesh.Trimesh:
+    """A flower head (petals and centre) in cm, centred on the origin; instances place it on the stem's top.
+
+    Stems (:func:`stem_mesh`) have unit height and are scaled along z per instance, so heads stay unsquashed.
+    """
+    g = FLOWER_GEOMETRY[kind]
+    parts = []
+    centre = trimesh.creation.icosphere(subdivisions=1, radius=0.35 * g.head_radius)
+    centre.apply_scale([1, 1, 0.6])
+    parts.append(colored(centre, CENTRE[kind], PLANT))
+    if kind == "tulip":
+        for k in range(g.petals):
+            a = 2 * math.pi * k / g.petals
+            p = trimesh.creation.icosphere(subdivisions=0, radius=g.head_radius * 0.55)
+            p.apply_scale([0.6, 0.35, 1.3])
+            p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
+            p.apply_translation([0.45 * g.head_radius * math.cos(a), 0.45 * g.head_radius * math.sin(a), 0.5 * g.head_radius])
+            parts.append(colored(p, color, PLANT))
+    else:
+        for k in range(g.petals):
+            a = 2 * math.pi * k / g.petals
+            p = trimesh.creation.icosphere(subdivisions=0, radius=1.0)
+            p.apply_scale([0.5 * g.head_radius, 0.16 * g.head_radius * (14 / g.petals) ** 0.5, 0.05 * g.head_radius])
+            p.apply_translation([0.55 * g.head_radius, 0, 0])
+            p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
+            parts.append(colored(p, color, PLANT))
+    return trimesh.util.concatenate(parts)
+
+
+def flower_far_mesh(kind: str, color) -> trimesh.Trimesh:
+    """A flower head seen from afar: a flat hexagon in the petal colour around the centre's colour, both sides
+    (12 triangles; the far level of :func:`flower_mesh`)."""
+    g = FLOWER_GEOMETRY[kind]
+    a = np.linspace(0, 2 * np.pi, 7)[:-1]
+    r = g.head_radius * (0.6 if kind == "tulip" else 1.0)
+    z = 0.5 * g.head_radius if kind == "tulip" else 0.0
+    v = np.vstack([[0, 0, z], np.column_stack([r * np.cos(a), r * np.sin(a), np.full(6, z)])])
+    f = np.array([[0, 1 + k, 1 + (k + 1) % 6] for k in range(6)])
+    c = np.vstack([CENTRE[kind], np.tile(color, (6, 1))])
+    return double_sided(v, f, c)
+
+
+def stem_mesh(sections: int = 6) -> trimesh.Trimesh:
+    """A stem of unit height (scaled along z per instance)."""
+    stem = trimesh.creation.cylinder(radius=0.35, height=1.0, sections=sections)
+    stem.apply_translation([0, 0, 0.5])
+    return colored(stem, STEM, PLANT if sections > 3 else TAG_RIGID)
+
+
+def leaf_mesh() -> trimesh.Trimesh:
+    """A leaf (placed per instance near the stem's foot)."""
+    leaf = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
+    leaf.apply_scale([5.0, 1.6, 0.3])
+    leaf.apply_translation([5.0, 0, 0])
+    leaf.apply_transform(trimesh.transformations.rotation_matrix(math.radians(-25), [0, 1, 0]))
+    return colored(leaf, (0.25, 0.58, 0.18), PLANT)

@@ -1,0 +1,98 @@
+"""The ``warpfly`` command line: the group, its error handling and what several commands share; the commands
+live by kind in :mod:`.runs` (simulate, render, export: fly a scene and write an output), :mod:`.science`
+(experiment, tune: the paper's experiments and the parameter search) and :mod:`.tools` (scenes, bench, sweep)."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from ..errors import Terminated, WarpflyError
+
+SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
+CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this often [s of wall time]
+
+
+class _Group(click.Group):
+    """Prints user errors (bad scene, bad option, blow-up, a failed write) as one clear line, never a traceback,
+    and exits with the error's code (warpfly.errors); a signal (Ctrl-C, SIGTERM, SIGHUP) exits with 128 + its
+    number once every temporary file is gone."""
+
+    def invoke(self, ctx):
+        from .. import signals
+
+        previous = signals.install()
+        try:
+            return super().invoke(ctx)
+        except WarpflyError as err:
+            click.echo(f"warpfly: error: {'; '.join(str(err).splitlines())}", err=True)
+            sys.exit(err.exit_code)
+        except click.UsageError as err:  # a bad option value or name: one line too, with where to look
+            hint = f" ({err.ctx.command_path} -h for help)" if err.ctx is not None else ""
+            click.echo(f"warpfly: error: {err.format_message()}{hint}", err=True)
+            sys.exit(err.exit_code)
+        except OSError as err:  # the environment failed us (a read or write the code did not expect to fail)
+            where = f": {err.filename}" if err.filename else ""
+            click.echo(f"warpfly: error: {err.strerror or err}{where}", err=True)
+            sys.exit(1)
+        except KeyboardInterrupt as err:
+            signum = err.signum if isinstance(err, Terminated) else 2
+            click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
+            sys.exit(128 + signum)
+        except Exception:
+            # a Terminated raised inside a C call comes back wrapped (PyOpenGL's ctypes callbacks turn it into
+            # ctypes.ArgumentError "argument 2: Terminated: 15"): still the signal, not a failure of warpfly
+            signum = signals.received()
+            if not signum:
+                raise
+            click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
+            sys.exit(128 + signum)
+        finally:
+            from ..io import sweep
+
+            sweep()  # a temporary file whose owner never learned its name (a signal right after it was made)
+            signals.restore(previous)
+
+
+def parse_mix(text: str) -> list[tuple[str, int]]:
+    """'ageha:10,monshiro:5' -> [('ageha', 10), ('monshiro', 5)]; a bare name means 1."""
+    from ..errors import ConfigError
+
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        name, _, count = part.partition(":")
+        try:
+            k = int(count) if count else 1
+        except ValueError:
+            raise ConfigError(f"--species {text!r}: count {count!r} of {name!r} is not a whole number") from None
+        if not 1 <= k <= SPECIES_COUNT_MAX:
+            raise ConfigError(f"--species {text!r}: count of {name!r} must be from 1 to {SPECIES_COUNT_MAX}, got {k}")
+        out.append((name.strip(), k))
+    if not out:
+        raise ConfigError(f"--species {text!r}: name at least one species")
+    return out
+
+
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="warpfly")
+def main():
+    """warpfly: butterfly swarms by the flight model of Anzai et al. (IPSJ 2000), on NVIDIA Warp."""
+    from ..runtime import quiet_warp
+
+    quiet_warp()
+
+
+def option_name(param: str) -> str:
+    """A click parameter's option name (``from_path`` -> ``--from``)."""
+    names = {"from_path": "--from", "checkpoint_path": "--checkpoint", "resume_path": "--resume", "mix": "--species",
+             "ray_address": "--ray",
+             "far_level": "--far", "camera_mode": "--camera", "follow_index": "--follow", "scene": "SCENE"}
+    return names.get(param, "--" + param.replace("_", "-"))
+
+
+# the commands register themselves on main
+from . import runs, science, tools  # noqa: E402,F401
