@@ -1,4 +1,4 @@
-"""kernels/special.py: the flight substep's sine, cosine and atan2 polynomials against float64."""
+"""kernels/special.py: the flight substep's sine, cosine and atan2 polynomials against float64; the kernels' fused multiply-adds."""
 
 import numpy as np
 import warp as wp
@@ -49,3 +49,21 @@ def test_atan2_is_float32_accurate_in_every_quadrant(device):
     err = np.minimum(err, 2 * np.pi - err)  # -pi and pi are the same direction
     assert err.max() < 6e-7, (err.max(), y[err.argmax()], x[err.argmax()])
     assert got[-4] == 0.0  # atan2(0, 0)
+
+
+def _multiply_add(a: wp.array(dtype=float), out: wp.array(dtype=float)):
+    out[0] = a[0] * a[0] + a[1]
+
+
+def test_kernels_fuse_multiply_adds_on_every_device(device):
+    """Kernel modules compile with multiply-adds fused (kernels.types.MODULE_OPTIONS; CUDA's compiler fuses by
+    default, clang only with -ffp-contract=fast since Warp's C++ has one operation per statement): with a = 1 +
+    2^-12, a * a = 1 + 2^-11 + 2^-24 rounds to 1 + 2^-11 on its own, so a * a - (1 + 2^-11) is 2^-24 fused and 0
+    not (planted: MODULE_OPTIONS without -ffp-contract=fast gives 0 on the CPU)."""
+    from warpfly.kernels.types import MODULE_OPTIONS
+
+    k = wp.kernel(_multiply_add, module="unique", module_options=MODULE_OPTIONS)
+    out = wp.zeros(1, dtype=float, device=device)
+    a = np.array([1 + 2.0 ** -12, -(1 + 2.0 ** -11)], np.float32)
+    wp.launch(k, 1, inputs=[wp.array(a, dtype=float, device=device), out], device=device)
+    assert out.numpy()[0] == np.float32(2.0 ** -24)
