@@ -1,4 +1,5 @@
-"""kernels/special.py: the flight substep's sine, cosine and atan2 polynomials against float64; the kernels' fused multiply-adds."""
+"""kernels/special.py: the flight substep's sine, cosine and atan2 polynomials against float64; the kernels'
+fused multiply-adds."""
 
 import numpy as np
 import warp as wp
