@@ -75,6 +75,9 @@ def test_kernel_matches_float64_reference(device, name, fast_math):
     tol_q = 4 * steps * eps * np.abs(out.pitch_rate).max()
     np.testing.assert_allclose(s.pitch_rate.numpy()[dyn], out.pitch_rate[dyn], atol=tol_q, rtol=0)
     np.testing.assert_allclose(s.pitch.numpy()[dyn], out.pitch[dyn], atol=2 * steps * eps + tol_q * steps * DT, rtol=0)
+    # a prescribed pitch is a function of the phase and the offset: within their rounding (planted: the reference
+    # reporting it at the substep's start phase, as it did, is off by up to ~5e-3 rad)
+    np.testing.assert_allclose(s.pitch.numpy()[~dyn], out.pitch[~dyn], atol=8 * steps * eps, rtol=0)
     # the run really flapped and pitched: velocity and pitch rate changed by far more than the tolerance
     assert np.abs(out.vel - vel).max() > 10.0
     assert dyn.sum() >= n // 4 and np.abs(out.pitch_rate[dyn]).max() > 1.0

@@ -221,6 +221,9 @@ def substep(P: RefParams, st: RefState, ctl: dict, coeff: CoefficientModel, dt: 
     new.freq = np.where(boundary & ~hold, ctl["freq"], new.freq)
     new.a0, new.a1 = a0, a1
     new.phase = np.where(moving, tau_new, st.phase)
+    # a prescribed pitch is reported at the new phase, like the kernel's stored angles (the state as it now is)
+    pitch_end = wing_angles(P, new)[3]
+    new.pitch = np.where(P.pitch_dynamic, new.pitch, new.offset + pitch_end)
     return new
 
 
