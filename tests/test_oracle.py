@@ -18,7 +18,8 @@ from warpfly.swarm import Swarm
 
 SPECIES = [PRESETS[k] for k in ("ageha", "monshiro", "ruri_tateha", "ichimonji_seseri")]
 TOL = {"pos": 2e-4, "vel": 2e-3, "phase": 2e-6, "a0": 2e-6, "a1": 2e-6, "freq": 1e-4, "offset": 2e-6, "cmd": 2e-4,
-       "cmd_hold_angle": 1e-6, "bearing": 5e-5, "yaw": 2e-5}
+       "cmd_hold_angle": 1e-6, "bearing": 5e-5, "yaw": 2e-5, "pitch": 2e-6,
+       "pitch_rate": 2e-3}
 EXACT = ("held", "mode", "sharp", "cp_index", "cp_passed", "cmd_hold")
 
 

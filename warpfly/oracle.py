@@ -234,6 +234,7 @@ def step(P: ref.RefParams, S: Species, st: State, w: World, k: int, coeff, dt: f
     r = ref.substep(P, st, ctl, coeff, dt)
     new.pos, new.vel, new.edge = push_out(r.pos, r.vel, w)
     new.phase, new.a0, new.a1, new.freq, new.held, new.yaw, new.offset = r.phase, r.a0, r.a1, r.freq, r.held, r.yaw, r.offset
+    new.pitch, new.pitch_rate = r.pitch, r.pitch_rate
     # a downstroke that starts with the target |phi_h| >= phi_max is a sharp turn; the upstroke ends it
     moving = st.held == 0
     tau = st.phase + st.freq * dt
