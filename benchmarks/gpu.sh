@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The GPU measurements, in steps (run on the GPU machine after .device/part2/assemble.sh; see ../shared/GPU.md):
-#   probe:        benchmarks/gpu_probe.py (flight variants at 1e6 and registers, per-part render cost) + CUDA tests
+#   probe:        benchmarks/gpu_probe.py flight (variants at 1e6, registers), gpu_probe_render.py render (per-part render cost) + CUDA tests
 #   occupancy:    the fast-math flight kernel under register caps x block sizes (1e6)
 #   quick:        registers of the flight kernels, per-part render cost
 #   probe-render: per-part render cost at 1e5, far level merged vs instanced
@@ -37,18 +37,18 @@ for step in "${@:-probe}"; do
 case "$step" in
 probe)
   timeout 200 python3 benchmarks/gpu_probe.py flight 2>&1 | grep -v "^$" | tail -24 | tee "$OUT/probe_flight.txt"
-  timeout 100 python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
+  timeout 100 python3 benchmarks/gpu_probe_render.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
   timeout 200 python3 -m pytest -q tests -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
   ;;
 probe-render)  # where a 1e5 frame's draw time goes (far level merged vs instanced)
-  timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
+  timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe_render.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
   ;;
 occupancy)  # register caps and block sizes of the flight kernel
   timeout ${T_OCC:-150} python3 benchmarks/gpu_probe.py occupancy 2>&1 | grep -v "^$" | tail -40 | tee "$OUT/occupancy.txt"
   ;;
 quick)  # registers, where a 1e5 frame's draw time goes
   timeout ${T_REGS:-60} python3 benchmarks/gpu_probe.py regs 2>&1 | grep -v "^$" | grep -A3 "^kernel" | tee "$OUT/regs.txt"
-  timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
+  timeout ${T_PROBE:-90} python3 benchmarks/gpu_probe_render.py render 2>&1 | grep -v "^$" | tail -26 | tee "$OUT/probe_render.txt"
   ;;
 bench)
   timeout 420 python3 -m warpfly.cli bench --device cuda --json ${BENCH_ARGS:-} > "$OUT/bench.json" 2> "$OUT/bench.err"
@@ -104,10 +104,10 @@ ncu-src)  # executed instructions per SASS instruction of the fast-math flight k
   done
   ;;
 overlap)  # the next frame's simulation on a second stream while this frame is drawn (OVERLAP_N, default 1e6; 1080p)
-  timeout ${T_OVERLAP:-150} python3 benchmarks/gpu_probe.py overlap 2>&1 | grep -v "^$" | tail -8 | tee "$OUT/overlap.txt"
+  timeout ${T_OVERLAP:-150} python3 benchmarks/gpu_probe_render.py overlap 2>&1 | grep -v "^$" | tail -8 | tee "$OUT/overlap.txt"
   ;;
 poses)  # where the pose upload's time goes at POSES_N (default 1e6), 1080p
-  timeout ${T_POSES:-150} python3 benchmarks/gpu_probe.py poses 2>&1 | grep -v "^$" | tail -12 | tee "$OUT/poses.txt"
+  timeout ${T_POSES:-150} python3 benchmarks/gpu_probe_render.py poses 2>&1 | grep -v "^$" | tail -12 | tee "$OUT/poses.txt"
   ;;
 tests)
   timeout ${T_TESTS:-300} python3 -m pytest -q ${TESTS_PATHS:-tests} -p no:cacheprovider -k "cuda" 2>&1 | tail -12 | tee "$OUT/tests.txt"
