@@ -32,7 +32,6 @@ def cos_pi(v: float):
             + (0.23497183496816526 - 0.0244562660725103 * z) * (z2 * z2))
 
 
-
 @wp.func
 def atan2(y: float, x: float):
     """atan2(y, x) [rad] in [-pi, pi]: atan on [0, 1] as t times a polynomial of degree 6 in t^2 (a least-squares

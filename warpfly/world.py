@@ -153,7 +153,7 @@ class World(WorldView):
 
     def launch_frame(self) -> None:
         """The first half of :meth:`step_frame`: queues the frame's work on the device's current stream without
-        waiting for it (a renderer may draw the frame before meanwhile). Until :meth:`finish_frame` the state is
+        waiting for it (meanwhile a renderer may draw the frame before it). Until :meth:`finish_frame` the state is
         the next frame's in the making: read nothing of it."""
         if self.graph is not None:
             wp.capture_launch(self.graph)

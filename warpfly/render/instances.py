@@ -73,8 +73,8 @@ def soup(tm: trimesh.Trimesh, part=None):
 
 def lit_mesh(tm, kind: int = KIND_LIT, poses: np.ndarray | None = None) -> pyrender.Mesh:
     """A pyrender mesh of flat-shaded triangles (as :func:`soup` lays them out) for the shaders' surface ``kind``:
-    a vertex-coloured trimesh (the colours' alpha: the shaders' tag), or an :class:`warpfly.butterflies.TexturedMesh`
-    with its texture; instanced by ``poses`` (n, 4, 4) if given."""
+    a vertex-coloured trimesh (the colours' alpha: the shaders' tag), or an
+    :class:`warpfly.assets.butterflies.TexturedMesh` with its texture; instanced by ``poses`` (n, 4, 4) if given."""
     textured = isinstance(tm, butterflies.TexturedMesh)
     mesh = tm.mesh if textured else tm
     t_pos, t_nrm, t_col, _ = soup(mesh)
@@ -252,7 +252,7 @@ class Instances:
     # ------------------------------------------------------------------ levels
     def _instanced(self, tm, capacity: int, copies: int = 1) -> Batch:
         """An instanced mesh of ``capacity`` instances of ``copies`` rows each: a vertex-coloured trimesh, or an
-        :class:`warpfly.butterflies.TexturedMesh` (a wing: the shaders' wing surface)."""
+        :class:`warpfly.assets.butterflies.TexturedMesh` (a wing: the shaders' wing surface)."""
         full = np.zeros((capacity * copies, 4, 4), dtype=np.float32)
         kind = KIND_WING if isinstance(tm, butterflies.TexturedMesh) else KIND_LIT
         mesh = lit_mesh(tm, kind, poses=full)
