@@ -1,6 +1,6 @@
-"""The ``warpfly`` command line: the group, its error handling and what several commands share; the commands
-live by kind in :mod:`.runs` (simulate, render, export: fly a scene and write an output), :mod:`.science`
-(experiment, tune: the paper's experiments and the parameter search) and :mod:`.tools` (scenes, bench, sweep)."""
+"""The ``warpfly`` command line: the group and its error handling; the commands live by kind in :mod:`.runs`
+(simulate, render, export: fly a scene and write an output), :mod:`.science` (experiment, tune: the paper's
+experiments and the parameter search) and :mod:`.tools` (scenes, bench, sweep)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,6 @@ import sys
 import click
 
 from ..errors import Terminated, WarpflyError
-
-SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
-CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this often [s of wall time]
 
 
 class _Group(click.Group):
@@ -55,28 +52,6 @@ class _Group(click.Group):
             signals.restore(previous)
 
 
-def parse_mix(text: str) -> list[tuple[str, int]]:
-    """'ageha:10,monshiro:5' -> [('ageha', 10), ('monshiro', 5)]; a bare name means 1."""
-    from ..errors import ConfigError
-
-    out = []
-    for part in text.split(","):
-        part = part.strip()
-        if not part:
-            continue
-        name, _, count = part.partition(":")
-        try:
-            k = int(count) if count else 1
-        except ValueError:
-            raise ConfigError(f"--species {text!r}: count {count!r} of {name!r} is not a whole number") from None
-        if not 1 <= k <= SPECIES_COUNT_MAX:
-            raise ConfigError(f"--species {text!r}: count of {name!r} must be from 1 to {SPECIES_COUNT_MAX}, got {k}")
-        out.append((name.strip(), k))
-    if not out:
-        raise ConfigError(f"--species {text!r}: name at least one species")
-    return out
-
-
 @click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="warpfly")
 def main():
@@ -84,14 +59,6 @@ def main():
     from ..runtime import quiet_warp
 
     quiet_warp()
-
-
-def option_name(param: str) -> str:
-    """A click parameter's option name (``from_path`` -> ``--from``)."""
-    names = {"from_path": "--from", "checkpoint_path": "--checkpoint", "resume_path": "--resume", "mix": "--species",
-             "ray_address": "--ray",
-             "far_level": "--far", "camera_mode": "--camera", "follow_index": "--follow", "scene": "SCENE"}
-    return names.get(param, "--" + param.replace("_", "-"))
 
 
 # the commands register themselves on main

@@ -7,7 +7,10 @@ import sys
 import click
 
 from ..options import SEED_MAX, FiniteFloat
-from . import CHECKPOINT_EVERY_S, main, option_name, parse_mix
+from . import main
+
+SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
+CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this often [s of wall time]
 
 
 @main.command()
@@ -49,7 +52,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
     if resume_path is not None:
         extra = [k for k in given if k not in ("resume_path", "device", "quiet", "checkpoint_every")]
         if extra:
-            raise ConfigError(f"--resume: continues the checkpointed run as it was; not with {option_name(extra[0])}")
+            raise ConfigError(f"--resume: continues the checkpointed run as it was; not with {_option(extra[0])}")
         device = resolve_device(device) if "device" in given else None
         run, meta = record.load_run(resume_path, device)  # validates the checkpoint before any work
         rec = meta["record"]
@@ -165,7 +168,7 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
 
         extra = [k for k in given if k not in ("resume_path", "device", "quiet")]
         if extra:
-            raise ConfigError(f"--resume: continues the checkpointed render as it was; not with {option_name(extra[0])}")
+            raise ConfigError(f"--resume: continues the checkpointed render as it was; not with {_option(extra[0])}")
         meta = resume(resume_path, device=resolve_device(device) if "device" in given else None, quiet=quiet)
         _render_summary(meta, quiet)
         return
@@ -173,19 +176,19 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
     for name in ("ray_address", "workers", "gpus_per_chunk"):
         if name in given and chunks is None:
-            raise ConfigError(f"{option_name(name)}: needs --chunks K")
+            raise ConfigError(f"{_option(name)}: needs --chunks K")
     if chunks is not None:
         for name in ("from_path", "checkpoint_path"):
             if name in given:
-                raise ConfigError(f"--chunks: not with {option_name(name)}")
+                raise ConfigError(f"--chunks: not with {_option(name)}")
     if preview:
         for name in ("from_path", "checkpoint_path", "chunks", "start_frame"):
             if name in given:
-                raise ConfigError(f"--preview: not with {option_name(name)}")
+                raise ConfigError(f"--preview: not with {_option(name)}")
     if from_path is not None:
         extra = [k for k in given if k in ("scene", "fps", "seconds", "seed", "butterflies", "keep_world", "checkpoint_path")]
         if extra:
-            raise ConfigError(f"--from: the trajectory's scene and frames are replayed; not with {option_name(extra[0])}")
+            raise ConfigError(f"--from: the trajectory's scene and frames are replayed; not with {_option(extra[0])}")
     check_output(Path(out))
     if checkpoint_path is not None:
         from ..checkpoint import check_path
@@ -310,7 +313,7 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         bad = [k for k in ("scene", "seconds", "seed", "butterflies")
                if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
         if bad:
-            raise ConfigError(f"--from: the trajectory's scene and frames are exported; not with {option_name(bad[0])}")
+            raise ConfigError(f"--from: the trajectory's scene and frames are exported; not with {_option(bad[0])}")
         from ..replay import ReplayWorld
         from ..trajectory import open_trajectory
 
@@ -344,3 +347,33 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         extra = f", {meta['clips']} clip layers in {meta['frames_folder']}" if meta.get("clips") else ""
         click.echo(f"wrote {meta['output']}: {meta['butterflies']} butterflies, {meta['frames']} frame(s) from frame "
                    f"{meta['start_frame']}{extra}")
+
+
+def _option(param: str) -> str:
+    """A click parameter's option name (``from_path`` -> ``--from``)."""
+    names = {"from_path": "--from", "checkpoint_path": "--checkpoint", "resume_path": "--resume", "mix": "--species",
+             "ray_address": "--ray",
+             "far_level": "--far", "camera_mode": "--camera", "follow_index": "--follow", "scene": "SCENE"}
+    return names.get(param, "--" + param.replace("_", "-"))
+
+
+def parse_mix(text: str) -> list[tuple[str, int]]:
+    """'ageha:10,monshiro:5' -> [('ageha', 10), ('monshiro', 5)]; a bare name means 1."""
+    from ..errors import ConfigError
+
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        name, _, count = part.partition(":")
+        try:
+            k = int(count) if count else 1
+        except ValueError:
+            raise ConfigError(f"--species {text!r}: count {count!r} of {name!r} is not a whole number") from None
+        if not 1 <= k <= SPECIES_COUNT_MAX:
+            raise ConfigError(f"--species {text!r}: count of {name!r} must be from 1 to {SPECIES_COUNT_MAX}, got {k}")
+        out.append((name.strip(), k))
+    if not out:
+        raise ConfigError(f"--species {text!r}: name at least one species")
+    return out
