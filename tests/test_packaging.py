@@ -21,6 +21,26 @@ def test_every_package_is_listed():
     assert "*.toml" in data["warpfly.presets"] and "*.toml" in data["warpfly.scenes"]
 
 
+def test_every_data_file_is_shipped():
+    """Every file of the source tree that is not Python (presets, objectives, scenes, shaders) lies in a listed
+    package whose own package-data matches it: a file no pattern matches is left out of the wheel, and a folder
+    of data that is no listed package makes setuptools warn at length on every install."""
+    from fnmatch import fnmatch
+
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    roots = {"warpfly": ROOT / "warpfly"} | {pkg: ROOT / d for pkg, d in cfg["package-dir"].items()}
+    unshipped = []
+    for pkg_root, folder in roots.items():
+        for f in folder.rglob("*"):
+            if f.is_dir() or f.suffix in (".py", ".pyc") or "__pycache__" in f.parts:
+                continue
+            rel = f.parent.relative_to(folder).parts
+            pkg = ".".join((pkg_root, *rel))
+            if pkg not in cfg["packages"] or not any(fnmatch(f.name, g) for g in cfg["package-data"].get(pkg, [])):
+                unshipped.append(str(f.relative_to(ROOT)))
+    assert not unshipped, f"not shipped by pyproject.toml: {unshipped}"
+
+
 def test_docs_name_files_that_exist():
     """docs/architecture.md and the README's layout name only files and folders that exist (a module moved
     or renamed fails here until the map is updated)."""
