@@ -101,6 +101,8 @@ def main() -> None:
     ap.add_argument("--doc", action="store_true", help="rewrite the documents from the saved results")
     ap.add_argument("--check", action="store_true", help="exit 1 if the documents are not what the results say")
     a = ap.parse_args()
+    if a.rounds < 1:
+        ap.error(f"--rounds must be at least 1 (got {a.rounds}): the documents quote both variants")
     if not (a.doc or a.check):
         RESULTS.write_text(json.dumps(measure(a.rounds), indent=1) + "\n")
         print(f"wrote {RESULTS.relative_to(ROOT)}; now: python benchmarks/default_render.py --doc")
