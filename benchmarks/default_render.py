@@ -37,10 +37,11 @@ def cpu_model() -> str:
     return platform.processor() or platform.machine()
 
 
-def one_run(args: list[str], cache: str | None) -> dict:
-    """One `warpfly render` process in an empty folder: its wall time and its sidecar's figures."""
+def one_run(args: list[str], cache: str) -> dict:
+    """One `warpfly render` process in an empty folder with Warp's kernel cache at ``cache``: its wall time and its
+    sidecar's figures."""
     with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ) | ({"WARP_CACHE_PATH": cache} if cache else {})
+        env = dict(os.environ) | {"WARP_CACHE_PATH": cache}
         t0 = time.perf_counter()
         subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "-q", "--out", "clip.mp4", *args], cwd=tmp,
                        env=env, check=True)
@@ -95,6 +96,15 @@ def render(text: str, doc: dict) -> str:
     return text
 
 
+def stale(doc: dict) -> list[str]:
+    """What in the documents is not what ``doc`` (the saved results) says: a document whose sentences differ, or
+    a sentence whose markers no document has."""
+    texts = {path: path.read_text() for path in DOCS}
+    out = [f"{path.relative_to(ROOT)}: its figures differ" for path, text in texts.items() if render(text, doc) != text]
+    every = "".join(texts.values())
+    return out + [f"no document has <!-- {name} -->" for name in sections(doc) if f"<!-- {name} -->" not in every]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rounds", type=int, default=2)
@@ -108,14 +118,13 @@ def main() -> None:
         print(f"wrote {RESULTS.relative_to(ROOT)}; now: python benchmarks/default_render.py --doc")
         return
     doc = json.loads(RESULTS.read_text())
-    for path in DOCS:
-        text = path.read_text()
-        new = render(text, doc)
-        if a.check and new != text:
-            sys.exit(f"{path.relative_to(ROOT)} is not what {RESULTS.relative_to(ROOT)} says: "
+    if a.check:
+        if problems := stale(doc):
+            sys.exit(f"not what {RESULTS.relative_to(ROOT)} says ({'; '.join(problems)}): "
                      "run python benchmarks/default_render.py --doc")
-        if a.doc:
-            path.write_text(new)
+        return
+    for path in DOCS:
+        path.write_text(render(path.read_text(), doc))
 
 
 if __name__ == "__main__":

@@ -19,9 +19,5 @@ def test_documents_say_what_was_measured():
     mod = _script()
     doc = json.loads(mod.RESULTS.read_text())
     assert doc["runs"] and doc["runs"][0]["cold"]
-    for path in mod.DOCS:
-        text = path.read_text()
-        assert mod.render(text, doc) == text, f"{path.name}: run python benchmarks/default_render.py --doc"
-    every = "".join(p.read_text() for p in mod.DOCS)
-    for name in mod.sections(doc):  # each figure appears in a document
-        assert f"<!-- {name} -->" in every, name
+    problems = mod.stale(doc)
+    assert not problems, f"{problems}: run python benchmarks/default_render.py --doc"
