@@ -1,6 +1,8 @@
 """Checkpoints: every field of every wp.struct is saved (new fields too), and a resumed run is bit-identical to an
 uninterrupted one on the CPU (world, simulate, render)."""
 
+import re
+
 import numpy as np
 import pytest
 import warp as wp
@@ -59,15 +61,45 @@ def test_save_and_restore_go_by_the_declared_fields():
     p.v.zero_()
     p.m.zero_()
     p.k, p.x, p.e, p.inner.ground_z = 0, 0.0, wp.vec3(0.0), 0.0
-    p.inner.obstacles = wp.zeros(3, dtype=wp.vec4)
+    p.inner.obstacles.zero_()
     checkpoint.restore_struct(p, "probe", saved)
     assert p.a.ptr == a_buffer and p.a.numpy().tolist() == [0, 1, 2, 3] and p.v.numpy().sum() == 6
     assert np.array_equal(p.m.numpy()[1], np.eye(4)) and p.unset is None
     assert (p.k, p.x, list(p.e), p.inner.ground_z, p.inner.n_obstacles) == (7, 0.25, [1, 2, 3], -2.0, 1)
-    assert p.inner.obstacles.shape == (1,)
+    assert p.inner.obstacles.numpy().sum() == 4
     del saved["probe.e"]
     with pytest.raises(ConfigError, match="probe.e"):
         checkpoint.restore_struct(p, "probe", saved)
+
+
+def test_restore_never_swaps_in_an_array_of_another_size():
+    """An array of another shape or dtype, a null where the struct has an array, a non-finite float: refused naming
+    the entry, and nothing of the struct is changed (the checks come before any assignment)."""
+    p = Probe()
+    p.a = wp.array(np.arange(4, dtype=np.float32), dtype=float)
+    p.v = wp.array(np.ones((2, 3), np.float32), dtype=wp.vec3)
+    p.m = wp.array(np.tile(np.eye(4, dtype=np.float32), (2, 1, 1)), dtype=wp.mat44)
+    p.k, p.x, p.e = 7, 0.25, wp.vec3(1.0, 2.0, 3.0)
+    p.inner = kt.WorldBounds()
+    p.inner.obstacles = wp.array(np.ones((1, 4), np.float32), dtype=wp.vec4)
+    p.inner.obstacle_height = wp.array(np.ones(1, np.float32), dtype=float)
+    good = {}
+    checkpoint.save_struct(p, "probe", good)
+    zeroed = {k: np.zeros_like(v) for k, v in good.items()}
+    for key, value, needle in (("probe.v", np.zeros((1, 3), np.float32), "shape (1, 3), the run's is (2, 3)"),
+                               ("probe.a", np.zeros(4, np.float64), "dtype float64"),
+                               ("probe.inner.obstacles", np.zeros((5, 4), np.float32), "shape (5, 4)"),
+                               ("probe.x", np.array(np.nan, np.float32), "not finite"),
+                               ("probe.a", np.array([0, 1, np.inf, 3], np.float32), "not finite"),
+                               ("probe.k", np.zeros(3, np.int32), "shape (3,)")):
+        bad = zeroed | {key: value}
+        with pytest.raises(ConfigError, match=re.escape(key) + ".*" + re.escape(needle)):
+            checkpoint.restore_struct(p, "probe", bad)
+        assert p.a.numpy().tolist() == [0, 1, 2, 3] and p.v.numpy().sum() == 6 and p.k == 7  # untouched
+        assert p.inner.obstacles.shape == (1,)
+    with pytest.raises(ConfigError, match="probe.unset: set where the run has none"):
+        checkpoint.restore_struct(p, "probe", {k: v for k, v in zeroed.items() if not k.startswith("probe.unset")}
+                                  | {"probe.unset": np.zeros(2, np.int32)})
 
 
 def state_digest(world) -> dict:

@@ -127,21 +127,44 @@ class SpeciesRun:
 
     @classmethod
     def load(cls, path, device: str | None = None) -> tuple[SpeciesRun, dict]:
+        from .species import get_species
+
         arrays, meta = checkpoint.read(path)
         s = meta["run"]
+        for name, _ in s["mix"]:
+            try:
+                get_species(name)
+            except ConfigError as err:
+                checkpoint.refuse(arrays, "meta.run.mix", str(err))
+        if device is None:
+            device = checkpoint.stored_device(path, "run.device", s["device"])
+        from .coefficients import get_coefficients
+
+        try:
+            get_coefficients(s["coefficients"])
+        except ConfigError as err:
+            checkpoint.refuse(arrays, "meta.run.coefficients", str(err))
         run = cls(s["mix"], seed=s["seed"], coefficients=s["coefficients"], fps=s["fps"], device=device or s["device"])
-        checkpoint.restore_swarm(run.swarm, arrays)
-        run.frame = int(arrays["run.frame"])
+        checkpoint.check_swarm(run.swarm, arrays)
+        frame = int(arrays["run.frame"])
+        if int(arrays["swarm.steps"]) != frame * run.per_frame:
+            checkpoint.refuse(arrays, "swarm.steps", f"= {int(arrays['swarm.steps'])}: frame {frame} at "
+                                                     f"{run.per_frame} substeps a frame is {frame * run.per_frame}")
+        checkpoint.restore_swarm(run.swarm, arrays, checked=True)
+        run.frame = frame
         return run, meta
 
 
 def load_run(path, device: str | None = None):
-    """The run of a checkpoint written by :func:`record` and its meta."""
-    _, meta = checkpoint.read(path)
-    if "record" not in meta:
+    """The run of a checkpoint written by :func:`record` and its meta, every part of it validated."""
+    meta = checkpoint.read_meta(path)
+    if "record" not in meta or "run" not in meta:
         raise ConfigError(f"--resume = {str(path)!r}: not a checkpoint of `warpfly simulate`")
-    cls = SceneRun if meta["run"]["kind"] == "scene" else SpeciesRun
-    return cls.load(path, device)
+    if meta["run"]["kind"] == "scene":
+        if device is None:
+            checkpoint.stored_device(path, "world.device", meta["world"]["device"])
+        return SceneRun.load(path, device)
+    return SpeciesRun.load(path, device)
 
 
 def record(run, out, frames: int, *, checkpoint_path=None, every_s: float | None = None, progress=None,
@@ -197,5 +220,6 @@ def resume(path, *, device: str | None = None, progress=None, every_s: float | N
         raise ConfigError(f"--resume = {str(path)!r}: its state (frame {run.frame}) and its output "
                           f"({cur['frames']} frames) disagree")
     every = every_s if every_s is not None else rec["every_s"]
-    out = record(run, rec["out"], rec["frames"], checkpoint_path=path, every_s=every, progress=progress, cursor=cur)
+    out = record(run, rec["out"], rec["frames"], checkpoint_path=path, every_s=every, progress=progress,
+                 cursor=cur | {"label": f"--resume = {str(path)!r}"})
     return run, out

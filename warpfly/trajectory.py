@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import tempfile
 import zipfile
@@ -193,8 +194,8 @@ class TrajectoryWriter:
         if resume is not None:
             self.tmp = Path(resume["tmp"])
             self.written = int(resume["frames"])
-            if not self.tmp.exists():
-                raise ConfigError(f"checkpoint: its partial output {str(self.tmp)!r} is gone (cannot resume)")
+            self.resume_label = resume.get("label", "checkpoint")
+            self._check_partial(static or {}, attrs or {})
             self._open(create=False)
         else:
             self.written = 0
@@ -204,6 +205,79 @@ class TrajectoryWriter:
             except BaseException:  # a failure or a signal (warpfly.signals) while it is being laid out
                 self.abort()
                 raise
+
+    def _check_partial(self, static: dict, attrs: dict) -> None:
+        """The partial output a checkpoint points to, before anything is written to it: a hidden folder beside the
+        output of this writer's name pattern, laid out for these butterflies and frames, holding the frames the
+        cursor says were written (never another folder, which a commit would move or zip and remove)."""
+        tmp, out = self.tmp, self.path
+        where = f"{self.resume_label}: its partial output {str(tmp)!r}"
+        pattern = re.compile(re.escape(f".{out.name}.") + r"[A-Za-z0-9_]+\.partial")
+        if tmp.parent.resolve() != out.parent.resolve() or not pattern.fullmatch(tmp.name):
+            raise ConfigError(f"{where}: not the hidden partial output of {str(out)!r} (cannot resume)")
+        if not tmp.is_dir() or tmp.is_symlink():
+            raise ConfigError(f"{where}: is gone (cannot resume)")
+        if not 1 <= self.written <= self.frames:
+            raise ConfigError(f"{where}: its cursor says {self.written} of {self.frames} frames")
+        shapes = {k: (self.frames, self.n, *shape) for k, (_, shape, *_) in self.fields.items()} | {"time_s": (self.frames,)}
+        dtypes = {k: np.dtype(v[0]) for k, v in self.fields.items()} | {"time_s": np.dtype("f8")}
+        try:
+            if self.kind == "zarr":
+                meta = json.loads((tmp / "zarr.json").read_text())
+                a = meta.get("attributes", {})
+                if a.get("format") != FORMAT or a.get("butterflies") != self.n or a.get("frames") != self.frames:
+                    raise ConfigError(f"{where}: holds {a.get('butterflies')} butterflies and {a.get('frames')} frames, "
+                                      f"the run {self.n} and {self.frames} (cannot resume)")
+                for k, shape in shapes.items():
+                    m = json.loads((tmp / k / "zarr.json").read_text())
+                    if tuple(m.get("shape", ())) != shape or np.dtype(m.get("data_type")) != dtypes[k]:
+                        raise ConfigError(f"{where}: {k} is {m.get('data_type')} {tuple(m.get('shape', ()))}, the run "
+                                          f"writes {dtypes[k]} {shape} (cannot resume)")
+            else:
+                for k, shape in shapes.items():
+                    with open(tmp / f"{k}.npy", "rb") as fh:
+                        np.lib.format.read_magic(fh)
+                        got, _, dt = np.lib.format.read_array_header_2_0(fh)
+                        header = fh.tell()
+                    if tuple(got) != shape or dt != dtypes[k]:
+                        raise ConfigError(f"{where}: {k} is {dt} {tuple(got)}, the run writes {dtypes[k]} {shape} "
+                                          "(cannot resume)")
+                    frame_bytes = dtypes[k].itemsize * int(np.prod(shape[1:], dtype=int))
+                    if (tmp / f"{k}.npy").stat().st_size < header + self.written * frame_bytes:
+                        raise ConfigError(f"{where}: {k} holds fewer than the {self.written} frames its cursor says "
+                                          "(cannot resume)")
+            self._check_same_run(static, attrs, where)
+        except ConfigError:
+            raise
+        except (OSError, ValueError, TypeError, AttributeError, KeyError) as err:
+            raise ConfigError(f"{where}: damaged ({type(err).__name__}: {' '.join(str(err).split())}; cannot resume)") from None
+
+    def _check_same_run(self, static: dict, attrs: dict, where: str) -> None:
+        """The partial output was written by the run being resumed: the same species per butterfly, flowers, scene,
+        species names, seed and rates."""
+        tmp = self.tmp
+        if self.kind == "zarr":
+            import zarr
+
+            g = zarr.open_group(str(tmp), mode="r")
+            stored = dict(g.attrs)
+
+            def array(k):
+                return np.asarray(g[k][...])
+        else:
+            stored = unflatten({f.name[:-4]: np.load(f, allow_pickle=False) for f in tmp.glob("attrs.*.npy")})
+
+            def array(k):
+                return np.load(tmp / f"{k}.npy", allow_pickle=False)
+        for k, v in static.items():
+            got = array(k)
+            if got.shape != np.shape(v) or not np.array_equal(got, v):
+                raise ConfigError(f"{where}: its {k} is not the resumed run's (a checkpoint of another run; cannot "
+                                  "resume)")
+        for k in ("scene_toml", "species", "seed", "fps", "substeps_per_frame", "coefficients"):
+            if k in attrs and json.dumps(stored.get(k)) != json.dumps(attrs[k]):
+                raise ConfigError(f"{where}: its {k} is not the resumed run's (a checkpoint of another run; cannot "
+                                  "resume)")
 
     # ------------------------------------------------------------------ layout
     def _units(self) -> dict:

@@ -1,0 +1,131 @@
+"""Inputs warpfly reads back are untrusted (issue 27): a damaged, tampered or foreign checkpoint or trajectory is
+refused in one line naming the file, the entry and what is wrong (exit 2) before anything is written; never a
+crash (a signal), never a traceback, never exit 0 with an output made of garbage. Each case was a crash, a
+traceback or a silent wrong output before the readers were validated."""
+
+import numpy as np
+import pytest
+
+from damage import cli, interrupted_simulation, refused, rewrite_checkpoint, snapshot
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Two interrupted `simulate --checkpoint` runs, a scene's into a .zarr and a species mix's into an .npz."""
+    folder = tmp_path_factory.mktemp("runs")
+    return folder, {"scene": interrupted_simulation(folder, "scene", ".zarr"),
+                    "species": interrupted_simulation(folder, "species", ".npz")}
+
+
+def _set(key, value):
+    return lambda a, m: a.__setitem__(key, value(a[key]) if callable(value) else value)
+
+
+def _meta(path, value):
+    def edit(a, m):
+        *parents, leaf = path.split(".")
+        node = m
+        for p in parents:
+            node = node[p]
+        node[leaf] = value(node[leaf]) if callable(value) else value
+    return edit
+
+
+def _nan_at(key, value=np.nan):
+    def f(v):
+        v = v.copy()
+        v.flat[0] = value
+        return v
+    return _set(key, f)
+
+
+SCENE_CASES = {
+    "fewer rows of pos": (_set("swarm.state.pos", lambda v: v[:2]), "swarm.state.pos: 2 butterflies, its scene has 7"),
+    "every state array one row": (lambda a, m: [a.__setitem__(k, v[:1]) for k, v in list(a.items())
+                                                if k.startswith("swarm.state.")], "swarm.state.pos"),
+    "fewer rows of vel": (_set("swarm.state.vel", lambda v: v[:2]), "swarm.state.vel: shape (2, 3), the run's is (7, 3)"),
+    "more flowers": (_set("behaviour.flowers.occupancy", lambda v: np.zeros(40, np.int32)),
+                     "behaviour.flowers.occupancy: shape (40,)"),
+    "another scene's population": (_meta("world.scene_toml", lambda t: t.replace("ageha = 4", "ageha = 20")),
+                                   "swarm.state.pos: 7 butterflies, its scene has 23"),
+    "another scene's flowers": (_meta("world.scene_toml", lambda t: t.replace("seed = 0", "seed = 3", 1)),
+                                "behaviour.flowers.head: differs from the run's scene"),
+    "a scene that does not parse": (_meta("world.scene_toml", "[world\n"), "meta.world.scene_toml"),
+    "pos as float64": (_set("swarm.state.pos", lambda v: v.astype(np.float64)), "swarm.state.pos: dtype float64"),
+    "an array dropped": (lambda a, m: a.pop("swarm.state.phase"), "swarm.state.phase: missing"),
+    "NaN velocity": (_nan_at("swarm.state.vel"), "swarm.state.vel: holds values that are not finite"),
+    "NaN wing angle": (_nan_at("swarm.state.flap"), "swarm.state.flap: holds values that are not finite"),
+    "3e38 position": (_nan_at("swarm.state.pos", 3e38), "swarm.state.pos: entry 0 = 3e+38: beyond the run's bound"),
+    "a flower index past the flowers": (_nan_at("behaviour.data.flower", 99), "behaviour.data.flower: entry 0 = 99"),
+    "a partner past the swarm": (_nan_at("behaviour.data.partner", 1000), "behaviour.data.partner: entry 0 = 1000"),
+    "an unknown flight mode": (_nan_at("swarm.state.mode", 17), "swarm.state.mode: entry 0 = 17: not a flight mode"),
+    "a control point past the sequence": (_nan_at("swarm.state.cp_index", 5), "swarm.state.cp_index: butterfly 0"),
+    "a moved control sequence": (_nan_at("swarm.control.cp_start", 3), "swarm.control.cp_start: differs"),
+    "occupancy above capacity": (_nan_at("behaviour.flowers.occupancy", 50), "behaviour.flowers.occupancy: flower 0"),
+    "negative steps": (_set("swarm.steps", np.int64(-5)), "swarm.steps: = -5: must be at least 0"),
+    "steps disagreeing with the frame": (_set("swarm.steps", lambda v: v + 1), "swarm.steps: = 1201: frame 3"),
+    "negative fps": (_meta("world.fps", -30.0), "meta.world.fps: = -30.0"),
+    "fewer frames than done": (_meta("record.frames", 1), "world.frame: = 3: the run records 1 frames"),
+    "1e12 frames": (_meta("record.frames", 10**12), "meta.record.frames: = 1000000000000"),
+    "a cursor of no frames": (_meta("record.cursor.frames", 0), "meta.record.cursor.frames: = 0"),
+    "a cursor into another folder": (_meta("record.cursor.tmp", "/tmp"), "its partial output '/tmp': not the hidden"),
+    "a garbage generator state": (_meta("world.rng", {"bit_generator": "PCG64", "state": 7}), "meta.world.rng"),
+    "an unknown device": (_meta("world.device", "gpu"), "meta.world.device: = 'gpu'"),
+    "a meta that is not JSON": (lambda a, m: (m.clear(), m.update(format="warpfly-checkpoint", version=1)),
+                                "not a checkpoint of `warpfly simulate`"),
+}
+SPECIES_CASES = {
+    "another mix of the same size": (_meta("run.mix", [["ageha", 1], ["monshiro", 4]]), "its species_id is not"),
+    "the mix reordered": (_meta("run.mix", [["monshiro", 3], ["ageha", 2]]), "is not the resumed run's"),
+    "a larger mix": (_meta("run.mix", [["ageha", 30], ["monshiro", 2]]), "swarm.state.pos: 5 butterflies, its species mix has 32"),
+    "an unknown species": (_meta("run.mix", [["dodo", 3], ["monshiro", 2]]), "meta.run.mix: unknown species 'dodo'"),
+    "another seed": (_meta("run.seed", 5), "its seed is not the resumed run's"),
+    "a negative frame": (_set("run.frame", np.int64(-1)), "run.frame: = -1"),
+    "an unknown lift/drag model": (_meta("run.coefficients", "nope"), "meta.run.coefficients"),
+    "zero fps": (_meta("run.fps", 0), "meta.run.fps: = 0"),
+    "fewer rows of pos": (_set("swarm.state.pos", lambda v: v[:1]), "swarm.state.pos: 1 butterflies, its species mix has 5"),
+    "NaN cmd": (_nan_at("swarm.state.cmd"), "swarm.state.cmd: holds values that are not finite"),
+}
+
+
+@pytest.mark.parametrize("kind,case", [("scene", c) for c in SCENE_CASES] + [("species", c) for c in SPECIES_CASES])
+def test_a_tampered_checkpoint_is_refused_before_anything_is_written(runs, kind, case):
+    """Every array is checked against the run the checkpoint rebuilds (its dtype, shape, the scene's fixed fields,
+    indices, enums, bounds, finite values) and the description against itself (population, species, frame counts,
+    rates, the partial output it continues): one line naming the file and the entry, exit 2, nothing written."""
+    folder, cks = runs
+    edit, needle = (SCENE_CASES if kind == "scene" else SPECIES_CASES)[case]
+    bad = folder / "tampered.npz"
+    rewrite_checkpoint(cks[kind], bad, edit)
+    before = snapshot(folder)
+    code, text = cli(["simulate", "--resume", bad, "-q"], folder)
+    refused(code, text, "--resume = ", "tampered.npz", needle)
+    assert snapshot(folder) == before
+
+
+@pytest.mark.parametrize("damage", ["truncated", "bytes flipped", "empty"])
+def test_a_damaged_checkpoint_file_is_refused(runs, damage):
+    folder, cks = runs
+    data = bytearray(cks["scene"].read_bytes())
+    if damage == "truncated":
+        data = data[: len(data) // 2]
+    elif damage == "bytes flipped":
+        for i in range(200, len(data), 997):
+            data[i] ^= 0xFF
+    else:
+        data = bytearray()
+    bad = folder / "damaged.npz"
+    bad.write_bytes(bytes(data))
+    before = snapshot(folder)
+    code, text = cli(["simulate", "--resume", bad, "-q"], folder)
+    refused(code, text, "--resume = ", "damaged.npz")
+    assert snapshot(folder) == before
+
+
+def test_the_untampered_checkpoints_still_resume(runs, tmp_path):
+    """The same runs, untouched, resume (the checks refuse nothing a run wrote)."""
+    folder, cks = runs
+    for kind in ("scene", "species"):
+        code, text = cli(["simulate", "--resume", cks[kind], "-q"], folder)
+        assert code == 0, text
+    assert (folder / "scene-run.zarr").is_dir() and (folder / "species-run.npz").is_file()
