@@ -112,6 +112,26 @@ def test_an_interrupted_export_leaves_nothing_and_keeps_the_older_file(tmp_path,
                .GetPositionsAttr().GetTimeSamples()) == 6
 
 
+def test_an_export_removes_only_frames_folders_it_made(tmp_path):
+    """A folder named like an export's frames (``swarm.usd.frames.mine``, or ``.frames.`` and 8 hex digits but
+    without warpfly's marker, or a link to one) is the user's: a later export leaves it and what it holds; the
+    earlier export's own frames folder (it has the marker) goes once the new one is in place."""
+    loaded = small_scene(tmp_path)
+    out = tmp_path / "swarm.usd"
+    first = ex.export_usd(loaded, out, frames=4, clip_frames=2)
+    assert (tmp_path / first["frames_folder"] / ex.FRAMES_MARKER).is_file()
+    mine = {"swarm.usd.frames.mine", "swarm.usd.frames.deadbeef"}
+    for name in mine:
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "notes.txt").write_text("mine")
+    (tmp_path / "swarm.usd.frames.0badc0de").symlink_to(tmp_path / first["frames_folder"])
+    kept = ex.export_usd(loaded, out, frames=4, clip_frames=2)
+    names = {p.name for p in tmp_path.iterdir()}
+    assert mine <= names and all((tmp_path / n / "notes.txt").read_text() == "mine" for n in mine)
+    assert "swarm.usd.frames.0badc0de" in names and kept["frames_folder"] in names
+    assert first["frames_folder"] not in names
+
+
 def test_clip_layers_bound_the_memory_per_layer(tmp_path):
     """The frames per clip layer follow from CLIP_BYTES and the population, not from the clip length."""
     assert ex.CLIP_BYTES // ex.frame_bytes(100_000) < 20

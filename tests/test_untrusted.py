@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from damage import cli, interrupted_simulation, refused, rewrite_checkpoint, snapshot
+from small_world import SCENE
 
 
 @pytest.fixture(scope="module")
@@ -119,6 +120,38 @@ def test_a_damaged_checkpoint_file_is_refused(runs, damage):
     before = snapshot(folder)
     code, text = cli(["simulate", "--resume", bad, "-q"], folder)
     refused(code, text, "--resume = ", "damaged.npz")
+    assert snapshot(folder) == before
+
+
+# ---------------------------------------------------------------------- outputs distinct from inputs and each other
+@pytest.mark.parametrize("existing", [False, True])
+def test_an_output_that_is_another_output_or_an_input_is_refused(tmp_path, existing):
+    """`simulate --out same.npz --checkpoint same.npz` had the final checkpoint replace the trajectory (exit 0);
+    the same through a link, and a checkpoint whose output is the checkpoint itself: refused up front, the file
+    there untouched."""
+    (tmp_path / "small.toml").write_text(SCENE)
+    if existing:
+        (tmp_path / "same.npz").write_bytes(b"the user's data")
+        (tmp_path / "link.npz").symlink_to(tmp_path / "same.npz")
+    cases = [(["--out", "same.npz", "--checkpoint", "same.npz"], "--checkpoint = 'same.npz': the same path as --out"),
+             (["--out", "same.npz", "--checkpoint", "./same.npz"], "the same path as --out")]
+    if existing:
+        cases.append((["--out", "same.npz", "--checkpoint", "link.npz"], "--checkpoint = 'link.npz': the same path"))
+    for args in ([], ["--scene", "small.toml"]):
+        for extra, needle in cases:
+            before = snapshot(tmp_path)
+            code, text = cli(["simulate", *args, "--seconds", "0.05", "-q", *extra], tmp_path)
+            refused(code, text, needle)
+            assert snapshot(tmp_path) == before
+
+
+def test_a_checkpoint_whose_output_is_itself_is_refused(runs):
+    folder, cks = runs
+    bad = folder / "itself.npz"
+    rewrite_checkpoint(cks["species"], bad, _meta("record.out", str(bad)))
+    before = snapshot(folder)
+    code, text = cli(["simulate", "--resume", bad, "-q"], folder)
+    refused(code, text, "the same path as --resume")
     assert snapshot(folder) == before
 
 

@@ -20,8 +20,10 @@ written (its frames folder is moved in first under a new name; an older export's
 
 from __future__ import annotations
 
+import glob
 import math
 import os
+import re
 import secrets
 import shutil
 import tempfile
@@ -359,6 +361,16 @@ def check_usd_path(path, what: str = "--out") -> Path:
     return check_output_path(path, USD_SUFFIXES + GLB_SUFFIXES, what)
 
 
+FRAMES_MARKER = ".warpfly-frames"  # in every clip-layer folder an export makes: only those are ever removed
+
+
+def is_frames_folder(folder: Path, out: Path) -> bool:
+    """A clip-layer folder of an earlier export to ``out``: named ``OUT.frames.XXXXXXXX`` (8 hex digits), a real
+    folder (not a link) holding warpfly's marker file. A user's ``OUT.frames.mine/`` is never one."""
+    return (re.fullmatch(re.escape(f"{out.name}.frames.") + r"[0-9a-f]{8}", folder.name) is not None
+            and folder.is_dir() and not folder.is_symlink() and (folder / FRAMES_MARKER).is_file())
+
+
 def frame_bytes(n: int) -> int:
     """Bytes of time samples per frame for n butterflies (3 parts x (position + half quaternion))."""
     return 3 * n * (12 + 8) + 256
@@ -388,6 +400,7 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
     try:
         if rel is not None:
             (tmp / rel).mkdir()
+            (tmp / rel / FRAMES_MARKER).write_text(f"clip layers of {out.name}, written by warpfly export\n")
         w = _UsdWriter(tmp / out.name, None if single else tmp / rel, rel, loaded, world, start_frame, n_frames,
                        per_clip)
         world.advance_to(start_frame)
@@ -409,8 +422,8 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
             if rel is not None:
                 shutil.rmtree(out.parent / rel, ignore_errors=True)
             raise
-        for old in out.parent.glob(f"{out.name}.frames.*"):  # an older export's frames, now unreferenced
-            if old.name != rel:
+        for old in out.parent.glob(f"{glob.escape(out.name)}.frames.*"):  # an older export's frames, now unreferenced
+            if old.name != rel and is_frames_folder(old, out):
                 shutil.rmtree(old, ignore_errors=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -57,6 +57,28 @@ def check_output_path(path: str | os.PathLike, allowed_suffixes: tuple[str, ...]
     return p
 
 
+def _same(a: Path, b: Path) -> bool:
+    try:
+        if a.exists() and b.exists():
+            return os.path.samefile(a, b)
+    except OSError:
+        pass
+    return a.resolve() == b.resolve()
+
+
+def check_distinct(outputs: dict, inputs: dict | None = None) -> None:
+    """Every output path of a command differs from every other output and from every input (option name ->
+    path; None: not given), through links too: ``--out run.npz --checkpoint run.npz`` would have the last write
+    replace the other."""
+    outs = [(k, Path(v)) for k, v in outputs.items() if v is not None]
+    ins = [(k, Path(v)) for k, v in (inputs or {}).items() if v is not None]
+    for i, (name, path) in enumerate(outs):
+        for other, q in outs[:i] + ins:
+            if _same(path, q):
+                raise ConfigError(f"{name} = {str(path)!r}: the same path as {other} ({str(q)!r}); one would "
+                                  "overwrite the other")
+
+
 def check_png_folder(path: str | os.PathLike, what: str = "--out") -> Path:
     """A PNG sequence goes to a new folder, an empty one, or one holding only an earlier warpfly PNG sequence
     (frame_NNNNNN.png and render.json): never the current folder or one above it, never a folder of other

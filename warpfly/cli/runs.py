@@ -6,6 +6,7 @@ import sys
 
 import click
 
+from ..io import check_distinct
 from ..options import SEED_MAX, FiniteFloat
 from . import main
 
@@ -57,6 +58,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         run, meta = record.load_run(resume_path, device)  # validates the checkpoint before any work
         rec = meta["record"]
         trajectory.check_path(rec["out"])
+        check_distinct({"the checkpoint's output": rec["out"]}, {"--resume": resume_path})
         bar = tqdm(total=rec["frames"], initial=run.frame, unit="frame", disable=quiet or not sys.stderr.isatty())
         run, out_path = record.resume(resume_path, device=device, progress=bar.update, every_s=checkpoint_every)
         bar.close()
@@ -64,6 +66,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         out_path = trajectory.check_path(out)
         if checkpoint_path is not None:
             checkpoint.check_path(checkpoint_path)
+        check_distinct({"--out": out, "--checkpoint": checkpoint_path}, {"--scene": _file(scene)})
         device = resolve_device(device)
         if scene is not None:
             from ..options import load_with_options
@@ -194,6 +197,10 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         from ..checkpoint import check_path
 
         check_path(checkpoint_path)
+    sidecars = {} if Path(out).suffix.lower() != ".mp4" else {"--out's sidecar": Path(out).with_suffix(".json"),
+                                                              "--out's poster": Path(out).with_suffix(".png")}
+    check_distinct({"--out": out, **sidecars, "--checkpoint": checkpoint_path},
+                   {"SCENE": _file(scene), "--from": from_path})
     device = resolve_device(device)
     # option -> (the scene field it sets, its value): checked as options, blamed as options
     given = {"--encoder": ("render.encoder", encoder), "--width": ("render.width", width), "--height": ("render.height", height), "--fps": ("render.fps", fps),
@@ -302,6 +309,7 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
 
     fmt = fmt or ("glb" if Path(out).suffix.lower() == ".glb" else "usd")
     ex.check_usd_path(out)
+    check_distinct({"--out": out}, {"SCENE": _file(scene), "--from": from_path})
     if (fmt == "glb") != (Path(out).suffix.lower() == ".glb"):
         raise ConfigError(f"--out = {out!r}: --format {fmt} writes {'a .glb' if fmt == 'glb' else '.usd, .usda or .usdc'}")
     if fmt == "usd":
@@ -347,6 +355,13 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         extra = f", {meta['clips']} clip layers in {meta['frames_folder']}" if meta.get("clips") else ""
         click.echo(f"wrote {meta['output']}: {meta['butterflies']} butterflies, {meta['frames']} frame(s) from frame "
                    f"{meta['start_frame']}{extra}")
+
+
+def _file(path):
+    """An argument that names an existing file or folder (a scene may be a shipped scene's name instead)."""
+    from pathlib import Path
+
+    return path if path is not None and Path(path).exists() else None
 
 
 def _option(param: str) -> str:
