@@ -7,6 +7,7 @@ so instance buffers are compared exactly and pixels with that tolerance."""
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ from PIL import Image
 from small_world import small_scene, small_scene_file
 
 from warpfly import checkpoint, record, render
+from warpfly.errors import ConfigError
 from warpfly.render import resumable
 from warpfly.replay import ReplayWorld
 from warpfly.trajectory import open_trajectory
@@ -109,12 +111,53 @@ def test_an_interrupted_render_resumes_to_the_whole_clip(tmp_path, monkeypatch):
     for j, f in enumerate(frames):
         assert close_frames(np.asarray(Image.open(f)), np.asarray(Image.open(full / f"frame_{j:06d}.png"))), j
     assert json.loads((out / "render.json").read_text())["frames"] == 7
-    assert not resumable.parts_folder(out).exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no parts folder left
     ref = World(loaded)  # the state after the last frame: bit-identical to an uninterrupted run's
     ref.advance_to(6)
     saved, _ = checkpoint.read(ck)
     for key, value in checkpoint.world_arrays(ref).items():
         np.testing.assert_array_equal(saved[key], value, err_msg=key)
+
+
+def test_two_checkpointed_renders_to_one_output_never_share_their_parts(tmp_path, monkeypatch):
+    """Two `render --checkpoint` runs to the same output shared and wiped one hidden parts folder (both exit 0,
+    one run's frames the other's, or 51 of 100 frames): each run now has a parts folder of its own, a resume
+    finishes its own clip and leaves the other's parts alone, and a folder the user named like the old parts
+    folder is never touched. A checkpoint pointing at another folder, or at a segment with fewer frames than it
+    says, is refused before anything is drawn."""
+    from damage import rewrite_checkpoint
+
+    mine = tmp_path / ".clip.parts"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    a, b = small_scene(tmp_path), small_scene(tmp_path, {"population": {"seed": 5}})
+    full_b = tmp_path / "full_b"
+    render.render_job(b, full_b, frames=7, quiet=True)
+    out = tmp_path / "clip"
+    interrupt_segmented_render(monkeypatch, a, out, tmp_path / "a.npz", segment=3)
+    interrupt_segmented_render(monkeypatch, b, out, tmp_path / "b.npz", segment=3)
+    parts = {k: checkpoint.read(tmp_path / f"{k}.npz")[1]["render"]["parts"] for k in "ab"}
+    assert parts["a"] != parts["b"]
+    for key, value, needle in (("parts", str(tmp_path), "not the hidden parts folder"),
+                               ("parts", str(mine), "not the hidden parts folder"),
+                               ("segments.1.frames", 3, "holds 2 frames, the checkpoint says 3")):
+        def edit(arrays, meta):
+            node = meta["render"]
+            *path, leaf = key.split(".")
+            for p in path:
+                node = node[int(p)] if p.isdigit() else node[p]
+            node[leaf] = value
+        rewrite_checkpoint(tmp_path / "b.npz", tmp_path / "bad.npz", edit)
+        with pytest.raises(ConfigError, match=needle):
+            resumable.resume(tmp_path / "bad.npz")
+    resumable.resume(tmp_path / "a.npz")
+    assert not Path(parts["a"]).exists() and len(list(Path(parts["b"]).glob("segment_*/frame_*.png"))) == 4
+    resumable.resume(tmp_path / "b.npz")
+    frames = sorted(out.glob("frame_*.png"))
+    assert len(frames) == 7 and not Path(parts["b"]).exists()
+    for j, f in enumerate(frames):
+        assert close_frames(np.asarray(Image.open(f)), np.asarray(Image.open(full_b / f"frame_{j:06d}.png"))), j
+    assert (mine / "notes.txt").read_text() == "mine"
 
 
 def test_a_resumed_follow_render_keeps_the_camera_and_the_poster(tmp_path, monkeypatch):
@@ -149,9 +192,9 @@ def test_cli_replays_a_window_and_joins_mp4_segments(tmp_path):
             "replay.mp4", "-q")
     assert probe(tmp_path / "replay.mp4")["frames"] == 3
     warpfly("render", str(scene), "--frames", "25", "--checkpoint", "ck.npz", "--checkpoint-every", "0.000001",
-            "--out", "clip.mp4", "-q")
-    assert probe(tmp_path / "clip.mp4")["frames"] == 25  # segments of 10, 15 frames: no stall at the join
-    assert json.loads((tmp_path / "clip.json").read_text())["segments"] == 2
+            "--out", "it's clip.mp4", "-q")  # (a quote in the name: the segments' concat list escapes it)
+    assert probe(tmp_path / "it's clip.mp4")["frames"] == 25  # segments of 10, 15 frames: no stall at the join
+    assert json.loads((tmp_path / "it's clip.json").read_text())["segments"] == 2
     r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "--from", "run.zarr", "--seed", "3"],
                        capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and "--seed" in r.stderr and "Traceback" not in r.stderr

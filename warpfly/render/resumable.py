@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import shutil
 import subprocess
 import tempfile
@@ -22,7 +23,7 @@ import time
 from pathlib import Path
 
 from ..errors import ConfigError, OutputError
-from ..io import atomic_output, publish, strict_json
+from ..io import atomic_output, check_distinct, publish, strict_json
 from ..scene import LoadedScene
 from ..video import check_output, mp4_frames
 from ..world import World, window_length
@@ -34,8 +35,32 @@ FIRST_SEGMENT = 10  # frames of the first segment, before the time per frame is 
 MIN_SEGMENT = 8
 
 
-def parts_folder(out: Path) -> Path:
-    return out.parent / f".{out.name}.parts"
+PARTS_MARKER = ".warpfly-parts"  # in every parts folder a checkpointed render makes
+
+
+def make_parts_folder(out: Path) -> Path:
+    """A new hidden parts folder beside ``out``, of this run alone (``.NAME.XXXX.parts``): two renders to one
+    output never share one."""
+    parts = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".parts", dir=out.parent))
+    (parts / PARTS_MARKER).write_text(f"segments of {out.name}, written by warpfly render --checkpoint\n")
+    return parts
+
+
+def parts_folder(job: dict, checkpoint_path=None) -> Path:
+    """The parts folder of a render job, checked: the hidden folder of the job's output pattern beside it,
+    a real folder holding the marker (a checkpoint never makes warpfly fill, join or remove another folder)."""
+    out = Path(job["out"])
+    where = f"--resume = {str(checkpoint_path)!r}" if checkpoint_path is not None else "render"
+    if "parts" not in job or not isinstance(job["parts"], str):
+        raise ConfigError(f"{where}: meta.render.parts: missing (a checkpoint of an older warpfly; render again)")
+    parts = Path(job["parts"])
+    pattern = re.escape(f".{out.name}.") + r"[A-Za-z0-9_]+\.parts"
+    if parts.parent.resolve() != out.parent.resolve() or not re.fullmatch(pattern, parts.name):
+        raise ConfigError(f"{where}: meta.render.parts = {str(parts)!r}: not the hidden parts folder of "
+                          f"{str(out)!r}")
+    if not parts.is_dir() or parts.is_symlink() or not (parts / PARTS_MARKER).is_file():
+        raise ConfigError(f"{where}: its parts folder {str(parts)!r} is gone or not warpfly's (cannot resume)")
+    return parts
 
 
 def render_resumable(loaded: LoadedScene, out, *, checkpoint_path, every_s: float, device: str = "cpu",
@@ -46,14 +71,16 @@ def render_resumable(loaded: LoadedScene, out, *, checkpoint_path, every_s: floa
     check_output(out)
     r = loaded.scene.render
     total = window_length(loaded.scene, frames, start_frame)
-    parts = parts_folder(out)
-    if parts.exists():
-        shutil.rmtree(parts)
-    parts.mkdir()
-    job = {"out": str(out.resolve()), "start_frame": start_frame, "frames": total, "segments": [], "every_s": every_s,
-           "ms_per_frame": None}
     world = World(loaded, device=device, fps=r.fps)
-    return _segments(world, loaded, job, Path(checkpoint_path), quiet)
+    parts = make_parts_folder(out)
+    job = {"out": str(out.resolve()), "parts": str(parts.resolve()), "start_frame": start_frame, "frames": total,
+           "segments": [], "every_s": every_s, "ms_per_frame": None}
+    try:
+        return _segments(world, loaded, job, Path(checkpoint_path), quiet)
+    except BaseException:
+        if not job["segments"]:  # no checkpoint points to it: nothing to resume
+            shutil.rmtree(parts, ignore_errors=True)
+        raise
 
 
 def resume(checkpoint_path, *, device: str | None = None, quiet: bool = False) -> dict:
@@ -67,17 +94,37 @@ def resume(checkpoint_path, *, device: str | None = None, quiet: bool = False) -
         raise ConfigError(f"--resume = {str(checkpoint_path)!r}: that render is complete (its output {str(out)!r} "
                           "was written)")
     check_output(out)
-    parts = parts_folder(out)
+    check_distinct({"the checkpoint's output": out}, {"--resume": checkpoint_path})
+    parts = parts_folder(job, checkpoint_path)
+    mp4 = out.suffix.lower() == ".mp4"
     for seg in job["segments"]:
+        where = f"--resume = {str(checkpoint_path)!r}: its finished segment {str(parts / seg['name'])!r}"
+        if mp4 != seg["name"].endswith(".mp4"):
+            raise ConfigError(f"{where}: not a segment of {str(out)!r}")
         if not (parts / seg["name"]).exists():
-            raise ConfigError(f"--resume = {str(checkpoint_path)!r}: its finished segment {seg['name']!r} is gone "
-                              f"from {str(parts)!r} (cannot resume)")
+            raise ConfigError(f"{where}: is gone (cannot resume)")
+        try:
+            got = mp4_frames(parts / seg["name"]) if mp4 else len(list((parts / seg["name"]).glob("frame_*.png")))
+        except (ValueError, OSError) as err:
+            raise ConfigError(f"{where}: damaged ({err}; cannot resume)") from None
+        if got != seg["frames"]:
+            raise ConfigError(f"{where}: holds {got} frames, the checkpoint says {seg['frames']} (cannot resume)")
+        if mp4:
+            poster = seg["sidecar"].get("poster")
+            score = seg["sidecar"].get("poster_score")
+            if not isinstance(poster, str) or Path(poster).resolve().parent != parts.resolve() or not Path(poster).is_file():
+                raise ConfigError(f"{where}: its poster {poster!r} is not in the parts folder (cannot resume)")
+            if not isinstance(score, (int, float)) or isinstance(score, bool) or not math.isfinite(score):
+                raise ConfigError(f"{where}: its poster_score {score!r} is not a number (cannot resume)")
+        ms = seg["sidecar"].get("ms_per_frame")
+        if not isinstance(ms, dict) or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in ms.values()):
+            raise ConfigError(f"{where}: its ms_per_frame {ms!r} is not a table of times (cannot resume)")
     return _segments(world, world.loaded, job, Path(checkpoint_path), quiet)
 
 
 def _segments(world: World, loaded: LoadedScene, job: dict, checkpoint_path: Path, quiet: bool) -> dict:
     out = Path(job["out"])
-    parts = parts_folder(out)
+    parts = Path(job["parts"])
     suffix = out.suffix if out.suffix.lower() == ".mp4" else ""
     done = sum(s["frames"] for s in job["segments"])
     while done < job["frames"]:
@@ -145,7 +192,8 @@ def concat_mp4(segments: list[Path], out: Path) -> None:
 
     with atomic_output(out) as tmp:
         listing = tmp.with_suffix(".txt")
-        listing.write_text("".join(f"file '{p.resolve()}'\n" for p in segments))
+        # the concat demuxer's quoting: inside '...' a quote is written '\''
+        listing.write_text("".join("file '" + str(p.resolve()).replace("'", "'\\''") + "'\n" for p in segments))
         try:
             r = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "concat", "-safe",
                                 "0", "-i", str(listing), "-c", "copy", "-movflags", "+faststart", str(tmp)],
