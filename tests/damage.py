@@ -101,3 +101,29 @@ def rewrite_checkpoint(src: Path, dst: Path, edit) -> None:
     edit(arrays, meta)
     with open(dst, "wb") as fh:
         np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+
+
+def rewrite_npz(src: Path, dst: Path, edit) -> None:
+    """``dst``: the .npz trajectory ``src`` with ``edit(entries)`` applied (a dict of its arrays, changed in place)."""
+    with np.load(src, allow_pickle=False) as z:
+        entries = {k: z[k] for k in z.files}
+    edit(entries)
+    with open(dst, "wb") as fh:
+        np.savez(fh, **entries)
+
+
+def zarr_attrs(store: Path, edit) -> None:
+    """Edits a Zarr group's attributes in place (``edit(attrs)``), as a text editor would in zarr.json."""
+    meta = json.loads((store / "zarr.json").read_text())
+    edit(meta["attributes"])
+    (store / "zarr.json").write_text(json.dumps(meta))
+
+
+def zarr_write(store: Path, name: str, edit) -> None:
+    """Rewrites one array of a Zarr trajectory through zarr (``edit(values)`` changes the NumPy copy in place)."""
+    import zarr
+
+    arr = zarr.open_group(str(store), mode="r+")[name]
+    values = np.asarray(arr[...])
+    edit(values)
+    arr[...] = values

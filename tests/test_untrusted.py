@@ -3,11 +3,16 @@ refused in one line naming the file, the entry and what is wrong (exit 2) before
 crash (a signal), never a traceback, never exit 0 with an output made of garbage. Each case was a crash, a
 traceback or a silent wrong output before the readers were validated."""
 
+import shutil
+
 import numpy as np
 import pytest
 
-from damage import cli, interrupted_simulation, refused, rewrite_checkpoint, snapshot
+from damage import cli, interrupted_simulation, refused, rewrite_checkpoint, rewrite_npz, snapshot, zarr_attrs, zarr_write
 from small_world import SCENE
+
+from warpfly.replay import ReplayWorld
+from warpfly.trajectory import open_trajectory
 
 
 @pytest.fixture(scope="module")
@@ -153,6 +158,105 @@ def test_a_checkpoint_whose_output_is_itself_is_refused(runs):
     code, text = cli(["simulate", "--resume", bad, "-q"], folder)
     refused(code, text, "the same path as --resume")
     assert snapshot(folder) == before
+
+
+# ---------------------------------------------------------------------- trajectories
+@pytest.fixture(scope="module")
+def trajectories(tmp_path_factory):
+    """The small scene simulated by the CLI into a .zarr and an .npz (10 frames of 7 butterflies, 6 flowers)."""
+    folder = tmp_path_factory.mktemp("traj")
+    (folder / "small.toml").write_text(SCENE)
+    for out in ("run.zarr", "run.npz"):
+        code, text = cli(["simulate", "--scene", "small.toml", "--out", out, "-q"], folder)
+        assert code == 0, text
+    return folder
+
+
+def _frame_value(name, value, frame=3, index=(2,)):
+    def edit(v):
+        v[(frame, *index)] = value
+    return edit
+
+
+def _static_value(name, value):
+    def edit(v):
+        v[0] = value
+    return edit
+
+
+def _chunk(store, name):
+    return next(p for p in (store / name / "c").rglob("*") if p.is_file())
+
+
+ZARR_CASES = {
+    "a pos chunk deleted": (lambda z: _chunk(z, "pos_cm").unlink(), "pos_cm: 1 of its 1 chunks are missing"),
+    "a flap chunk deleted": (lambda z: _chunk(z, "flap_deg").unlink(), "flap_deg: 1 of its 1 chunks are missing"),
+    "a chunk's bytes flipped": (lambda z: _chunk(z, "pos_cm").write_bytes(bytes(b ^ 0x5A for b in _chunk(z, "pos_cm").read_bytes())),
+                                "pos_cm: cannot be read"),
+    "complete = false": (lambda z: zarr_attrs(z, lambda a: a.update(complete=False)), "attrs.complete: the trajectory is incomplete"),
+    "no complete attribute": (lambda z: zarr_attrs(z, lambda a: a.pop("complete")), "attrs.complete"),
+    "butterflies disagreeing": (lambda z: zarr_attrs(z, lambda a: a.update(butterflies=5)), "pos_cm: 7 butterflies, attrs.butterflies says 5"),
+    "more frames than the arrays": (lambda z: zarr_attrs(z, lambda a: a.update(frames=50)), "its attributes give (50, 7, 3)"),
+    "negative fps": (lambda z: zarr_attrs(z, lambda a: a.update(fps=-30.0)), "attrs.fps"),
+    "NaN position": (lambda z: zarr_write(z, "pos_cm", _frame_value("pos_cm", np.nan, 3, (2, 0))),
+                     "pos_cm: a value that is not finite (NaN or infinity) at frame 3, butterfly 2"),
+    "3e38 position": (lambda z: zarr_write(z, "pos_cm", _frame_value("pos_cm", 3e38, 3, (2, 0))), "pos_cm: 3e+38 at frame 3, butterfly 2: beyond 100 km"),
+    "NaN wing angle": (lambda z: zarr_write(z, "flap_deg", _frame_value("flap_deg", np.nan)), "flap_deg: a value that is not finite"),
+    "a bad species id": (lambda z: zarr_write(z, "species_id", _static_value("species_id", 9)), "species_id: 9 at entry 0: not a species"),
+    "a bad flower kind": (lambda z: zarr_write(z, "flower_kind", _static_value("flower_kind", 42)), "flower_kind: 42 at entry 0: not a flower kind"),
+    "an unknown mode": (lambda z: zarr_write(z, "mode", _frame_value("mode", 99)), "mode: 99 at frame 3, butterfly 2: not a mode value"),
+    "an array deleted": (lambda z: shutil.rmtree(z / "yaw_deg"), "yaw_deg: missing"),
+}
+NPZ_CASES = {
+    "complete = false": (lambda e: e.__setitem__("attrs.complete", np.asarray(False)), "attrs.complete"),
+    "wrong shape": (lambda e: e.__setitem__("pos_cm", e["pos_cm"].reshape(5, 14, 3)), "pos_cm: shape (5, 14, 3), its attributes give (10, 7, 3)"),
+    "too few frames": (lambda e: e.__setitem__("pos_cm", e["pos_cm"][:4]), "pos_cm: shape (4, 7, 3), its attributes give (10, 7, 3)"),
+    "an array dropped": (lambda e: e.pop("vel_cm_s"), "vel_cm_s: missing"),
+    "NaN position": (lambda e: e["pos_cm"].__setitem__((9, 0, 1), np.inf), "pos_cm: a value that is not finite (NaN or infinity) at frame 9, butterfly 0"),
+    "NaN wing angle": (lambda e: e["feather_deg"].__setitem__((0, 6), np.nan), "feather_deg: a value that is not finite"),
+    "pos as float16": (lambda e: e.__setitem__("pos_cm", e["pos_cm"].astype(np.float16)), "pos_cm: dtype float16"),
+    "a bad species id": (lambda e: e["species_id"].__setitem__(1, -1), "species_id: -1 at entry 1"),
+    "a bad flower kind": (lambda e: e["flower_kind"].__setitem__(0, 9), "flower_kind: 9 at entry 0"),
+    "a flower index past the flowers": (lambda e: e["flower"].__setitem__((2, 2), 6), "flower: 6 at frame 2, butterfly 2"),
+    "time going back": (lambda e: e["time_s"].__setitem__(5, 0.0), "time_s: goes back in time at frame 5"),
+    "attrs.butterflies a string": (lambda e: e.__setitem__("attrs.butterflies", np.asarray("7")), "attrs.butterflies"),
+}
+COMMANDS = {"render": ["render", "--from", "{}", "--out", "out.mp4", "-q"],
+            "export": ["export", "--from", "{}", "--out", "out.usda", "-q"]}
+
+
+def _damaged(trajectories, fmt, case):
+    folder = trajectories
+    bad = folder / f"damaged.{fmt}"
+    if bad.is_dir():
+        shutil.rmtree(bad)
+    if fmt == "zarr":
+        shutil.copytree(folder / "run.zarr", bad)
+        ZARR_CASES[case][0](bad)
+    else:
+        rewrite_npz(folder / "run.npz", bad, NPZ_CASES[case][0])
+    return bad, (ZARR_CASES if fmt == "zarr" else NPZ_CASES)[case][1]
+
+
+@pytest.mark.parametrize("fmt,case", [("zarr", c) for c in ZARR_CASES] + [("npz", c) for c in NPZ_CASES])
+def test_a_damaged_trajectory_is_refused_before_rendering_or_exporting(trajectories, fmt, case):
+    """`render --from` and `export --from` read the whole trajectory first: a deleted chunk (it read as zeros:
+    every butterfly at the origin, exit 0), `complete = false`, NaN, infinite or 3e38 positions, NaN wing angles,
+    attributes disagreeing with the arrays, a wrong shape or dtype, too few frames, a missing array, a bad
+    species id, flower kind or enum: one line naming the file and the array, exit 2, nothing written."""
+    bad, needle = _damaged(trajectories, fmt, case)
+    for command in ("render", "export") if case in ("NaN position", "complete = false") else ("render",):
+        before = snapshot(trajectories)
+        code, text = cli([a.format(bad.name) for a in COMMANDS[command]], trajectories)
+        refused(code, text, f"--from = '{bad.name}'", needle)
+        assert snapshot(trajectories) == before, command
+
+
+def test_the_undamaged_trajectories_replay(trajectories):
+    for fmt in ("zarr", "npz"):
+        t = open_trajectory(trajectories / f"run.{fmt}")
+        t.verify()
+        ReplayWorld(t, t.load_scene())
 
 
 def test_the_untampered_checkpoints_still_resume(runs, tmp_path):

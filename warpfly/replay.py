@@ -54,6 +54,8 @@ class ReplayWorld(WorldView):
     sub_frame_poses = False  # the renderer's motion blur needs the beat's half strokes, which are not recorded
 
     def __init__(self, traj: Trajectory, loaded, device: str = "cpu"):
+        if not traj.verified:
+            traj.verify()
         if traj.attrs.get("species") != loaded.species_names:
             raise ConfigError(f"{traj.path}: its species {traj.attrs.get('species')} are not its scene's")
         self.traj, self.loaded = traj, loaded

@@ -15,6 +15,7 @@ that it lives under a hidden temporary name beside it, which a checkpoint can po
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -55,7 +56,14 @@ BEHAVIOUR_FIELDS = {
     "feeds": ("i4", (), "1", "landings so far"),
 }
 ENUM_OF = {"mode": "mode", "behaviour": "behaviour", "flower_kind": "flower_kind"}
+# every chunk stored, zeros too (Zarr skips chunks equal to the fill value): a missing chunk is then damage, never
+# frames of zeros (attribute ``every_chunk``)
+EVERY_CHUNK = {"write_empty_chunks": True}
 ANGLES = ("yaw", "pitch", "flap", "feather")
+DEGREES = tuple(f"{a}_deg" for a in ANGLES)
+DEGREES_MAX = 1.0e6  # [deg]: a recorded angle beyond this is damage (yaw accumulates turns, and no more)
+POSITION_MAX = 1.0e7  # [cm]: 100 km, the bound of a run without a world (a world's is smaller)
+FRAMES_MAX = 36000 * 12000  # a scene's longest clip at the highest --fps of simulate
 
 
 def enums() -> dict[str, dict[str, int]]:
@@ -292,6 +300,7 @@ class TrajectoryWriter:
         full_attrs = None
         if create:
             full_attrs = {"format": FORMAT, "version": VERSION, "frames": self.frames, "butterflies": self.n,
+                          "every_chunk": True,
                           "enums": enums(), "units": self._units() | {k: v[0] for k, v in STATIC_UNITS.items()},
                           **(attrs or {})}
         if self.kind == "zarr":
@@ -303,16 +312,17 @@ class TrajectoryWriter:
                 comp = BloscCodec(cname="zstd", clevel=3, shuffle="shuffle")
                 for k, shape in shapes.items():
                     a = g.create_array(k, shape=shape, dtype=dtypes[k], chunks=(self.chunk_frames, *shape[1:]),
-                                       compressors=comp, fill_value=0)
+                                       compressors=comp, fill_value=0, config=EVERY_CHUNK)
                     a.attrs.update(self._array_attrs(k))
                 for k, v in (static or {}).items():
-                    a = g.create_array(k, shape=v.shape, dtype=v.dtype, compressors=comp, fill_value=0)
+                    a = g.create_array(k, shape=v.shape, dtype=v.dtype, compressors=comp, fill_value=0,
+                                       config=EVERY_CHUNK)
                     if v.size:
                         a[...] = v
                     a.attrs.update(self._array_attrs(k))
                 g.attrs.update(full_attrs)
             self._group = zarr.open_group(str(self.tmp), mode="r+")
-            self._arrays = {k: self._group[k] for k in shapes}
+            self._arrays = {k: self._group[k].with_config(EVERY_CHUNK) for k in shapes}
         else:
             self._files = {}
             self._frame_bytes = {k: dtypes[k].itemsize * int(np.prod(shapes[k][1:], dtype=int)) for k in shapes}
@@ -434,6 +444,7 @@ class Trajectory:
         self._closer = closer
         self.frames = int(self.attrs.get("frames", 0))
         self.n = int(self.attrs.get("butterflies", 0))
+        self.verified = False
 
     def __getitem__(self, name: str):
         if name not in self.names:
@@ -474,6 +485,161 @@ class Trajectory:
                 "kind": self.array("flower_kind").astype(int), "color": self.array("flower_color_rgb"),
                 "capacity": self.array("flower_capacity").astype(int),
                 "head_radius": self.array("flower_head_radius_cm")}
+
+    def verify(self, what: str = "--from") -> None:
+        """Checks the whole trajectory before it is replayed or exported (one line naming the file, the entry and
+        what is wrong, else nothing): complete, its attributes in range, every array there with the shape its
+        attributes give (frames, butterflies, flowers) and its dtype, every Zarr chunk stored (a deleted chunk
+        reads as zeros), every number finite, positions within 100 km, speeds below blow-up, phases in [0, 1],
+        enums, species and flower indices known, time not going back. Read block by block (memory: one chunk)."""
+        from .assets.flowers import FLOWER_KINDS
+        from .kernels.types import MAX_SPEED
+
+        label = f"{what} = {str(self.path)!r}"
+
+        def bad(entry: str, why: str):
+            raise ConfigError(f"{label}: {entry}: {why}")
+
+        a = self.attrs
+        if a.get("version") != VERSION:
+            bad("attrs.version", f"= {a.get('version')!r}, this warpfly reads {VERSION}")
+        if a.get("complete") is not True:
+            bad("attrs.complete", "the trajectory is incomplete (its run did not finish, or it was damaged); "
+                                  "nothing is replayed or exported from it")
+
+        def whole(key: str, lo: int, hi: int) -> int:
+            v = a.get(key)
+            if not isinstance(v, int) or isinstance(v, bool) or not lo <= v <= hi:
+                bad(f"attrs.{key}", f"= {v!r}: not a whole number from {lo} to {hi}")
+            return v
+
+        frames = whole("frames", 1, FRAMES_MAX)
+        n = whole("butterflies", 1, 2**31 - 1)
+        whole("substeps_per_frame", 1, 12000)
+        fps = a.get("fps")
+        if not isinstance(fps, (int, float)) or isinstance(fps, bool) or not (math.isfinite(fps) and 0 < fps <= 12000):
+            bad("attrs.fps", f"= {fps!r}: not a frame rate (0 to 12000)")
+        species = a.get("species")
+        if not isinstance(species, list) or not species or not all(isinstance(x, str) for x in species):
+            bad("attrs.species", f"= {species!r}: not a list of species names")
+        behaviour = [k for k in BEHAVIOUR_FIELDS if k in self.names]
+        if behaviour and len(behaviour) != len(BEHAVIOUR_FIELDS):
+            bad(sorted(set(BEHAVIOUR_FIELDS) - set(behaviour))[0], "missing")
+        per_frame = FRAME_FIELDS | (BEHAVIOUR_FIELDS if behaviour else {})
+        for k in [*per_frame, "time_s", *STATIC_UNITS]:
+            if k not in self.names:
+                bad(k, "missing")
+        flowers = self._shape("flower_height_cm")[:1] or (0,)
+        want = {k: ((frames, n, *shape), np.dtype(dt)) for k, (dt, shape, *_) in per_frame.items()}
+        want["time_s"] = ((frames,), np.dtype("f8"))
+        want |= {"species_id": ((n,), None), "flower_xy_cm": ((*flowers, 2), "f"), "flower_height_cm": (flowers, "f"),
+                 "flower_kind": (flowers, "i"), "flower_color_rgb": ((*flowers, 3), "f"),
+                 "flower_capacity": (flowers, "i"), "flower_head_radius_cm": (flowers, "f")}
+        for k, (shape, dtype) in want.items():
+            got, dt = self._shape(k), self._dtype(k)
+            if len(got) >= 2 and len(shape) >= 2 and got[1] != shape[1] and got[0] == shape[0]:
+                bad(k, f"{got[1]} butterflies, attrs.butterflies says {n}")
+            if got != tuple(shape):
+                bad(k, f"shape {got}, its attributes give {tuple(shape)}")
+            if dtype is None or isinstance(dtype, str):  # a kind: integers, or floats of any width
+                ok = dt.kind in ("iu" if dtype in (None, "i") else "f")
+            else:
+                ok = dt == dtype
+            if not ok:
+                bad(k, f"dtype {dt}, expected {dtype or 'integers'}")
+        if self.format == "zarr":
+            for k in (want if a.get("every_chunk") else ["pos_cm"]):
+                arr = self._arrays[k]
+                if arr.nchunks_initialized != arr.nchunks:
+                    bad(k, f"{arr.nchunks - arr.nchunks_initialized} of its {arr.nchunks} chunks are missing "
+                           "(deleted, or never written): they would read as zeros")
+        f = flowers[0]
+        ranges = {"pos_cm": (-POSITION_MAX, POSITION_MAX, "beyond 100 km"), "phase": (0.0, 1.0, "a beat phase is in [0, 1]"),
+                  "mode": None, "behaviour": None, "species_id": (0, len(species) - 1, f"not a species of attrs.species"),
+                  "flower": (-1, f - 1, f"not a flower (the trajectory has {f})"),
+                  "flower_kind": (0, len(FLOWER_KINDS) - 1, "not a flower kind"), "flower_color_rgb": (0.0, 1.0, "not a colour in [0, 1]"),
+                  "perch": (0, 1, "must be 0 or 1"), "cp_index": (0, 2**31 - 1, "negative"), "cp_passed": (0, 2**31 - 1, "negative"),
+                  "feeds": (0, 2**31 - 1, "negative"), "flower_capacity": (0, 2**31 - 1, "negative"),
+                  "flower_height_cm": (0.0, POSITION_MAX, "not a height"), "flower_head_radius_cm": (0.0, POSITION_MAX, "not a radius"),
+                  "flower_xy_cm": (-POSITION_MAX, POSITION_MAX, "beyond 100 km")}
+        for k in DEGREES:
+            ranges[k] = (-DEGREES_MAX, DEGREES_MAX, f"beyond +-{DEGREES_MAX:g} degrees")
+        enum_values = {k: set(self.attrs.get("enums", {}).get(ENUM_OF[k], {}).values()) or set(enums()[ENUM_OF[k]].values())
+                       for k in ("mode", "behaviour")}
+        last_t = -math.inf
+        for k in want:
+            for start, block in self._blocks(k, bad):
+                if block.dtype.kind == "f" and not np.isfinite(block).all():
+                    i = int(np.flatnonzero(~np.isfinite(block).ravel())[0])
+                    bad(k, f"a value that is not finite (NaN or infinity) at {self._where(k, block, start, i)}")
+                if k == "vel_cm_s":
+                    speed = np.linalg.norm(block.astype(np.float64), axis=-1)
+                    if (speed > float(MAX_SPEED)).any():
+                        i = int(np.argmax(speed.ravel()))
+                        bad(k, f"{speed.ravel()[i]:.3g} cm/s at {self._where(k, speed, start, i)} (blow-up is above "
+                               f"{float(MAX_SPEED):g})")
+                elif k == "time_s":
+                    d = np.diff(np.concatenate([[last_t], block]))
+                    if (d < 0).any():
+                        bad(k, f"goes back in time at frame {start + int(np.flatnonzero(d < 0)[0])}")
+                    last_t = float(block[-1]) if block.size else last_t
+                elif k in enum_values:
+                    wrong = ~np.isin(block, list(enum_values[k]))
+                    if wrong.any():
+                        i = int(np.flatnonzero(wrong.ravel())[0])
+                        bad(k, f"{block.ravel()[i]} at {self._where(k, block, start, i)}: not a {ENUM_OF[k]} value")
+                elif k in ranges:
+                    lo, hi, why = ranges[k]
+                    wrong = (block < lo) | (block > hi)
+                    if wrong.any():
+                        i = int(np.flatnonzero(wrong.ravel())[0])
+                        x = block.ravel()[i]
+                        bad(k, f"{f'{x:.6g}' if block.dtype.kind == 'f' else x} at {self._where(k, block, start, i)}: "
+                               f"{why}")
+        self.verified = True
+
+    def _shape(self, k: str) -> tuple:
+        arr = self._arrays[k]
+        if self.format == "zarr":
+            return tuple(arr.shape)
+        return tuple(self._npz_header(k)[0])
+
+    def _dtype(self, k: str) -> np.dtype:
+        arr = self._arrays[k]
+        return np.dtype(arr.dtype) if self.format == "zarr" else np.dtype(self._npz_header(k)[1])
+
+    def _npz_header(self, k: str):
+        """(shape, dtype) of an .npz member from its header alone (its data not read)."""
+        cache = self.__dict__.setdefault("_headers", {})
+        if k not in cache:
+            with self._arrays.zip.open(f"{k}.npy") as fh:
+                version = np.lib.format.read_magic(fh)
+                read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, dtype = read(fh)
+            cache[k] = (tuple(shape), dtype)
+        return cache[k]
+
+    def _blocks(self, k: str, bad):
+        """(first frame, block) over an array: Zarr one chunk of frames at a time, .npz the whole member."""
+        try:
+            arr = self._arrays[k]
+            if self.format == "zarr" and arr.ndim and arr.shape[0] and arr.chunks[0] < arr.shape[0]:
+                step = arr.chunks[0]
+                for a0 in range(0, arr.shape[0], step):
+                    yield a0, np.asarray(arr[a0:a0 + step])
+            else:
+                yield 0, np.asarray(arr[...])
+        except ConfigError:
+            raise
+        except Exception as err:  # noqa: BLE001 (a damaged chunk or member: any decoder's error)
+            bad(k, f"cannot be read ({type(err).__name__}: {' '.join(str(err).split())[:200]})")
+
+    @staticmethod
+    def _where(k: str, block: np.ndarray, start: int, i: int) -> str:
+        if k in STATIC_UNITS:
+            return f"entry {np.unravel_index(i, block.shape)[0]}"
+        idx = np.unravel_index(i, block.shape)
+        return f"frame {start + int(idx[0])}" + (f", butterfly {int(idx[1])}" if len(idx) > 1 else "")
 
     def load_scene(self, overrides: dict | None = None):
         """The scene the trajectory was simulated from (a :class:`warpfly.scene.LoadedScene`), with overrides."""

@@ -221,6 +221,7 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         from ..trajectory import open_trajectory
 
         traj = open_trajectory(from_path)
+        traj.verify()
         for option, (path, value) in given.items():  # checked alone, blamed as options
             check_option(option, path, value)
         loaded = traj.load_scene(over or None)
@@ -326,6 +327,7 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         from ..trajectory import open_trajectory
 
         traj = open_trajectory(from_path)
+        traj.verify()
         loaded = traj.load_scene()
         world = ReplayWorld(traj, loaded, device)
         if frames is None:
