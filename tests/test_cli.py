@@ -71,3 +71,43 @@ def test_render_options_reach_the_sidecar(tmp_path):
     side = json.loads((tmp_path / "clip.json").read_text())
     assert side["far_level"] == "splat" and side["frame_readback"] == "host" and side["samples"] == 0
     assert side["frames"] == 3 and (side["width"], side["height"]) == (96, 64) and out.stat().st_size > 0
+
+
+def _float_options():
+    import click
+
+    from warpfly.cli import main
+
+    for name, command in sorted(main.commands.items()):
+        for param in command.params:
+            if isinstance(param, click.Option) and param.type.name in ("float", "float range"):
+                yield name, command, param
+
+
+def test_every_float_option_refuses_nan_and_infinities(tmp_path, monkeypatch):
+    """`--checkpoint-every nan` was accepted (click's FloatRange lets NaN and inf through): the render died after
+    its first segment, simulate never checkpointed. Every float option of every command (science.py's too) is a
+    FiniteFloat, and nan, inf and -inf are refused as the option's bad value, exit 2, before any work."""
+    from click.testing import CliRunner
+
+    from warpfly.options import FiniteFloat
+
+    monkeypatch.chdir(tmp_path)
+    found = list(_float_options())
+    assert {(n, p.name) for n, _, p in found} >= {("simulate", "checkpoint_every"), ("render", "checkpoint_every"),
+                                                  ("render", "gpus_per_chunk"), ("export", "seconds"),
+                                                  ("tune", "seconds"), ("tune", "gpus_per_task")}
+    for name, command, param in found:
+        assert isinstance(param.type, FiniteFloat), (name, param.name, param.type)
+        flag = param.opts[0]
+        dummies = ["x.toml"] * sum(1 for p in command.params if not p.opts[0].startswith("-") and p.required)
+        for bad in ("nan", "inf", "-inf", "NaN"):
+            r = CliRunner().invoke(main_group(), [name, flag, *([bad] * param.nargs), *dummies])
+            assert r.exit_code == 2 and "not a finite number" in r.output and f"'{flag}'" in r.output, (name, flag, r.output)
+    assert list(tmp_path.iterdir()) == []
+
+
+def main_group():
+    from warpfly.cli import main
+
+    return main

@@ -15,12 +15,14 @@ SEED_MAX = 2**31 - 1  # seeds (the scene's and --seed) reach the kernels as 32-b
 
 
 class FiniteFloat(click.ParamType):
-    """A finite float (click's FLOAT takes 'nan' and 'inf'), optionally within [min, max] (``min_open``: > min)."""
+    """A finite float (click's FLOAT and FloatRange take 'nan' and 'inf'), optionally within [min, max]
+    (``min_open``: > min, ``max_open``: < max). Every float option of the CLI is one (:func:`finite_floats`)."""
 
     name = "float"
 
-    def __init__(self, min: float | None = None, max: float | None = None, min_open: bool = False):
-        self.min, self.max, self.min_open = min, max, min_open
+    def __init__(self, min: float | None = None, max: float | None = None, min_open: bool = False,
+                 max_open: bool = False):
+        self.min, self.max, self.min_open, self.max_open = min, max, min_open, max_open
 
     def convert(self, value, param, ctx):
         if isinstance(value, float) and math.isfinite(value):
@@ -34,9 +36,25 @@ class FiniteFloat(click.ParamType):
             self.fail(f"{value!r} is not a finite number", param, ctx)
         if self.min is not None and (x < self.min or (self.min_open and x == self.min)):
             self.fail(f"{value!r} must be {'above' if self.min_open else 'at least'} {self.min:g}", param, ctx)
-        if self.max is not None and x > self.max:
-            self.fail(f"{value!r} must be at most {self.max:g}", param, ctx)
+        if self.max is not None and (x > self.max or (self.max_open and x == self.max)):
+            self.fail(f"{value!r} must be {'below' if self.max_open else 'at most'} {self.max:g}", param, ctx)
         return x
+
+
+def finite_floats(group: click.Group) -> None:
+    """Makes every float option of every command of ``group`` (click.FLOAT or a FloatRange, also those a later
+    change adds) a :class:`FiniteFloat` with the same bounds: NaN and infinities are refused as bad values."""
+    for command in group.commands.values():
+        if isinstance(command, click.Group):
+            finite_floats(command)
+        for param in command.params:
+            t = param.type
+            if isinstance(t, click.FloatRange):
+                if t.clamp:
+                    raise TypeError(f"{command.name} {param.name}: a clamping FloatRange has no finite equivalent")
+                param.type = FiniteFloat(t.min, t.max, t.min_open, t.max_open)
+            elif t is click.FLOAT or type(t) is click.types.FloatParamType:
+                param.type = FiniteFloat()
 
 
 def _field(path: str):

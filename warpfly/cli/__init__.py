@@ -63,3 +63,6 @@ def main():
 
 # the commands register themselves on main
 from . import runs, science, tools  # noqa: E402,F401
+from ..options import finite_floats  # noqa: E402
+
+finite_floats(main)  # NaN and inf refused by every float option, those of science.py and later ones too

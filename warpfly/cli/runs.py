@@ -30,7 +30,7 @@ CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this ofte
               help="output: .zarr (streamed, chunked, compressed) or .npz")
 @click.option("--checkpoint", "checkpoint_path", default=None, help="save the complete state to this .npz file "
               "every --checkpoint-every seconds and at the end (resume with --resume)")
-@click.option("--checkpoint-every", "checkpoint_every", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--checkpoint-every", "checkpoint_every", type=FiniteFloat(min=0, min_open=True), default=None,
               help=f"seconds of wall time between checkpoints (default {CHECKPOINT_EVERY_S:g})")
 @click.option("--resume", "resume_path", default=None, help="continue the run of this checkpoint into its output")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
@@ -135,7 +135,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
               "instead of simulating: its scene, with this command's camera and render options")
 @click.option("--checkpoint", "checkpoint_path", default=None, help="render in segments, saving the complete state "
               "to this .npz file after each (about every --checkpoint-every seconds); resume with --resume")
-@click.option("--checkpoint-every", "checkpoint_every", type=click.FloatRange(min=0, min_open=True), default=None,
+@click.option("--checkpoint-every", "checkpoint_every", type=FiniteFloat(min=0, min_open=True), default=None,
               help="seconds of wall time between checkpoints (default 300)")
 @click.option("--resume", "resume_path", default=None, help="continue the render of this checkpoint")
 @click.option("--chunks", type=click.IntRange(min=1), default=None,
@@ -143,7 +143,7 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
                    "(pip install \"warpfly[cluster]\")")
 @click.option("--ray", "ray_address", default=None, help="with --chunks: join the Ray cluster at ADDRESS (default: a local Ray)")
 @click.option("--workers", type=click.IntRange(min=1), default=None, help="with --chunks, a local Ray: CPUs (default: all)")
-@click.option("--gpus-per-chunk", type=click.FloatRange(min=0), default=0.0, show_default=True,
+@click.option("--gpus-per-chunk", type=FiniteFloat(min=0), default=0.0, show_default=True,
               help="with --chunks: GPUs each window asks Ray for (with --device cuda)")
 @click.option("--preview", is_flag=True, help="instead of the video: a contact sheet of 12 evenly spaced frames at a "
               "third of the size, as OUT-preview.png (OUT.mp4) or OUT/preview.png (a folder)")
@@ -286,7 +286,7 @@ def _render_summary(meta: dict, quiet: bool) -> None:
               help="output: .usd / .usdc (binary), .usda (text), or with --format glb a .glb")
 @click.option("--format", "fmt", type=click.Choice(["usd", "glb"]), default=None,
               help="usd: the animated clip; glb: one frame (--start-frame) as glTF binary (default: from --out)")
-@click.option("--seconds", type=click.FloatRange(min=0, min_open=True), help="clip length [s] (scene's render.seconds)")
+@click.option("--seconds", type=FiniteFloat(min=0, min_open=True), help="clip length [s] (scene's render.seconds)")
 @click.option("--frames", type=click.IntRange(min=1), help="number of frames (instead of --seconds)")
 @click.option("--start-frame", "start_frame", type=click.IntRange(min=0), default=0, show_default=True,
               help="first frame exported (0 = the initial state; glb: the frame exported)")
