@@ -127,3 +127,33 @@ def zarr_write(store: Path, name: str, edit) -> None:
     values = np.asarray(arr[...])
     edit(values)
     arr[...] = values
+
+
+def relocate(src: Path, dst: Path) -> None:
+    """A copy of a folder of interrupted runs (tests/damage.py interrupted_simulation) whose checkpoints point to
+    their partial outputs in the copy (the paths in a checkpoint are absolute)."""
+    import shutil
+
+    shutil.copytree(src, dst, symlinks=True)
+    old, new = str(Path(src).resolve()), str(Path(dst).resolve())
+    for ck in Path(dst).glob("*-ck.npz"):
+        def move(arrays, meta):
+            rec = meta["record"]
+            rec["out"] = rec["out"].replace(old, new)
+            for key in ("tmp", "path"):
+                rec["cursor"][key] = rec["cursor"][key].replace(old, new)
+        rewrite_checkpoint(ck, ck, move)
+
+
+def npz_content(path: Path):
+    """The arrays of an .npz (None if it does not read), to tell a harmless byte flip from a damaging one."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: z[k] for k in z.files}
+    except Exception:  # noqa: BLE001 (any failure to read is damage)
+        return None
+
+
+def same_content(a, b) -> bool:
+    return a is not None and b is not None and a.keys() == b.keys() and all(
+        a[k].dtype == b[k].dtype and a[k].shape == b[k].shape and np.array_equal(a[k], b[k], equal_nan=a[k].dtype.kind == "f") for k in a)

@@ -24,6 +24,7 @@ from .errors import ConfigError
 from .io import atomic_output, check_output_path
 
 FORMAT = "warpfly-checkpoint"
+NUMBER_MAX = 1e12  # as a scene's numbers (warpfly.scene.NUMBER_MAX)
 VERSION = 1
 SUFFIXES = (".npz",)
 
@@ -349,9 +350,16 @@ def _live(prefix_objs) -> dict[str, np.ndarray]:
 
 
 def _check_fixed(data, live: dict) -> None:
+    """The scene's fixed fields equal the live run's; every other float is at most NUMBER_MAX in size (the fixed
+    ones may hold sentinels: no ground is -1e30)."""
     for key, value in live.items():
-        if key.startswith(FIXED) and not key.endswith(".__null__") and not np.array_equal(data[key], value):
-            refuse(data, key, "differs from the run's scene (a checkpoint of another scene, or tampered with)")
+        if key.endswith(".__null__"):
+            continue
+        if key.startswith(FIXED):
+            if not np.array_equal(data[key], value):
+                refuse(data, key, "differs from the run's scene (a checkpoint of another scene, or tampered with)")
+        elif data[key].dtype.kind == "f" and data[key].size and np.abs(data[key]).max() > NUMBER_MAX:
+            refuse(data, key, f"holds {np.abs(data[key]).max():.3g}: beyond {NUMBER_MAX:g}, as no number of a run is")
 
 
 def _check_counter(data, key: str, lo: int = 0) -> int:

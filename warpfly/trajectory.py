@@ -305,11 +305,12 @@ class TrajectoryWriter:
                           **(attrs or {})}
         if self.kind == "zarr":
             import zarr
-            from zarr.codecs import BloscCodec
+            from zarr.codecs import BloscCodec, Crc32cCodec
 
             if create:
                 g = zarr.open_group(str(self.tmp), mode="w")
-                comp = BloscCodec(cname="zstd", clevel=3, shuffle="shuffle")
+                # a checksum per chunk: a flipped byte is an error when read, never other numbers
+                comp = [BloscCodec(cname="zstd", clevel=3, shuffle="shuffle"), Crc32cCodec()]
                 for k, shape in shapes.items():
                     a = g.create_array(k, shape=shape, dtype=dtypes[k], chunks=(self.chunk_frames, *shape[1:]),
                                        compressors=comp, fill_value=0, config=EVERY_CHUNK)
@@ -529,14 +530,20 @@ class Trajectory:
         for k in [*per_frame, "time_s", *STATIC_UNITS]:
             if k not in self.names:
                 bad(k, "missing")
-        flowers = self._shape("flower_height_cm")[:1] or (0,)
+        try:
+            flowers = self._shape("flower_height_cm")[:1] or (0,)
+        except Exception as err:  # noqa: BLE001 (as below)
+            bad("flower_height_cm", f"cannot be read ({type(err).__name__}: {' '.join(str(err).split())[:200]})")
         want = {k: ((frames, n, *shape), np.dtype(dt)) for k, (dt, shape, *_) in per_frame.items()}
         want["time_s"] = ((frames,), np.dtype("f8"))
         want |= {"species_id": ((n,), None), "flower_xy_cm": ((*flowers, 2), "f"), "flower_height_cm": (flowers, "f"),
                  "flower_kind": (flowers, "i"), "flower_color_rgb": ((*flowers, 3), "f"),
                  "flower_capacity": (flowers, "i"), "flower_head_radius_cm": (flowers, "f")}
         for k, (shape, dtype) in want.items():
-            got, dt = self._shape(k), self._dtype(k)
+            try:
+                got, dt = self._shape(k), self._dtype(k)
+            except Exception as err:  # noqa: BLE001 (a damaged member or array header: any reader's error)
+                bad(k, f"cannot be read ({type(err).__name__}: {' '.join(str(err).split())[:200]})")
             if len(got) >= 2 and len(shape) >= 2 and got[1] != shape[1] and got[0] == shape[0]:
                 bad(k, f"{got[1]} butterflies, attrs.butterflies says {n}")
             if got != tuple(shape):
@@ -567,6 +574,9 @@ class Trajectory:
         enum_values = {k: set(self.attrs.get("enums", {}).get(ENUM_OF[k], {}).values()) or set(enums()[ENUM_OF[k]].values())
                        for k in ("mode", "behaviour")}
         last_t = -math.inf
+        dt = a.get("dt_s")
+        frame_dt = (a["substeps_per_frame"] * dt if isinstance(dt, float) and math.isfinite(dt) and 0 < dt < 1
+                    else None)
         for k in want:
             for start, block in self._blocks(k, bad):
                 if block.dtype.kind == "f" and not np.isfinite(block).all():
@@ -583,6 +593,12 @@ class Trajectory:
                     if (d < 0).any():
                         bad(k, f"goes back in time at frame {start + int(np.flatnonzero(d < 0)[0])}")
                     last_t = float(block[-1]) if block.size else last_t
+                    if frame_dt is not None:  # frame k is k frames of substeps after frame 0
+                        expected = (start + np.arange(block.size)) * frame_dt
+                        off = np.abs(block - expected) > 1e-9 * (1.0 + np.abs(expected))
+                        if off.any():
+                            j = int(np.flatnonzero(off)[0])
+                            bad(k, f"frame {start + j} at {block[j]:.6g} s, its frame rate puts it at {expected[j]:.6g} s")
                 elif k in enum_values:
                     wrong = ~np.isin(block, list(enum_values[k]))
                     if wrong.any():
@@ -596,17 +612,35 @@ class Trajectory:
                         x = block.ravel()[i]
                         bad(k, f"{f'{x:.6g}' if block.dtype.kind == 'f' else x} at {self._where(k, block, start, i)}: "
                                f"{why}")
+        if "scene_toml" in a:
+            self._check_scene(bad, n, f, species)
         self.verified = True
 
+    def _check_scene(self, bad, n: int, flowers: int, species: list) -> None:
+        """The scene in the attributes is the one the arrays were simulated from: its species, population per
+        species and flowers are the arrays'."""
+        try:
+            loaded = self.load_scene()
+        except ConfigError as err:
+            bad("attrs.scene_toml", str(err))
+        mix = loaded.scene.population.mix
+        if loaded.species_names != species:
+            bad("attrs.scene_toml", f"its species {loaded.species_names} are not attrs.species {species}")
+        counts = np.bincount(np.asarray(self._arrays["species_id"][...]).astype(np.int64).clip(0), minlength=len(species))
+        want = [mix[k] for k in loaded.species_names]
+        if sum(want) != n or counts[:len(want)].tolist() != want:
+            bad("attrs.scene_toml", f"its population {dict(zip(loaded.species_names, want))} is not the arrays' "
+                                    f"({n} butterflies, {dict(zip(species, counts.tolist()))} by species_id)")
+        if loaded.scene.behaviour.mode == "visit" and len(loaded.flowers["height"]) != flowers:
+            bad("attrs.scene_toml", f"its {len(loaded.flowers['height'])} flowers are not the arrays' {flowers}")
+
     def _shape(self, k: str) -> tuple:
-        arr = self._arrays[k]
         if self.format == "zarr":
-            return tuple(arr.shape)
+            return tuple(self._arrays[k].shape)
         return tuple(self._npz_header(k)[0])
 
     def _dtype(self, k: str) -> np.dtype:
-        arr = self._arrays[k]
-        return np.dtype(arr.dtype) if self.format == "zarr" else np.dtype(self._npz_header(k)[1])
+        return np.dtype(self._arrays[k].dtype) if self.format == "zarr" else np.dtype(self._npz_header(k)[1])
 
     def _npz_header(self, k: str):
         """(shape, dtype) of an .npz member from its header alone (its data not read)."""
