@@ -24,3 +24,16 @@ def test_measured_sections_are_what_the_results_say():
     text = DOC.read_text()
     assert mod.render(text) == text, "run python benchmarks/reliability_doc.py"
     assert set(mod.sections()) == {"soak", "mutation", "planted"}  # every measurement is in the repository
+
+
+def test_the_input_table_names_only_cases_that_exist():
+    """Every quoted case in the table of input files x damages is a case of the test named beside it."""
+    import test_untrusted as tu
+
+    text = DOC.read_text()
+    section = text[text.index("## Inputs read back"):text.index("## Exit codes")]
+    quoted = set(re.findall(r'"([^"]+)"', "\n".join(ln for ln in section.splitlines() if ln.startswith("|"))))
+    cases = set(tu.SCENE_CASES) | set(tu.SPECIES_CASES) | set(tu.ZARR_CASES) | set(tu.NPZ_CASES) | {
+        "truncated", "bytes flipped", "empty"}
+    assert len(quoted) >= 40
+    assert quoted <= cases, sorted(quoted - cases)
