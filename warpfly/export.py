@@ -256,6 +256,8 @@ class _UsdWriter:
         c.CreateClippingRangeAttr(Gf.Vec2f(lens.znear, lens.zfar))
         self.cam_op = c.AddTransformOp()
         self.cam_animated = cam.mode != "fixed"
+        # the renderer's camera: a flyby's default path time is the clip's, a follow camera lags on its springs
+        self.camera = rc.make_camera(cam, self.world, r.seconds)
         if not self.cam_animated:
             self.cam_op.Set(Gf.Matrix4d(rc.camera_pose(cam, 0.0, self.world).T.tolist()))
 
@@ -292,8 +294,6 @@ class _UsdWriter:
         """Time samples of frame ``k`` (the world's current state) at time code k."""
         from pxr import Gf, Sdf, Vt
 
-        from .render import camera as rc
-
         layer = self._target(k)
         pos, rot, _ = self.poses.compute()
         for path, row, n, pad in self.instancers:
@@ -304,7 +304,7 @@ class _UsdWriter:
             ext = np.stack([p.min(0) - pad, p.max(0) + pad]).astype(np.float32)
             layer.SetTimeSample(Sdf.Path(f"{path}.extent"), k, Vt.Vec3fArray.FromNumpy(ext))
         if self.cam_animated:
-            pose = rc.camera_pose(self.loaded.scene.camera, self.world.time, self.world)
+            pose = self.camera.pose(self.world)
             layer.SetTimeSample(Sdf.Path(f"/World/Camera.{self.cam_op.GetOpName()}"), k, Gf.Matrix4d(pose.T.tolist()))
 
     def _close_clip(self) -> None:
@@ -386,6 +386,7 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
             (default: a new world of ``loaded``).
         clip_frames: frames per clip layer (default: as many as fit in ``CLIP_BYTES``; all of them: one file).
     """
+    from .render.job import bring_to
     from .world import World, window_length
 
     out = check_output_path(out, USD_SUFFIXES, "--out")
@@ -403,7 +404,7 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
             (tmp / rel / FRAMES_MARKER).write_text(f"clip layers of {out.name}, written by warpfly export\n")
         w = _UsdWriter(tmp / out.name, None if single else tmp / rel, rel, loaded, world, start_frame, n_frames,
                        per_clip)
-        world.advance_to(start_frame)
+        bring_to(world, w.camera, start_frame)  # a follow camera sees every frame on the way, as a render's does
         for j in range(n_frames):
             if j:
                 world.step_frame()
