@@ -24,7 +24,7 @@ RESULTS = DOCS / "calibration.json"
 
 def run_experiments(device: str = "cpu") -> dict:
     """Every experiment the tables show, with the commands' defaults: Table 1 under both protocols (the default
-    first), Fig. 14 and Fig. 15."""
+    first) and with the dynamic pitch (beyond the paper), the claims per species, Fig. 14 and Fig. 15."""
     from warpfly import experiments as ex
 
     other = [p for p in ex.TABLE1_PROTOCOLS if p != ex.DEFAULT_PROTOCOL][0]
@@ -33,11 +33,30 @@ def run_experiments(device: str = "cpu") -> dict:
     return {
         "table1": ex.table1(device=device),
         "table1_other": ex.table1(protocol=other, device=device),
+        "table1_dynamic": ex.table1(device=device, pitch_model="dynamic"),
+        "shapes": shapes(),
+        "claims": ex.claims(device=device),
         "cruise": ex.cruise(device=device),
         "species": ex.species(device=device),
         "course": ex.course(device=device),
         "first_second": starts,
     }
+
+
+def shapes() -> dict:
+    """The presets' shape parameters, by species (what the experiments flew)."""
+    from warpfly.species import PRESETS
+
+    return {name: sp.shape.model_dump() for name, sp in PRESETS.items()}
+
+
+def shapes_markdown(shape: dict) -> str:
+    keys = ["pitch_model", "downstroke_fraction", "flap_cycloid", "feather_lead", "feather_sharpness", "pitch_lag"]
+    lines = ["| species | " + " | ".join(f"`{k}`" for k in keys) + " |", "|---|" + "---|" * len(keys)]
+    for name, sh in shape.items():
+        lines.append(f"| {name} | " + " | ".join(str(sh[k]) if isinstance(sh[k], str) else f"{sh[k]:g}" for k in keys)
+                     + " |")
+    return "\n".join(lines)
 
 
 FIRST_SECOND_S = 10.0  # the start-condition runs: long enough for the 10 s column
@@ -49,16 +68,50 @@ def _num(v: float | None, fmt: str = ".0f") -> str:
 
 def table1_markdown(r: dict) -> str:
     times = r["rows"][0]["times_s"]
-    head = "| feathering | pitching | " + " | ".join(f"{t:g} s warpfly / paper" for t in times)
-    head += (" | height change over the run [cm] | largest height excursion [cm] | spread of the speed after "
-             f"{min(10.0, r['seconds'] / 2):g} s [cm/s, SD] |")
-    lines = [f"Protocol `{r['protocol']}` ({r['protocol_description']}); lift/drag `{r['coefficients']}`; "
-             f"{r['seconds']:g} s; forward speed [cm/s] averaged over 0.2 s.", "", head,
-             "|" + "---|" * (5 + len(times))]
+    head = "| row | feathering | pitching | " + " | ".join(f"{t:g} s warpfly / paper" for t in times)
+    head += (f" | height change over the run [cm] | mean body pitch after {r['mean_from_s']:g} s [deg] | mean offset "
+             f"after {r['mean_from_s']:g} s [deg] | spread of the speed after {min(10.0, r['seconds'] / 2):g} s "
+             "[cm/s, SD] |")
+    cmd = r.get("command")
+    flap = "" if not cmd else (f" Every row flaps at {cmd['up_deg']:+.1f}/{cmd['down_deg']:+.1f} deg, "
+                               f"{cmd['freq_hz']:.2f} Hz, offset {cmd['offset_deg']:g} deg.")
+    lines = [f"Protocol `{r['protocol']}` ({r['protocol_description']}); body `{r['pitch_model']}` "
+             f"({r['pitch_model_description']}); lift/drag `{r['coefficients']}`; {r['seconds']:g} s; forward speed "
+             f"[cm/s] averaged over 0.2 s.{flap}", "", head, "|" + "---|" * (7 + len(times))]
     for row in r["rows"]:
         cells = " | ".join(f"{v:.0f} / {p:g}" for v, p in zip(row["speed_cm_s"], row["paper_cm_s"]))
-        lines.append(f"| {row['feathering_deg']} | {row['pitching_deg']} | {cells} | {row['height_change_cm']:.0f} | "
-                     f"{row['height_excursion_cm']:.0f} | {row['speed_spread_cm_s']:.1f} |")
+        lines.append(f"| {row['row']} | {row['feathering_deg']} | {row['pitching_deg']} | {cells} | "
+                     f"{row['height_change_cm']:.0f} | {row['mean_pitch_deg']:.1f} | {row['mean_offset_deg']:.1f} | "
+                     f"{row['speed_spread_cm_s']:.1f} |")
+    return "\n".join(lines)
+
+
+CLAIM_NAMES = {
+    "flapping_alone_still": "flapping alone: no forward flight",
+    "pitching_alone_slow": "pitching alone: at most slow flight",
+    "feathering_propels": "feathering propels",
+    "feathering_amplitude_optimum": "speed rises with the feathering amplitude up to an optimum",
+    "frequency_raises_speed": "speed rises with the flapping frequency",
+}
+
+
+def claims_markdown(r: dict) -> str:
+    lines = [f"Body `{r['pitch_model']}`; lift/drag `{r['coefficients']}`; the controller off, each species at its own "
+             f"level-flight command (eq. 10-12 at psi_v = 0), offset 0, from rest; forward speed at "
+             f"{r['seconds']:g} s [cm/s] (height change over the run [cm]).", ""]
+    scales = r["rows"][0]["feather_scales"]
+    lines += ["| species | command | flapping alone | + Table 2 pitching | + Table 2 feathering | all three | "
+              f"feathering x {', '.join(f'{k:g}' for k in scales)} (no pitching) | frequency scan [Hz: cm/s] | "
+              "claims that fail |", "|---|---|---|---|---|---|---|---|---|"]
+    for row in r["rows"]:
+        c, v, h = row["command"], row["speed_cm_s"], row["height_change_cm"]
+        cell = {k: f"{v[k]:.0f} ({h[k]:+.0f})" for k in v}
+        scan = ", ".join(f"{x:.0f}" for x in row["feather_speed_cm_s"])
+        freq = ", ".join(f"{f:.1f}: {x:.0f}" for f, x in zip(row["freq_hz"], row["freq_speed_cm_s"]))
+        bad = [CLAIM_NAMES[k] for k, ok in row["checks"].items() if not ok]
+        lines.append(f"| {row['species']} | {c['up_deg']:+.1f}/{c['down_deg']:+.1f} deg, {c['freq_hz']:.2f} Hz | "
+                     f"{cell['flapping']} | {cell['pitching']} | {cell['feathering']} | {cell['all']} | {scan} "
+                     f"(optimum x{row['feather_optimum_scale']:g}) | {freq} | {'; '.join(bad) or 'none'} |")
     return "\n".join(lines)
 
 
@@ -117,24 +170,27 @@ def targets(results: dict) -> list[tuple[str, str, bool]]:
     """The issue's targets, each (what, measured, met), from the results."""
     t1 = results["table1"]
     out = []
+    band = {"A": (0.0, 0.0), "B": (0.0, 25.0)}  # the paper's 0 and 10-15 cm/s: A exactly still, B slow
     for row in t1["rows"]:
         for t, v, p in zip(row["times_s"], row["speed_cm_s"], row["paper_cm_s"]):
             if t < 10.0:
                 continue
-            if p == 0:
-                out.append((f"Table 1 {row['row']} at {t:g} s: |speed| < 30 cm/s", f"{v:.0f} cm/s", abs(v) < 30))
+            if row["row"] in band:
+                lo, hi = band[row["row"]]
+                what = "exactly 0" if hi == 0 else f"{lo:g}–{hi:g} cm/s (paper {p:g})"
+                out.append((f"Table 1 {row['row']} at {t:g} s: {what}", f"{v:.0f} cm/s", lo <= v <= hi))
             else:
-                spread = f", the speed's own spread {row['speed_spread_cm_s']:.0f}" if p < 30 else ""
                 out.append((f"Table 1 {row['row']} at {t:g} s within 15 % of {p:g} cm/s", f"{v:.0f} cm/s "
-                            f"({100 * (v / p - 1):+.0f} %, {v - p:+.0f} cm/s{spread})", abs(v / p - 1) <= 0.15))
-    b, c, d = (_row(t1, k)["speed_cm_s"][-1] for k in "BCD")
-    out.append(("pitching alone well below feathering alone (B < C / 10 at the end)", f"B {b:.0f}, C {c:.0f} cm/s",
-                b < c / 10))
-    out.append(("feathering + pitching faster than feathering alone (D > C at the end)", f"D − C = {d - c:+.0f} cm/s",
-                d > c))
-    for k in "CD":
-        e = _row(t1, k)["height_excursion_cm"]
-        out.append((f"Table 1 {k}: height held within 2 m over {t1['seconds']:g} s", f"{e:.0f} cm", e <= 200.0))
+                            f"({100 * (v / p - 1):+.0f} %, {v - p:+.0f} cm/s)", abs(v / p - 1) <= 0.15))
+    c, d = (_row(t1, k)["speed_cm_s"] for k in "CD")
+    for k, t in enumerate(_row(t1, "C")["times_s"]):
+        if t >= 10.0:
+            out.append((f"feathering + pitching at least 20 cm/s faster than feathering alone at {t:g} s (D − C)",
+                        f"{d[k] - c[k]:+.0f} cm/s", d[k] - c[k] >= 20.0))
+    for row in results["claims"]["rows"]:
+        bad = [CLAIM_NAMES[k] for k, ok in row["checks"].items() if not ok]
+        out.append((f"the paper's claims in {row['species']} (claims table)", "; ".join(bad) + " fail" if bad else
+                    "all hold", not bad))
     for k, row in enumerate(t1["rows"][1:]):
         v = row["speed_cm_s"][0]
         out.append((f"Table 1 {row['row']} at 1 s within 15 % of 10 cm/s", f"{v:.0f} cm/s", abs(v / 10 - 1) <= 0.15))
@@ -177,6 +233,8 @@ def targets_markdown(results: dict) -> str:
 def render(results: dict) -> dict[str, str]:
     """The generated blocks' text, by block name."""
     return {"table1": table1_markdown(results["table1"]), "table1-other": table1_markdown(results["table1_other"]),
+            "table1-dynamic": table1_markdown(results["table1_dynamic"]), "claims": claims_markdown(results["claims"]),
+            "shapes": shapes_markdown(results["shapes"]),
             "cruise": cruise_markdown(results["cruise"]),
             "fig14": species_markdown(results["species"]), "fig15": course_markdown(results["course"]),
             "first-second": first_second_markdown(results["first_second"]), "targets": targets_markdown(results)}

@@ -33,8 +33,11 @@ def test_tables_are_the_rendering_of_the_committed_json(committed):
 def test_committed_json_used_todays_defaults(committed):
     """The JSON was made with the defaults the commands use now (lift/drag preset, Table 1 protocol)."""
     assert committed["table1"]["protocol"] == ex.DEFAULT_PROTOCOL
-    for key in ("table1", "table1_other", "cruise", "species", "course"):
+    assert committed["table1"]["pitch_model"] == committed["claims"]["pitch_model"] == "paper"
+    assert committed["table1_dynamic"]["pitch_model"] == "dynamic"
+    for key in ("table1", "table1_other", "table1_dynamic", "claims", "cruise", "species", "course"):
         assert committed[key]["coefficients"] == DEFAULT
+    assert committed["shapes"] == gen.shapes()  # the shapes the tables were flown with are the presets' today
 
 
 def close(a, b, tol):
@@ -45,8 +48,9 @@ def test_table1_first_ten_seconds_match_a_fresh_run(committed):
     """Table 1's 1 s and 10 s columns (both protocols), the cruise table's 10 s column and a start-condition row
     recomputed over 10 s: the same trajectories as the committed 60 s runs' first 10 s (CPU runs are
     deterministic), to 0.5 cm/s."""
-    for key, protocol in (("table1", ex.DEFAULT_PROTOCOL), ("table1_other", committed["table1_other"]["protocol"])):
-        fresh = ex.table1(10.0, protocol=protocol)
+    for key in ("table1", "table1_other", "table1_dynamic"):
+        c = committed[key]
+        fresh = ex.table1(10.0, protocol=c["protocol"], pitch_model=c["pitch_model"])
         for f, c in zip(fresh["rows"], committed[key]["rows"]):
             for k in range(2):
                 close(f["speed_cm_s"][k], c["speed_cm_s"][k], 0.5)
@@ -57,6 +61,17 @@ def test_table1_first_ten_seconds_match_a_fresh_run(committed):
     fresh = ex.table1(gen.FIRST_SECOND_S, protocol=first[-1]["protocol"], start=first[-1]["start"])
     for f, c in zip(fresh["rows"], first[-1]["rows"]):
         np.testing.assert_allclose(f["speed_cm_s"], c["speed_cm_s"], atol=0.5)
+
+
+def test_claims_match_a_fresh_run(committed):
+    """The claims table recomputed in full (12 s, every species) agrees with the committed JSON."""
+    fresh = ex.claims(committed["claims"]["seconds"])
+    for f, c in zip(fresh["rows"], committed["claims"]["rows"]):
+        for k, v in c["speed_cm_s"].items():
+            close(f["speed_cm_s"][k], v, 0.5)
+        np.testing.assert_allclose(f["feather_speed_cm_s"], c["feather_speed_cm_s"], atol=0.5)
+        np.testing.assert_allclose(f["freq_speed_cm_s"], c["freq_speed_cm_s"], atol=0.5)
+        assert f["checks"] == c["checks"]
 
 
 def test_fig14_and_fig15_match_fresh_runs(committed):

@@ -116,3 +116,78 @@ def test_result_is_a_species_toml_a_scene_loads(small_result, tmp_path):
     scene = write(tmp_path, "[population]\nmix = { tuned_ageha = 3 }\n\n" + text, "scene.toml")
     loaded = load_scene(scene)
     assert loaded.species[0] == sp
+
+
+ALONE = """
+[search]
+species = "ageha"
+candidates = 3
+rounds = 1
+seconds = 1.5
+seed = 1
+
+[parameters]
+pitch_lag = [0.3, 0.5]
+
+[[target]]
+flight = "alone.flapping"
+measure = "speed"
+at_s = 1.5
+max = 1.0
+[[target]]
+flight = "alone.pitching"
+measure = "speed"
+at_s = 1.5
+max = 1.0
+[[target]]
+flight = "alone.all"
+measure = "mean_pitch"
+from_s = 0.5
+max = 1.0
+[[target]]
+flight = "alone.all"
+measure = "mean_offset"
+from_s = 0.5
+max = 1.0
+"""
+
+
+def test_claims_flights_and_pitch_measures_mean_what_they_say(tmp_path):
+    """The alone.* flights fly the species at its level-flight command (eq. 10-11 at psi_v = 0, worked out here for
+    Table 2's Ageha) with the controller off: flapping alone does not move it along the course (0 by symmetry),
+    pitching alone is what an independent fixed flight with Table 2's pitching and no feathering gives, and the
+    mean pitch of the whole motion is the middle of Table 2's pitching angles about an offset of 0."""
+    from warpfly.course import fly_fixed
+    from warpfly.species import with_angles
+
+    obj = tune.load_objective(write(tmp_path, ALONE))
+    params = [{"pitch_lag": 0.35}, {"pitch_lag": 0.45}]
+    scores, values = tune.evaluate(obj, params)
+    np.testing.assert_array_equal(values["alone.flapping speed @1.5 s"], 0.0)
+    np.testing.assert_array_equal(values["alone.all mean_offset"], 0.0)
+    np.testing.assert_allclose(values["alone.all mean_pitch"], (30.0 - 20.0) / 2, atol=1.0)
+    s = 80.0 / 140.0
+    fleet = [with_angles(with_shape(PRESETS["ageha"], **p), (0, 0), None) for p in params]
+    run = fly_fixed(fleet, 1.5, (5.0 + 85.0 * s, -5.0 - 70.0 * s, 7.0 + 8.0 * s, 0.0))
+    np.testing.assert_allclose(values["alone.pitching speed @1.5 s"], run.speed_at(1.5), atol=1e-3)
+    assert abs(values["alone.pitching speed @1.5 s"][0] - values["alone.pitching speed @1.5 s"][1]) > 5.0
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_every_species_has_the_objective_that_produced_its_shape(name):
+    """Each shipped species has a shipped objective: it flies the paper's body (no dynamic-pitch parameter is
+    searched), its ranges hold the shipped shape's values, and it bounds a height (no target met by sinking or
+    climbing) and the straight course's body pitch where it flies that course (no target met by hanging nose-up)."""
+    obj = tune.load_objective(name)
+    sp = PRESETS[name]
+    assert obj.name == name and obj.base.model_dump(exclude={"shape"}) == sp.model_dump(exclude={"shape"})
+    assert sp.shape.pitch_model == "prescribed"
+    assert not any(k.startswith("pitch_") and k != "pitch_lag" for k in obj.ranges)
+    for k, (lo, hi) in obj.ranges.items():
+        assert lo <= getattr(sp.shape, k) <= hi, (k, getattr(sp.shape, k), lo, hi)
+    heights = {t.flight for t in obj.targets if t.measure in ("height_change", "height_excursion")}
+    assert heights, "no height target"
+    if "straight" in obj.flights:
+        assert any(t.flight == "straight" and t.measure == "mean_pitch" for t in obj.targets)
+    for row in ("table1.A", "table1.B", "table1.C", "table1.D"):  # every Table 1 row flown has its height bounded
+        assert row not in obj.flights or row in heights, row

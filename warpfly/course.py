@@ -30,7 +30,7 @@ SAMPLE_HZ = 600  # sampling rate of the measured signals (well above every beat 
 @dataclass
 class CourseRun:
     """Signals sampled at SAMPLE_HZ, shape (samples, N): time [s], x, z [cm], forward speed u = v_x,
-    speed |v| [cm/s], flapping angle [deg], mode."""
+    speed |v| [cm/s], flapping angle [deg], mode; body pitch and the offset angle it pitches about [deg]."""
 
     t: np.ndarray
     x: np.ndarray
@@ -43,6 +43,8 @@ class CourseRun:
     y: np.ndarray | None = None
     cp_index: np.ndarray | None = None
     cp_passed: np.ndarray | None = None
+    pitch: np.ndarray | None = None
+    offset: np.ndarray | None = None
 
     def window(self, start: float, stop: float | None = None) -> slice:
         k0 = int(np.searchsorted(self.t, start))
@@ -83,6 +85,14 @@ class CourseRun:
         m = self.mode == int(mode)
         return np.sum(m[1:] & ~m[:-1], axis=0) + m[0]
 
+    def mean_pitch(self, start: float) -> np.ndarray:
+        """The body pitch averaged from ``start`` to the end [deg] (+ = head up)."""
+        return self.pitch[self.window(start)].mean(axis=0)
+
+    def mean_offset(self, start: float) -> np.ndarray:
+        """The offset angle (eq. 12-14, the pitching's centre) averaged from ``start`` to the end [deg]."""
+        return self.offset[self.window(start)].mean(axis=0)
+
     def height_drift(self) -> np.ndarray:
         return self.z[-1] - self.z[0]
 
@@ -118,6 +128,17 @@ class CourseRun:
         if dt <= 0:
             return np.zeros(self.x.shape[1]), np.zeros(self.x.shape[1])
         return (self.x[i1] - self.x[i0]) / dt, (self.y[i1] - self.y[i0]) / dt
+
+
+def level_command(sp: Species) -> tuple[float, float, float, float]:
+    """The controller's command for level flight, eq. (10)-(12) at psi_v = 0 (a target straight ahead): flapping
+    up and down angles [deg], frequency [Hz] and offset [deg]. For a species whose cruise band excludes psi_v = 0
+    it is clipped to the band's edge (as the climb / descend commands are)."""
+    s = min(max((0.0 - sp.psi_down_deg) / (sp.psi_up_deg - sp.psi_down_deg), 0.0), 1.0)
+    up = sp.flap_min_up_deg + (sp.flap_max_up_deg - sp.flap_min_up_deg) * s
+    down = sp.flap_min_down_deg + (sp.flap_max_down_deg - sp.flap_min_down_deg) * s
+    freq = sp.freq_min_hz + (sp.freq_max_hz - sp.freq_min_hz) * s
+    return up, down, freq, sp.k_offset * 0.0
 
 
 def fly_straight(
@@ -205,7 +226,8 @@ def sample_flight(swarm: Swarm, seconds: float, *, before=None, strict: bool = T
     n = swarm.n
     per = SUBSTEPS_PER_SECOND // SAMPLE_HZ
     samples = int(round(seconds * SAMPLE_HZ))
-    rec = {k: np.empty((samples + 1, n), dtype=np.float32) for k in ("x", "y", "z", "u", "speed", "flap")}
+    rec = {k: np.empty((samples + 1, n), dtype=np.float32)
+           for k in ("x", "y", "z", "u", "speed", "flap", "pitch", "offset")}
     ints = {k: np.empty((samples + 1, n), dtype=np.int32) for k in ("mode", "cp_index", "cp_passed")}
     t = np.arange(samples + 1) / SAMPLE_HZ
     s = swarm.state
@@ -216,6 +238,8 @@ def sample_flight(swarm: Swarm, seconds: float, *, before=None, strict: bool = T
         rec["x"][k], rec["y"][k], rec["z"][k], rec["u"][k] = p[:, 0], p[:, 1], p[:, 2], v[:, 0]
         rec["speed"][k] = np.linalg.norm(v, axis=1)
         rec["flap"][k] = np.degrees(s.flap.numpy())
+        rec["pitch"][k] = np.degrees(s.pitch.numpy())
+        rec["offset"][k] = np.degrees(s.offset.numpy())
         ints["mode"][k] = s.mode.numpy()
         ints["cp_index"][k] = s.cp_index.numpy()
         ints["cp_passed"][k] = s.cp_passed.numpy()

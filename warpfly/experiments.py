@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 
 from .coefficients import get_coefficients
-from .course import CourseRun, fly_fixed, fly_straight, sample_flight
+from .course import CourseRun, fly_fixed, fly_straight, level_command, sample_flight
 from .errors import ConfigError
 from .kernels.types import Mode
-from .species import PRESETS, Species, with_angles
+from .species import PRESETS, Species, with_angles, with_shape
 from .swarm import Swarm
 
 SPECIES = ["ageha", "monshiro", "ruri_tateha", "ichimonji_seseri"]
@@ -26,13 +26,20 @@ TABLE1 = [
 TABLE1_ROWS = [row["row"] for row in TABLE1]
 
 TABLE1_PROTOCOLS = {
+    "fixed": "controller off: every row flaps at the same command, the controller's level-flight command for "
+             "Table 2's Ageha (eq. 10-12 at psi_v = 0: +53.6/-45.0 deg at 11.57 Hz, offset 0), from rest, heading +x; "
+             "only the wing motion differs between the rows",
     "controlled": "the paper's controller (section 4.1, eq. 10-14) on a straight level course (a control point kept "
-                  "200 cm ahead at the start height)",
-    "fixed": "controller off: the flapping held at Table 2's maximum angles and frequency (Ageha: +90/-75 deg, "
-             "15 Hz), offset 0, heading +x",
+                  "200 cm ahead at the start height): amplitude, frequency and offset are the controller's",
 }
 """The two readings of Table 1's "Table 2's Ageha parameters" (docs/calibration.md, "Table 1 protocol")."""
-DEFAULT_PROTOCOL = "controlled"
+DEFAULT_PROTOCOL = "fixed"
+PITCH_MODELS = {
+    "paper": "the paper's body: pitching prescribed about the offset (Fig. 9 c), every force at the centre of mass",
+    "dynamic": "beyond the paper: a pitch state driven by the wings' moment about the centre of mass and a drive "
+               "towards the prescribed curve (the shape's pitch_* dynamics parameters)",
+}
+"""Which body flies an experiment: the presets' own (the paper's, ``paper``) or the opt-in dynamic pitch."""
 
 TABLE1_STARTS = {
     "rest": "at rest in the air at the course height, the wings at the top of the stroke, flapping at once",
@@ -88,25 +95,37 @@ def fly_table1(variants: list[Species], seconds: float, protocol: str = DEFAULT_
             raise ConfigError("start = 'ramp': only with protocol 'fixed' (the controller sets the amplitude)")
         return fly_straight(variants, seconds, device=device, coefficients=coefficients, strict=strict,
                             phase=np.zeros(n), progress=progress, takeoff_cm=TAKEOFF_CM if start == "takeoff" else 0.0)
-    command = ([v.flap_max_up_deg for v in variants], [v.flap_max_down_deg for v in variants],
-               [v.freq_max_hz for v in variants], 0.0)
+    command = np.array([level_command(v) for v in variants]).T
     return fly_fixed(variants, seconds, command, device=device, coefficients=coefficients, strict=strict,
                      progress=progress, takeoff=start == "takeoff", ramp_s=RAMP_S if start == "ramp" else 0.0)
 
 
+def with_pitch_model(sp: Species, pitch_model: str) -> Species:
+    """``sp`` flown with the body of :data:`PITCH_MODELS` (``paper``: prescribed pitch)."""
+    if pitch_model not in PITCH_MODELS:
+        raise ConfigError(f"pitch_model = {pitch_model!r}: expected one of {', '.join(PITCH_MODELS)}")
+    return with_shape(sp, pitch_model="prescribed" if pitch_model == "paper" else "dynamic")
+
+
+TABLE1_MEAN_FROM_S = 10.0  # the mean pitch and offset columns average from here (or half a shorter run) [s]
+
+
 def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, start: str = "rest", device: str = "cpu",
-           plot: Path | None = None, coefficients=None) -> dict:
+           plot: Path | None = None, coefficients=None, pitch_model: str = "paper") -> dict:
     """Table 1: the four feathering / pitching configurations of Ageha under ``protocol`` (:data:`TABLE1_PROTOCOLS`),
-    batched in one swarm (one launch per sample). ``speed_cm_s`` is the forward speed along the course (x),
-    averaged over 0.2 s [cm/s]; negative is backwards. ``horizontal_speed_cm_s`` is the horizontal speed in any
-    direction; ``height_change_cm`` the height at the end minus at the start, ``height_excursion_cm`` the largest
-    distance from the start height."""
-    base = PRESETS["ageha"]
+    with the body of ``pitch_model`` (:data:`PITCH_MODELS`), batched in one swarm (one launch per sample).
+    ``speed_cm_s`` is the forward speed along the course (x), averaged over 0.2 s [cm/s]; negative is backwards.
+    ``horizontal_speed_cm_s`` is the horizontal speed in any direction; ``height_change_cm`` the height at the end
+    minus at the start, ``height_excursion_cm`` the largest distance from the start height; ``mean_pitch_deg`` the
+    body pitch and ``mean_offset_deg`` the offset angle it pitches about, averaged after TABLE1_MEAN_FROM_S."""
+    base = with_pitch_model(PRESETS["ageha"], pitch_model)
     run = fly_table1(table1_variants(base), seconds, protocol, device=device, coefficients=coefficients, start=start)
     times = [t for t in (1.0, 10.0, 60.0) if t <= seconds + 1e-9]
     excursion = run.height_excursion()
     reach = run.time_to_reach(10.0, window_s=0.1)
     spread = run.speed_spread(min(10.0, seconds / 2))
+    mean_from = min(TABLE1_MEAN_FROM_S, seconds / 2)
+    pitch, offset = run.mean_pitch(mean_from), run.mean_offset(mean_from)
     rows = []
     for k, row in enumerate(TABLE1):
         vel = [[float(c[k]) for c in run.velocity_at(t)] for t in times]
@@ -115,19 +134,40 @@ def table1(seconds: float = 60.0, *, protocol: str = DEFAULT_PROTOCOL, start: st
                      "horizontal_speed_cm_s": [float(np.hypot(*v)) for v in vel],
                      "paper_cm_s": row["paper"][: len(times)], "height_change_cm": float(run.height_drift()[k]),
                      "height_excursion_cm": float(excursion[k]),
+                     "mean_pitch_deg": float(pitch[k]), "mean_offset_deg": float(offset[k]),
                      "time_to_10_cm_s": None if np.isnan(reach[k]) else float(reach[k]),
                      "speed_spread_cm_s": float(spread[k])})
     if plot:
-        plt = _plt()
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for k, row in enumerate(rows):
-            ax.plot(run.t, run.u[:, k], label=f"feathering {row['feathering_deg']}, pitching {row['pitching_deg']}")
-        _finish(plt, fig, ax, "time [s]", "forward speed [cm/s]",
-                f"Table 1: Ageha, effect of feathering and pitching ({protocol})", plot)
+        _plot_table1(run, rows, protocol, pitch_model, plot)
+    command = level_command(base)
     return {"experiment": "table1", "species": "ageha", "seconds": seconds, "protocol": protocol,
-            "protocol_description": TABLE1_PROTOCOLS[protocol], "start": start,
+            "protocol_description": TABLE1_PROTOCOLS[protocol], "pitch_model": pitch_model,
+            "pitch_model_description": PITCH_MODELS[pitch_model], "start": start,
             "start_description": TABLE1_STARTS[start], "coefficients": get_coefficients(coefficients).name,
-            "rows": rows}
+            "command": None if protocol != "fixed" else
+            {"up_deg": command[0], "down_deg": command[1], "freq_hz": command[2], "offset_deg": command[3]},
+            "mean_from_s": mean_from, "rows": rows}
+
+
+def _plot_table1(run: CourseRun, rows: list[dict], protocol: str, pitch_model: str, path: Path) -> None:
+    """Forward speed per row: averaged over each 0.2 s as a line, the raw within-beat oscillation faint, the paper's
+    values as markers; the legend outside the axes."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(9, 4))
+    k = int(round(0.2 * (len(run.t) - 1) / max(run.t[-1], 1e-9)))
+    for j, row in enumerate(rows):
+        (line,) = ax.plot(run.t[k:], (run.x[k:, j] - run.x[:-k, j]) / (run.t[k:] - run.t[:-k]), lw=1.5,
+                          label=f"{row['row']}: feathering {row['feathering_deg']}, pitching {row['pitching_deg']}")
+        ax.plot(run.t, run.u[:, j], lw=0.3, alpha=0.25, color=line.get_color())
+        ax.plot(row["times_s"], row["paper_cm_s"], "o", mfc="none", color=line.get_color())
+    ax.plot([], [], "ko", mfc="none", label="paper (Table 1)")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("forward speed [cm/s]")
+    ax.set_title(f"Table 1: Ageha, feathering and pitching ({protocol}, {pitch_model} body)")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def cruise(seconds: float = 60.0, *, device: str = "cpu", coefficients=None) -> dict:
@@ -142,6 +182,78 @@ def cruise(seconds: float = 60.0, *, device: str = "cpu", coefficients=None) -> 
              "height_excursion_cm": float(exc[k])} for k, n in enumerate(SPECIES)]
     return {"experiment": "cruise", "seconds": seconds, "coefficients": get_coefficients(coefficients).name,
             "rows": rows}
+
+
+FEATHER_SCALES = (0.0, 0.5, 1.0, 1.5, 2.0, 3.0)
+"""The claims' feathering scan: the species' Table 2 feathering angles times these (clipped to +-90 deg)."""
+FREQ_STEPS = (0.0, 0.25, 0.5, 0.75, 1.0)
+"""The claims' frequency scan: freq_min + (freq_max - freq_min) times these [-]."""
+CLAIM_SLOW = 0.15  # "at most slow flight": pitching alone below this share of feathering alone's speed
+CLAIM_STILL_CM_S = 5.0  # "no forward flight": flapping alone below this [cm/s]
+
+
+def _scaled_feathering(sp: Species, k: float) -> tuple[float, float]:
+    return (float(np.clip(k * sp.feather_up_deg, -90, 90)), float(np.clip(k * sp.feather_down_deg, -90, 90)))
+
+
+def claims(seconds: float = 12.0, *, device: str = "cpu", coefficients=None, pitch_model: str = "paper",
+           species_names=SPECIES) -> dict:
+    """The paper's claims about the wing motions (section 5, Table 1), checked in every species, not only the
+    calibrated Ageha: each species flies with the controller off at its own level-flight command (eq. 10-12 at
+    psi_v = 0), offset 0, from rest, heading +x, as Table 1's ``fixed`` protocol, and
+
+    - flapping alone (no feathering, no pitching) gives no forward flight;
+    - pitching alone (Table 2's pitching angles, no feathering) at most slow flight (below CLAIM_SLOW of the
+      speed of feathering alone);
+    - feathering alone (Table 2's feathering, no pitching) is what propels;
+    - the speed rises with the feathering amplitude (FEATHER_SCALES times Table 2's, no pitching) up to an optimum
+      (``feather_optimum_scale``: where it lies) and falls beyond it;
+    - the speed rises with the flapping frequency (FREQ_STEPS across Table 2's range, the whole motion).
+
+    Speeds are forward speeds at the end averaged over 0.2 s [cm/s]; ``height_change_cm`` the height at the end
+    minus at the start, per flight."""
+    fleet, cmds, keys = [], [], []
+    for name in species_names:
+        sp = with_pitch_model(PRESETS[name], pitch_model)
+        up, down, freq, offset = level_command(sp)
+        flights = [("flapping", with_angles(sp, (0, 0), (0, 0)), freq), ("pitching", with_angles(sp, (0, 0), None), freq),
+                   ("feathering", with_angles(sp, None, (0, 0)), freq), ("all", sp, freq)]
+        flights += [(f"feather_x{k:g}", with_angles(sp, _scaled_feathering(sp, k), (0, 0)), freq) for k in FEATHER_SCALES]
+        flights += [(f"freq_{f:g}", sp, sp.freq_min_hz + (sp.freq_max_hz - sp.freq_min_hz) * f) for f in FREQ_STEPS]
+        for label, v, f in flights:
+            fleet.append(v)
+            cmds.append((up, down, f, offset))
+            keys.append((name, label))
+    run = fly_fixed(fleet, seconds, np.array(cmds).T, device=device, coefficients=coefficients)
+    speed, dz = run.speed_at(seconds), run.height_drift()
+    got = {k: (float(speed[i]), float(dz[i])) for i, k in enumerate(keys)}
+    rows = []
+    for name in species_names:
+        sp = PRESETS[name]
+        v = {label: got[(name, label)][0] for n, label in keys if n == name}
+        h = {label: got[(name, label)][1] for n, label in keys if n == name}
+        feather = [v[f"feather_x{k:g}"] for k in FEATHER_SCALES]
+        freq = [v[f"freq_{f:g}"] for f in FREQ_STEPS]
+        best = int(np.argmax(feather))
+        rises = all(b > a for a, b in zip(feather[: best + 1], feather[1: best + 1]))
+        falls = all(b <= a for a, b in zip(feather[best:], feather[best + 1:]))
+        checks = {
+            "flapping_alone_still": abs(v["flapping"]) <= CLAIM_STILL_CM_S,
+            "pitching_alone_slow": abs(v["pitching"]) <= CLAIM_SLOW * abs(v["feathering"]),
+            "feathering_propels": v["feathering"] > max(100.0, abs(v["flapping"]), abs(v["pitching"])),
+            "feathering_amplitude_optimum": bool(rises and falls and best > 0),
+            "frequency_raises_speed": all(b > a for a, b in zip(freq, freq[1:])),
+        }
+        up, down, f0, _ = level_command(sp)
+        rows.append({"species": name, "command": {"up_deg": up, "down_deg": down, "freq_hz": f0},
+                     "speed_cm_s": {k: v[k] for k in ("flapping", "pitching", "feathering", "all")},
+                     "height_change_cm": {k: h[k] for k in ("flapping", "pitching", "feathering", "all")},
+                     "feather_scales": list(FEATHER_SCALES), "feather_speed_cm_s": feather,
+                     "feather_optimum_scale": FEATHER_SCALES[best],
+                     "freq_hz": [sp.freq_min_hz + (sp.freq_max_hz - sp.freq_min_hz) * f for f in FREQ_STEPS],
+                     "freq_speed_cm_s": freq, "checks": {k: bool(x) for k, x in checks.items()}})
+    return {"experiment": "claims", "seconds": seconds, "pitch_model": pitch_model,
+            "coefficients": get_coefficients(coefficients).name, "rows": rows}
 
 
 FIG14_HEIGHT = 150.0  # [cm]
@@ -283,13 +395,32 @@ def format_table(result: dict) -> str:
     """The experiment's table as text."""
     rows = result["rows"]
     if result["experiment"] == "table1":
-        head = f"{'feathering':>12} {'pitching':>10} | " + " | ".join(f"{t:>4g} s: warpfly / paper" for t in rows[0]["times_s"])
-        head += " | height change cm"
-        lines = [f"protocol {result['protocol']}: {result['protocol_description']}; lift/drag {result['coefficients']}",
+        head = f"{'row':>3} {'feathering':>10} {'pitching':>9} | " + " | ".join(
+            f"{t:>3g} s: warpfly / paper" for t in rows[0]["times_s"])
+        head += " | height change cm | mean pitch deg | mean offset deg"
+        cmd = result.get("command")
+        flap = "" if not cmd else (f"; flapping {cmd['up_deg']:+.1f}/{cmd['down_deg']:+.1f} deg at {cmd['freq_hz']:.2f} Hz, "
+                                   f"offset {cmd['offset_deg']:g} deg")
+        lines = [f"Table 1, protocol {result['protocol']} ({result['pitch_model']} body{flap}); lift/drag "
+                 f"{result['coefficients']}; means after {result['mean_from_s']:g} s",
                  head, "-" * len(head)]
         for r in rows:
-            cells = " | ".join(f"{v:>9.0f} / {p:<7.0f}  " for v, p in zip(r["speed_cm_s"], r["paper_cm_s"]))
-            lines.append(f"{r['feathering_deg']:>12} {r['pitching_deg']:>10} | {cells} | {r['height_change_cm']:>17.0f}")
+            cells = " | ".join(f"{v:>8.0f} / {p:<7.0f}  " for v, p in zip(r["speed_cm_s"], r["paper_cm_s"]))
+            lines.append(f"{r['row']:>3} {r['feathering_deg']:>10} {r['pitching_deg']:>9} | {cells} | "
+                         f"{r['height_change_cm']:>16.0f} | {r['mean_pitch_deg']:>14.1f} | {r['mean_offset_deg']:>15.1f}")
+        return "\n".join(lines)
+    if result["experiment"] == "claims":
+        head = (f"{'species':<18} {'flapping':>9} {'pitching':>9} {'feathering':>10} {'all':>6} | "
+                f"{'feathering x' + ','.join(f'{k:g}' for k in rows[0]['feather_scales']):>34} | {'frequency scan':>26} | claims")
+        lines = [f"The paper's claims per species ({result['pitch_model']} body): controller off at each species' "
+                 f"level-flight command, offset 0, speed [cm/s] at {result['seconds']:g} s", head, "-" * len(head)]
+        for r in rows:
+            sp = r["speed_cm_s"]
+            scan = " ".join(f"{v:.0f}" for v in r["feather_speed_cm_s"])
+            fq = " ".join(f"{v:.0f}" for v in r["freq_speed_cm_s"])
+            bad = [k for k, ok in r["checks"].items() if not ok]
+            lines.append(f"{r['species']:<18} {sp['flapping']:>9.0f} {sp['pitching']:>9.0f} {sp['feathering']:>10.0f} "
+                         f"{sp['all']:>6.0f} | {scan:>34} | {fq:>26} | {'all hold' if not bad else 'FAIL: ' + ', '.join(bad)}")
         return "\n".join(lines)
     if result["experiment"] == "species":
         head = f"{'species':<18} {'speed cm/s':>10} {'bob cm':>7} {'glide':>6} {'dives':>5} {'wing-body r':>11} {'passed':>6}"
@@ -306,4 +437,4 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["table1", "species", "course", "cruise", "format_table", "fly_table1", "fly_fig14", "fly_fig15"]
+__all__ = ["table1", "claims", "species", "course", "cruise", "format_table", "fly_table1", "fly_fig14", "fly_fig15"]

@@ -40,11 +40,12 @@ class Shape(BaseModel):
     pitch_lag: float = Field(0.0, ge=-0.5, le=0.5, description="phase of the lowest body pitch after the top of the stroke [periods]")
     offset_rate_deg_s: float = Field(180.0, gt=0, le=36000, description="slew rate of the offset angle, so the body never snaps [deg/s]")
     pitch_model: Literal["prescribed", "dynamic"] = Field(
-        "prescribed", description="body pitch: prescribed (offset + pitching function) or dynamic (driven by moments)")
-    pitch_frequency_hz: float = Field(20.0, gt=0, le=500, description="dynamic pitch: natural frequency of the drive [Hz]")
-    pitch_damping: float = Field(1.0, ge=0, le=20, description="dynamic pitch: damping ratio of the drive [-]")
-    pitch_arm_cm: float = Field(0.0, ge=-5, le=5, description="dynamic pitch: wings' force point ahead of the centre of mass [cm]")
-    pitch_gyration_cm: float = Field(1.0, gt=0, le=10, description="dynamic pitch: radius of gyration about the pitch axis [cm]")
+        "prescribed", description="body pitch: prescribed, the paper's (offset + pitching function, every force at the "
+        "centre of mass), or dynamic, beyond the paper (driven by the wings' moment)")
+    pitch_frequency_hz: float = Field(20.0, gt=0, le=500, description="dynamic pitch (beyond the paper): natural frequency of the drive [Hz]")
+    pitch_damping: float = Field(1.0, ge=0, le=20, description="dynamic pitch (beyond the paper): damping ratio of the drive [-]")
+    pitch_arm_cm: float = Field(0.0, ge=-5, le=5, description="dynamic pitch (beyond the paper): wings' force point ahead of the centre of mass [cm]")
+    pitch_gyration_cm: float = Field(1.0, gt=0, le=10, description="dynamic pitch (beyond the paper): radius of gyration about the pitch axis [cm]")
 
 
 class Species(BaseModel):

@@ -2,7 +2,8 @@
 parameter sets flown as one batch -> the best written as a species TOML.
 
 Each candidate is a variant of one species. Every flight an objective names (the straight course, the Table 1
-rows, Fig. 14's and Fig. 15's courses) flies all candidates at once, one Warp launch per 1/600 s sample
+rows, the claims' flights of the species alone at its level-flight command, Fig. 14's and Fig. 15's courses)
+flies all candidates at once, one Warp launch per 1/600 s sample
 (:mod:`warpfly.course`, :mod:`warpfly.experiments`), on the CPU or a GPU. Round 1 samples the parameter ranges
 uniformly; each later round samples around the best of the rounds before (a cross-entropy search). The score of a
 candidate is the sum over targets of ``weight * (miss / scale)^2``, ``miss`` the distance of the measured value
@@ -17,13 +18,14 @@ An objective file (TOML)::
     rounds = 2
     seconds = 20.0               # simulated time of every flight [s]
     seed = 0
-    table1_protocol = "controlled"  # how the table1.* flights fly (warpfly.experiments.TABLE1_PROTOCOLS)
+    table1_protocol = "fixed"    # how the table1.* flights fly (warpfly.experiments.TABLE1_PROTOCOLS)
 
     [parameters]                 # name = [low, high]: shape parameters or numeric Table 2 fields
     downstroke_fraction = [0.3, 0.45]
 
     [[target]]                   # one table per requirement
-    flight = "table1.C"          # straight | table1.A | table1.B | table1.C | table1.D | fig14 | fig15
+    flight = "table1.C"          # straight | table1.A..D | alone.flapping | alone.pitching | alone.feathering |
+                                 # alone.all | fig14 | fig15
     measure = "speed"            # see MEASURES
     at_s = 10.0                  # speed: when [s]; the other measures: from_s, the start of their window [s]
     min = 306.0                  # min and/or max
@@ -67,12 +69,17 @@ SHAPE_RANGES = {
 """Ranges of the wing-motion shape parameters (kernels/kinematics.py) that random_shapes draws from."""
 
 TABLE1_FLIGHTS = ("table1.A", "table1.B", "table1.C", "table1.D")
-FLIGHTS = ("straight", *TABLE1_FLIGHTS, "fig14", "fig15")
+ALONE_FLIGHTS = ("alone.flapping", "alone.pitching", "alone.feathering", "alone.all")
+"""The claims' flights (warpfly.experiments.claims): the species at its own level-flight command, controller off,
+with only flapping, flapping + its Table 2 pitching, flapping + its Table 2 feathering, or all three."""
+FLIGHTS = ("straight", *TABLE1_FLIGHTS, *ALONE_FLIGHTS, "fig14", "fig15")
 MEASURES = {
     "speed": "forward speed along +x over the 0.2 s before at_s [cm/s]",
     "mean_speed": "mean forward speed from from_s to the end [cm/s]",
     "height_change": "height at the end minus at the start [cm]",
     "height_excursion": "largest distance from the start height after from_s [cm]",
+    "mean_pitch": "body pitch averaged from from_s to the end [deg] (+ = head up)",
+    "mean_offset": "offset angle (eq. 12-14) averaged from from_s to the end [deg]",
     "bobbing": "RMS vertical oscillation within the beat after from_s [cm]",
     "wing_body_correlation": "correlation of the flapping angle with the height after from_s (< 0: body opposite to wings)",
     "glide_share": "share of the time in glide mode after from_s [-]",
@@ -264,14 +271,17 @@ def shipped_objectives() -> list[str]:
 # ---------------------------------------------------------------------- flying a batch
 def _harnesses(flights: list[str], protocol: str) -> dict[str, list[str]]:
     """Which flights share one swarm: the controlled straight course (straight, and the Table 1 rows under the
-    controlled protocol), the fixed-command Table 1 rows, Fig. 14's course, Fig. 15's course."""
+    controlled protocol), the fixed-command flights (the Table 1 rows under the fixed protocol, the claims'),
+    Fig. 14's course, Fig. 15's course."""
     table1 = [f for f in flights if f in TABLE1_FLIGHTS]
+    alone = [f for f in flights if f in ALONE_FLIGHTS]
     out: dict[str, list[str]] = {}
     straight = (["straight"] if "straight" in flights else []) + (table1 if protocol == "controlled" else [])
     if straight:
         out["straight"] = straight
-    if table1 and protocol == "fixed":
-        out["fixed"] = table1
+    fixed = (table1 if protocol == "fixed" else []) + alone
+    if fixed:
+        out["fixed"] = fixed
     for f in ("fig14", "fig15"):
         if f in flights:
             out[f] = [f]
@@ -283,6 +293,10 @@ def _flight_species(variant: Species, flight: str) -> Species:
 
     if flight in TABLE1_FLIGHTS:
         return table1_variants(variant, [flight.split(".")[1]])[0]
+    if flight in ALONE_FLIGHTS:
+        keep = flight.split(".")[1]
+        return with_angles(variant, None if keep in ("feathering", "all") else (0, 0),
+                           None if keep in ("pitching", "all") else (0, 0))
     return variant
 
 
@@ -333,6 +347,10 @@ def measure(flown: _Flown, t: Target, seconds: float) -> np.ndarray:
         v = run.height_drift()
     elif m == "height_excursion":
         v = run.height_excursion(t.from_s)
+    elif m == "mean_pitch":
+        v = run.mean_pitch(t.from_s)
+    elif m == "mean_offset":
+        v = run.mean_offset(t.from_s)
     elif m == "bobbing":
         v = run.bobbing(t.from_s)
     elif m == "wing_body_correlation":

@@ -11,27 +11,31 @@ from . import main
 
 
 @main.command()
-@click.argument("name", type=click.Choice(["table1", "species", "course"]))
-@click.option("--seconds", type=FiniteFloat(min=0.1), help="simulated time (table1 60, species 20, course 60)")
-@click.option("--protocol", type=click.Choice(["controlled", "fixed"]), default=None,
-              help="table1 only: how the four configurations fly (default controlled; see above)")
-@click.option("--plot", "plot", default=None, help="PNG plot path (default: warpfly-NAME.png)")
+@click.argument("name", type=click.Choice(["table1", "claims", "species", "course"]))
+@click.option("--seconds", type=FiniteFloat(min=0.1), help="simulated time (table1 60, claims 12, species 20, course 60)")
+@click.option("--protocol", type=click.Choice(["fixed", "controlled"]), default=None,
+              help="table1 only: one reading instead of both (fixed first, then controlled)")
+@click.option("--pitch-model", type=click.Choice(["paper", "dynamic"]), default="paper", show_default=True,
+              help="table1 and claims: the paper's prescribed body pitch, or the dynamic pitch (beyond the paper)")
+@click.option("--plot", "plot", default=None, help="also write a PNG plot to this path")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document instead of a table")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
-def experiment(name, seconds, protocol, plot, as_json, device):
-    """Reproduce the paper's experiments: table1 (feathering/pitching, Table 1), species (Fig. 14: straight
-    course per species), course (Fig. 15: eight control points).
+def experiment(name, seconds, protocol, pitch_model, plot, as_json, device):
+    """Reproduce the paper's experiments: table1 (feathering/pitching, Table 1), claims (Table 1's claims in every
+    species), species (Fig. 14: straight course per species), course (Fig. 15: eight control points).
 
     \b
     table1 flies Table 2's Ageha with each row's feathering and pitching angles, from rest at the top of the
     stroke, for --seconds; speeds are along the course (+x), averaged over 0.2 s. The paper says only "Table 2's
-    Ageha parameters"; --protocol picks the reading:
-      controlled  (default) the paper's controller on a straight level course (a control point kept 200 cm
-                  ahead at the start height): amplitude, frequency and head offset are the controller's (eq.
-                  10-14), as in the Ageha's ordinary flight, which the paper compares Table 1 with
-      fixed       the controller off: flapping held at Table 2's maximum angles and frequency (+90/-75 deg,
-                  15 Hz), offset 0, heading +x: the motions compared alone; nothing holds the height
-    (docs/calibration.md, "Table 1 protocol")."""
+    Ageha parameters"; both readings are printed, or the one --protocol names:
+      fixed       the controller off, every row at the same flapping: the controller's level-flight command for
+                  Table 2's Ageha (eq. 10-12 at psi_v = 0: +53.6/-45.0 deg, 11.57 Hz, offset 0), heading +x:
+                  only the wing motion differs between the rows; nothing holds the height
+      controlled  the paper's controller on a straight level course (a control point kept 200 cm ahead at the
+                  start height): amplitude, frequency and head offset are the controller's (eq. 10-14); each
+                  row's mean body pitch, mean offset and height change show how it got its speed
+    --pitch-model dynamic flies the opt-in dynamic body pitch (beyond the paper) instead of the paper's
+    prescribed pitching (docs/calibration.md, "Table 1 protocol"; docs/model.md)."""
     import json
 
     from .. import experiments
@@ -41,22 +45,35 @@ def experiment(name, seconds, protocol, plot, as_json, device):
 
     if protocol is not None and name != "table1":
         raise ConfigError(f"--protocol = {protocol!r}: applies to table1 only, not {name}")
-    plot_path = check_output_path(plot or f"warpfly-{name}.png", (".png",), "--plot")
+    if pitch_model != "paper" and name not in ("table1", "claims"):
+        raise ConfigError(f"--pitch-model = {pitch_model!r}: applies to table1 and claims only, not {name}")
+    if plot is not None and name == "claims":
+        raise ConfigError(f"--plot = {plot!r}: claims has no plot (its table is the result)")
+    plot_path = None if plot is None else check_output_path(plot, (".png",), "--plot")
     device = resolve_device(device)
     fn = getattr(experiments, name)
     kwargs = {"device": device}
     if seconds is not None:
         kwargs["seconds"] = seconds
-    if protocol is not None:
-        kwargs["protocol"] = protocol
-    with atomic_output(plot_path) as tmp:  # the plot replaces an earlier one only once it is complete
-        result = fn(**kwargs, plot=tmp)
-    result["plot"] = str(plot_path)
+    if name in ("table1", "claims"):
+        kwargs["pitch_model"] = pitch_model
+    protocols = [protocol] if protocol else list(experiments.TABLE1_PROTOCOLS) if name == "table1" else [None]
+    results = []
+    for k, p in enumerate(protocols):
+        kw = kwargs | ({} if p is None else {"protocol": p})
+        if plot_path is not None and k == 0:  # the plot (of the first table) replaces an earlier one once complete
+            with atomic_output(plot_path) as tmp:
+                results.append(fn(**kw, plot=tmp))
+            results[-1]["plot"] = str(plot_path)
+        else:
+            results.append(fn(**kw))
     if as_json:
-        click.echo(json.dumps(result, indent=2))
+        doc = results[0] if len(results) == 1 else {"experiment": name, "tables": results}
+        click.echo(json.dumps(doc, indent=2))
     else:
-        click.echo(experiments.format_table(result))
-        click.echo(f"plot: {plot_path}")
+        click.echo("\n\n".join(experiments.format_table(r) for r in results))
+        if plot_path is not None:
+            click.echo(f"plot: {plot_path}")
 
 @main.command()
 @click.argument("objective")
@@ -78,7 +95,7 @@ def tune(objective, out, name, candidates, rounds, seconds, seed, device, worker
          as_json, quiet):
     """Automatic parameter tuning (the paper's future work): fly thousands of candidate parameter sets of one
     species as one batch, score them against the targets of OBJECTIVE (an objective TOML file, or a shipped one:
-    ageha, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
+    ageha, monshiro, ruri_tateha, ichimonji_seseri), and write the best as a species TOML a scene can load.
     With --workers or --ray each round's candidates are split into slices flown as Ray tasks (pip install
     "warpfly[cluster]"); the result is the same as one batch's. The file format: docs/calibration.md,
     "warpfly tune"."""
