@@ -1,0 +1,183 @@
+"""What an export MEANS: a USD stage read back with pxr and a GLB loaded with trimesh, compared with poses computed
+independently of the export's code path: the butterflies' parts from the swarm's state arrays by the flight
+model's frames (NumPy, float64), the flowers from the world's flower layout, the camera from the live
+renderer's own camera (warpfly.render.SceneRenderer, brought to the window as `render --start-frame` brings it)
+and, for the orbit, from its formula. Every window starts after frame 0."""
+
+import math
+
+import numpy as np
+import pytest
+import trimesh
+from pxr import Usd, UsdGeom
+from small_world import small_scene
+
+from warpfly import export as ex
+from warpfly.render import RenderSettings, SceneRenderer
+from warpfly.render.job import bring_to
+from warpfly.world import World
+
+START, FRAMES = 3, 4
+
+
+def rot_x(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1, 0, 0, 0], [0, c, -s, 0], [0, s, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_y(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
+
+
+def rot_z(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0, 0], [s, c, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+
+
+def translate(t):
+    m = np.eye(4)
+    m[:3, 3] = t
+    return m
+
+
+def expected_parts(world) -> dict[str, np.ndarray]:
+    """Per species (3 n, 4, 4): bodies, left wings, right wings of its members in index order, from the state:
+    body T(p) R_z(yaw) R_y(-pitch); wing of side s at its root (y mirrored for the right): R_x(s phi) R_y(-beta).
+    The root is 0.05, 0.06, 0.05 wing lengths in the body frame (the meshes are built about it)."""
+    s = world.swarm.state
+    pos, yaw, pitch = s.pos.numpy().astype(float), s.yaw.numpy().astype(float), s.pitch.numpy().astype(float)
+    flap, feather = s.flap.numpy().astype(float), s.feather.numpy().astype(float)
+    sid = world.swarm.species_id_np
+    out = {}
+    for k, name in enumerate(world.species_names):
+        length = world.swarm.species[k].wing_length_cm
+        root = length * np.array([0.05, 0.06, 0.05])
+        bodies, lefts, rights = [], [], []
+        for i in np.flatnonzero(sid == k):
+            body = translate(pos[i]) @ rot_z(yaw[i]) @ rot_y(-pitch[i])
+            bodies.append(body)
+            lefts.append(body @ translate(root) @ rot_x(flap[i]) @ rot_y(-feather[i]))
+            rights.append(body @ translate(root * [1, -1, 1]) @ rot_x(-flap[i]) @ rot_y(-feather[i]))
+        if bodies:
+            out[name] = np.array(bodies + lefts + rights)
+    return out
+
+
+def flower_heads(world) -> np.ndarray:
+    """Each flower's head position (x, y, height) [cm], sorted."""
+    fl = world.flowers
+    return np.array(sorted(np.column_stack([fl["xy"], fl["height"]]).round(3).tolist()))
+
+
+CAMERAS = {
+    "orbit": {},
+    "fixed": {"mode": "fixed", "position_cm": [250.0, -200.0, 120.0]},
+    # the default loop, travelled in the clip's 0.3 s (not the 10 s of a clip of unknown length)
+    "flyby": {"mode": "flyby", "look_ahead_cm": 40.0},
+    # springs that lag: the pose is not where they rest
+    "follow": {"mode": "follow", "follow_index": 5},
+}
+
+
+@pytest.mark.parametrize("mode", list(CAMERAS))
+def test_usd_window_is_the_renderer_s_frames(tmp_path, mode):
+    """Frames START .. START + FRAMES - 1 exported (as value clips of 3 frames: a clip boundary inside the window):
+    at every time code each species' PointInstancer places bodies and wings where the state puts them (positions
+    to float32, orientations to half floats, unit scales), the flowers where the world's layout has them, and
+    the camera has the live renderer's pose of that frame, its field of view (both ways) and clipping range.
+    Caught: positions sampled at k + 1; the left and right wings swapped; the flowers' scales dropped or their
+    quaternions (w, x, y, z); the focal length from the horizontal aperture; the stage starting at 0; and the
+    real bugs it found: a flyby's default path over 10 s instead of the clip's, a follow camera at rest."""
+    loaded = small_scene(tmp_path, {"camera": CAMERAS[mode]})
+    out = tmp_path / "swarm.usd"
+    meta = ex.export_usd(loaded, out, frames=FRAMES, start_frame=START, clip_frames=3)
+    assert meta["clips"] == 2 and meta["start_frame"] == START
+    stage = Usd.Stage.Open(str(out))
+    assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (START, START + FRAMES - 1)
+    sc = loaded.scene
+
+    world = World(loaded, fps=sc.render.fps)
+    renderer = SceneRenderer(world, RenderSettings.from_scene(sc))
+    try:
+        bring_to(world, renderer.camera, START)
+        usd_cam = UsdGeom.Camera(stage.GetPrimAtPath("/World/Camera"))
+        for k in range(START, START + FRAMES):
+            if k > START:
+                world.step_frame()
+            assert world.frame == k
+            want_cam = renderer.camera.pose(world)
+            for name, want in expected_parts(world).items():
+                pi = UsdGeom.PointInstancer(stage.GetPrimAtPath(f"/World/Swarm/{name}"))
+                n = len(want) // 3
+                assert list(pi.GetProtoIndicesAttr().Get(k)) == [0] * n + [1] * n + [2] * n
+                protos = [str(p) for p in pi.GetPrototypesRel().GetTargets()]
+                assert [p.rsplit("/", 1)[1] for p in protos] == ["body", "left_wing", "right_wing"]
+                np.testing.assert_allclose(np.asarray(pi.GetPositionsAttr().Get(k)), want[:, :3, 3], atol=2e-4)
+                got = np.array(pi.ComputeInstanceTransformsAtTime(k, k)).transpose(0, 2, 1)
+                np.testing.assert_allclose(got[:, :3, :3], want[:, :3, :3], atol=3e-3)
+                np.testing.assert_allclose(got[:, :3, 3], want[:, :3, 3], atol=2e-4)
+                lo, hi = np.asarray(pi.GetExtentAttr().Get(k))
+                assert (lo <= want[:, :3, 3].min(0)).all() and (hi >= want[:, :3, 3].max(0)).all()
+            c = usd_cam.GetCamera(k)
+            got_cam = np.array(c.transform).T
+            np.testing.assert_allclose(got_cam, want_cam, atol=1e-4)
+            if mode == "orbit":  # its formula: a quarter turn behind the start, at the orbit's height
+                a = 2 * math.pi * (k / sc.render.fps) / sc.camera.orbit_period_s - math.pi / 2
+                eye = [320.0 * math.cos(a), 320.0 * math.sin(a), 160.0]
+                np.testing.assert_allclose(got_cam[:3, 3], eye, atol=1e-3)
+                view = -got_cam[:3, 2]
+                np.testing.assert_allclose(view, (np.array([0, 0, 50.0]) - eye) / np.linalg.norm([0, 0, 50.0] - np.array(eye)),
+                                           atol=1e-6)
+            fov = math.radians(sc.camera.fov_deg)
+            assert c.GetFieldOfView(c.FOVVertical) == pytest.approx(sc.camera.fov_deg, rel=1e-5)
+            hfov = 2 * math.degrees(math.atan(math.tan(fov / 2) * sc.render.width / sc.render.height))
+            assert c.GetFieldOfView(c.FOVHorizontal) == pytest.approx(hfov, rel=1e-5)
+            diag = math.sqrt(sum(v * v for v in sc.world.size_cm))
+            rng = c.clippingRange
+            assert (rng.min, rng.max) == pytest.approx((renderer.lens.znear, 4 * diag))
+    finally:
+        renderer.close()
+
+    flowers = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Flowers"))
+    m = np.array(flowers.ComputeInstanceTransformsAtTime(START, START)).transpose(0, 2, 1)
+    names = [str(p).rsplit("/", 1)[1] for p in flowers.GetPrototypesRel().GetTargets()]
+    idx = np.asarray(flowers.GetProtoIndicesAttr().Get())
+    fl = world.flowers
+    n_fl = len(fl["height"])
+    stems = m[idx == names.index("part_0")]  # a unit stem scaled to the flower's height
+    assert len(stems) == n_fl
+    np.testing.assert_allclose(sorted(stems[:, 2, 2]), sorted(fl["height"]), rtol=1e-5)
+    np.testing.assert_allclose(np.array(sorted(stems[:, :3, 3].round(3).tolist())),
+                               np.array(sorted(np.column_stack([fl["xy"], np.zeros(n_fl)]).round(3).tolist())), atol=2e-3)
+    heads = m[idx >= names.index("part_2")]
+    assert len(heads) == n_fl
+    np.testing.assert_allclose(np.array(sorted(heads[:, :3, 3].round(3).tolist())), flower_heads(world), atol=2e-3)
+    np.testing.assert_allclose(np.linalg.norm(heads[:, :3, :3], axis=1), 1.0, atol=2e-3)
+    np.testing.assert_allclose(heads[:, 2, :3], [[0, 0, 1]] * n_fl, atol=2e-3)  # spun about their stems only
+
+
+def test_glb_frame_is_the_state_s_pose(tmp_path):
+    """A GLB of frame 5: every butterfly part's world transform (through the root's cm -> m, Z-up -> Y-up) is the
+    state's pose of frame 5, and each flower head stands at its flower. Caught: every part at its body's matrix."""
+    loaded = small_scene(tmp_path)
+    out = tmp_path / "frame.glb"
+    ex.export_glb(loaded, out, frame=5)
+    sc = trimesh.load(out)
+    world = World(loaded, fps=loaded.scene.render.fps)
+    world.advance_to(5)
+    to_gltf = np.array([[0.01, 0, 0, 0], [0, 0, 0.01, 0], [0, -0.01, 0, 0], [0, 0, 0, 1.0]])  # (x, y, z) -> (x, z, -y)
+    for name, want in expected_parts(world).items():
+        n = len(want) // 3
+        for p, part in enumerate(("body", "left_wing", "right_wing")):
+            for i in range(n):
+                got, geom = sc.graph[f"{name}_{i}_{part}"]
+                assert geom == f"{name}_{part}"
+                np.testing.assert_allclose(got, to_gltf @ want[p * n + i], atol=2e-6)
+    heads = []
+    for node in sc.graph.nodes_geometry:
+        m, geom = sc.graph[node]
+        if geom.startswith("flower_part_") and int(geom.rsplit("_", 1)[1]) >= 2:
+            heads.append(np.linalg.inv(to_gltf) @ m)
+    got = np.array(sorted(np.array([h[:3, 3] for h in heads]).round(3).tolist()))
+    np.testing.assert_allclose(got, flower_heads(world), atol=2e-3)
