@@ -126,9 +126,8 @@ def test_usd_window_is_the_renderer_s_frames(tmp_path, mode):
                 a = 2 * math.pi * (k / sc.render.fps) / sc.camera.orbit_period_s - math.pi / 2
                 eye = [320.0 * math.cos(a), 320.0 * math.sin(a), 160.0]
                 np.testing.assert_allclose(got_cam[:3, 3], eye, atol=1e-3)
-                view = -got_cam[:3, 2]
-                np.testing.assert_allclose(view, (np.array([0, 0, 50.0]) - eye) / np.linalg.norm([0, 0, 50.0] - np.array(eye)),
-                                           atol=1e-6)
+                to_target = np.array([0, 0, 50.0]) - eye
+                np.testing.assert_allclose(-got_cam[:3, 2], to_target / np.linalg.norm(to_target), atol=1e-6)
             fov = math.radians(sc.camera.fov_deg)
             assert c.GetFieldOfView(c.FOVVertical) == pytest.approx(sc.camera.fov_deg, rel=1e-5)
             hfov = 2 * math.degrees(math.atan(math.tan(fov / 2) * sc.render.width / sc.render.height))
@@ -148,8 +147,8 @@ def test_usd_window_is_the_renderer_s_frames(tmp_path, mode):
     stems = m[idx == names.index("part_0")]  # a unit stem scaled to the flower's height
     assert len(stems) == n_fl
     np.testing.assert_allclose(sorted(stems[:, 2, 2]), sorted(fl["height"]), rtol=1e-5)
-    np.testing.assert_allclose(np.array(sorted(stems[:, :3, 3].round(3).tolist())),
-                               np.array(sorted(np.column_stack([fl["xy"], np.zeros(n_fl)]).round(3).tolist())), atol=2e-3)
+    feet = np.column_stack([fl["xy"], np.zeros(n_fl)])
+    np.testing.assert_allclose(sorted(stems[:, :3, 3].round(3).tolist()), sorted(feet.round(3).tolist()), atol=2e-3)
     heads = m[idx >= names.index("part_2")]
     assert len(heads) == n_fl
     np.testing.assert_allclose(np.array(sorted(heads[:, :3, 3].round(3).tolist())), flower_heads(world), atol=2e-3)
