@@ -21,6 +21,7 @@ import itertools
 import json
 import math
 import os
+import re
 import time
 import tomllib
 from pathlib import Path
@@ -33,6 +34,7 @@ from .cluster import ray_session
 from .errors import ConfigError, SimulationError
 from .io import atomic_output
 
+MAX_RUNS = 10_000  # combinations a sweep file may have (each is validated up front, and each is a Ray task)
 METRICS = ("mean_speed", "flower_visits", "dance_time", "nearest_neighbour", "blowups", "wall_time")
 SAMPLE_HZ = 10.0  # metrics sample the swarm this often [1/s]
 NN_SAMPLE = 4096  # nearest-neighbour distances from at most this many butterflies per sample
@@ -85,7 +87,12 @@ class Run(BaseModel):
 
     @property
     def id(self) -> str:
-        return hashlib.sha1(json.dumps(self.key, sort_keys=True).encode()).hexdigest()[:12]
+        return run_id(self.key)
+
+
+def run_id(key: dict) -> str:
+    """A run's id: of its axis values (``Run.key``), so a resumed sweep knows which combinations are done."""
+    return hashlib.sha1(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
 
 
 class Sweep:
@@ -94,6 +101,11 @@ class Sweep:
     def __init__(self, spec: SweepSpec, scene_text: str, scene_where: str, where: str):
         self.spec, self.scene_text, self.scene_where, self.where = spec, scene_text, scene_where, where
         names = list(spec.axes)
+        count = math.prod(len(spec.axes[k]) for k in names)
+        if count > MAX_RUNS:
+            sizes = " x ".join(f"{len(spec.axes[k])} ({k})" for k in names)
+            raise ConfigError(f"{where}: axes: {count} combinations ({sizes}), more than the {MAX_RUNS} one sweep "
+                              "runs; split it into several sweep files (each its own --out) or use fewer values")
         self.runs = []
         for combo in itertools.product(*(spec.axes[k] for k in names)):
             values = dict(zip(names, combo))
@@ -229,17 +241,109 @@ def check_out_dir(out: Path) -> None:
         raise ConfigError(f"--out = {str(out)!r}: not writable")
 
 
-def finished(out: Path, retry_failed: bool = False) -> dict[str, dict]:
-    """The results already in ``out/runs`` (failed ones left out with ``retry_failed``)."""
+RUN_FILE = re.compile(r"[0-9a-f]{12}\.json")
+RUN_FIELDS = ("run", "status", "error")
+
+
+def fingerprint(sweep: Sweep) -> dict:
+    """What a finished run's result depends on besides its axis values (its id): a resumed sweep whose file or
+    base scene changed any of these would mix results of two experiments in one table."""
+    spec = sweep.spec
+    return {"seconds": spec.seconds, "fps": spec.fps, "device": spec.device, "metrics": list(spec.metrics),
+            "scene_sha256": hashlib.sha256(sweep.scene_text.encode("utf-8")).hexdigest()}
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not strict JSON")
+
+
+def check_state(sweep: Sweep, out: Path) -> None:
+    """Before a sweep resumes into ``out``: its runs must have been made by this sweep file and base scene as they
+    are now (:func:`fingerprint`), and every run file must be sound (:func:`finished`); else a ConfigError."""
+    runs = finished(out)
+    if not runs:
+        return
+    state = out / "sweep.json"
+    where = f"--out = {str(out)!r}: sweep.json"
+    try:
+        old = json.loads(state.read_text(encoding="utf-8"), parse_constant=_no_constant)
+    except FileNotFoundError:
+        raise ConfigError(f"{where}: missing, but runs/ holds {len(runs)} finished runs: it cannot be told what "
+                          "they were made with; use a new --out") from None
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        raise ConfigError(f"{where}: not a JSON file ({err}); use a new --out") from None
+    if not isinstance(old, dict):
+        raise ConfigError(f"{where}: not a JSON object; use a new --out")
+    now = fingerprint(sweep)
+    for key, value in now.items():
+        if key not in old:
+            raise ConfigError(f"{where}: {key}: not recorded (an older warpfly's sweep, or tampered with): it cannot be "
+                              f"told that its {len(runs)} finished runs match {sweep.where}; use a new --out")
+        if old[key] != value:
+            what = ("the base scene changed" if key == "scene_sha256" else
+                    f"{key} = {json.dumps(old[key])} there, {json.dumps(value)} in {sweep.where} now")
+            raise ConfigError(f"--out = {str(out)!r}: its {len(runs)} finished runs were made with another sweep: "
+                              f"{what}; the table would mix both. Use a new --out, or remove {str(out / 'runs')!r} "
+                              "to run every combination again")
+    finished(out, sweep=sweep)  # each run's length too
+
+
+def finished(out: Path, retry_failed: bool = False, sweep: Sweep | None = None) -> dict[str, dict]:
+    """The results already in ``out/runs`` (failed ones left out with ``retry_failed``), each file validated: a
+    JSON object whose ``run`` is its name and the id of its axis values, a known status, numbers (or null) for
+    every metric and, with ``sweep``, a run of its length. A damaged one is a ConfigError naming the file and
+    the entry. Hidden files (a killed driver's temporary ones) are not results."""
     done = {}
-    for f in sorted((out / "runs").glob("*.json")):
-        try:
-            r = json.loads(f.read_text())
-        except (OSError, json.JSONDecodeError):
+    folder = out / "runs"
+    if not folder.is_dir():
+        return done
+    for f in sorted(folder.iterdir()):
+        if f.name.startswith(".") or not RUN_FILE.fullmatch(f.name):
             continue
-        if not (retry_failed and r.get("status") != "ok"):
+        r = _read_run(f, f"--out = {str(out)!r}: runs/{f.name}", sweep)
+        if not (retry_failed and r["status"] != "ok"):
             done[r["run"]] = r
     return done
+
+
+def _read_run(f: Path, where: str, sweep: Sweep | None) -> dict:
+    def bad(why: str):
+        raise ConfigError(f"{where}: {why} (a damaged or foreign run file: remove it to run its combination again)")
+
+    try:
+        r = json.loads(f.read_text(encoding="utf-8"), parse_constant=_no_constant)
+    except (OSError, UnicodeDecodeError, ValueError) as err:
+        bad(f"not a JSON file ({err})")
+    if not isinstance(r, dict):
+        bad(f"not a JSON object but a {type(r).__name__}")
+    for key in RUN_FIELDS:
+        if key not in r:
+            bad(f"{key}: missing")
+        if not isinstance(r[key], str):
+            bad(f"{key} = {r[key]!r}: not a string")
+    if r["run"] != f.stem:
+        bad(f"run = {r['run']!r}: not the file's name")
+    key = {k.removeprefix("axis."): v for k, v in r.items() if k.startswith("axis.")}
+    if run_id(key) != r["run"]:
+        bad(f"its axis values {json.dumps(key, sort_keys=True)} are not those of run {r['run']}")
+    if r["status"] not in ("ok", "failed"):
+        bad(f"status = {r['status']!r}: not 'ok' or 'failed'")
+    for k, v in r.items():
+        if k in RUN_FIELDS or k.startswith("axis."):
+            continue
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))):
+            bad(f"{k} = {json.dumps(v)}: not a number")
+    if r["status"] == "ok":
+        for k in ("butterflies", "simulated_s"):
+            if not isinstance(r.get(k), (int, float)):
+                bad(f"{k}: missing")
+        if sweep is not None:
+            fps = sweep.spec.fps
+            want = max(1, round(sweep.spec.seconds * fps)) / fps
+            if not abs(r["simulated_s"] - want) <= 0.5 / fps:
+                bad(f"simulated_s = {r['simulated_s']:g}: this sweep's runs simulate {want:g} s (a run of another "
+                    "sweep file, or one edited since)")
+    return r
 
 
 def strict(doc):
@@ -258,21 +362,27 @@ def write_json(path: Path, doc) -> None:
         tmp.write_text(json.dumps(strict(doc), indent=2, allow_nan=False, default=str))
 
 
+def write_state(sweep: Sweep, out: Path) -> None:
+    """``out/sweep.json`` (the sweep file's fields and :func:`fingerprint`) and the ``runs`` folder."""
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    write_json(out / "sweep.json", {"sweep": sweep.where, "scene": sweep.scene_where, **sweep.spec.model_dump(),
+                                    **fingerprint(sweep)})
+
+
 def run_sweep(sweep: Sweep, out: Path, *, ray_address: str | None = None, workers: int | None = None,
               retry_failed: bool = False, progress: bool = True) -> dict:
     """Runs every run of ``sweep`` not yet in ``out`` on Ray and gathers the table; returns a summary."""
     check_out_dir(out)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    spec = sweep.spec
-    write_json(out / "sweep.json", {"sweep": sweep.where, "scene": sweep.scene_where, **spec.model_dump()})
-    done = finished(out, retry_failed)
+    check_state(sweep, out)
+    write_state(sweep, out)
+    done = finished(out, retry_failed, sweep)
     todo = [r for r in sweep.runs if r.id not in done]
     summary = {"runs": len(sweep.runs), "skipped": len(sweep.runs) - len(todo), "ran": 0, "failed": 0,
                "interrupted": False, "out": str(out)}
     if todo:
         with ray_session("warpfly sweep", ray_address, workers) as session:
             _run_todo(session, sweep, todo, out, summary, progress)
-    results = [r for r in finished(out).values() if r["run"] in {x.id for x in sweep.runs}]
+    results = [r for r in finished(out, sweep=sweep).values() if r["run"] in {x.id for x in sweep.runs}]
     write_table(results, out, list(sweep.spec.axes))
     summary["table"] = str(out / "results.csv")
     return summary
