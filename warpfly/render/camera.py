@@ -149,7 +149,7 @@ class FollowCamera:
         if angle <= limit:
             return look
         s = math.sin(angle)  # slerp from the butterfly's direction towards the view axis, to the limit
-        d = (math.sin(angle - limit) * a + math.sin(limit) * b) / s
+        d = (math.sin(limit) * a + math.sin(angle - limit) * b) / s  # (limit from the butterfly's direction)
         return eye + d * la
 
     def pose(self, world) -> np.ndarray:
