@@ -7,11 +7,14 @@ exactly (warpfly.checkpoint, tested there)."""
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -116,23 +119,29 @@ def test_a_killed_worker_is_retried(tmp_path, local_ray):
     assert len(pngs(tmp_path / "k")) == 24
 
 
-def test_ctrl_c_leaves_nothing(tmp_path):
-    """SIGINT to `warpfly render --chunks` while its workers render: a non-zero exit without a traceback, no output
-    and no temporary file left beside it."""
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_leaves_nothing(tmp_path, request, sig):
+    """SIGINT, SIGTERM or SIGHUP to `warpfly render --chunks` while its workers render: exit 128 + N with warpfly's
+    one line (SIGTERM was Ray's: exit 15 or -6 and a C++ stack dump), no traceback, no output, no temporary file
+    beside it, and none of the workers' `warpfly-chunk-*` folders left in the temporary folder (they leaked: Ray
+    kills its workers before their cleanup runs)."""
     scene = small_scene_file(tmp_path)
     out = tmp_path / "out"
     out.mkdir()
+    tmp = Path(tempfile.mkdtemp(prefix="wf", dir="/tmp"))  # short: Ray's sockets go under it (107 bytes at most)
+    request.addfinalizer(lambda: shutil.rmtree(tmp, ignore_errors=True))
     cmd = [sys.executable, "-m", "warpfly.cli", "render", str(scene), "--frames", "40", "--chunks", "2", "--workers",
            "2", "-q", "--out", str(out / "clip.mp4")]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": str(tmp)})
     deadline = time.time() + 120
-    while time.time() < deadline:
-        if subprocess.run(["pgrep", "-f", "ray::_render_window"], capture_output=True).returncode == 0:
-            break
-        time.sleep(0.2)
+    while time.time() < deadline and not list(tmp.rglob("warpfly-chunk-*")):  # a worker has made its piece's folder
+        time.sleep(0.1)
+    assert list(tmp.rglob("warpfly-chunk-*")), "no worker started"
     time.sleep(1.0)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode != 0
-    assert "Traceback" not in err, err
+    assert proc.returncode == 128 + sig, err
+    assert "Traceback" not in err and "SIGTERM received" not in err and f"interrupted ({signal.Signals(sig).name})" in err, err
     assert list(out.iterdir()) == []
+    assert not list(tmp.rglob("warpfly-chunk*")), list(tmp.rglob("*"))

@@ -82,3 +82,108 @@ def test_gpus_per_task_without_workers_is_refused_before_any_work(objective, tmp
                         "--gpus-per-task", "1"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2 and "--gpus-per-task 1.0: only with --workers or --ray" in r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "t.toml").exists()
+
+
+class _Server:
+    """A TCP server on a free local port that accepts and then either says ``reply`` and closes, or says nothing
+    (``reply`` None) and holds the connection: something listening there that is not a Ray cluster."""
+
+    def __init__(self, reply: bytes | None):
+        import socket
+        import threading
+
+        self.sock = socket.create_server(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.reply, self.held = reply, []
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _serve(self):
+        while True:
+            try:
+                conn, _ = self.sock.accept()
+            except OSError:
+                return
+            if self.reply is None:
+                self.held.append(conn)
+            else:
+                conn.recv(64)
+                conn.sendall(self.reply)
+                conn.close()
+
+    def close(self):
+        for c in self.held:
+            c.close()
+        self.sock.close()
+
+
+@pytest.mark.parametrize("address, message", [
+    ("localhost", "not a Ray address"), ("http://10.0.0.1:6379", "not a Ray address"),
+    ("10.0.0.1:99999", "not a Ray address"), ("ray://host:port", "not a Ray address")])
+def test_a_malformed_ray_address_is_refused(address, message):
+    from warpfly.cluster import check_address
+    from warpfly.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=f"--ray = '{address}': {message}"):
+        check_address(address)
+
+
+def test_a_ray_address_that_is_not_a_ray_cluster_is_refused_at_once():
+    """Nothing listening (connection refused), an HTTP/1.1 server (not gRPC) and a server that accepts and never
+    answers (refused after the timeout, not Ray's minute of retries) are each refused naming the address; a server
+    that answers an HTTP/2 preface with a SETTINGS frame (what Ray's gRPC servers do) passes."""
+    import socket
+    import time
+
+    from warpfly.cluster import check_address
+    from warpfly.errors import ConfigError
+
+    free = socket.create_server(("127.0.0.1", 0))
+    port = free.getsockname()[1]
+    free.close()
+    with pytest.raises(ConfigError, match=f"--ray = '127.0.0.1:{port}': cannot connect"):
+        check_address(f"127.0.0.1:{port}")
+    web = _Server(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+    silent = _Server(None)
+    grpc = _Server(b"\x00\x00\x00\x04\x00\x00\x00\x00\x00")  # an empty SETTINGS frame on stream 0
+    try:
+        with pytest.raises(ConfigError, match="is not a Ray cluster"):
+            check_address(f"127.0.0.1:{web.port}")
+        t0 = time.monotonic()
+        with pytest.raises(ConfigError, match=f"ray://127.0.0.1:{silent.port}'.*no Ray cluster answered there "
+                                              "within 1 s"):
+            check_address(f"ray://127.0.0.1:{silent.port}", timeout=1.0)
+        assert time.monotonic() - t0 < 30.0  # (not Ray's own retries: a refusal, whatever the machine's load)
+        check_address(f"127.0.0.1:{grpc.port}")
+    finally:
+        for s in (web, silent, grpc):
+            s.close()
+
+
+@pytest.mark.parametrize("command", ["sweep", "render", "tune"])
+def test_cli_refuses_a_ray_address_that_is_not_ray_before_any_work(tmp_path, command):
+    """`--ray HOST:PORT` where an HTTP server listens: one line naming the address, exit 2, no output written, for
+    each command that takes --ray."""
+    from small_world import small_scene_file
+
+    web = _Server(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+    address = f"127.0.0.1:{web.port}"
+    scene = small_scene_file(tmp_path)
+    if command == "sweep":
+        sweep = tmp_path / "s.toml"
+        sweep.write_text(f'name = "t"\nscene = "{scene.name}"\nseconds = 0.1\nfps = 30.0\n[axes]\n'
+                         '"population.seed" = [1, 2]\n')
+        args, out = ["sweep", str(sweep), "--out", str(tmp_path / "o")], tmp_path / "o"
+    elif command == "render":
+        args, out = ["render", str(scene), "--chunks", "2", "--out", str(tmp_path / "o.mp4")], tmp_path / "o.mp4"
+    else:
+        obj = tmp_path / "obj.toml"
+        obj.write_text(OBJECTIVE)
+        args, out = ["tune", str(obj), "--out", str(tmp_path / "o.toml")], tmp_path / "o.toml"
+    try:
+        r = subprocess.run([sys.executable, "-m", "warpfly.cli", *args, "--ray", address, "-q"], capture_output=True,
+                           text=True, timeout=120)
+    finally:
+        web.close()
+    assert r.returncode == 2, r.stderr
+    assert f"--ray = '{address}': the server there is not a Ray cluster" in r.stderr and "Traceback" not in r.stderr
+    assert not out.exists()

@@ -36,9 +36,11 @@ def windows(start: int, frames: int, chunks: int, min_frames: int = MIN_CHUNK_FR
 
 
 def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start: int, count: int, kind: str,
-                   device: str, fps: float, camera_state: dict | None = None) -> dict:
+                   device: str, fps: float, camera_state: dict | None = None, tmp_root: str | None = None) -> dict:
     """One window (a Ray task): the world from the checkpoint (or the scene at frame 0), ``count`` frames from
-    ``start`` rendered into a temporary piece; returns its bytes (MP4) or its PNG frames, and the sidecar."""
+    ``start`` rendered into a temporary piece; returns its bytes (MP4) or its PNG frames, and the sidecar. The
+    piece's folder is made in the driver's ``tmp_root`` where this machine has it (a local Ray), so the driver
+    removes it even when the worker is killed."""
     import ray
 
     from .runtime import quiet_warp, resolve_device
@@ -51,7 +53,8 @@ def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start:
     from .scene import parse_scene
     from .world import World
 
-    with tempfile.TemporaryDirectory(prefix="warpfly-chunk-") as tmp:
+    root = tmp_root if tmp_root is not None and os.path.isdir(tmp_root) else None
+    with tempfile.TemporaryDirectory(prefix="warpfly-chunk-", dir=root) as tmp:
         tmp = Path(tmp)
         if checkpoint is not None:
             (tmp / "start.npz").write_bytes(checkpoint)
@@ -84,9 +87,10 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
                    ray_address: str | None = None, workers: int | None = None, gpus_per_chunk: float = 0.0,
                    max_retries: int = 2, quiet: bool = False) -> dict:
     """Renders ``loaded`` to ``out`` (.mp4 or PNG folder) in ``chunks`` windows on Ray; returns the sidecar."""
-    from .cluster import import_ray, ray_session
+    from .cluster import check_address, import_ray, ray_session
 
     ray = import_ray("warpfly render --chunks")
+    check_address(ray_address)
     from tqdm import tqdm
 
     from .render.job import bring_to, camera_state_json, poster_path
@@ -105,11 +109,13 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     n_frames = window_length(sc, frames, start_frame)
     wins = windows(start_frame, n_frames, chunks)
     t0 = time.perf_counter()
-    # the one fast pass: a checkpoint at each window's first frame (the first window starts from the scene)
-    world = World(loaded, device=device, fps=sc.render.fps)
-    cam = _stateful_camera(loaded, world)
-    starts, cams = [], []
+    # the driver's temporary folder: the start checkpoints, and the local workers' pieces (removed from here
+    # whatever happens to the workers: a signal takes Ray down with its workers before their cleanup runs)
     with tempfile.TemporaryDirectory(prefix="warpfly-chunks-") as tmp:
+        # the one fast pass: a checkpoint at each window's first frame (the first window starts from the scene)
+        world = World(loaded, device=device, fps=sc.render.fps)
+        cam = _stateful_camera(loaded, world)
+        starts, cams = [], []
         for first, _ in wins:
             if first == 0:
                 starts.append(None)
@@ -125,22 +131,22 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
             path = Path(tmp) / f"frame{first}.npz"
             world.save_checkpoint(path)
             starts.append(path.read_bytes())
-    del world
-    t_sim = time.perf_counter() - t0
-    with ray_session("warpfly render --chunks", ray_address, workers) as session:
-        task = ray.remote(num_cpus=1, num_gpus=gpus_per_chunk, max_retries=max_retries,
-                          retry_exceptions=False)(_render_window)
-        text = to_toml(sc)
-        refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count, kind, device,
-                            sc.render.fps, cs) for (first, count), ck, cs in zip(wins, starts, cams)]
-        bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
-        pieces = {}
-        try:
-            for _, piece in session.as_completed(refs):
-                pieces[piece["start"]] = piece
-                bar.update(1)
-        finally:
-            bar.close()
+        del world
+        t_sim = time.perf_counter() - t0
+        with ray_session("warpfly render --chunks", ray_address, workers) as session:
+            task = ray.remote(num_cpus=1, num_gpus=gpus_per_chunk, max_retries=max_retries,
+                              retry_exceptions=False)(_render_window)
+            text = to_toml(sc)
+            refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count, kind,
+                                device, sc.render.fps, cs, tmp) for (first, count), ck, cs in zip(wins, starts, cams)]
+            bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
+            pieces = {}
+            try:
+                for _, piece in session.as_completed(refs):
+                    pieces[piece["start"]] = piece
+                    bar.update(1)
+            finally:
+                bar.close()
     t_render = time.perf_counter() - t0 - t_sim
     ordered = [pieces[first] for first, _ in wins]
     meta = dict(ordered[0]["meta"])

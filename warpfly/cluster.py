@@ -6,6 +6,10 @@ Ray is an optional dependency (``pip install "warpfly[cluster]"``)."""
 from __future__ import annotations
 
 import os
+import re
+import signal
+import socket
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
@@ -14,6 +18,11 @@ import numpy as np
 from .errors import ConfigError
 
 CPU_THREADS_ENV = "WARPFLY_CPU_THREADS"  # caps the flight kernel's CPU threads (warpfly.sim.stepper)
+CONNECT_TIMEOUT_S = 15.0  # --ray ADDRESS must answer as a Ray (gRPC) server within this
+ADDRESS = re.compile(r"(ray://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):([0-9]{1,5})")
+# an HTTP/2 client's preface and an empty SETTINGS frame: a gRPC server (Ray's GCS, a Ray client server) answers
+# with a SETTINGS frame of its own (type 4 on stream 0)
+H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"
 
 
 def cluster_missing(command: str) -> ConfigError:
@@ -58,6 +67,59 @@ class RaySession:
             raise
 
 
+def check_address(address: str | None, timeout: float = CONNECT_TIMEOUT_S) -> None:
+    """Refuses, in one line, a ``--ray`` address that is not ``auto``, ``HOST:PORT`` or ``ray://HOST:PORT``, or
+    whose server does not answer as a gRPC server within ``timeout`` seconds (Ray's own connect retries a port
+    that accepts but is not Ray for over a minute)."""
+    if address is None or address in ("auto", "local"):
+        return
+    m = ADDRESS.fullmatch(address)
+    if m is None or not 1 <= int(m.group(3)) <= 65535:
+        raise ConfigError(f"--ray = {address!r}: not a Ray address (HOST:PORT, ray://HOST:PORT or auto)")
+    if os.environ.get("RAY_USE_TLS", "0").lower() in ("1", "true"):
+        return  # (TLS: the plain preface below would not be answered)
+    host, port = m.group(2).strip("[]"), int(m.group(3))
+    t0 = time.monotonic()
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sock:
+            sock.settimeout(max(0.1, timeout - (time.monotonic() - t0)))
+            sock.sendall(H2_PREFACE)
+            head = b""
+            while len(head) < 9:
+                more = sock.recv(9 - len(head))
+                if not more:
+                    break
+                head += more
+    except socket.timeout:
+        raise ConfigError(f"--ray = {address!r}: no Ray cluster answered there within {timeout:g} s") from None
+    except OSError as err:
+        raise ConfigError(f"--ray = {address!r}: cannot connect: {err.strerror or err}") from None
+    if len(head) < 9 or head[3] != 4:
+        raise ConfigError(f"--ray = {address!r}: the server there is not a Ray cluster (it does not speak gRPC)")
+
+
+@contextmanager
+def _handlers_kept():
+    """The process's signal handlers as they were, whatever ``ray.init`` sets: it installs a SIGTERM handler of its
+    own (``sys.exit(15)``: no cleanup message, exit 15) and its core worker a C++ one that prints a stack dump;
+    warpfly's (warpfly.signals) must stay the ones that run. A SIGTERM that Ray's handler took during its init
+    comes out as warpfly's Terminated."""
+    from . import signals
+
+    sigs = [s for s in (signal.SIGINT, *signals.SIGNALS)]
+    before = {s: signal.getsignal(s) for s in sigs}
+    try:
+        yield
+    except SystemExit as err:
+        if err.code == signal.SIGTERM and before.get(signal.SIGTERM) is signals.handler:
+            signals.handler(signal.SIGTERM, None)
+        raise
+    finally:
+        for sig, h in before.items():
+            if h is not None:
+                signal.signal(sig, h)
+
+
 @contextmanager
 def ray_session(command: str, address: str | None = None, workers: int | None = None) -> Iterator[RaySession]:
     """Ray, joined at ``address`` or started locally with ``workers`` CPUs (default: all), shut down on leaving
@@ -65,15 +127,24 @@ def ray_session(command: str, address: str | None = None, workers: int | None = 
     ray = import_ray(command)
     started_here = not ray.is_initialized()
     if started_here:
-        if address:
-            ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
+        check_address(address)
+        try:
+            with _handlers_kept():
+                if address:
+                    ray.init(address=address, log_to_driver=False)
+                else:
+                    ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, log_to_driver=False)
+        except (ConnectionError, ValueError, RuntimeError) as err:
+            with _handlers_kept():
+                ray.shutdown()
+            what = f"--ray = {address!r}" if address else command
+            raise ConfigError(f"{what}: Ray did not start: {str(err).splitlines()[0] if str(err) else type(err).__name__}") from None
     try:
         yield RaySession(ray, started_here)
     finally:
         if started_here:
-            ray.shutdown()
+            with _handlers_kept():
+                ray.shutdown()
 
 
 def _evaluate_slice(objective, params: list[dict], device: str, threads: int):

@@ -15,7 +15,7 @@ SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP") if hasat
 _raised = 0  # the signal raised as Terminated (0: none yet)
 
 
-def _handler(signum, _frame):
+def handler(signum, _frame):
     global _raised
     if _raised:  # the cleanup of the first one is running: the user insists
         signal.signal(signum, signal.SIG_DFL)
@@ -46,7 +46,7 @@ def install() -> dict:
     if threading.current_thread() is not threading.main_thread():
         return {}
     _raised = 0
-    return {sig: signal.signal(sig, _handler) for sig in SIGNALS}
+    return {sig: signal.signal(sig, handler) for sig in SIGNALS}
 
 
 def restore(previous: dict) -> None:

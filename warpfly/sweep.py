@@ -30,8 +30,9 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from .cluster import ray_session
-from .errors import ConfigError, SimulationError
+from .cluster import check_address, ray_session
+from .errors import ConfigError, SimulationError, Terminated
+from . import signals
 from .io import atomic_output
 
 MAX_RUNS = 10_000  # combinations a sweep file may have (each is validated up front, and each is a Ray task)
@@ -371,14 +372,16 @@ def write_state(sweep: Sweep, out: Path) -> None:
 
 def run_sweep(sweep: Sweep, out: Path, *, ray_address: str | None = None, workers: int | None = None,
               retry_failed: bool = False, progress: bool = True) -> dict:
-    """Runs every run of ``sweep`` not yet in ``out`` on Ray and gathers the table; returns a summary."""
+    """Runs every run of ``sweep`` not yet in ``out`` on Ray and gathers the table; returns a summary (with
+    ``interrupted`` and ``signal``, its number, when a signal stopped it)."""
+    check_address(ray_address)
     check_out_dir(out)
     check_state(sweep, out)
     write_state(sweep, out)
     done = finished(out, retry_failed, sweep)
     todo = [r for r in sweep.runs if r.id not in done]
     summary = {"runs": len(sweep.runs), "skipped": len(sweep.runs) - len(todo), "ran": 0, "failed": 0,
-               "interrupted": False, "out": str(out)}
+               "interrupted": False, "signal": 0, "out": str(out)}
     if todo:
         with ray_session("warpfly sweep", ray_address, workers) as session:
             _run_todo(session, sweep, todo, out, summary, progress)
@@ -415,8 +418,9 @@ def _run_todo(session, sweep: Sweep, todo: list, out: Path, summary: dict, progr
                 summary["ran"] += 1
                 summary["failed"] += result["status"] != "ok"
                 bar.update(1)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM / SIGHUP (warpfly.signals)
         summary["interrupted"] = True
+        summary["signal"] = err.signum if isinstance(err, Terminated) else signals.received() or 2
         session.cancel(list(pending))
     finally:
         bar.close()

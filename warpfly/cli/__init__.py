@@ -34,7 +34,8 @@ class _Group(click.Group):
             click.echo(f"warpfly: error: {err.strerror or err}{where}", err=True)
             sys.exit(1)
         except KeyboardInterrupt as err:
-            signum = err.signum if isinstance(err, Terminated) else 2
+            # (a Terminated that Ray's wait turned into a plain KeyboardInterrupt is still its signal)
+            signum = err.signum if isinstance(err, Terminated) else signals.received() or 2
             click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
             sys.exit(128 + signum)
         except Exception:

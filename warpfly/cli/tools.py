@@ -97,5 +97,8 @@ def sweep(sweep_file, out, ray_address, workers, retry_failed, quiet):
         click.echo(f"{res['out']}: {res['runs']} runs ({res['skipped']} done before, {res['ran']} run now, "
                    f"{res['failed']} failed); table {res.get('table')}")
     if res["interrupted"]:
-        click.echo("warpfly: interrupted; finished runs are kept: run the same command again to resume", err=True)
-        sys.exit(130)
+        from .. import signals
+
+        click.echo(f"warpfly: interrupted ({signals.name(res['signal'])}); finished runs are kept: run the same "
+                   "command again to resume", err=True)
+        sys.exit(128 + res["signal"])
