@@ -192,9 +192,9 @@ def test_cli_replays_a_window_and_joins_mp4_segments(tmp_path):
             "replay.mp4", "-q")
     assert probe(tmp_path / "replay.mp4")["frames"] == 3
     warpfly("render", str(scene), "--frames", "25", "--checkpoint", "ck.npz", "--checkpoint-every", "0.000001",
-            "--out", "it's clip.mp4", "-q")  # (a quote in the name: the segments' concat list escapes it)
-    assert probe(tmp_path / "it's clip.mp4")["frames"] == 25  # segments of 10, 15 frames: no stall at the join
-    assert json.loads((tmp_path / "it's clip.json").read_text())["segments"] == 2
+            "--out", "it's\nclip.mp4", "-q")  # (a quote and a newline in the name: no path of the user's is in
+    assert probe(tmp_path / "it's\nclip.mp4")["frames"] == 25  # ffmpeg's concat list) segments of 10, 15 frames
+    assert json.loads((tmp_path / "it's\nclip.json").read_text())["segments"] == 2
     r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "--from", "run.zarr", "--seed", "3"],
                        capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and "--seed" in r.stderr and "Traceback" not in r.stderr

@@ -190,10 +190,14 @@ def concat_mp4(segments: list[Path], out: Path) -> None:
     """Joins MP4 files of the same encoding into ``out`` (stream copy, no re-encoding), atomically."""
     import imageio_ffmpeg
 
+    folder = {p.parent for p in segments}
+    if len(folder) != 1 or not all(re.fullmatch(r"[A-Za-z0-9_.-]+", p.name) for p in segments):
+        raise ValueError(f"concat_mp4: segments of warpfly's naming in one folder, not {segments}")
     with atomic_output(out) as tmp:
-        listing = tmp.with_suffix(".txt")
-        # the concat demuxer's quoting: inside '...' a quote is written '\''
-        listing.write_text("".join("file '" + str(p.resolve()).replace("'", "'\\''") + "'\n" for p in segments))
+        # the list beside the segments, naming them alone: ffmpeg reads its entries relative to the list, so no
+        # path of the user's (a quote, a newline) is ever written into it
+        listing = folder.pop() / "segments.txt"
+        listing.write_text("".join(f"file '{p.name}'\n" for p in segments))
         try:
             r = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "concat", "-safe",
                                 "0", "-i", str(listing), "-c", "copy", "-movflags", "+faststart", str(tmp)],
