@@ -86,3 +86,48 @@ def test_the_cli_refuses_before_allocating(tmp_path, monkeypatch):
     r = CliRunner().invoke(main, ["simulate", "--species", "ageha:100000000", "--seconds", "10", "-q"])
     assert r.exit_code == 2 and "cannot fit" in r.stderr and r.stderr.count("\n") == 1, r.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("suffix", [".usdc", ".usda", ".glb"])
+def test_export_estimates_are_what_an_export_writes(tmp_path, suffix):
+    """The export's output estimate grows with the butterflies as the files it writes do: the growth from 40 to
+    160 butterflies (the static meadow cancels) within 25 % of the estimate's for binary and text USD, and no more
+    than it (but not under 40 % of it) for glTF."""
+    pytest.importorskip("pxr", reason="USD export is the [export] extra")
+    from warpfly import export
+    from warpfly.scene import load_scene
+
+    sizes, est = [], []
+    for n in (40, 160):
+        loaded = load_scene(None, {"population": {"mix": {"ageha": n}}, "flowers": {"count": 10},
+                                   "render": {"seconds": 0.5, "fps": 24.0}})
+        out = tmp_path / f"e{n}{suffix}"
+        if suffix == ".glb":
+            export.export_glb(loaded, out, frame=2)
+        else:
+            export.export_usd(loaded, out, frames=12)
+        sizes.append(out.stat().st_size)
+        est.append(guard.estimate_export(n, 1 if suffix == ".glb" else 12, 2 if suffix == ".glb" else 0, 400,
+                                         flowers=10, fmt="glb" if suffix == ".glb" else "usd",
+                                         text=suffix == ".usda").output_bytes)
+    grew, said = sizes[1] - sizes[0], est[1] - est[0]
+    if suffix == ".glb":  # its nodes' matrices are JSON text, of as many digits as the poses need: at most said
+        assert 0.4 * said < grew <= said, (sizes, est)
+    else:
+        assert grew == pytest.approx(said, rel=0.25), (sizes, est)
+
+
+def test_the_cli_refuses_an_export_that_cannot_fit_before_any_work(tmp_path, monkeypatch):
+    """`export --butterflies 50000000` (no guard: it allocated a world and ran out of memory) and a .glb of a
+    frame past the clip (it simulated to it) are refused at once in one line, nothing written."""
+    pytest.importorskip("pxr", reason="USD export is the [export] extra")
+    import warpfly.world
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(warpfly.world.World, "__init__", lambda *a, **k: pytest.fail("work before the guard"))
+    for args, needle in ((["--butterflies", "50000000", "--out", "x.usdc"], "50000000 butterflies, "),
+                         (["--butterflies", "50000000", "--format", "glb", "--out", "x.glb"], "frame 0 as glTF"),
+                         (["--format", "glb", "--start-frame", "100000000", "--out", "x.glb"], "--start-frame = 100000000")):
+        r = CliRunner().invoke(main, ["export", *args, "-q"])
+        assert r.exit_code == 2 and needle in r.stderr and r.stderr.count("\n") == 1, (args, r.stderr)
+        assert list(tmp_path.iterdir()) == []

@@ -137,6 +137,40 @@ def estimate_render(n: int, frames: int, substeps_per_frame: int, *, flowers: in
                     "fewer butterflies, fewer frames (--seconds, --fps, --frames) or a smaller frame (--width, --height)")
 
 
+# `warpfly export` (measured on the CI kind of machine, 2026-12-24: a .glb of 200 and 5000 butterflies, USD
+# clips of 50 and 200 butterflies x 30 frames)
+GLB_HOST_BYTES = 16 << 10  # per butterfly: trimesh's scene graph of its three parts (15 KB)
+GLB_FILE_BYTES = 1700  # per butterfly in the .glb (900-1625 B: its matrices are JSON text)
+GLB_S_PER_BUTTERFLY = 4.0e-4  # building and writing that graph (0.36 ms)
+USDA_RATIO = 4.0  # a .usda's text against the binary time samples (243 against 64 B per butterfly-frame)
+
+
+def estimate_export(n: int, frames: int, start_frame: int, substeps_per_frame: int, *, flowers: int, fmt: str,
+                    text: bool = False, simulate: bool = True, on_cuda: bool = False) -> Estimate:
+    """``warpfly export``: the world flown (``simulate``; a replay reads its frames) from frame 0 through
+    ``start_frame`` + ``frames`` - 1, and the USD time samples of ``frames`` frames (streamed in clip layers of
+    ``warpfly.export.CLIP_BYTES``) or one frame's glTF scene graph (``fmt`` 'glb', ``frames`` 1)."""
+    from .export import CLIP_BYTES, frame_bytes
+
+    dev, _ = bytes_per_butterfly(behaviours=True, render=False)
+    device = n * dev + flowers * FLOWER_BYTES if simulate else n * RECORD_BYTES["scene"]
+    flown = (start_frame + frames) * substeps_per_frame if simulate else 0
+    if fmt == "glb":
+        host = n * GLB_HOST_BYTES
+        output = n * GLB_FILE_BYTES
+        seconds = sim_seconds(n, flown, on_cuda) + n * GLB_S_PER_BUTTERFLY
+        what = f"{n} butterflies, frame {start_frame} as glTF"
+    else:
+        per_frame = frame_bytes(n)
+        host = min(frames * per_frame, CLIP_BYTES + per_frame) + n * RENDER_BYTES
+        output = frames * per_frame * (USDA_RATIO if text else 1.0)
+        seconds = sim_seconds(n, flown, on_cuda)
+        what = f"{n} butterflies, {frames} frames from frame {start_frame} as USD"
+    return Estimate(device if on_cuda else 0.0, host + (0 if on_cuda else device), output, seconds, what,
+                    "fewer butterflies (--butterflies), fewer frames (--seconds, --frames) or an earlier "
+                    "--start-frame" + ("" if fmt == "glb" else ", or .usdc rather than .usda" if text else ""))
+
+
 def host_available() -> float:
     """Bytes of memory the machine can give a new allocation now (MemAvailable on Linux)."""
     try:

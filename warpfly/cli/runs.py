@@ -304,7 +304,9 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
     from tqdm import tqdm
 
     from .. import export as ex
+    from .. import guard
     from ..errors import ConfigError
+    from ..kernels.types import SUBSTEPS_PER_SECOND
     from ..runtime import resolve_device
     from ..scene import load_scene, scale_population
 
@@ -343,12 +345,28 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
             for key, value in scale_population(loaded.scene, butterflies).items():
                 over[key] = over.get(key, {}) | value
             loaded = load_scene(scene, over)
+    from ..world import window_length
+
+    if fmt == "glb":
+        if from_path is not None:
+            if start_frame >= traj.frames:
+                raise ConfigError(f"--start-frame = {start_frame}: the trajectory has {traj.frames} frames (0 to "
+                                  f"{traj.frames - 1})")
+        else:
+            window_length(loaded.scene, None, start_frame)  # (a frame of the clip, as USD's windows are)
+        n_frames = 1
+    else:
+        n_frames = window_length(loaded.scene, frames, start_frame)
+    fps = loaded.scene.render.fps
+    guard.check(guard.estimate_export(world.n if world is not None else sum(loaded.scene.population.mix.values()),
+                                      n_frames, start_frame, max(1, round(SUBSTEPS_PER_SECOND / fps)),
+                                      flowers=len(loaded.flowers["height"]), fmt=fmt,
+                                      text=Path(out).suffix.lower() == ".usda", simulate=from_path is None,
+                                      on_cuda=device.startswith("cuda")), device=device, out=Path(out), quiet=quiet)
     if fmt == "glb":
         meta = ex.export_glb(loaded, out, device=device, frame=start_frame, world=world)
     else:
-        from ..world import window_length
-
-        bar = tqdm(total=window_length(loaded.scene, frames, start_frame), unit="frame",
+        bar = tqdm(total=n_frames, unit="frame",
                    disable=quiet or not sys.stderr.isatty(), desc="warpfly export")
         meta = ex.export_usd(loaded, out, device=device, frames=frames, start_frame=start_frame, world=world,
                              progress=bar.update)
