@@ -111,3 +111,25 @@ def test_bad_paths_are_clear_errors(tmp_path):
         trajectory.open_trajectory(tmp_path / "other.npz")
     with pytest.raises(ConfigError, match="no such file"):
         trajectory.open_trajectory(tmp_path / "missing.zarr")
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".zarr"])
+def test_a_disk_that_fills_mid_run_leaves_no_partial(tmp_path, suffix):
+    """`simulate --out run.npz` whose writes fail part way (a file size limit: each write past 256 KiB fails with
+    EFBIG, as on a full disk): one line, a non-zero exit, and nothing left in the folder (the streamed .npz's
+    partial stayed: closing its array files flushed them, that raised, and the removal never ran)."""
+    import resource
+    import signal
+    import subprocess
+    import sys
+
+    def limit():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # the write fails (EFBIG) rather than the process dying
+        resource.setrlimit(resource.RLIMIT_FSIZE, (256 << 10, resource.RLIM_INFINITY))
+
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "simulate", "--species", "ageha:300", "--seconds", "2",
+                        "--fps", "60", "--out", "run" + suffix, "-q"], cwd=tmp_path, capture_output=True, text=True,
+                       preexec_fn=limit, timeout=600)
+    assert r.returncode != 0 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.startswith("warpfly: error: ") and r.stderr.count("\n") == 1, r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [], list(tmp_path.rglob("*"))

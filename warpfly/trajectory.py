@@ -396,10 +396,17 @@ class TrajectoryWriter:
                 os.fsync(fh.fileno())
         return {"tmp": str(self.tmp.resolve()), "frames": self.written, "path": str(self.path.resolve())}
 
-    def _close_files(self) -> None:
-        for fh in getattr(self, "_files", {}).values():
-            fh.close()
-        self._files = {}
+    def _close_files(self, *, raising: bool = True) -> None:
+        """Closes every open array file (all of them, whichever fails); the first error goes on if ``raising``."""
+        files, self._files = getattr(self, "_files", {}), {}
+        first = None
+        for fh in files.values():
+            try:
+                fh.close()
+            except OSError as err:  # (a full disk: the close's flush fails)
+                first = first or err
+        if first is not None and raising:
+            raise first
 
     def commit(self) -> Path:
         """Finishes the output and moves it into place (its ``complete`` attribute says all frames are there)."""
@@ -426,8 +433,8 @@ class TrajectoryWriter:
         self._close_files()
 
     def abort(self) -> None:
-        """Removes the temporary output."""
-        self._close_files()
+        """Removes the temporary output (whatever closing its files says: on a full disk their flush fails)."""
+        self._close_files(raising=False)
         shutil.rmtree(self.tmp, ignore_errors=True)
 
 
