@@ -54,6 +54,11 @@ def write(tmp_path, text, name="objective.toml"):
     (('coefficients = "wang2004_re1000"', 'coefficients = "wang"'), r"search.coefficients = 'wang': unknown preset"),
     (('species = "ageha"', 'species = "agehaa"'), r"search.species = 'agehaa': neither a preset"),
     (("[[target]]", "[[target]\n"), r"not valid TOML"),
+    (("min = -10.0", "min = nan"), r"target.0: min = nan: not a finite number"),
+    (("max = 10.0", "max = inf"), r"target.0: max = inf: not a finite number"),
+    # (candidates fly rounded to 4 decimals: a mass range of 1e-9 g to 1e-8 g flew at 0 g and failed at the end)
+    (("pitch_lag = [-0.5, 0.5]", "mass_g = [1e-9, 1e-8]"), r"mass_g = \[1e-09, 1e-08\]: narrower than the search's step"),
+    (("pitch_lag = [-0.5, 0.5]", "mass_g = [0.00004, 0.4]"), r"mass_g = \[4e-05, 0.4\]: 0.0 is not allowed"),
 ])
 def test_bad_objective_files_are_refused_naming_the_field(tmp_path, edit, expected):
     """Every mistake in an objective file is one ConfigError naming the file, the field and the value."""
@@ -69,7 +74,8 @@ def test_cli_refuses_bad_input_before_any_work_and_writes_nothing(tmp_path):
     file."""
     bad = write(tmp_path, SMALL.replace("pitch_lag = [-0.5, 0.5]", "pitch_lag = [0.5, 0.5]"))
     for args in ([str(bad)], [str(write(tmp_path, SMALL, "ok.toml")), "--out", str(tmp_path / "no" / "x.toml")],
-                 [str(write(tmp_path, SMALL, "ok.toml")), "--out", str(tmp_path / "x.txt")]):
+                 [str(write(tmp_path, SMALL, "ok.toml")), "--out", str(tmp_path / "x.txt")],
+                 [str(write(tmp_path, SMALL, "ok.toml")), "--out", "ok.toml"]):  # (it overwrote the objective)
         r = subprocess.run([sys.executable, "-m", "warpfly.cli", "tune", *args, "-q"], capture_output=True, text=True,
                            cwd=tmp_path, timeout=120)
         assert r.returncode == 2, r.stderr

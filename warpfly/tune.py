@@ -127,6 +127,10 @@ class Target(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> "Target":
+        for name in ("min", "max", "at_s", "from_s", "scale", "weight"):
+            v = getattr(self, name)
+            if v is not None and not math.isfinite(v):
+                raise ValueError(f"{name} = {v}: not a finite number")
         if self.min is None and self.max is None:
             raise ValueError("a target needs min, max or both")
         if self.min is not None and self.max is not None and self.min > self.max:
@@ -250,7 +254,10 @@ def load_objective(path_or_name: str | Path) -> Objective:
                               f"{', '.join(SHAPE_FIELDS + NUMERIC_SPECIES_FIELDS)}")
         if not (math.isfinite(lo) and math.isfinite(hi)) or lo >= hi:
             raise ConfigError(f"{where}: parameters.{k} = [{lo}, {hi}]: the range must be finite and increasing")
-        for v in (lo, hi):
+        if round(lo, 4) >= round(hi, 4):  # (candidates fly rounded to 4 decimals: warpfly.tune.run)
+            raise ConfigError(f"{where}: parameters.{k} = [{lo}, {hi}]: narrower than the search's step of 0.0001 "
+                              "(candidates are rounded to 4 decimals)")
+        for v in (round(lo, 4), round(hi, 4)):
             try:
                 _set_params(base, {k: v})
             except ValidationError as err:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import click
 
@@ -105,7 +106,7 @@ def tune(objective, out, name, candidates, rounds, seconds, seed, device, worker
 
     from .. import tune as tn
     from ..errors import ConfigError
-    from ..io import atomic_output, check_output_path
+    from ..io import atomic_output, check_distinct, check_output_path
     from ..runtime import resolve_device
 
     obj = tn.load_objective(objective)
@@ -114,6 +115,8 @@ def tune(objective, out, name, candidates, rounds, seconds, seed, device, worker
     if over:
         obj = tn.with_search(obj, **over)
     out_path = check_output_path(out or f"tuned-{name or obj.name}.toml", (".toml",), "--out")
+    if Path(objective).is_file():
+        check_distinct({"--out": out_path}, {"OBJECTIVE": objective})
     device = resolve_device(device)
     bar = tqdm(total=obj.samples() * obj.search.rounds, unit="sample", disable=quiet or not sys.stderr.isatty(),
                desc=f"tune {obj.name}: {obj.search.rounds} x {obj.search.candidates} candidates")
