@@ -17,15 +17,16 @@ Frames follow kernels/flight.py: body R_z(yaw) R_y(-pitch); wing of side s: R_x(
 
 Motion blur: at the near levels each butterfly's parts take ``View.copies`` consecutive rows, its poses at that
 many instants over the shutter (the exposure ``View.shutter`` [s] that ends at the state's time): the body
-moved back along its velocity and its pitch back along its rate (a dynamic pitch, issue 14; 0 when prescribed),
-the wings' flapping and feathering angles where the beat phase was then (:func:`wing_angles_before`: the half
+moved back along its velocity, its pitch where it was then (a prescribed pitch: the pitching curve at the
+earlier beat phase, the offset held; a dynamic pitch, issue 14: back along its rate), the wings' flapping and
+feathering angles where the beat phase was then (:func:`wing_angles_before`: the half
 strokes before the current one taken as its mirror image, as they are in steady flapping). The shaders give
 each pose its share of a pixel's samples. The far levels take the state's pose, one row.
 """
 
 import warp as wp
 
-from .kinematics import feathering, flapping
+from .kinematics import feathering, flapping, pitching
 from .types import MODULE_OPTIONS, Mode
 
 wp.set_module_options(MODULE_OPTIONS)
@@ -116,6 +117,10 @@ class Beat:
     feather_sharpness: float
     feather_up: float  # [rad]
     feather_down: float  # [rad]
+    pitch_dynamic: int  # 0: the body pitch is offset + pitching(phase) (the paper's); 1: a state (its rate moves it)
+    pitch_lag: float  # [periods]
+    pitch_up: float  # [rad]
+    pitch_down: float  # [rad]
 
 
 @wp.struct
@@ -230,12 +235,14 @@ def butterfly_pose(b: Butterflies, i: int):
 
 @wp.func
 def wing_angles_before(b: Butterflies, i: int, beat: Beat, dt: float):
-    """The flapping and feathering angles [rad] butterfly i had ``dt`` [s] before its state: the beat phase went
-    back by f dt, through the half strokes before the current one as its mirror image (a0 <-> a1); held wings
-    (and perched butterflies) had the angles they have."""
+    """The flapping and feathering angles and the body pitch [rad] butterfly i had ``dt`` [s] before its state:
+    the beat phase went back by f dt, through the half strokes before the current one as its mirror image
+    (a0 <-> a1), and a prescribed pitch with it (eq. of Fig. 9 c: the pitching curve there, the offset held); a
+    dynamic pitch back along its rate; held wings (and perched butterflies) had the angles they have."""
     f = b.stroke_freq[i]
+    pitch = b.pitch[i] - b.pitch_rate[i] * dt
     if b.held[i] != 0 or b.mode[i] == int(Mode.PERCHED) or f <= 0.0 or dt <= 0.0:
-        return b.flap[i], b.feather[i]
+        return b.flap[i], b.feather[i], pitch
     d = beat.downstroke
     tau = b.phase[i]
     a0 = b.stroke_from[i]
@@ -261,7 +268,10 @@ def wing_angles_before(b: Butterflies, i: int, beat: Beat, dt: float):
     tau_then = wp.where(down, u * d, d + u * (1.0 - d))
     beta = feathering(tau_then, d, 1.0 / d, 1.0 / (1.0 - d), beat.feather_lead, beat.feather_sharpness,
                       beat.feather_up, beat.feather_down)
-    return phi, beta
+    if beat.pitch_dynamic == 0:
+        pitch = b.pitch[i] + (pitching(tau_then, beat.pitch_lag, beat.pitch_up, beat.pitch_down)
+                              - pitching(tau, beat.pitch_lag, beat.pitch_up, beat.pitch_down))
+    return phi, beta, pitch
 
 
 @wp.func
@@ -272,9 +282,8 @@ def write_copies(out: Parts, slot: int, b: Butterflies, i: int, beat: Beat, view
         dt = view.shutter * (1.0 - (float(k) + 0.5) / float(n))
         if n == 1:
             dt = 0.0
-        phi, beta = wing_angles_before(b, i, beat, dt)
-        body, left, right = butterfly_matrices(b.pos[i] - b.vel[i] * dt, b.yaw[i], b.pitch[i] - b.pitch_rate[i] * dt,
-                                               phi, beta, b.root[i])
+        phi, beta, pitch = wing_angles_before(b, i, beat, dt)
+        body, left, right = butterfly_matrices(b.pos[i] - b.vel[i] * dt, b.yaw[i], pitch, phi, beta, b.root[i])
         write_parts(out, slot * n + k, body, left, right)
 
 

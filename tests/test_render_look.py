@@ -104,13 +104,15 @@ def test_image_shift_measures_a_known_shift():
 
 
 def scripted_flight(world, t: float):
-    """Butterfly 0 on a circle (radius 120 cm, 150 cm/s, 60 cm up) with a flier's wobble: its heading swinging
-    +-25 degrees at 9 Hz and its body bobbing +-3 cm at 12 Hz."""
+    """Butterfly 0 on a circle (radius 120 cm, 150 cm/s, 60 cm up) with a flier's wobble: its heading and its
+    velocity's direction swinging +-25 degrees at 9 Hz and its body bobbing +-3 cm at 12 Hz."""
     w = 150.0 / 120.0
     a = w * t
+    swing = math.radians(25) * math.sin(2 * math.pi * 9 * t)
     pos = np.array([120 * math.cos(a), 120 * math.sin(a), 60 + 3 * math.sin(2 * math.pi * 12 * t)])
-    vel = np.array([-150 * math.sin(a), 150 * math.cos(a), 3 * 2 * math.pi * 12 * math.cos(2 * math.pi * 12 * t)])
-    yaw = a + math.pi / 2 + math.radians(25) * math.sin(2 * math.pi * 9 * t)
+    vel = np.array([-150 * math.sin(a + swing), 150 * math.cos(a + swing),
+                    3 * 2 * math.pi * 12 * math.cos(2 * math.pi * 12 * t)])
+    yaw = a + math.pi / 2 + swing
     s = world.swarm.state
     p, v, y = s.pos.numpy(), s.vel.numpy(), s.yaw.numpy()  # (views of the CPU arrays)
     p[0], v[0], y[0] = pos, vel, yaw

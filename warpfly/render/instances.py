@@ -58,6 +58,10 @@ def beat_shape(sp) -> kp.Beat:
     b.feather_sharpness = sp.shape.feather_sharpness
     b.feather_up = math.radians(sp.feather_up_deg)
     b.feather_down = math.radians(sp.feather_down_deg)
+    b.pitch_dynamic = int(sp.shape.pitch_model == "dynamic")
+    b.pitch_lag = sp.shape.pitch_lag
+    b.pitch_up = math.radians(sp.pitch_up_deg)
+    b.pitch_down = math.radians(sp.pitch_down_deg)
     return b
 
 
