@@ -9,15 +9,17 @@ import numpy as np
 import pytest
 import trimesh
 import warp as wp
-from pxr import Usd, UsdGeom
-from small_world import small_scene, small_scene_file
 
-from warpfly import export as ex
-from warpfly.errors import ConfigError
-from warpfly.kernels import poses as kp
-from warpfly.render.instances import UNBOUNDED, wing_roots
-from warpfly.render.poses import swarm_arrays
-from warpfly.world import World
+pytest.importorskip("pxr", reason="USD export is the [export] extra")
+from pxr import Usd, UsdGeom  # noqa: E402
+from small_world import small_scene, small_scene_file  # noqa: E402
+
+from warpfly import export as ex  # noqa: E402
+from warpfly.errors import ConfigError  # noqa: E402
+from warpfly.kernels import poses as kp  # noqa: E402
+from warpfly.render.instances import UNBOUNDED, wing_roots  # noqa: E402
+from warpfly.render.poses import swarm_arrays  # noqa: E402
+from warpfly.world import World  # noqa: E402
 
 
 def render_kernel_poses(world) -> dict[str, np.ndarray]:

@@ -9,13 +9,15 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from pxr import Usd, UsdGeom
-from small_world import small_scene
 
-from warpfly import export as ex
-from warpfly.render import RenderSettings, SceneRenderer
-from warpfly.render.job import bring_to
-from warpfly.world import World
+pytest.importorskip("pxr", reason="USD export is the [export] extra")
+from pxr import Usd, UsdGeom  # noqa: E402
+from small_world import small_scene  # noqa: E402
+
+from warpfly import export as ex  # noqa: E402
+from warpfly.render import RenderSettings, SceneRenderer  # noqa: E402
+from warpfly.render.job import bring_to  # noqa: E402
+from warpfly.world import World  # noqa: E402
 
 START, FRAMES = 3, 4
 
