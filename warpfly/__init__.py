@@ -13,6 +13,23 @@ if not (_here / "kernels").is_dir() and (_here.parent / "kernels" / "__init__.py
     __path__.append(str(_here.parent))  # noqa: F821 (the package's own __path__)
 
 
+_verbose: bool | None = None  # verbose(): None = as the environment's WARPFLY_VERBOSE says
+
+
+def verbose(on: bool = True) -> None:
+    """Lets Warp's messages through (``on``) or holds them back (the default): its start-up banner, a line per
+    kernel module loaded or compiled, and on a machine without an NVIDIA driver "Could not find or load the
+    NVIDIA CUDA driver". ``WARPFLY_VERBOSE=1`` in the environment does the same for the library and the commands.
+    Warp's warnings and errors always come through."""
+    global _verbose
+    import sys
+
+    _verbose = bool(on)
+    runtime = sys.modules.get("warpfly.runtime")
+    if runtime is not None:
+        runtime.apply_verbosity()
+
+
 def __getattr__(name):
     """``warpfly.open_trajectory`` without importing Warp on ``import warpfly``."""
     if name == "open_trajectory":

@@ -1,4 +1,9 @@
-"""Warp start-up and device selection for warpfly's commands and API."""
+"""Warp start-up and device selection for warpfly's commands and API.
+
+warpfly is quiet by default, in the library as on the command line: Warp's start-up banner, its line per kernel
+module loaded or compiled and, on a machine without an NVIDIA driver, its "Could not find or load the NVIDIA CUDA
+driver" are held back (Warp's warnings and errors are not). ``warpfly.verbose(True)`` or ``WARPFLY_VERBOSE=1``
+lets them through; a Warp log level set before warpfly is imported (anything but Warp's default) is kept."""
 
 from __future__ import annotations
 
@@ -10,17 +15,45 @@ import warp as wp
 
 from .errors import ConfigError
 
-_quiet = False  # set by quiet_warp(): Warp's start-up messages are held back
-CUDA_NOTE = ""  # what Warp said at start-up about CUDA (held back by quiet_warp; told when CUDA is asked for)
+_quiet = False  # Warp's start-up messages are held back (quiet_warp)
+_saved_level = None  # Warp's log level before quiet_warp() raised it
+CUDA_NOTE = ""  # what Warp said at start-up about CUDA (held back when quiet; told when CUDA is asked for)
+
+
+def is_verbose() -> bool:
+    """Whether Warp's messages are let through: ``warpfly.verbose(True)``, else the environment's
+    ``WARPFLY_VERBOSE`` (1, true, yes or on)."""
+    import warpfly
+
+    if warpfly._verbose is not None:
+        return warpfly._verbose
+    return os.environ.get("WARPFLY_VERBOSE", "").strip().lower() in ("1", "true", "yes", "on")
 
 
 def quiet_warp() -> None:
     """No start-up banner or per-module compile lines from Warp, and no "Could not find or load the NVIDIA CUDA
-    driver" on a machine without one (the CLI's default; a library user's Warp configuration is left alone
-    unless they call this)."""
-    global _quiet
-    wp.config.log_level = wp.LOG_WARNING
+    driver" on a machine without one (warpfly's default, see the module's docstring)."""
+    global _quiet, _saved_level
+    if not _quiet:
+        _saved_level = wp.config.log_level
+        wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)
     _quiet = True
+
+
+def loud_warp() -> None:
+    """Warp's messages let through again (``warpfly.verbose(True)``): its log level as it was."""
+    global _quiet
+    if _quiet and _saved_level is not None:
+        wp.config.log_level = _saved_level
+    _quiet = False
+
+
+def apply_verbosity() -> None:
+    """Quiet or verbose as :func:`is_verbose` says (on import, and whenever ``warpfly.verbose`` is called)."""
+    if is_verbose():
+        loud_warp()
+    elif wp.config.log_level == wp.LOG_INFO:  # (Warp's default: a level the user chose is theirs)
+        quiet_warp()
 
 
 def _init_holding_cuda_note() -> None:
@@ -48,7 +81,7 @@ def _init_holding_cuda_note() -> None:
 
 
 def init_warp() -> None:
-    """Initialises Warp once."""
+    """Initialises Warp once (quietly unless verbose, see the module's docstring)."""
     if _quiet:
         _init_holding_cuda_note()
     else:
@@ -79,3 +112,6 @@ def sync_stream(device) -> None:
         wp.synchronize_stream(d.stream)
     else:
         wp.synchronize_device(d)
+
+
+apply_verbosity()

@@ -57,9 +57,8 @@ class _Group(click.Group):
 @click.version_option(package_name="warpfly")
 def main():
     """warpfly: butterfly swarms by the flight model of Anzai et al. (IPSJ 2000), on NVIDIA Warp."""
-    from ..runtime import quiet_warp
-
-    quiet_warp()
+    # (Warp's start-up messages are held back by warpfly.runtime, when a command first needs Warp:
+    # WARPFLY_VERBOSE=1 lets them through)
 
 
 # the commands register themselves on main
