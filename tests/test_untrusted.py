@@ -268,3 +268,23 @@ def test_the_untampered_checkpoints_still_resume(runs, tmp_path):
         code, text = cli(["simulate", "--resume", cks[kind], "-q"], folder)
         assert code == 0, text
     assert (folder / "scene-run.zarr").is_dir() and (folder / "species-run.npz").is_file()
+
+
+def test_a_damaged_zarr_is_one_line_in_a_real_process(tmp_path):
+    """In a whole process (not the forked child the other cases use, which exits before interpreter shutdown): an
+    array's metadata that is not JSON is the one-line error and nothing more (zarr's group listing opened the
+    arrays concurrently and left the rest pending: ~150 lines of asyncio tracebacks followed the error)."""
+    import subprocess
+    import sys
+
+    (tmp_path / "small.toml").write_text(SCENE)
+    traj = tmp_path / "run.zarr"
+    made = subprocess.run([sys.executable, "-m", "warpfly.cli", "simulate", "--scene", str(tmp_path / "small.toml"),
+                           "--out", str(traj), "-q"], capture_output=True, text=True, timeout=300)
+    assert made.returncode == 0, made.stderr
+    (traj / "pos_cm" / "zarr.json").write_text('{"zarr_format": 3, "node_type": "array", garbage')
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "--from", str(traj), "--out",
+                        str(tmp_path / "r.mp4"), "-q"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and r.stdout == "", (r.returncode, r.stdout)
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("warpfly: error: trajectory "), r.stderr
+    assert not (tmp_path / "r.mp4").exists()

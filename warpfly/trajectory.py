@@ -714,8 +714,12 @@ def open_trajectory(path) -> Trajectory:
 
             g = zarr.open_group(str(p), mode="r")
             attrs = dict(g.attrs)
-            names = sorted(g.array_keys())
-            t = Trajectory(p, "zarr", {k: g[k] for k in names}, attrs, names)
+            # the arrays opened one by one (the group's own listing opens them concurrently on zarr's event loop:
+            # when one fails, the rest are left pending and die at exit, ~150 lines of asyncio tracebacks after
+            # the one-line error)
+            names = sorted(d.name for d in p.iterdir() if (d / "zarr.json").is_file()
+                           and json.loads((d / "zarr.json").read_text()).get("node_type") == "array")
+            t = Trajectory(p, "zarr", {k: zarr.open_array(str(p / k), mode="r") for k in names}, attrs, names)
         else:
             z = np.load(p, allow_pickle=False)
             attrs = unflatten({k: z[k] for k in z.files if k.startswith("attrs.")})
