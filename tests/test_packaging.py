@@ -57,3 +57,16 @@ def test_docs_name_files_that_exist():
         if not list(ROOT.glob(f"warpfly/**/{name}")) + list(ROOT.glob(f"kernels/{name}")):
             missing.append(f"docs/architecture.md: {name}")
     assert not missing, missing
+
+
+def test_architecture_names_every_module():
+    """docs/architecture.md's "Every module" table names each module of warpfly/ and kernels/ once, and nothing
+    else (a module added without a line, or a line left for a module removed, fails here)."""
+    import re
+
+    text = (ROOT / "docs/architecture.md").read_text()
+    table = text[text.index("## Every module"):]
+    named = re.findall(r"^\| `((?:warpfly|kernels)/[\w/]+\.py)` \|", table, re.M)
+    modules = sorted(str(p.relative_to(ROOT)) for d in ("warpfly", "kernels") for p in (ROOT / d).rglob("*.py"))
+    assert len(named) == len(set(named)), [n for n in named if named.count(n) > 1]
+    assert sorted(named) == modules, (sorted(set(modules) - set(named)), sorted(set(named) - set(modules)))
