@@ -59,3 +59,84 @@ def test_verbose_lets_warps_messages_through(tmp_path):
     # and back: verbose(False) after verbose(True), before Warp starts
     res = _python("import warpfly\nwarpfly.verbose(True)\nwarpfly.verbose(False)\n" + step, tmp_path)
     assert res.stdout + res.stderr == "", res.stdout + res.stderr
+
+
+class _Clock:
+    """A fake time.perf_counter: ``now`` is set by the test."""
+
+    def __init__(self):
+        self.now = 0.0
+
+    def __call__(self):
+        return self.now
+
+
+def _progress_run(monkeypatch, total, startup_s, frame_s, every="5"):
+    """A Progress fed ``total`` updates, the first after ``startup_s``, then one per ``frame_s``; what it said."""
+    import io
+
+    from warpfly import progress
+
+    clock = _Clock()
+    monkeypatch.setattr(progress.time, "perf_counter", clock)
+    monkeypatch.setenv("WARPFLY_PROGRESS_S", every)
+    out = io.StringIO()  # not a terminal, as a log
+    with progress.Progress(total, desc="warpfly render", stream=out) as bar:
+        clock.now = startup_s
+        bar.update(1)
+        for _ in range(total - 1):
+            clock.now += frame_s
+            bar.update(1)
+    return out.getvalue().splitlines(), bar
+
+
+def test_progress_in_a_log_is_a_line_every_few_seconds(monkeypatch):
+    """Not a terminal (CI, nohup, a pipe): a plain line every 5 s with frame k/N, the pace and the time left, and
+    a run that its first frames say passes a minute says so (issue 32: 225 s said nothing)."""
+    lines, bar = _progress_run(monkeypatch, total=100, startup_s=18.0, frame_s=2.0)
+    frames = [ln for ln in lines if re.fullmatch(r"warpfly render: frame \d+/100 \(\d+ %\).*", ln)]
+    # 18 s of start-up, then 2 s a frame: a line at frames 1, 4, 7, ... (every 6 s, the first update >= 5 s on)
+    assert 25 <= len(frames) <= 40, lines
+    assert "frame 4/100 (4 %), 0.5 frame/s, about 3 min 12 s left" in " | ".join(lines)
+    # the estimate: the pace of frames 2-4 (0.5 frame/s, the 18 s of start-up left out), the run in all
+    announce = [ln for ln in lines if "measured on this machine" in ln]
+    assert announce == ["warpfly render: 100 frames at 0.5 frame/s (measured on this machine over frames 2-4) take "
+                        "about 3 min 36 s in all, 3 min 12 s from now"], lines
+    assert lines.index(announce[0]) < 3
+    assert lines[-1] == "warpfly render: 100 frames in 3 min 36 s"
+    assert bar.startup_s == 18.0 and bar.estimate_s == 216.0
+
+
+def test_a_short_run_is_not_announced(monkeypatch):
+    lines, bar = _progress_run(monkeypatch, total=20, startup_s=3.0, frame_s=1.0)
+    assert not [ln for ln in lines if "measured" in ln], lines
+    assert bar.estimate_s == 22.0
+    # a line per update with WARPFLY_PROGRESS_S=0
+    lines, _ = _progress_run(monkeypatch, total=5, startup_s=1.0, frame_s=1.0, every="0")
+    assert [ln.split(" (")[0] for ln in lines[:4]] == [f"warpfly render: frame {k}/5" for k in range(1, 5)]
+
+
+def _cli(*args, cwd, **env):
+    environ = {k: v for k, v in os.environ.items() if k != "WARPFLY_VERBOSE"} | env
+    return subprocess.run([sys.executable, "-m", "warpfly.cli", *args], capture_output=True, text=True, timeout=600,
+                          cwd=cwd, env=environ)
+
+
+def test_commands_report_progress_in_a_log_and_the_sidecar_its_times(tmp_path):
+    """simulate and render with stderr a pipe: progress lines; render's sidecar: wall time and start-up."""
+    import json
+
+    res = _cli("simulate", "--species", "ageha:1", "--seconds", "0.1", "--fps", "30", "--out", "t.npz", cwd=tmp_path,
+               WARPFLY_PROGRESS_S="0")
+    assert res.returncode == 0, res.stderr
+    assert "warpfly simulate: frame 1/3 (33 %)" in res.stderr, res.stderr
+    res = _cli("render", "--width", "64", "--height", "48", "--frames", "3", "--samples", "0", "--butterflies", "3",
+               "--out", "c.mp4", cwd=tmp_path, WARPFLY_PROGRESS_S="0")
+    assert res.returncode == 0, res.stderr
+    assert "warpfly render: frame 2/3 (67 %)" in res.stderr, res.stderr
+    meta = json.loads((tmp_path / "c.json").read_text())
+    assert 0 < meta["startup_seconds"] < meta["wall_seconds"]
+    assert re.search(r" in \d+ s \(start-up \d+ s\)", res.stdout), res.stdout
+    res = _cli("simulate", "--species", "ageha:1", "--seconds", "0.1", "--fps", "30", "--out", "q.npz", "-q",
+               cwd=tmp_path, WARPFLY_PROGRESS_S="0")
+    assert res.returncode == 0 and res.stderr == "" and res.stdout == "", res.stdout + res.stderr

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 
 import click
 
@@ -39,11 +38,10 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
     """Simulate butterflies and write their trajectory (positions, velocities, wing angles, flight modes, and
     with --scene the behaviour states, per frame) to a .zarr folder or an .npz file, streamed as the run goes.
     Without --scene: the --species mix in level manual flight from random positions."""
-    from tqdm import tqdm
-
     from .. import checkpoint, guard, record, trajectory
     from ..errors import ConfigError
     from ..kernels.types import SUBSTEPS_PER_SECOND
+    from ..progress import Progress
     from ..runtime import resolve_device
 
     if checkpoint_every is not None and checkpoint_path is None and resume_path is None:
@@ -59,9 +57,8 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         rec = meta["record"]
         trajectory.check_path(rec["out"])
         check_distinct({"the checkpoint's output": rec["out"]}, {"--resume": resume_path})
-        bar = tqdm(total=rec["frames"], initial=run.frame, unit="frame", disable=quiet or not sys.stderr.isatty())
-        run, out_path = record.resume(resume_path, device=device, progress=bar.update, every_s=checkpoint_every)
-        bar.close()
+        with Progress(rec["frames"], initial=run.frame, desc="warpfly simulate", quiet=quiet) as bar:
+            run, out_path = record.resume(resume_path, device=device, progress=bar.update, every_s=checkpoint_every)
     else:
         out_path = trajectory.check_path(out)
         if checkpoint_path is not None:
@@ -97,10 +94,9 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 
             run = record.SpeciesRun(pairs, seed=0 if seed is None else seed, coefficients=coefficients or DEFAULT_COEFFICIENTS,
                                     fps=fps, device=device)
-        bar = tqdm(total=frames, unit="frame", disable=quiet or not sys.stderr.isatty())
         every = (checkpoint_every or CHECKPOINT_EVERY_S) if checkpoint_path is not None else None
-        record.record(run, out_path, frames, checkpoint_path=checkpoint_path, every_s=every, progress=bar.update)
-        bar.close()
+        with Progress(frames, desc="warpfly simulate", quiet=quiet) as bar:
+            record.record(run, out_path, frames, checkpoint_path=checkpoint_path, every_s=every, progress=bar.update)
     if not quiet:
         click.echo(f"wrote {out_path}: {run.swarm.n} butterflies, {run.frame + 1} frames, {run.swarm.time:.3f} s simulated")
 
@@ -275,9 +271,15 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
 
 def _render_summary(meta: dict, quiet: bool) -> None:
     if not quiet:
+        from ..progress import clock
+
         t = meta["ms_per_frame"]
+        took = ""
+        if meta.get("wall_seconds") is not None:
+            took = f" in {clock(meta['wall_seconds'])}" + (f" (start-up {clock(meta['startup_seconds'])})"
+                                                           if meta.get("startup_seconds") is not None else "")
         click.echo(f"wrote {meta['output']}: {meta['frames']} frames {meta['width']}x{meta['height']} at {meta['fps']:g} fps, "
-                   f"{meta['butterflies']} butterflies, {meta['flowers']} flowers ({meta['gl_renderer']}); ms/frame: "
+                   f"{meta['butterflies']} butterflies, {meta['flowers']} flowers ({meta['gl_renderer']}){took}; ms/frame: "
                    + ", ".join(f"{k} {v:.1f}" for k, v in t.items() if k != "splat" or meta["far_level"] == "splat"))
 
 @main.command()
@@ -301,12 +303,11 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
     sample per frame; flowers, obstacles, ground and the camera), or one frame as glTF binary (--format glb)."""
     from pathlib import Path
 
-    from tqdm import tqdm
-
     from .. import export as ex
     from .. import guard
     from ..errors import ConfigError
     from ..kernels.types import SUBSTEPS_PER_SECOND
+    from ..progress import Progress
     from ..runtime import resolve_device
     from ..scene import load_scene, scale_population
 
@@ -366,11 +367,9 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
     if fmt == "glb":
         meta = ex.export_glb(loaded, out, device=device, frame=start_frame, world=world)
     else:
-        bar = tqdm(total=n_frames, unit="frame",
-                   disable=quiet or not sys.stderr.isatty(), desc="warpfly export")
-        meta = ex.export_usd(loaded, out, device=device, frames=frames, start_frame=start_frame, world=world,
-                             progress=bar.update)
-        bar.close()
+        with Progress(n_frames, desc="warpfly export", quiet=quiet) as bar:
+            meta = ex.export_usd(loaded, out, device=device, frames=frames, start_frame=start_frame, world=world,
+                                 progress=bar.update)
     if not quiet:
         extra = f", {meta['clips']} clip layers in {meta['frames_folder']}" if meta.get("clips") else ""
         click.echo(f"wrote {meta['output']}: {meta['butterflies']} butterflies, {meta['frames']} frame(s) from frame "

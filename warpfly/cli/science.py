@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import click
@@ -102,11 +101,10 @@ def tune(objective, out, name, candidates, rounds, seconds, seed, device, worker
     "warpfly tune"."""
     import json
 
-    from tqdm import tqdm
-
     from .. import tune as tn
     from ..errors import ConfigError
     from ..io import atomic_output, check_distinct, check_output_path
+    from ..progress import Progress
     from ..runtime import resolve_device
 
     obj = tn.load_objective(objective)
@@ -118,12 +116,12 @@ def tune(objective, out, name, candidates, rounds, seconds, seed, device, worker
     if Path(objective).is_file():
         check_distinct({"--out": out_path}, {"OBJECTIVE": objective})
     device = resolve_device(device)
-    bar = tqdm(total=obj.samples() * obj.search.rounds, unit="sample", disable=quiet or not sys.stderr.isatty(),
-               desc=f"tune {obj.name}: {obj.search.rounds} x {obj.search.candidates} candidates")
     if gpus_per_task and not (workers or ray_address):
         raise ConfigError(f"--gpus-per-task {gpus_per_task}: only with --workers or --ray")
     if gpus_per_task and not device.startswith("cuda"):
         raise ConfigError(f"--gpus-per-task {gpus_per_task}: the slices fly on the CPU (--device {device})")
+    bar = Progress(obj.samples() * obj.search.rounds, unit="sample", quiet=quiet,
+                   desc=f"warpfly tune {obj.name}: {obj.search.rounds} x {obj.search.candidates} candidates")
     if workers or ray_address:
         from ..cluster import import_ray, tune_on_ray
 

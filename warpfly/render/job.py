@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import platform
-import sys
 import time
 from dataclasses import dataclass, field, replace
 from importlib.metadata import version
@@ -14,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 import warp as wp
-from tqdm import tqdm
 
 from ..io import atomic_output, strict_json
+from ..progress import Progress
 from ..runtime import sync_stream
 from ..scene import Camera, LoadedScene
 from ..video import FrameSink, check_encoder, check_output
@@ -179,7 +178,8 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         out: a .mp4 path or a folder (PNG sequence).
         device: simulation device.
         frames: number of frames (default: the scene's seconds x fps).
-        quiet: no progress bar.
+        quiet: no progress (else on stderr: a bar on a terminal, a line every few seconds elsewhere, and how
+            long the render takes when its first frames say it passes a minute: warpfly.progress).
         camera: instead of the scene's camera.
         start_frame: the first frame drawn is frame ``start_frame`` of the clip (frame 0 shows the initial state);
             the world gets there by simulating (or from wherever ``world`` is: e.g. a checkpoint at an earlier frame).
@@ -189,8 +189,12 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
             the window before, as warpfly.chunked computes it); without it a follow camera starting after the world's
             frame sees every frame on the way (as in one render from the world's frame).
 
-    Nothing appears under ``out`` unless the whole render succeeds.
+    Nothing appears under ``out`` unless the whole render succeeds. The sidecar's ``wall_seconds`` is the call's
+    wall time, ``startup_seconds`` the part of it before the first frame was handed to the encoder (the world and
+    GL set-up, Warp's kernels and the shaders loaded or compiled, the first frame drawn; with ``start_frame`` the
+    simulation up to it).
     """
+    t_call = time.perf_counter()
     out = Path(out)
     kind = check_output(out)
     r = loaded.scene.render
@@ -207,10 +211,12 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset, encoder=r.encoder)
         times = RenderTimes()
         poster = Poster()
-        bar = tqdm(total=n_frames, unit="frame", disable=quiet or not sys.stderr.isatty(), desc="warpfly render")
+        bar = Progress(n_frames, desc="warpfly render", quiet=quiet, started=t_call)
+        t_first = None
         for k in range(n_frames):
             frame = times.overlapped(world, renderer, sink, step_next=k + 1 < n_frames)
             poster.offer(k, frame, renderer.drawn())
+            t_first = t_first or time.perf_counter()
             bar.update(1)
         bar.close()
         t0 = time.perf_counter()
@@ -218,6 +224,8 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         times.encode += time.perf_counter() - t0
         meta = sidecar(loaded, out, kind, n_frames, world, renderer, times) | {"start_frame": start_frame}
         meta["camera_state"] = camera_state_json(renderer.camera)
+        meta["startup_seconds"] = t_first - t_call
+        meta["wall_seconds"] = time.perf_counter() - t_call  # (the poster's PNG, written after, is not counted)
         if kind == "mp4":
             meta |= {"poster": str(poster_path(out)), "poster_frame": start_frame + poster.frame,
                      "poster_score": poster.score}
@@ -227,7 +235,7 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         return meta
     except BaseException:
         if bar is not None:
-            bar.close()
+            bar.close(complete=False)
         if sink is not None:
             sink.abort()
         raise

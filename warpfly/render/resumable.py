@@ -178,6 +178,9 @@ def _join(out: Path, parts: Path, job: dict) -> dict:
     meta = dict(segs[-1]) | poster
     meta |= {"output": str(out), "frames": job["frames"], "start_frame": job["start_frame"],
              "segments": len(segs),
+             # the segments' render time (this run's and those before a resume), the first one's start-up
+             "wall_seconds": sum(s.get("wall_seconds", 0.0) for s in segs),
+             "startup_seconds": segs[0].get("startup_seconds"),
              "ms_per_frame": {k: sum(s["ms_per_frame"][k] * s["frames"] for s in segs) / job["frames"]
                               for k in segs[-1]["ms_per_frame"]}}
     with atomic_output(side) as tmp:
