@@ -161,7 +161,7 @@ def pitch_dynamics(theta: float, q: float, theta_drive: float, moment: float, sp
     I d2theta/dt2 = M_wings + I omega_n^2 (theta_drive - theta) - I 2 zeta omega_n dtheta/dt, theta_drive = offset +
     pitching (the prescribed curve, now the target of the thorax-abdomen drive), M_wings the head-up moment of the
     wing forces about the centre of mass [dyn cm]; semi-implicit Euler. Returns (theta, dtheta/dt) [rad, rad/s]."""
-    acc = sp.pitch_stiffness * (theta_drive - theta) - sp.pitch_damping * q + sp.pitch_inv_inertia * moment
+    acc = sp.pitch_stiffness * (theta_drive - theta) - sp.pitch_damping_rate * q + sp.pitch_inv_inertia * moment
     q_new = q + acc * dt
     return theta + q_new * dt, q_new
 

@@ -130,7 +130,7 @@ class SpeciesParams:
     offset_rate: float  # slew rate of the offset angle [rad/s]
     pitch_dynamic: int  # 0: body pitch prescribed (offset + pitching); 1: a state driven by moments (PitchModel)
     pitch_stiffness: float  # dynamic: omega_n^2 of the pitch drive towards offset + pitching [1/s^2]
-    pitch_damping: float  # dynamic: 2 zeta omega_n [1/s]
+    pitch_damping_rate: float  # dynamic: 2 zeta omega_n [1/s] (from the species' damping ratio zeta)
     pitch_arm: float  # dynamic: the wings' force point ahead of the centre of mass along the body axis [cm]
     pitch_inv_inertia: float  # dynamic: 1 / the body's moment of inertia about the pitch axis [1/(g cm^2)]
 

@@ -1,5 +1,6 @@
 """Species presets (Table 2) and validation of user species."""
 
+import numpy as np
 import pytest
 
 from warpfly.errors import ConfigError
@@ -78,3 +79,46 @@ def test_user_species_by_the_same_fields_and_lookup():
     assert get_species("mine", {"mine": mine}).mass_g == 0.5
     with pytest.raises(ConfigError, match="unknown species 'nope'"):
         get_species("nope")
+
+
+def test_every_kernel_species_field_has_one_declared_source():
+    """warpfly.sim.model.SPECIES_PARAMS declares each field of kernels.types.SpeciesParams once, from Species fields
+    that exist; every Species field reaches the kernels or is named in NOT_PACKED (a field added to either side
+    without its line fails here); and the packed values are the Table 2 numbers in the kernels' units, written out
+    here by hand for Ichimonji-seseri (planted: psi_drop packed in degrees fails the last check)."""
+    import math
+
+    from warpfly.kernels.types import SpeciesParams
+    from warpfly.sim.model import NOT_PACKED, SPECIES_PARAMS, pack_species
+    from warpfly.species import Shape, Species
+
+    assert sorted(SPECIES_PARAMS) == sorted(SpeciesParams.vars), (
+        sorted(set(SpeciesParams.vars) - set(SPECIES_PARAMS)), sorted(set(SPECIES_PARAMS) - set(SpeciesParams.vars)))
+    used = set()
+    for field, (sources, _convert) in SPECIES_PARAMS.items():
+        for src in sources:
+            head, _, tail = src.partition(".")
+            if head == "shape":
+                assert tail in Shape.model_fields, (field, src)
+                used.add(src)
+            else:
+                assert head in Species.model_fields or isinstance(getattr(Species, head, None), property), (field, src)
+                used.add(head)
+    unused = [k for k in Species.model_fields if k not in used and k not in NOT_PACKED]
+    assert not unused, unused
+    shape_unused = [k for k in Shape.model_fields if f"shape.{k}" not in used]
+    assert not shape_unused, shape_unused  # every beat-shape field reaches the kernels
+    sp = PRESETS["ichimonji_seseri"]
+    p = pack_species(sp)
+    f32 = lambda x: float(np.float32(x))  # noqa: E731 (the struct holds float32)
+    w = 2 * math.pi * sp.shape.pitch_frequency_hz
+    by_hand = {"mass": 0.031, "wing_area": 1.5, "wing_length": 2.0, "pitch_up": 40 * math.pi / 180,
+               "pitch_down": -20 * math.pi / 180, "turn_rate": 249 * math.pi / 180, "phi_max": 10 * math.pi / 180,
+               "flap_max_up": 80 * math.pi / 180, "flap_max_down": -45 * math.pi / 180, "freq_max": 35.0,
+               "freq_min": 31.0, "psi_up": 45 * math.pi / 180, "psi_down": -22.5 * math.pi / 180,
+               "psi_drop": -90 * math.pi / 180, "can_glide": 0, "glide_upper": 0.0, "can_dive": 0,
+               "offset_rate": sp.shape.offset_rate_deg_s * math.pi / 180, "pitch_dynamic": 0,
+               "pitch_stiffness": w * w, "pitch_damping_rate": 2 * sp.shape.pitch_damping * w,
+               "pitch_inv_inertia": 1 / (0.031 * sp.shape.pitch_gyration_cm ** 2)}
+    for k, v in by_hand.items():
+        assert getattr(p, k) == pytest.approx(f32(v), rel=1e-6), (k, getattr(p, k), v)

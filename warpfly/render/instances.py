@@ -51,17 +51,20 @@ def resolve_far(far: str, on_cuda: bool) -> str:
 
 def beat_shape(sp) -> kp.Beat:
     """A species' wing-beat shape (kernels/kinematics.py) as the pose kernels take it (radians)."""
+    from ..sim.model import pack_species
+
+    p = pack_species(sp)  # (the flight kernel's own values: one conversion, warpfly.sim.model.SPECIES_PARAMS)
     b = kp.Beat()
-    b.downstroke = sp.shape.downstroke_fraction
-    b.cycloid = sp.shape.flap_cycloid
-    b.feather_lead = sp.shape.feather_lead
-    b.feather_sharpness = sp.shape.feather_sharpness
-    b.feather_up = math.radians(sp.feather_up_deg)
-    b.feather_down = math.radians(sp.feather_down_deg)
-    b.pitch_dynamic = int(sp.shape.pitch_model == "dynamic")
-    b.pitch_lag = sp.shape.pitch_lag
-    b.pitch_up = math.radians(sp.pitch_up_deg)
-    b.pitch_down = math.radians(sp.pitch_down_deg)
+    b.downstroke = p.downstroke_fraction
+    b.cycloid = p.flap_cycloid
+    b.feather_lead = p.feather_lead
+    b.feather_sharpness = p.feather_sharpness
+    b.feather_up = p.feather_up
+    b.feather_down = p.feather_down
+    b.pitch_dynamic = p.pitch_dynamic
+    b.pitch_lag = p.pitch_lag
+    b.pitch_up = p.pitch_up
+    b.pitch_down = p.pitch_down
     return b
 
 

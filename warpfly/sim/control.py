@@ -28,9 +28,9 @@ class Control:
         self.n, self.device = n, dev
         yaw0 = np.radians(per_butterfly(yaw_deg, n, "yaw_deg"))
         c = self.data = SwarmControl()
-        c.up = wp.array(np.radians(model.column(lambda s: s.flap_max_up_deg)), dtype=float, device=dev)
-        c.down = wp.array(np.radians(model.column(lambda s: s.flap_max_down_deg)), dtype=float, device=dev)
-        c.freq = wp.array(model.column(lambda s: s.freq_max_hz), dtype=float, device=dev)
+        c.up = wp.array(model.param("flap_max_up"), dtype=float, device=dev)
+        c.down = wp.array(model.param("flap_max_down"), dtype=float, device=dev)
+        c.freq = wp.array(model.param("freq_max"), dtype=float, device=dev)
         c.offset = wp.zeros(n, dtype=float, device=dev)
         c.yaw = wp.array(yaw0.astype(np.float32), dtype=float, device=dev)
         c.hold = wp.zeros(n, dtype=int, device=dev)

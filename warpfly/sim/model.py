@@ -8,7 +8,7 @@ the behaviours only read it.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import warp as wp
@@ -20,47 +20,72 @@ from ..runtime import resolve_device
 from ..species import Species
 
 
+def _two_pi(f: float) -> float:
+    return 2.0 * math.pi * f
+
+
+def _or(default: float):
+    return lambda v: v if v is not None else default
+
+
+# Every field of kernels.types.SpeciesParams, declared once: the Species attribute(s) it comes from ("shape." for
+# the beat shape) and the conversion into the kernels' units (degrees -> radians at this one place).
+# pack_species is this table applied; tests/test_species.py checks that every struct field has one entry and
+# every Species field reaches the kernels or is named in NOT_PACKED.
+SPECIES_PARAMS: dict[str, tuple[tuple[str, ...], Callable]] = {
+    "mass": (("mass_g",), float),
+    "wing_area": (("wing_area_cm2",), float),
+    "wing_length": (("wing_length_cm",), float),
+    "k_p": (("k_p",), float),
+    "pitch_up": (("pitch_up_deg",), math.radians),
+    "pitch_down": (("pitch_down_deg",), math.radians),
+    "k_offset": (("k_offset",), float),
+    "turn_rate": (("turn_rate_deg_s",), math.radians),
+    "phi_max": (("phi_max_deg",), math.radians),
+    "flap_max_up": (("flap_max_up_deg",), math.radians),
+    "flap_max_down": (("flap_max_down_deg",), math.radians),
+    "flap_min_up": (("flap_min_up_deg",), math.radians),
+    "flap_min_down": (("flap_min_down_deg",), math.radians),
+    "feather_up": (("feather_up_deg",), math.radians),
+    "feather_down": (("feather_down_deg",), math.radians),
+    "freq_max": (("freq_max_hz",), float),
+    "freq_min": (("freq_min_hz",), float),
+    "can_glide": (("can_glide",), int),
+    "glide_upper": (("glide_speed_upper_cm_s",), _or(0.0)),
+    "glide_lower": (("glide_speed_lower_cm_s",), _or(0.0)),
+    "can_dive": (("can_dive",), int),
+    "psi_up": (("psi_up_deg",), math.radians),
+    "psi_down": (("psi_down_deg",), math.radians),
+    "psi_drop": (("psi_drop_deg",), lambda v: math.radians(v if v is not None else -90.0)),
+    "downstroke_fraction": (("shape.downstroke_fraction",), float),
+    "flap_cycloid": (("shape.flap_cycloid",), float),
+    "feather_lead": (("shape.feather_lead",), float),
+    "feather_sharpness": (("shape.feather_sharpness",), float),
+    "pitch_lag": (("shape.pitch_lag",), float),
+    "offset_rate": (("shape.offset_rate_deg_s",), math.radians),
+    "pitch_dynamic": (("shape.pitch_model",), lambda m: int(PitchModel[m.upper()])),
+    "pitch_stiffness": (("shape.pitch_frequency_hz",), lambda f: _two_pi(f) * _two_pi(f)),  # omega_n^2
+    "pitch_damping_rate": (("shape.pitch_damping", "shape.pitch_frequency_hz"),
+                           lambda zeta, f: 2.0 * zeta * _two_pi(f)),  # 2 zeta omega_n from the ratio zeta
+    "pitch_arm": (("shape.pitch_arm_cm",), float),
+    "pitch_inv_inertia": (("mass_g", "shape.pitch_gyration_cm"), lambda m, r: 1.0 / (m * r**2)),
+}
+# Species fields that do not reach the flight kernel: descriptions, and what the behaviours and the renderer read
+NOT_PACKED = ("common_name", "flight_type", "cp_radius_cm", "shape")
+
+
+def _source(sp: Species, path: str):
+    v = sp
+    for part in path.split("."):
+        v = getattr(v, part)
+    return v
+
+
 def pack_species(sp: Species) -> SpeciesParams:
-    """Table 2 fields in degrees -> the kernels' radians struct."""
-    r = math.radians
+    """Table 2 fields in degrees -> the kernels' radians struct, by :data:`SPECIES_PARAMS`."""
     p = SpeciesParams()
-    p.mass = sp.mass_g
-    p.wing_area = sp.wing_area_cm2
-    p.wing_length = sp.wing_length_cm
-    p.k_p = sp.k_p
-    p.pitch_up = r(sp.pitch_up_deg)
-    p.pitch_down = r(sp.pitch_down_deg)
-    p.k_offset = sp.k_offset
-    p.turn_rate = r(sp.turn_rate_deg_s)
-    p.phi_max = r(sp.phi_max_deg)
-    p.flap_max_up = r(sp.flap_max_up_deg)
-    p.flap_max_down = r(sp.flap_max_down_deg)
-    p.flap_min_up = r(sp.flap_min_up_deg)
-    p.flap_min_down = r(sp.flap_min_down_deg)
-    p.feather_up = r(sp.feather_up_deg)
-    p.feather_down = r(sp.feather_down_deg)
-    p.freq_max = sp.freq_max_hz
-    p.freq_min = sp.freq_min_hz
-    p.can_glide = int(sp.can_glide)
-    p.glide_upper = sp.glide_speed_upper_cm_s or 0.0
-    p.glide_lower = sp.glide_speed_lower_cm_s or 0.0
-    p.can_dive = int(sp.can_dive)
-    p.psi_up = r(sp.psi_up_deg)
-    p.psi_down = r(sp.psi_down_deg)
-    p.psi_drop = r(sp.psi_drop_deg if sp.psi_drop_deg is not None else -90.0)
-    p.downstroke_fraction = sp.shape.downstroke_fraction
-    p.flap_cycloid = sp.shape.flap_cycloid
-    p.feather_lead = sp.shape.feather_lead
-    p.feather_sharpness = sp.shape.feather_sharpness
-    p.pitch_lag = sp.shape.pitch_lag
-    p.offset_rate = r(sp.shape.offset_rate_deg_s)
-    sh = sp.shape
-    w_n = 2.0 * math.pi * sh.pitch_frequency_hz
-    p.pitch_dynamic = int(PitchModel[sh.pitch_model.upper()])
-    p.pitch_stiffness = w_n * w_n
-    p.pitch_damping = 2.0 * sh.pitch_damping * w_n
-    p.pitch_arm = sh.pitch_arm_cm
-    p.pitch_inv_inertia = 1.0 / (sp.mass_g * sh.pitch_gyration_cm**2)
+    for field, (sources, convert) in SPECIES_PARAMS.items():
+        setattr(p, field, convert(*(_source(sp, s) for s in sources)))
     return p
 
 
@@ -99,7 +124,7 @@ class Model:
 
     Attributes:
         n: number of butterflies.
-        species_params: wp.array(SpeciesParams), one per species (radians, CGS).
+        species_params: wp.array(SpeciesParams), one per species (radians, CGS); ``packed`` their host copies.
         species_id: wp.array(int), shape (N,); ``species_id_np`` its host copy.
         lift_drag: the :class:`LiftDrag` the flight kernel evaluates (:func:`pack_lift_drag`).
         dt: the paper's time step [s].
@@ -121,7 +146,8 @@ class Model:
         self.coefficients = get_coefficients(coefficients)
         self.dt = DT
         dev = self.device
-        self.species_params = wp.array([pack_species(s) for s in self.species], dtype=SpeciesParams, device=dev)
+        self.packed = [pack_species(s) for s in self.species]
+        self.species_params = wp.array(self.packed, dtype=SpeciesParams, device=dev)
         self.species_id = wp.array(sid, dtype=int, device=dev)
         self.lift_drag = pack_lift_drag(self.coefficients, dev)
         used = {PitchModel[self.species[k].shape.pitch_model.upper()] for k in np.unique(sid)}
@@ -130,6 +156,12 @@ class Model:
     def column(self, f) -> np.ndarray:
         """``f(species)`` for every butterfly, float32, shape (N,)."""
         table = np.array([f(s) for s in self.species], dtype=np.float32)
+        return table[self.species_id_np]
+
+    def param(self, field: str) -> np.ndarray:
+        """The kernels' value of a :class:`SpeciesParams` field (radians, CGS: :data:`SPECIES_PARAMS`) for every
+        butterfly, float32, shape (N,)."""
+        table = np.array([getattr(p, field) for p in self.packed], dtype=np.float32)
         return table[self.species_id_np]
 
     def species_name(self, k: int) -> str:

@@ -36,9 +36,9 @@ def initial_state(model: Model, pos, *, vel=None, yaw_deg=0.0, phase=0.0) -> Swa
     tau0 = per_butterfly(phase, n, "phase")
     if np.any(tau0 < 0) or np.any(tau0 >= 1):
         raise ConfigError("phase: initial beat phases must lie in [0, 1)")
-    d = model.column(lambda s: s.shape.downstroke_fraction)
-    up = np.radians(model.column(lambda s: s.flap_max_up_deg))
-    down = np.radians(model.column(lambda s: s.flap_max_down_deg))
+    d = model.param("downstroke_fraction")
+    up = model.param("flap_max_up")
+    down = model.param("flap_max_down")
     in_down = tau0 < d
     s = SwarmState()
     s.pos = wp.array(p0.astype(np.float32), dtype=wp.vec3, device=dev)
@@ -46,7 +46,7 @@ def initial_state(model: Model, pos, *, vel=None, yaw_deg=0.0, phase=0.0) -> Swa
     s.phase = wp.array(tau0.astype(np.float32), dtype=float, device=dev)
     s.stroke_from = wp.array(np.where(in_down, up, down).astype(np.float32), dtype=float, device=dev)
     s.stroke_to = wp.array(np.where(in_down, down, up).astype(np.float32), dtype=float, device=dev)
-    s.stroke_freq = wp.array(model.column(lambda s_: s_.freq_max_hz), dtype=float, device=dev)
+    s.stroke_freq = wp.array(model.param("freq_max"), dtype=float, device=dev)
     s.held = wp.zeros(n, dtype=int, device=dev)
     s.yaw = wp.array(yaw0.astype(np.float32), dtype=float, device=dev)
     s.offset = wp.zeros(n, dtype=float, device=dev)
