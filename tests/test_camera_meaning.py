@@ -260,3 +260,28 @@ def test_butterflies_touching_the_view_are_kept(device):
         wp.launch(kp.butterfly_instances, 1, inputs=[b, fam, v, kp.Parts(), kp.Parts(), far, 1], device=device)
         got.append(int(v.counts.numpy().sum()))
     assert got == [1 if k < 1 else 0 for _n, k, _c in cases], [(n, k) for (n, k, _), g in zip(cases, got)]
+
+
+def test_the_default_clip_keeps_the_tree_and_the_boulder_in_view():
+    """The built-in scene's flyby is composed for its clip: at every frame the tree's trunk (at 1 m up) and the
+    boulder lie inside the middle 90 % of the 16:9 frame, in front of the camera, by the pinhole model written
+    here (the first path flew past them: its last 4 s showed stems and the horizon)."""
+    from warpfly.scene import load_scene
+
+    loaded = load_scene(None)
+    sc = loaded.scene
+    obstacles = sc.behaviour.obstacles
+    boulder = next(o for o in obstacles if o.shape == "sphere")
+    tree = next(o for o in obstacles if o.shape == "cylinder")
+    targets = {"tree": np.array([tree.center_cm[0], tree.center_cm[1], 100.0]),
+               "boulder": np.array([boulder.center_cm[0], boulder.center_cm[1], boulder.radius_cm / 2])}
+    cam = make_camera(sc.camera, SimpleNamespace(time=0.0, scene=sc), sc.render.seconds)
+    tan_v = math.tan(math.radians(sc.camera.fov_deg) / 2)
+    tan_h = tan_v * sc.render.width / sc.render.height
+    frames = round(sc.render.seconds * sc.render.fps)
+    for k in range(frames):
+        pose = cam.pose(SimpleNamespace(time=k / sc.render.fps, scene=sc))
+        for name, p in targets.items():
+            x, y, z = (np.linalg.inv(pose) @ np.append(p, 1.0))[:3]  # camera frame: looking down -z
+            assert z < 0, (k, name)
+            assert abs(x / -z) < 0.9 * tan_h and abs(y / -z) < 0.9 * tan_v, (k, name, x / -z / tan_h, y / -z / tan_v)
