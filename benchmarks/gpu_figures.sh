@@ -5,26 +5,30 @@
 #   to end with the default look, memory, the 1e7 pipeline), look (1e5 at 1080p: benchmarks/look_ab.py, the
 #   default look and its variants, LOOK_ROUNDS rounds), tests (the CUDA half of the suite), then PEER (when set:
 #   benchmarks/peer_torch.py, the flight substep as PyTorch array code against warpfly's kernel).
-# Raw logs go to $OUT/raw/ as each step ends, and $OUT/raw.tar.gz is rewritten after each step (the device tool
-# returns 8 files at most), so a call cut short still returns what finished; the table is printed last
+# Raw logs go to RAW (/tmp/figures/raw) as each step runs; after each step $OUT/raw.tar.gz is rewritten and the
+# main logs copied to $OUT (the device tool returns 8 files at most), so a call cut short still returns what finished; the table is printed last
 # (benchmarks/figures_table.py). On the GPU machine, after `cp .device/part1/* /tmp/` (and the imageio-ffmpeg
 # and kernel-cache part, ../shared/GPU.md):
 #   bash .device/part2/assemble.sh && . /tmp/site/env.sh && bash benchmarks/gpu_figures.sh
 set -uo pipefail
-t_start=$(date +%s)
+t_start=${T0:-$(date +%s)}  # T0: the command's start (the deadline then counts the assembly before this script too)
 OUT=${OUT:-/tmp/out}
-raw="$OUT/raw"
-mkdir -p "$raw"
+raw=${RAW:-/tmp/figures/raw}  # outside $OUT: the device tool returns 8 files at most, so $OUT gets the tar and 7
+mkdir -p "$raw" "$OUT"
 [ -f /tmp/site/env.sh ] && . /tmp/site/env.sh
 [ -d /tmp/cache ] && export WARP_CACHE_PATH=${WARP_CACHE_PATH:-/tmp/cache}
 chmod +x /tmp/site/imageio_ffmpeg/binaries/ffmpeg-* 2>/dev/null
 left() { echo $(( ${DEADLINE_S:-560} - ($(date +%s) - t_start) )); }
 lim() { local l; l=$(left); [ "$1" -lt "$l" ] && echo "$1" || echo "$l"; }
 snap() {  # the raw logs so far, replaced atomically
-  tar czf "$OUT/.raw.tmp" -C "$OUT" raw && mv "$OUT/.raw.tmp" "$OUT/raw.tar.gz"
   echo "== $1 done at $(( $(date +%s) - t_start )) s" | tee -a "$raw/steps.txt"
+  tar czf "$OUT/raw.tmp" -C "$(dirname "$raw")" "$(basename "$raw")" && mv "$OUT/raw.tmp" "$OUT/raw.tar.gz"
+  for f in gpu.txt pipeline.txt scale.json look_ab.json tests.txt peer.json table.md; do
+    [ -f "$raw/$f" ] && cp "$raw/$f" "$OUT/"
+  done
 }
-{ date -u +%FT%TZ; git log -1 --format='%H %s' 2>/dev/null | cut -c1-100; git status --short | head -5
+{ date -u +%FT%TZ; git log -1 --format='%H %s' 2>/dev/null | cut -c1-100 || true; git status --short 2>/dev/null | head -5
+  [ -f COMMIT ] && echo "tree: git archive of $(cat COMMIT)"
   nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv,noheader
   python3 -c "import warp as wp; print('warp', wp.__version__)"; echo "WARP_CACHE_PATH=${WARP_CACHE_PATH:-}"
 } 2>&1 | tee "$raw/gpu.txt"
