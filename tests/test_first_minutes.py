@@ -140,3 +140,76 @@ def test_commands_report_progress_in_a_log_and_the_sidecar_its_times(tmp_path):
     res = _cli("simulate", "--species", "ageha:1", "--seconds", "0.1", "--fps", "30", "--out", "q.npz", "-q",
                cwd=tmp_path, WARPFLY_PROGRESS_S="0")
     assert res.returncode == 0 and res.stderr == "" and res.stdout == "", res.stdout + res.stderr
+
+
+def _scene_fields():
+    """(table or None, field, its annotation) of every field of the scene model, tables' fields one level down."""
+    from pydantic import BaseModel
+
+    from warpfly.scene import Scene
+    from warpfly.species import _unwrap
+
+    for name, info in Scene.model_fields.items():
+        kind = _unwrap(info.annotation)
+        if isinstance(kind, type) and issubclass(kind, BaseModel):
+            for field, sub in kind.model_fields.items():
+                yield name, field, _unwrap(sub.annotation)
+        else:
+            yield None, name, kind
+
+
+def _typo(word: str) -> str:
+    return word + word[-1]  # a doubled last letter: 'width' -> 'widthh'
+
+
+def _error(data: dict) -> str:
+    import pytest
+
+    from warpfly.errors import ConfigError
+    from warpfly.scene import parse_scene
+
+    with pytest.raises(ConfigError) as err:
+        parse_scene("", "s.toml", data)
+    return str(err.value)
+
+
+def test_every_scene_key_table_and_choice_has_a_did_you_mean():
+    """A typo'd field of every table, every table's name, every string choice of every enum field: the error
+    suggests the right one."""
+    import typing
+
+    tables = set()
+    for table, field, kind in _scene_fields():
+        data = {table: {_typo(field): 1}} if table else {_typo(field): 1}
+        msg = _error(data)
+        assert f"unknown field (did you mean {field}?)" in msg, (table, field, msg)
+        if table:
+            tables.add(table)
+        if typing.get_origin(kind) is typing.Literal:
+            for choice in typing.get_args(kind):
+                if isinstance(choice, str):
+                    msg = _error({table: {field: _typo(choice)}})
+                    assert f"(did you mean {choice!r}?)" in msg, (table, field, choice, msg)
+    for table in tables:
+        msg = _error({table[:-1]: {"x": 1}})  # 'behaviour' -> 'behaviou'
+        assert f"[{table[:-1]}]: unknown table (did you mean [{table}]?)" in msg, msg
+    assert _error({"flowers": {"kinds": ["daisy", "tulp"]}}).endswith(
+        "flowers.kinds.1 = 'tulp': must be one of 'daisy', 'tulip', 'cosmos' or 'sunflower' (did you mean 'tulip'?)")
+    assert "unknown species 'monshir' (did you mean 'monshiro'?)" in _error({"population": {"mix": {"monshir": 2}}})
+    assert "(did you mean 'wang2004_re1000'?)" in _error({"coefficients": "wang2004_re100"})
+    # a field in the wrong table: where it belongs
+    assert "[population.color_preference]: unknown table (it belongs in [behaviour])" in _error(
+        {"population": {"color_preference": {"ageha": [1, 0, 0]}}})
+
+
+def test_a_typod_table_is_one_short_line(tmp_path):
+    """[behavior] (US spelling) with a dozen fields: one line, exit 2, behaviour suggested, none of the table's
+    values quoted (the old message quoted the whole table, ~500 characters)."""
+    text = (ROOT / "scenes" / "meadow.toml").read_text().replace("[behaviour]", "[behavior]")
+    (tmp_path / "us.toml").write_text(text)
+    res = _cli("render", "us.toml", cwd=tmp_path)
+    assert res.returncode == 2 and res.stdout == ""
+    assert res.stderr == "warpfly: error: us.toml: [behavior]: unknown table (did you mean [behaviour]?)\n", res.stderr
+    # a long value is cut
+    msg = _error({"render": {"preset": "x" * 500}})
+    assert len(msg) < 250 and "x" * 60 not in msg and "..." in msg, msg

@@ -55,7 +55,7 @@ def test_shipped_scenes_load():
         (BASE + "[behaviour]\nobstacles = [{ shape = 'cylinder', center_cm = [0.0, 0.0, 0.0], radius_cm = 5.0 }]\n",
          r"behaviour\.obstacles\.0\.height_cm: missing field"),
         (BASE.replace("size_cm = [400.0, 400.0, 200.0]", "size_cm = [400.0, -1.0, 200.0]"), r"world\.size_cm\.1 = -1\.0: Input should be greater than or equal to 10"),
-        (BASE.replace("[population]", "[flowers.x]\n[population]"), r"flowers\.x = \{\}: unknown field"),
+        (BASE.replace("[population]", "[flowers.x]\n[population]"), r"\[flowers\.x\]: unknown table"),
         (BASE + "[species.mine]\nflight_type = 'fluttering'\n", r"species\.mine: mass_g: missing field"),
         (BASE + "coefficients = 'magic'\n", r"coefficients = 'magic'"),
         ("name = [\n", r"bad\.toml: not valid TOML"),

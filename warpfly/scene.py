@@ -21,7 +21,7 @@ from .assets.flowers import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
 from .coefficients import DEFAULT as DEFAULT_COEFFICIENTS
 from .errors import ConfigError
 from .options import SEED_MAX
-from .species import PRESETS, Species, format_validation_error
+from .species import PRESETS, Species, did_you_mean, format_validation_error, short_value
 
 DEFAULT_SCENE = "meadow"
 
@@ -385,23 +385,29 @@ def _validate(data: dict, where: str) -> LoadedScene:
     try:
         scene = Scene.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(format_validation_error(err, where)) from None
+        raise ConfigError(format_validation_error(err, where, Scene)) from None
     from .species import parse_species
 
     custom = {name: parse_species(name, table, f"{where}: species") for name, table in scene.species.items()}
     for name in scene.population.mix:
         if name not in custom and name not in PRESETS:
-            known = ", ".join(sorted(set(PRESETS) | set(custom)))
-            raise ConfigError(f"{where}: population.mix.{name}: unknown species {name!r} (known: {known})")
+            known = sorted(set(PRESETS) | set(custom))
+            raise ConfigError(f"{where}: population.mix.{name}: unknown species {short_value(name)}"
+                              f"{did_you_mean(name, known, quote=True)} (known: {', '.join(known)})")
     for name in scene.behaviour.color_preference:
         if name not in custom and name not in PRESETS:
-            raise ConfigError(f"{where}: behaviour.color_preference.{name}: unknown species {name!r}")
+            known = sorted(set(PRESETS) | set(custom))
+            raise ConfigError(f"{where}: behaviour.color_preference.{name}: unknown species {short_value(name)}"
+                              f"{did_you_mean(name, known, quote=True)} (known: {', '.join(known)})")
     from .coefficients import get_coefficients
 
     try:
         get_coefficients(scene.coefficients)
     except ConfigError as err:
-        raise ConfigError(f"{where}: coefficients = {scene.coefficients!r}: {err}") from None
+        from .coefficients import PRESETS as COEFFICIENT_PRESETS
+
+        raise ConfigError(f"{where}: coefficients = {short_value(scene.coefficients)}: {err}"
+                          f"{did_you_mean(scene.coefficients, COEFFICIENT_PRESETS, quote=True)}") from None
     if scene.camera.mode == "follow" and scene.camera.follow_index >= sum(scene.population.mix.values()):
         raise ConfigError(f"{where}: camera.follow_index = {scene.camera.follow_index}: only "
                           f"{sum(scene.population.mix.values())} butterflies in the population")

@@ -124,21 +124,153 @@ class Species(BaseModel):
         return self.psi_drop_deg is not None
 
 
-def format_validation_error(err: ValidationError, where: str) -> str:
-    """Turns a pydantic error into lines that name the file, the field path and the bad value."""
-    lines = []
+VALUE_CHARS = 60  # an error line quotes at most this much of a value (never a whole table)
+
+
+def did_you_mean(word, choices, quote: bool = False) -> str:
+    """' (did you mean behaviour?)' for the choice closest to ``word`` (difflib; case aside), or ''."""
+    import difflib
+
+    names = [str(c) for c in choices]
+    if not isinstance(word, str) or not names:
+        return ""
+    lower = {n.lower(): n for n in names}
+    best = lower.get(word.lower()) or next(iter(difflib.get_close_matches(word.lower(), list(lower), n=1,
+                                                                           cutoff=0.6)), None)
+    if best is None:
+        return ""
+    best = lower.get(best, best)
+    return f" (did you mean {best!r}?)" if quote else f" (did you mean {best}?)"
+
+
+def short_value(value) -> str:
+    """A value for an error line: a table is 'a table', anything else its repr cut to VALUE_CHARS characters."""
+    if isinstance(value, dict):
+        return "a table"
+    text = repr(value)
+    return text if len(text) <= VALUE_CHARS else text[:VALUE_CHARS - 3] + "..."
+
+
+def _unwrap(kind):
+    """The type inside Annotated[...] and Optional[...] (X | None)."""
+    import types
+    import typing
+
+    while True:
+        origin = typing.get_origin(kind)
+        if origin is typing.Annotated:
+            kind = typing.get_args(kind)[0]
+        elif origin in (typing.Union, types.UnionType):
+            args = [a for a in typing.get_args(kind) if a is not type(None)]
+            if len(args) != 1:
+                return kind
+            kind = args[0]
+        else:
+            return kind
+
+
+def type_at(model, loc) -> object | None:
+    """The annotation of the field at pydantic's error location ``loc`` under ``model`` (a BaseModel class):
+    through nested models, list items and dict values; None where it cannot tell."""
+    import typing
+
+    kind = model
+    for key in loc:
+        kind = _unwrap(kind)
+        origin = typing.get_origin(kind)
+        if isinstance(kind, type) and issubclass(kind, BaseModel):
+            info = kind.model_fields.get(key) if isinstance(key, str) else None
+            if info is None:
+                return None
+            kind = info.annotation
+        elif origin is list and isinstance(key, int):
+            kind = typing.get_args(kind)[0]
+        elif origin is dict:
+            kind = typing.get_args(kind)[1]
+        else:
+            return None
+    return _unwrap(kind)
+
+
+def _fields_of(kind) -> list[str]:
+    return list(kind.model_fields) if isinstance(kind, type) and issubclass(kind, BaseModel) else []
+
+
+def home_of(name: str, model, path: str = "") -> str | None:
+    """The dotted path of the table under ``model`` that has a field ``name`` (the first, breadth first), or
+    None: where a field put in the wrong table belongs."""
+    queue = [(model, path)]
+    while queue:
+        kind, at = queue.pop(0)
+        for key, info in _unwrap(kind).model_fields.items():
+            if key == name and at:
+                return at
+            sub = _unwrap(info.annotation)
+            if isinstance(sub, type) and issubclass(sub, BaseModel):
+                queue.append((sub, f"{at}.{key}" if at else key))
+    return None
+
+
+def format_validation_error(err: ValidationError, where: str, model=None) -> str:
+    """Turns a pydantic error into lines that name the file, the field path and the bad value (at most
+    VALUE_CHARS of it, a table never), with a "did you mean" for an unknown field or table and for a value not
+    among a field's choices. ``model``: the BaseModel class validated (for the names an unknown field could have
+    meant, and the table a field put in the wrong one belongs in); without it only a choice's suggestion is
+    made. Unknown fields come first; the missing fields of a table are one line (not those an unknown field's
+    suggestion names: the typo is the error)."""
+    import re
+    import typing
+
+    first, lines, missing, meant = [], [], {}, set()
     for e in err.errors():
         loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
         msg = e["msg"].removeprefix("Value error, ")
-        if e["type"] == "extra_forbidden":
-            msg = "unknown field"
+        value = e.get("input")
+        ctx = e.get("ctx") or {}
         if e["type"] == "missing":
-            lines.append(f"{where}: {loc}: missing field")
+            missing.setdefault(tuple(e["loc"][:-1]), []).append(str(e["loc"][-1]))
+        elif e["type"] == "extra_forbidden":
+            parent = type_at(model, e["loc"][:-1]) if model is not None else None
+            key = str(e["loc"][-1])
+            hint = did_you_mean(key, _fields_of(parent))
+            if hint:
+                meant.add((tuple(e["loc"][:-1]), hint.removeprefix(" (did you mean ").removesuffix("?)")))
+            elif model is not None:
+                home = home_of(key, model)
+                if home is not None:
+                    hint = f" (it belongs in [{home}])"
+            if isinstance(value, dict):
+                hint = re.sub(r"did you mean (\S+)\?", r"did you mean [\1]?", hint)
+                first.append(f"{where}: [{loc}]: unknown table{hint}")
+            else:
+                first.append(f"{where}: {loc} = {short_value(value)}: unknown field{hint}")
         elif e["type"] == "value_error":
             lines.append(f"{where}: {loc}: {msg}" if loc != "(top level)" else f"{where}: {msg}")
+        elif e["type"] in ("literal_error", "enum"):
+            kind = type_at(model, e["loc"]) if model is not None else None
+            if typing.get_origin(kind) is typing.Literal:
+                choices = list(typing.get_args(kind))
+            else:
+                choices = re.findall(r"'([^']*)'", ctx.get("expected", ""))
+            expected = ctx.get("expected") or ", ".join(map(repr, choices))
+            lines.append(f"{where}: {loc} = {short_value(value)}: must be one of {expected}"
+                         f"{did_you_mean(value, choices, quote=True)}")
+        elif e["type"] in ("model_type", "dict_type", "model_attributes_type"):
+            lines.append(f"{where}: {loc} = {short_value(value)}: must be a table ([{loc}] or {loc} = {{ ... }})")
+        elif e["type"] == "list_type" and isinstance(value, dict):
+            lines.append(f"{where}: {loc} = a table: must be a list (of tables: [[{loc}]])")
         else:
-            lines.append(f"{where}: {loc} = {e.get('input')!r}: {msg}")
-    return "\n".join(lines)
+            lines.append(f"{where}: {loc} = {short_value(value)}: {msg}")
+    for parent, names in missing.items():
+        names = [n for n in names if (parent, n) not in meant]
+        if not names:
+            continue
+        at = ".".join(map(str, parent + (names[0],)))
+        rest = names[1:]
+        more = "" if not rest else (f" (also missing: {', '.join(rest[:3])}"
+                                    + (f" and {len(rest) - 3} more)" if len(rest) > 3 else ")"))
+        lines.append(f"{where}: {at}: missing field{more}")
+    return "\n".join(first + lines)
 
 
 def parse_species(name: str, data: dict, where: str = "species") -> Species:
@@ -146,7 +278,7 @@ def parse_species(name: str, data: dict, where: str = "species") -> Species:
     try:
         return Species.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(format_validation_error(err, f"{where}.{name}")) from None
+        raise ConfigError(format_validation_error(err, f"{where}.{name}", Species)) from None
 
 
 def _load_presets() -> dict[str, Species]:
