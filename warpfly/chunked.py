@@ -157,12 +157,15 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
             tmp.write_bytes(best["poster"])
         meta |= {"poster": str(poster_path(out)), "poster_frame": best["meta"]["poster_frame"],
                  "poster_score": best["meta"]["poster_score"]}
+    # where one render ends: the last window's camera and what its last frame drew (not the first window's)
     meta["camera_state"] = ordered[-1]["meta"].get("camera_state")
+    meta["drawn_last_frame"] = ordered[-1]["meta"]["drawn_last_frame"]
     meta.update({"output": str(out), "frames": n_frames, "start_frame": start_frame, "chunks": [
         {"start_frame": p["start"], "frames": p["count"], "ms_per_frame": p["meta"]["ms_per_frame"]} for p in ordered],
         "chunked": {"windows": len(wins), "workers": workers, "ray_address": ray_address,
                     "checkpoint_pass_s": t_sim, "render_s": t_render},
         "simulated_seconds": ordered[-1]["meta"]["simulated_seconds"]})
+    meta["wall_seconds"] = time.perf_counter() - t0  # this call's (the first window's was there)
     side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
     with atomic_output(side) as tmp:
         tmp.write_text(strict_json(meta))
