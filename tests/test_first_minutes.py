@@ -213,3 +213,49 @@ def test_a_typod_table_is_one_short_line(tmp_path):
     # a long value is cut
     msg = _error({"render": {"preset": "x" * 500}})
     assert len(msg) < 250 and "x" * 60 not in msg and "..." in msg, msg
+
+
+HEAVY = ("warp", "pyrender", "zarr", "pxr", "ray", "trimesh", "OpenGL")
+
+
+def test_help_scenes_and_early_errors_import_nothing_heavy(tmp_path):
+    """`warpfly --help`, `warpfly scenes`, a scene that does not exist or has a typo, a bad option: none of Warp,
+    pyrender, zarr, USD, Ray, trimesh or OpenGL is imported before the answer (a fast start)."""
+    (tmp_path / "us.toml").write_text("[behavior]\nmode = 'visit'\n")
+    cases = [["--help"], ["render", "--help"], ["scenes"], ["scenes", "meadow"], ["render", "nosuchscene"],
+             ["render", "us.toml"], ["simulate", "--scene", "us.toml"], ["render", "--width", "-320"]]
+    code = ("import sys\nfrom warpfly.cli import main\n"
+            "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+            f"print('HEAVY', sorted(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)\n")
+    for args in cases:
+        res = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, timeout=120,
+                             cwd=tmp_path)
+        assert "HEAVY []" in res.stderr, (args, res.stderr[-500:])
+    assert "did you mean 'meadow'" in _cli("render", "medow", cwd=tmp_path).stderr
+
+
+def test_scenes_lists_each_scene_with_what_it_is(tmp_path):
+    """Each shipped scene: its description, population by species, flowers and clip, as the loaded scene has
+    them (the listing reads the TOML alone, for speed)."""
+    from warpfly.cli.tools import scene_summary, shipped_scene_texts
+    from warpfly.scene import load_scene, shipped_scenes
+
+    texts = shipped_scene_texts()
+    assert list(texts) == shipped_scenes()
+    res = _cli("scenes", cwd=tmp_path)
+    assert res.returncode == 0
+    for name, text in texts.items():
+        row = scene_summary(name, text)
+        sc = load_scene(name)
+        assert row["butterflies"] == sum(sc.scene.population.mix.values())
+        assert row["flowers"] == len(sc.flowers["height"])
+        r = sc.scene.render
+        assert (row["seconds"], row["fps"], row["width"], row["height"]) == (r.seconds, r.fps, r.width, r.height)
+        assert row["description"] and not row["description"].startswith("#")
+        assert (f"{row['butterflies']} butterflies" in res.stdout and f"{row['flowers']} flowers" in res.stdout
+                and f"{r.seconds:g} s at {r.fps:g} fps" in res.stdout and row["description"] in res.stdout)
+    # the scene model's default lift/drag preset is warpfly.coefficients' (named twice, so that a scene reads fast)
+    from warpfly.coefficients import DEFAULT
+    from warpfly.scene import DEFAULT_COEFFICIENTS
+
+    assert DEFAULT_COEFFICIENTS == DEFAULT

@@ -17,13 +17,15 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from .assets.flowers import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
-from .coefficients import DEFAULT as DEFAULT_COEFFICIENTS
+from .assets.flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
 from .errors import ConfigError
 from .options import SEED_MAX
 from .species import PRESETS, Species, did_you_mean, format_validation_error, short_value
 
 DEFAULT_SCENE = "meadow"
+# warpfly.coefficients.DEFAULT, named here so that reading a scene imports no Warp (a fast start, and an error in a
+# scene file before any work); tests/test_first_minutes.py checks that the two agree
+DEFAULT_COEFFICIENTS = "wang2004_re1000"
 
 WORLD_MIN_CM, WORLD_MAX_CM = 10.0, 1.0e6  # a world from 10 cm to 10 km a side
 NUMBER_MAX = 1.0e12  # no number in a scene means more (float32, what the kernels compute in, overflows at 3.4e38)
@@ -448,7 +450,9 @@ def read_scene_text(path_or_name: str | Path | None = None) -> tuple[str, str]:
         except OSError as err:
             raise ConfigError(f"scene {str(path_or_name)!r}: cannot be read: {err.strerror or err}") from None
     names = sorted(x.name.removesuffix(".toml") for x in shipped.iterdir() if x.name.endswith(".toml"))
-    raise ConfigError(f"scene {str(path_or_name)!r}: no such file, and not a shipped scene ({', '.join(names)})")
+    hint = did_you_mean(p.name.removesuffix(".toml"), names, quote=True) if len(p.parts) == 1 else ""
+    raise ConfigError(f"scene {str(path_or_name)!r}: no such file, and not a shipped scene ({', '.join(names)})"
+                      f"{hint}")
 
 
 def parse_scene(text: str, where: str, overrides: dict | None = None, paths: dict | None = None) -> LoadedScene:

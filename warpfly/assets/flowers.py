@@ -4,36 +4,15 @@ geometry (the scene's flowers take them)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
 from .common import PLANT, TAG_RIGID, colored, double_sided
+from .flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS, FlowerGeometry  # noqa: F401 (re-exported)
 
-FLOWER_KINDS = ("daisy", "tulip", "cosmos", "sunflower")
-DEFAULT_COLORS = {
-    "daisy": (0.97, 0.97, 0.95),
-    "tulip": (0.90, 0.15, 0.20),
-    "cosmos": (0.95, 0.45, 0.75),
-    "sunflower": (1.00, 0.80, 0.10),
-}
 CENTRE = {"daisy": (1.0, 0.82, 0.1), "tulip": (0.35, 0.25, 0.05), "cosmos": (1.0, 0.85, 0.2), "sunflower": (0.35, 0.2, 0.08)}
 STEM = (0.20, 0.50, 0.15)
-
-
-@dataclass(frozen=True)
-class FlowerGeometry:
-    """Head radius [cm] per kind, for landing (the head sits at the stem's top, z = height)."""
-
-    head_radius: float
-    petals: int
-FLOWER_GEOMETRY = {
-    "daisy": FlowerGeometry(3.0, 14),
-    "tulip": FlowerGeometry(2.5, 6),
-    "cosmos": FlowerGeometry(4.0, 8),
-    "sunflower": FlowerGeometry(7.0, 20),
-}
 
 
 def flower_mesh(kind: str, color) -> trimesh.Trimesh:

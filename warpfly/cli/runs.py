@@ -38,11 +38,9 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
     """Simulate butterflies and write their trajectory (positions, velocities, wing angles, flight modes, and
     with --scene the behaviour states, per frame) to a .zarr folder or an .npz file, streamed as the run goes.
     Without --scene: the --species mix in level manual flight from random positions."""
-    from .. import checkpoint, guard, record, trajectory
+    from .. import guard, trajectory
     from ..errors import ConfigError
-    from ..kernels.types import SUBSTEPS_PER_SECOND
     from ..progress import Progress
-    from ..runtime import resolve_device
 
     if checkpoint_every is not None and checkpoint_path is None and resume_path is None:
         raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
@@ -52,6 +50,9 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         extra = [k for k in given if k not in ("resume_path", "device", "quiet", "checkpoint_every")]
         if extra:
             raise ConfigError(f"--resume: continues the checkpointed run as it was; not with {_option(extra[0])}")
+        from .. import record
+        from ..runtime import resolve_device
+
         device = resolve_device(device) if "device" in given else None
         run, meta = record.load_run(resume_path, device)  # validates the checkpoint before any work
         rec = meta["record"]
@@ -62,9 +63,10 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
     else:
         out_path = trajectory.check_path(out)
         if checkpoint_path is not None:
+            from .. import checkpoint
+
             checkpoint.check_path(checkpoint_path)
         check_distinct({"--out": out, "--checkpoint": checkpoint_path}, {"--scene": _file(scene)})
-        device = resolve_device(device)
         if scene is not None:
             from ..options import load_with_options
 
@@ -83,6 +85,11 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
             fps, seconds = fps or 60.0, seconds or 1.0
             pairs = parse_mix(mix)
             n, flowers = sum(k for _, k in pairs), 0
+        from .. import record
+        from ..kernels.types import SUBSTEPS_PER_SECOND
+        from ..runtime import resolve_device
+
+        device = resolve_device(device)
         frames = max(1, round(seconds * fps))
         guard.check(guard.estimate_simulate(n, frames, max(1, round(SUBSTEPS_PER_SECOND / fps)), scene=scene is not None,
                                             flowers=flowers, on_cuda=device.startswith("cuda")),
@@ -150,20 +157,18 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
     from pathlib import Path
 
-    from .. import guard
     from ..errors import ConfigError
-    from ..kernels.types import SUBSTEPS_PER_SECOND
     from ..options import check_option, load_with_options
-    from ..render import render_job
-    from ..runtime import resolve_device
     from ..scene import scale_population
     from ..video import check_output
-    from ..world import window_length
 
+    # (Warp, pyrender and the GL stack are imported once the options and the scene are known good: an error in
+    # either comes before any of that work)
     ctx = click.get_current_context()
     given = [k for k, v in ctx.params.items() if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
     if resume_path is not None:
         from ..render.resumable import resume
+        from ..runtime import resolve_device
 
         extra = [k for k in given if k not in ("resume_path", "device", "quiet")]
         if extra:
@@ -197,7 +202,6 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
                                                               "--out's poster": Path(out).with_suffix(".png")}
     check_distinct({"--out": out, **sidecars, "--checkpoint": checkpoint_path},
                    {"SCENE": _file(scene), "--from": from_path})
-    device = resolve_device(device)
     # option -> (the scene field it sets, its value): checked as options, blamed as options
     given = {"--encoder": ("render.encoder", encoder), "--width": ("render.width", width), "--height": ("render.height", height), "--fps": ("render.fps", fps),
              "--seconds": ("render.seconds", seconds), "--samples": ("render.samples", None if samples is None else int(samples)),
@@ -213,9 +217,12 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     if follow_index is not None:
         over["camera"].setdefault("mode", "follow")
     if from_path is not None:
+        from ..render import render_job
         from ..replay import ReplayWorld
+        from ..runtime import resolve_device
         from ..trajectory import open_trajectory
 
+        device = resolve_device(device)
         traj = open_trajectory(from_path)
         traj.verify()
         for option, (path, value) in given.items():  # checked alone, blamed as options
@@ -238,6 +245,13 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
             over[key] = over.get(key, {}) | value
     if over:
         loaded = load_with_options(scene, over, given, derived)
+    from .. import guard
+    from ..kernels.types import SUBSTEPS_PER_SECOND
+    from ..render import render_job
+    from ..runtime import resolve_device
+    from ..world import window_length
+
+    device = resolve_device(device)
     if preview:
         from ..render.job import preview_path, render_preview
 
@@ -309,7 +323,7 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
     from ..kernels.types import SUBSTEPS_PER_SECOND
     from ..progress import Progress
     from ..runtime import resolve_device
-    from ..scene import load_scene, scale_population
+    from ..scene import scale_population
 
     fmt = fmt or ("glb" if Path(out).suffix.lower() == ".glb" else "usd")
     ex.check_usd_path(out)
@@ -336,16 +350,20 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         if frames is None:
             frames = traj.frames - start_frame
     else:
+        from ..options import load_with_options
+
+        # option -> (the scene field it sets, its value): checked as options, blamed as options
+        opts = {k: v for k, v in (("--seconds", ("render.seconds", seconds)), ("--seed", ("population.seed", seed)))
+                if v[1] is not None}
         over: dict = {}
-        if seconds is not None:
-            over["render"] = {"seconds": seconds}
-        if seed is not None:
-            over["population"] = {"seed": seed}
-        loaded = load_scene(scene, over or None)
+        for _, (path, value) in opts.items():
+            table, _, field = path.partition(".")
+            over.setdefault(table, {})[field] = value
+        loaded = load_with_options(scene, over, opts)
         if butterflies is not None:
             for key, value in scale_population(loaded.scene, butterflies).items():
                 over[key] = over.get(key, {}) | value
-            loaded = load_scene(scene, over)
+            loaded = load_with_options(scene, over, opts, {"--butterflies": butterflies})
     from ..world import window_length
 
     if fmt == "glb":

@@ -13,11 +13,9 @@ from . import main
 @click.argument("name", required=False)
 @click.option("--schema", is_flag=True, help="print the scene file's JSON schema (every field, its type and default)")
 def scenes(name, schema):
-    """List the shipped scenes, or print scene NAME (to copy and change: warpfly scenes meadow > mine.toml)."""
-    from importlib import resources
-
+    """List the shipped scenes (what each is: its population, flowers and clip), or print scene NAME (to copy
+    and change: warpfly scenes meadow > mine.toml)."""
     from ..errors import ConfigError
-    from ..scene import shipped_scenes
 
     if schema:
         import json
@@ -28,13 +26,56 @@ def scenes(name, schema):
             raise ConfigError(f"--schema: prints the schema of every scene file; not with a scene name ({name!r})")
         click.echo(json.dumps(json_schema(), indent=2))
         return
-    names = shipped_scenes()
+    texts = shipped_scene_texts()
     if name is None:
-        click.echo("\n".join(names))
+        rows = [scene_summary(n, t) for n, t in texts.items()]
+        width = max(len(n) for n in texts)
+        for n, row in zip(texts, rows):
+            click.echo(f"{n:<{width}}  {row['description']}\n{'':<{width}}  {row['butterflies']} butterflies "
+                       f"({', '.join(f'{k} {v}' for k, v in row['mix'].items() if v)}), {row['flowers']} flowers, "
+                       f"{row['seconds']:g} s at {row['fps']:g} fps, {row['width']}x{row['height']}")
         return
-    if name not in names:
-        raise ConfigError(f"scene {name!r}: not a shipped scene ({', '.join(names)})")
-    click.echo(resources.files("warpfly.scenes").joinpath(f"{name}.toml").read_text(encoding="utf-8"), nl=False)
+    if name not in texts:
+        from ..species import did_you_mean
+
+        raise ConfigError(f"scene {name!r}: not a shipped scene ({', '.join(texts)}){did_you_mean(name, texts, True)}")
+    click.echo(texts[name], nl=False)
+
+
+def shipped_scene_texts() -> dict[str, str]:
+    """Shipped scene name -> its TOML text, by name (warpfly.scene.shipped_scenes without importing it)."""
+    from importlib import resources
+
+    folder = resources.files("warpfly.scenes")
+    return {x.name.removesuffix(".toml"): x.read_text(encoding="utf-8")
+            for x in sorted(folder.iterdir(), key=lambda x: x.name) if x.name.endswith(".toml")}
+
+
+def scene_summary(name: str, text: str) -> dict:
+    """What ``warpfly scenes`` says of a shipped scene: the file's first comment line, the population (by
+    species), the flowers (procedural and explicit), the clip (seconds, fps, size). Read from the TOML (a fast
+    start); a field the file leaves out is the scene model's default (tests/test_first_minutes.py checks these
+    against the loaded scene)."""
+    import tomllib
+
+    data = tomllib.loads(text)
+    described = next((ln.lstrip("#").strip() for ln in text.splitlines() if ln.startswith("#")), "")
+    pop, fl, r = data.get("population", {}), data.get("flowers", {}), data.get("render", {})
+
+    def default(table, field):
+        from ..scene import Scene
+
+        return getattr(getattr(Scene(), table), field)
+
+    def get(raw, table, field):
+        return raw[field] if field in raw else default(table, field)
+
+    mix = get(pop, "population", "mix")
+    flowers = get(fl, "flowers", "count") + len(fl.get("explicit", []))
+    return {"name": name, "description": described, "mix": dict(mix), "butterflies": sum(mix.values()),
+            "flowers": flowers, "seconds": get(r, "render", "seconds"), "fps": get(r, "render", "fps"),
+            "width": get(r, "render", "width"), "height": get(r, "render", "height")}
+
 
 @main.command()
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda or cuda:N")
