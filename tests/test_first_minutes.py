@@ -259,3 +259,14 @@ def test_scenes_lists_each_scene_with_what_it_is(tmp_path):
     from warpfly.scene import DEFAULT_COEFFICIENTS
 
     assert DEFAULT_COEFFICIENTS == DEFAULT
+
+
+def test_export_blames_its_options_not_the_scene_file(tmp_path):
+    """export --seed -1 / --seconds 40000: the option is named, not the scene's population.seed (issue 27,
+    item 9), as render names --width -320."""
+    (tmp_path / "small.toml").write_text("[population]\nmix = { ageha = 2 }\n")
+    for args, want in ((["--seed", "-1"], "warpfly: error: --seed = -1: "),
+                       (["--seconds", "40000"], "warpfly: error: --seconds = 40000: ")):
+        res = _cli("export", "small.toml", "--out", "x.glb", *args, cwd=tmp_path)
+        assert res.returncode == 2 and res.stderr.startswith(want) and "small.toml" not in res.stderr, res.stderr
+        assert len(res.stderr.splitlines()) == 1
