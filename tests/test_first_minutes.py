@@ -270,3 +270,42 @@ def test_export_blames_its_options_not_the_scene_file(tmp_path):
         res = _cli("export", "small.toml", "--out", "x.glb", *args, cwd=tmp_path)
         assert res.returncode == 2 and res.stderr.startswith(want) and "small.toml" not in res.stderr, res.stderr
         assert len(res.stderr.splitlines()) == 1
+
+
+def test_choices_are_refused_in_words(tmp_path):
+    """`experiment tabel1`: the argument by name and the choices as a list, with a suggestion (not click's
+    "Invalid value for '{table1|claims|species|course}'"); every Choice of every command does the same."""
+    import click
+
+    from warpfly.cli import _Choice, main
+
+    res = _cli("experiment", "tabel1", cwd=tmp_path)
+    assert res.returncode == 2 and "{" not in res.stderr, res.stderr
+    assert ("warpfly: error: Invalid value for 'EXPERIMENT': 'tabel1' is not one of table1, claims, species or "
+            "course (did you mean 'table1'?)") in res.stderr, res.stderr
+    assert "is not one of fixed, orbit, follow or flyby (did you mean 'orbit'?)" in _cli(
+        "render", "--camera", "orbt", cwd=tmp_path).stderr
+    choices = [(c.name, p.name, type(p.type)) for c in main.commands.values() for p in c.params
+               if isinstance(p.type, click.Choice)]
+    assert choices and all(t is _Choice for *_, t in choices), choices
+
+
+def _apt_packages(text: str) -> set[str]:
+    m = re.search(r"apt-get install ([^`\n>]*)", text)
+    return {w for w in m.group(1).split() if not w.startswith("-")}
+
+
+def test_the_readme_and_ci_agree():
+    """The README's apt list is what .ci/run installs; .ci/run's comments name no other test command than the
+    README's (its header said .[test] while it ran .[test,cluster,export]); a copied scene points to
+    docs/scene-fields.md."""
+    readme = (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert _apt_packages(readme) == _apt_packages(ci) and len(_apt_packages(ci)) >= 3, (_apt_packages(readme),
+                                                                                          _apt_packages(ci))
+    command = readme.split("<!-- test-command -->", 1)[1].split("```bash\n", 1)[1].split("\n", 1)[0]
+    for extras in re.findall(r"\.\[[a-z,]+\]", ci):
+        assert extras in command, (extras, command)
+    copied = (ROOT / "scenes" / "meadow.toml").read_text()
+    assert "docs/scene-fields.md" in copied and "warpfly/scene.py" not in copied
+    assert (ROOT / "docs" / "scene-fields.md").is_file()

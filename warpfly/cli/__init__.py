@@ -66,3 +66,34 @@ from . import runs, science, tools  # noqa: E402,F401
 from ..options import finite_floats  # noqa: E402
 
 finite_floats(main)  # NaN and inf refused by every float option, those of science.py and later ones too
+
+
+class _Choice(click.Choice):
+    """click's Choice, refusing in words: "'tabel1' is not one of table1, claims, species or course (did you mean
+    'table1'?)" (click's says "'tabel1' is not one of 'table1', 'claims', ...")."""
+
+    def convert(self, value, param, ctx):
+        try:
+            return super().convert(value, param, ctx)
+        except click.BadParameter:
+            from ..species import did_you_mean
+
+            names = [str(c) for c in self.choices]
+            listed = ", ".join(names[:-1]) + f" or {names[-1]}" if len(names) > 1 else names[0]
+            self.fail(f"{value!r} is not one of {listed}{did_you_mean(str(value), names, quote=True)}", param, ctx)
+
+
+def readable_choices(group: click.Group) -> None:
+    """Every Choice option and argument of ``group``'s commands refuses in words (:class:`_Choice`), and an
+    argument of choices is named by its metavar (``EXPERIMENT``), not as click's '{table1|claims|...}'."""
+    for command in group.commands.values():
+        if isinstance(command, click.Group):
+            readable_choices(command)
+        for param in command.params:
+            if type(param.type) is click.Choice:
+                param.type = _Choice(param.type.choices, case_sensitive=param.type.case_sensitive)
+                if isinstance(param, click.Argument) and param.metavar is None:
+                    param.metavar = param.name.upper()
+
+
+readable_choices(main)

@@ -11,7 +11,7 @@ from . import main
 
 
 @main.command()
-@click.argument("name", type=click.Choice(["table1", "claims", "species", "course"]))
+@click.argument("name", metavar="EXPERIMENT", type=click.Choice(["table1", "claims", "species", "course"]))
 @click.option("--seconds", type=FiniteFloat(min=0.1), help="simulated time (table1 60, claims 12, species 20, course 60)")
 @click.option("--protocol", type=click.Choice(["fixed", "controlled"]), default=None,
               help="table1 only: one reading instead of both (fixed first, then controlled)")
