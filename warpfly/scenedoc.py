@@ -1,5 +1,5 @@
 """The scene file as data: a validated scene back to TOML text, its JSON schema, and the reference of every field
-(dotted path, type, unit, default, description) generated from the pydantic model (docs/scene-fields.md)."""
+(dotted path, type, unit, default, bounds, description) generated from the pydantic model (docs/scene-fields.md)."""
 
 from __future__ import annotations
 
@@ -109,9 +109,47 @@ def _type_name(t) -> str:
 
 REQUIRED = "(required)"
 
+# a bound's text: value >= / > / <= / < the number (annotated_types' metadata, as pydantic's Field(ge=...) stores it)
+_COMPARISONS = (("ge", "≥"), ("gt", ">"), ("le", "≤"), ("lt", "<"))
+
+
+def _number(v, scalar) -> str:
+    return repr(float(v)) if scalar is float else str(v)
+
+
+def bounds(t, metadata=(), where: str = "") -> list[str]:
+    """A field's bounds from its type and metadata, one entry per place: ``""`` the value itself, ``[i]`` each item of
+    a list, ``{k}`` each value of a table (nested: ``[i][j]``); an entry is its place and its limits, "3 items" or
+    "≥ 2 items" for a list's length, "> 1", "≤ 100.0" for a number (written as the field's number type)."""
+    origin = typing.get_origin(t)
+    if origin is typing.Annotated:
+        inner, *infos = typing.get_args(t)
+        return bounds(inner, [*metadata, *(m for i in infos for m in getattr(i, "metadata", [i]))], where)
+    if origin in (typing.Union, types.UnionType):
+        return [b for a in typing.get_args(t) if a is not type(None) for b in bounds(a, metadata, where)]
+    limits = []
+    lo = next((m.min_length for m in metadata if hasattr(m, "min_length")), None)
+    hi = next((m.max_length for m in metadata if hasattr(m, "max_length")), None)
+    if lo is not None and lo == hi:
+        limits.append(f"{lo} items")
+    else:
+        limits += [f"≥ {lo} items"] if lo is not None else []
+        limits += [f"≤ {hi} items"] if hi is not None else []
+    scalar = t if t in (int, float) else None
+    for m in metadata:
+        for name, sign in _COMPARISONS:
+            if scalar is not None and getattr(m, name, None) is not None:
+                limits.append(f"{sign} {_number(getattr(m, name), scalar)}")
+    out = [(f"{where} " if where else "") + ", ".join(limits)] if limits else []
+    if origin is list:
+        out += bounds(typing.get_args(t)[0], (), where + "[i]" if "[i]" not in where else where + "[j]")
+    elif origin is dict:
+        out += bounds(typing.get_args(t)[1], (), where + "{k}")
+    return out
+
 
 def fields(model: type[BaseModel] = Scene, prefix: str = "") -> list[dict]:
-    """Every field of the scene model, depth first: dotted path, type, unit, default (JSON), description."""
+    """Every field of the scene model, depth first: dotted path, type, unit, default (JSON), bounds, description."""
     out = []
     for name, f in model.model_fields.items():
         path = f"{prefix}{name}"
@@ -127,7 +165,7 @@ def fields(model: type[BaseModel] = Scene, prefix: str = "") -> list[dict]:
             default = [d.model_dump(mode="json") for d in default]
         item_model = _list_item_model(ann)
         out.append({"path": path, "type": _type_name(ann), "unit": field_unit(name, f.description),
-                    "default": default, "description": f.description or ""})
+                    "default": default, "bounds": "; ".join(bounds(ann, f.metadata)), "description": f.description or ""})
         if item_model is not None:
             out += fields(item_model, path + "[].")
     return out
@@ -147,15 +185,18 @@ def fields_markdown() -> str:
             "Generated from the scene model (`warpfly/scene.py`) by `python -m warpfly.scenedoc > docs/scene-fields.md`;",
             "`tests/test_scenedoc.py` checks that this file is up to date. `warpfly scenes --schema` prints the same",
             "model as a JSON schema. Units: the field name's suffix (`_cm`, `_s`, `_cm_s`, `_deg`) or the description's",
-            "bracket; `-` for counts, seeds, names and switches. `[]` marks the fields of each entry of a list.", "",
-            "| field | type | unit | default | description |", "|---|---|---|---|---|"]
+            "bracket; `-` for counts, seeds, names and switches. `[]` marks the fields of each entry of a list. Bounds: of",
+            "the value, of each item of a list (`[i]`, nested `[j]`) or each value of a table (`{k}`); the checks across",
+            "fields (a range in order, what must lie in the world, the camera's reach) come on top.", "",
+            "| field | type | unit | default | bounds | description |", "|---|---|---|---|---|---|"]
     rows = []
     for f in fields():
         d = f["default"]
         default = "none" if d is None else d if d == REQUIRED else json.dumps(d, ensure_ascii=False)
         if len(default) > 60:
             default = default[:57] + "..."
-        cells = [f"`{f['path']}`", f["type"], f["unit"], f"`{default}`" if default else "", f["description"]]
+        cells = [f"`{f['path']}`", f["type"], f["unit"], f"`{default}`" if default else "", f["bounds"],
+                 f["description"]]
         rows.append("| " + " | ".join(c.replace("|", "\\|") if i != 1 else c for i, c in enumerate(cells)) + " |")
     return "\n".join(head + rows) + "\n"
 
