@@ -97,8 +97,8 @@ def peer_row(path: Path) -> list[str]:
     rows = []
     for r in d.get("rows", []):
         rows.append(f"| peer: {r['name']} at {r['n']:.0e} | {r['substeps_per_s']:.3g} substeps/s; warpfly's kernel / "
-                    f"peer = {r.get('ratio', float('nan')):.1f}x; max error vs the float64 reference "
-                    f"{r.get('check', '')} | |")
+                    f"peer = {r.get('ratio', float('nan')):.1f}x; largest velocity difference from the float64 reference "
+                    f"{r.get('err', {}).get('vel_cm_s', float('nan')):.3g} cm/s | |")
     return rows
 
 

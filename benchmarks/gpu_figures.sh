@@ -10,6 +10,8 @@
 # (benchmarks/figures_table.py). On the GPU machine, after `cp .device/part1/* /tmp/` (and the imageio-ffmpeg
 # and kernel-cache part, ../shared/GPU.md):
 #   bash .device/part2/assemble.sh && . /tmp/site/env.sh && bash benchmarks/gpu_figures.sh
+# The tests need zarr's numcodecs among the packed wheels (without it they error at collection: BENCHMARKS.md,
+# fourteenth pass); the whole working tree of a call, a part included, must stay under 64 MiB.
 set -uo pipefail
 t_start=${T0:-$(date +%s)}  # T0: the command's start (the deadline then counts the assembly before this script too)
 OUT=${OUT:-/tmp/out}
