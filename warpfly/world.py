@@ -53,6 +53,27 @@ class WorldView:
     def time(self) -> float:
         return self.swarm.time
 
+    def frame_png(self, width: int = 480, height: int = 270) -> bytes:
+        """The world as it is now, drawn by the scene's camera and look at ``width`` x ``height`` [px]: PNG bytes
+        (what a notebook shows for a world: :meth:`_repr_png_`)."""
+        import io
+
+        from PIL import Image
+
+        from .render import RenderSettings, SceneRenderer
+
+        renderer = SceneRenderer(self, RenderSettings.from_scene(self.scene, width=width, height=height))
+        try:
+            color = renderer.draw(color_only=True)[0]
+        finally:
+            renderer.close()
+        buf = io.BytesIO()
+        Image.fromarray(color).save(buf, format="PNG")
+        return buf.getvalue()
+
+    def _repr_png_(self) -> bytes:
+        return self.frame_png()
+
     def launch_frame(self) -> None:
         """Goes to the next frame, possibly without waiting for it (see :meth:`World.launch_frame`); here: all of
         :meth:`step_frame`."""

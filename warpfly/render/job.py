@@ -156,6 +156,34 @@ def camera_state_json(cam) -> dict | None:
     return None if st is None else {k: (float(v) if k == "t" else [float(x) for x in v]) for k, v in st.items()}
 
 
+INLINE_MAX_BYTES = 64 << 20  # a notebook shows an MP4 inline up to this size (base64 in the page), else its poster
+
+
+class Clip(dict):
+    """A render's sidecar (a dict, as :func:`render_job` always returned) that a notebook shows inline: the MP4
+    itself as a ``<video>`` (its poster frame instead when the file is over :data:`INLINE_MAX_BYTES`), or the last
+    frame of a PNG folder."""
+
+    def _repr_html_(self) -> str:
+        import base64
+        import html
+
+        out = Path(self["output"])
+        if out.suffix.lower() == ".mp4" and out.is_file() and out.stat().st_size <= INLINE_MAX_BYTES:
+            data = base64.b64encode(out.read_bytes()).decode("ascii")
+            w, h = self.get("width", ""), self.get("height", "")
+            return (f'<video controls loop width="{w}" height="{h}" title="{html.escape(out.name)}">'
+                    f'<source src="data:video/mp4;base64,{data}" type="video/mp4"></video>')
+        still = Path(self["poster"]) if self.get("poster") else None
+        if still is None or not still.is_file():
+            frames = sorted(out.glob("frame_*.png")) if out.is_dir() else []
+            still = frames[-1] if frames else None
+        if still is None:
+            return f"<pre>{html.escape(str(out))}: {self.get('frames', '?')} frames</pre>"
+        data = base64.b64encode(still.read_bytes()).decode("ascii")
+        return f'<img src="data:image/png;base64,{data}" title="{html.escape(out.name)}">'
+
+
 def poster_path(out: Path) -> Path:
     """The poster frame of an MP4: beside it and its sidecar, ``clip.mp4`` -> ``clip.png``."""
     return Path(out).with_suffix(".png")
@@ -170,8 +198,9 @@ def preview_path(out: Path) -> Path:
 
 
 def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | None = None, quiet: bool = False,
-               camera: Camera | None = None, start_frame: int = 0, world=None, camera_state: dict | None = None) -> dict:
-    """Renders a validated scene to ``out`` (.mp4 or a PNG folder) with a JSON sidecar; returns the sidecar.
+               camera: Camera | None = None, start_frame: int = 0, world=None, camera_state: dict | None = None) -> Clip:
+    """Renders a validated scene to ``out`` (.mp4 or a PNG folder) with a JSON sidecar; returns the sidecar (a
+    :class:`Clip`: in a notebook it shows the video inline).
 
     Args:
         loaded: the scene.
@@ -232,7 +261,7 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
         sink.publish(strict_json(meta))  # the output and its sidecar replace what was there only now
         if kind == "mp4":
             poster.write(poster_path(out))
-        return meta
+        return Clip(meta)
     except BaseException:
         if bar is not None:
             bar.close(complete=False)
