@@ -223,7 +223,8 @@ def test_help_scenes_and_early_errors_import_nothing_heavy(tmp_path):
     pyrender, zarr, USD, Ray, trimesh or OpenGL is imported before the answer (a fast start)."""
     (tmp_path / "us.toml").write_text("[behavior]\nmode = 'visit'\n")
     cases = [["--help"], ["render", "--help"], ["scenes"], ["scenes", "meadow"], ["render", "nosuchscene"],
-             ["render", "us.toml"], ["simulate", "--scene", "us.toml"], ["render", "--width", "-320"]]
+             ["render", "us.toml"], ["simulate", "--scene", "us.toml"], ["render", "--width", "-320"],
+             ["export", "us.toml"], ["export", "--seed", "-1"], ["export", "--out", "x.txt"]]
     code = ("import sys\nfrom warpfly.cli import main\n"
             "try:\n    main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
             f"print('HEAVY', sorted(m for m in {HEAVY!r} if m in sys.modules), file=sys.stderr)\n")

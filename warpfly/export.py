@@ -34,12 +34,10 @@ import warp as wp
 
 from .errors import ConfigError
 from . import signals
-from .io import atomic_output, check_output_path, publish
+from .io import EXPORT_SUFFIXES, GLB_SUFFIXES, USD_SUFFIXES, atomic_output, check_output_path, publish
 from .kernels import export as kx
 from .kernels import poses as kp
 
-USD_SUFFIXES = (".usd", ".usda", ".usdc")
-GLB_SUFFIXES = (".glb",)
 CLIP_BYTES = 64 << 20  # time samples per clip layer, at most about this many bytes
 APERTURE_MM = 20.955  # the USD camera's vertical aperture (its default); the focal length gives the field of view
 
@@ -358,7 +356,7 @@ def require_usd() -> None:
 
 
 def check_usd_path(path, what: str = "--out") -> Path:
-    return check_output_path(path, USD_SUFFIXES + GLB_SUFFIXES, what)
+    return check_output_path(path, EXPORT_SUFFIXES, what)
 
 
 FRAMES_MARKER = ".warpfly-frames"  # in every clip-layer folder an export makes: only those are ever removed

@@ -66,6 +66,11 @@ def _same(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
+USD_SUFFIXES = (".usd", ".usda", ".usdc")  # warpfly export's outputs (warpfly.export)
+GLB_SUFFIXES = (".glb",)
+EXPORT_SUFFIXES = USD_SUFFIXES + GLB_SUFFIXES
+
+
 def check_distinct(outputs: dict, inputs: dict | None = None) -> None:
     """Every output path of a command differs from every other output and from every input (option name ->
     path; None: not given), through links too: ``--out run.npz --checkpoint run.npz`` would have the last write

@@ -317,38 +317,24 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
     sample per frame; flowers, obstacles, ground and the camera), or one frame as glTF binary (--format glb)."""
     from pathlib import Path
 
-    from .. import export as ex
     from .. import guard
     from ..errors import ConfigError
-    from ..kernels.types import SUBSTEPS_PER_SECOND
+    from ..io import EXPORT_SUFFIXES, check_output_path
     from ..progress import Progress
-    from ..runtime import resolve_device
     from ..scene import scale_population
 
+    # the output, the options and the scene checked before Warp, the kernels and USD are imported (a fast error)
     fmt = fmt or ("glb" if Path(out).suffix.lower() == ".glb" else "usd")
-    ex.check_usd_path(out)
+    check_output_path(out, EXPORT_SUFFIXES, "--out")
     check_distinct({"--out": out}, {"SCENE": _file(scene), "--from": from_path})
     if (fmt == "glb") != (Path(out).suffix.lower() == ".glb"):
         raise ConfigError(f"--out = {out!r}: --format {fmt} writes {'a .glb' if fmt == 'glb' else '.usd, .usda or .usdc'}")
-    if fmt == "usd":
-        ex.require_usd()
-    device = resolve_device(device)
-    world = None
     if from_path is not None:
         ctx = click.get_current_context()
         bad = [k for k in ("scene", "seconds", "seed", "butterflies")
                if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
         if bad:
             raise ConfigError(f"--from: the trajectory's scene and frames are exported; not with {_option(bad[0])}")
-        from ..replay import ReplayWorld
-        from ..trajectory import open_trajectory
-
-        traj = open_trajectory(from_path)
-        traj.verify()
-        loaded = traj.load_scene()
-        world = ReplayWorld(traj, loaded, device)
-        if frames is None:
-            frames = traj.frames - start_frame
     else:
         from ..options import load_with_options
 
@@ -364,6 +350,24 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
             for key, value in scale_population(loaded.scene, butterflies).items():
                 over[key] = over.get(key, {}) | value
             loaded = load_with_options(scene, over, opts, {"--butterflies": butterflies})
+    from .. import export as ex
+    from ..kernels.types import SUBSTEPS_PER_SECOND
+    from ..runtime import resolve_device
+
+    if fmt == "usd":
+        ex.require_usd()
+    device = resolve_device(device)
+    world = None
+    if from_path is not None:
+        from ..replay import ReplayWorld
+        from ..trajectory import open_trajectory
+
+        traj = open_trajectory(from_path)
+        traj.verify()
+        loaded = traj.load_scene()
+        world = ReplayWorld(traj, loaded, device)
+        if frames is None:
+            frames = traj.frames - start_frame
     from ..world import window_length
 
     if fmt == "glb":
