@@ -68,9 +68,9 @@ def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start:
                           camera_state=camera_state)
         if kind == "mp4":
             poster = Path(meta["poster"]).read_bytes()
-            return {"start": start, "count": count, "mp4": out.read_bytes(), "poster": poster, "meta": meta}
+            return {"start": start, "count": count, "mp4": out.read_bytes(), "poster": poster, "meta": dict(meta)}
         pngs = sorted(out.glob("*.png"))
-        return {"start": start, "count": count, "pngs": [p.read_bytes() for p in pngs], "meta": meta}
+        return {"start": start, "count": count, "pngs": [p.read_bytes() for p in pngs], "meta": dict(meta)}
 
 
 def _stateful_camera(loaded, world):
@@ -169,7 +169,9 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
     with atomic_output(side) as tmp:
         tmp.write_text(strict_json(meta))
-    return meta
+    from .render.job import Clip
+
+    return Clip(meta)  # (a notebook shows the video)
 
 
 def _join(pieces: list[dict], out: Path, kind: str, concat_mp4) -> None:

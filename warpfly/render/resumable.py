@@ -27,7 +27,7 @@ from ..io import atomic_output, check_distinct, publish, strict_json
 from ..scene import LoadedScene
 from ..video import check_output, mp4_frames
 from ..world import World, window_length
-from .job import poster_path, render_job
+from .job import Clip, poster_path, render_job
 
 FIRST_SEGMENT = 10  # frames of the first segment, before the time per frame is known
 # Segments are at least this long (the last takes what remains): H.264 segments of one or two frames have no
@@ -148,7 +148,7 @@ def _segments(world: World, loaded: LoadedScene, job: dict, checkpoint_path: Pat
         world.save_checkpoint(checkpoint_path, {"render": job})
     meta = _join(out, parts, job)
     world.save_checkpoint(checkpoint_path, {"render": job | {"complete": True}})
-    return meta
+    return Clip(meta)
 
 
 def _join(out: Path, parts: Path, job: dict) -> dict:
