@@ -39,25 +39,29 @@ TESTS = {
     "kernels/kinematics.py": ["test_flight.py", "test_control.py"],
     "kernels/aero.py": ["test_coefficients.py", "test_strength.py", "test_flight.py", "test_oracle.py"],
     "kernels/special.py": ["test_special.py", "test_flight.py"],
-    "kernels/behaviour.py": ["test_behaviour.py", "test_strength.py"],
+    "kernels/behaviour.py": ["test_behaviour_meaning.py", "test_behaviour.py", "test_strength.py"],
     "kernels/grid.py": ["test_grid.py", "test_behaviour.py"],
-    "kernels/poses.py": ["test_strength.py", "test_render.py"],
+    "kernels/poses.py": ["test_camera_meaning.py", "test_strength.py", "test_render.py"],
     "kernels/splat.py": ["test_render.py"],
     "warpfly/io.py": ["test_safety.py", "test_fuzz.py"],
     "warpfly/video.py": ["test_safety.py", "test_render.py", "test_fuzz.py"],
-    "warpfly/scene.py": ["test_scene.py", "test_strength.py", "test_safety.py", "test_fuzz.py"],
+    "warpfly/scene.py": ["test_scene_bounds.py", "test_scene.py", "test_strength.py", "test_safety.py", "test_fuzz.py"],
     "warpfly/options.py": ["test_safety.py", "test_fuzz.py", "test_cli.py"],
     "warpfly/guard.py": ["test_guard.py"],
     "warpfly/species.py": ["test_species.py", "test_scene.py"],
     "warpfly/coefficients.py": ["test_coefficients.py", "test_oracle.py"],
     "warpfly/cli/__init__.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
     "warpfly/cli/runs.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
-    "warpfly/trajectory.py": ["test_trajectory.py", "test_cli.py", "test_guard.py", "test_safety.py"],
+    "warpfly/trajectory.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_cli.py", "test_guard.py", "test_safety.py"],
     # merged from main (not in the first random run, which predates the merge)
     "warpfly/record.py": ["test_trajectory.py", "test_checkpoint.py", "test_safety.py"],
-    "warpfly/checkpoint.py": ["test_checkpoint.py"],
-    "warpfly/export.py": ["test_export.py"],
-    "warpfly/chunked.py": ["test_chunked.py", "test_safety.py"],
+    "warpfly/checkpoint.py": ["test_checkpoint.py", "test_trajectory_meaning.py::test_a_run_interrupted_twice_and_resumed_twice_equals_an_uninterrupted_one"],
+    "warpfly/export.py": ["test_export_meaning.py", "test_export.py"],
+    # issue 28: the meaning tests (independent checks of what each output holds) and the modules they cover
+    "warpfly/sweep.py": ["test_sweep_meaning.py", "test_sweep.py", "test_sweep_state.py"],
+    "warpfly/tune.py": ["test_tune_meaning.py", "test_tune.py"],
+    "warpfly/replay.py": ["test_trajectory_meaning.py", "test_replay.py"],
+    "warpfly/chunked.py": ["test_chunked_meaning.py", "test_chunked.py", "test_safety.py"],
     "warpfly/render/resumable.py": ["test_replay.py", "test_safety.py"],
     "warpfly/world.py": ["test_behaviour.py", "test_safety.py", "test_bench.py"],
     "warpfly/behaviour.py": ["test_behaviour.py", "test_strength.py"],
@@ -65,7 +69,7 @@ TESTS = {
     "warpfly/sim/state.py": ["test_flight.py", "test_safety.py", "test_control.py"],
     "warpfly/sim/control.py": ["test_flight.py", "test_control.py", "test_oracle.py"],
     "warpfly/sim/model.py": ["test_flight.py", "test_safety.py"],
-    "warpfly/render/camera.py": ["test_render.py", "test_strength.py"],
+    "warpfly/render/camera.py": ["test_camera_meaning.py", "test_render.py", "test_strength.py"],
     "warpfly/render/instances.py": ["test_render.py", "test_frames.py"],
     "warpfly/render/poses.py": ["test_render.py"],
     "warpfly/render/job.py": ["test_render.py", "test_safety.py"],
@@ -228,6 +232,8 @@ def random_run(args) -> list[dict]:
             rec = {"module": module, "line": cand[0], "old": cand[3], "new": cand[4], "code": line[:120],
                    "result": result, "seconds": round(secs, 1), "first_failure": why}
             out.append(rec)
+            if args.save_each:  # the records so far, in case the run is stopped
+                args.save_each(out)
             print(f"{module}:{cand[0]} {cand[3]!r}->{cand[4]!r}: {result} ({secs:.0f} s)  {line[:80]}", flush=True)
     return out
 
@@ -271,6 +277,13 @@ def main() -> None:
         print(table(json.loads((RESULTS / "mutation-random.json").read_text())["mutants"]))
         return
     t0 = time.time()
+    args.save_each = None
+    if args.cmd == "random":  # written after every mutant (a run stopped by hand keeps what it measured)
+        def save_each(done):
+            (RESULTS / "mutation-random.json").write_text(json.dumps(
+                {"command": " ".join(sys.argv), "date": time.strftime("%Y-%m-%d %H:%M"), "cpus": os.cpu_count(),
+                 "wall_s": round(time.time() - t0), "partial": True, "mutants": done}, indent=1) + "\n")
+        args.save_each = save_each
     results = planted(args) if args.cmd == "planted" else random_run(args)
     doc = {"command": " ".join(sys.argv), "date": time.strftime("%Y-%m-%d %H:%M"), "cpus": os.cpu_count(),
            "wall_s": round(time.time() - t0), "mutants": results}
