@@ -229,7 +229,7 @@ def random_run(args) -> list[dict]:
                 staged_path(pkg, module).write_text(mutant)
                 result, secs, why = run_tests(pkg, TESTS[module], args.timeout)
             line = source.splitlines()[cand[0] - 1].strip()
-            rec = {"module": module, "line": cand[0], "old": cand[3], "new": cand[4], "code": line[:120],
+            rec = {"module": module, "line": cand[0], "col": cand[1], "old": cand[3], "new": cand[4], "code": line[:120],
                    "result": result, "seconds": round(secs, 1), "first_failure": why}
             out.append(rec)
             if args.save_each:  # the records so far, in case the run is stopped

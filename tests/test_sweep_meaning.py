@@ -164,3 +164,26 @@ def test_each_metric_equals_an_independent_computation_from_a_trajectory(swept, 
         if dance == 0.0:
             assert want["dance_s_per_butterfly"] == 0
     assert danced >= 2 and visited >= 6
+
+
+def test_a_plot_has_a_legend_only_when_its_lines_differ_by_another_axis(tmp_path, monkeypatch):
+    """A one-axis sweep draws one line per metric and no legend (its one label would be the metric's name, which
+    the y axis already says); a two-axis sweep labels each line with the second axis's value."""
+    import matplotlib.pyplot as plt
+
+    from warpfly.sweep import plot_metrics
+
+    figs = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
+    one = [{"run": f"r{i}", "axis.a": a, "speed": float(i)} for i, a in enumerate([1, 2])]
+    plot_metrics(one, tmp_path / "one", ["a"])
+    two = [{"run": f"r{i}", "axis.a": a, "axis.b": b, "speed": float(i)}
+           for i, (a, b) in enumerate(itertools.product([1, 2], [3, 4]))]
+    plot_metrics(two, tmp_path / "two", ["a", "b"])
+    try:
+        assert len(figs) == 2 and (tmp_path / "one" / "speed.png").is_file()
+        assert figs[0].axes[0].get_legend() is None
+        assert [t.get_text() for t in figs[1].axes[0].get_legend().get_texts()] == ["b=3", "b=4"]
+    finally:
+        monkeypatch.undo()
+        plt.close("all")

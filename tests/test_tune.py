@@ -58,6 +58,9 @@ def write(tmp_path, text, name="objective.toml"):
     (("max = 10.0", "max = inf"), r"target.0: max = inf: not a finite number"),
     # (candidates fly rounded to 4 decimals: a mass range of 1e-9 g to 1e-8 g flew at 0 g and failed at the end)
     (("pitch_lag = [-0.5, 0.5]", "mass_g = [1e-9, 1e-8]"), r"mass_g = \[1e-09, 1e-08\]: narrower than the search's step"),
+    # (a range inside one step of 0.0001: every candidate would fly its one rounded value)
+    (("pitch_lag = [-0.5, 0.5]", "pitch_lag = [0.30001, 0.30004]"), r"pitch_lag = \[0.30001, 0.30004\]: narrower than"),
+    (("pitch_lag = [-0.5, 0.5]", "pitch_lag = [0.29996, 0.29999]"), r"pitch_lag = \[0.29996, 0.29999\]: narrower than"),
     (("pitch_lag = [-0.5, 0.5]", "mass_g = [0.00004, 0.4]"), r"mass_g = \[4e-05, 0.4\]: 0.0 is not allowed"),
 ])
 def test_bad_objective_files_are_refused_naming_the_field(tmp_path, edit, expected):

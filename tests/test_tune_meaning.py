@@ -228,3 +228,41 @@ def test_scores_follow_the_documented_tolerance_rule(tmp_path):
         v = row["value"]
         miss = max(0.0, (lo if lo is not None else -np.inf) - v, v - (hi if hi is not None else np.inf))
         assert row["penalty"] == pytest.approx(w * (miss / tol) ** 2, rel=1e-12)
+
+
+def test_points_passed_is_the_count_at_the_end_of_the_flight():
+    """The points_passed measure is each candidate's control-point counter at the flight's last frame (fig14's
+    straight course; fig15's capped at the course's eight points, inside the last one the counter keeps counting),
+    worked out here on a hand-made counter history (frames x butterflies)."""
+    from types import SimpleNamespace
+
+    run = SimpleNamespace(cp_passed=np.array([[0, 0, 0], [1, 0, 2], [3, 1, 9]]))
+    k = np.array([2, 0])
+    fig14 = tune.Target(flight="fig14", measure="points_passed", min=0.0)
+    assert tune.measure(tune._Flown(run, k, None), fig14, 1.0).tolist() == [9.0, 3.0]
+    fig15 = tune.Target(flight="fig15", measure="points_passed", min=0.0)
+    assert tune.measure(tune._Flown(run, k, np.zeros((3, 8, 4))), fig15, 1.0).tolist() == [8.0, 3.0]
+
+
+def test_a_flight_that_never_completes_the_course_scores_twice_its_seconds(monkeypatch):
+    """completion_time of a candidate that does not reach all eight points is twice the flight's seconds (the
+    documented stand-in), a completed one its own time."""
+    from types import SimpleNamespace
+
+    from warpfly import experiments
+
+    monkeypatch.setattr(experiments, "completion_time", lambda run, k, n: None if k == 1 else 3.25)
+    t = tune.Target(flight="fig15", measure="completion_time", max=5.0)
+    flown = tune._Flown(SimpleNamespace(), np.array([0, 1]), np.zeros((2, 8, 4)))
+    assert tune.measure(flown, t, 4.0).tolist() == [3.25, 8.0]
+
+
+def test_an_objective_is_a_shipped_name_or_any_file_and_nothing_else_is_found(tmp_path, monkeypatch):
+    """A shipped objective by name; an objective file whatever its suffix; a name that is neither is one
+    ConfigError listing the shipped objectives (not a missing-file traceback)."""
+    monkeypatch.chdir(tmp_path)
+    assert tune.load_objective("monshiro").targets
+    (tmp_path / "toy.txt").write_text(TOY.format(candidates=8, rounds=1, extra=""))
+    assert tune.load_objective("toy.txt").search.candidates == 8
+    with pytest.raises(tune.ConfigError, match=r"'no_such_objective': no such file, and not a shipped objective"):
+        tune.load_objective("no_such_objective")
