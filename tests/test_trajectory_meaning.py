@@ -11,6 +11,7 @@ import pytest
 from small_world import small_scene
 
 from warpfly import record
+from warpfly.errors import ConfigError
 from warpfly.replay import ReplayWorld
 from warpfly.trajectory import BEHAVIOUR_FIELDS, CHUNK_BYTES, FRAME_FIELDS, TrajectoryWriter, open_trajectory
 from warpfly.world import World
@@ -105,6 +106,16 @@ def test_every_array_a_replay_loads_is_the_trajectory_s(tmp_path, suffix):
         assert replay.swarm.time == raw["time_s"][k] == states[k]["time"]
         moved |= not np.array_equal(got["vel"], states[0]["vel"])
     assert moved  # the frames differ: a replay stuck at one frame would fail
+    # step_frame (what a render of the replay calls) loads the next frame; past the last one is one ConfigError
+    replay.advance_to(3)
+    replay.step_frame()
+    assert replay.frame == 4
+    np.testing.assert_array_equal(replay.swarm.state.pos.numpy(), raw["pos_cm"][4])
+    replay.advance_to(9)
+    with pytest.raises(ConfigError, match=r"frame 10: the trajectory .* has frames 0 to 9"):
+        replay.step_frame()
+    with pytest.raises(ConfigError, match=r"frame -1: "):
+        replay.load(-1)
 
 
 def test_a_run_interrupted_twice_and_resumed_twice_equals_an_uninterrupted_one(tmp_path, monkeypatch):
@@ -150,3 +161,15 @@ def test_a_run_interrupted_twice_and_resumed_twice_equals_an_uninterrupted_one(t
         tb.close()
         assert a["pos_cm"].shape == (frames + 1, 7, 3) and not np.array_equal(a["pos_cm"][4], a["pos_cm"][10])
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no partial output left
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".zarr"])
+def test_a_trajectory_at_one_frame_per_second_opens(tmp_path, suffix):
+    """A scene's frame rate may be any rate above 0 (docs/scene-fields.md: render.fps > 0): a trajectory recorded
+    at 1 fps opens, verifies and says its rate (the reader's bound is the scene's, not 'above 1')."""
+    run = record.SpeciesRun([("ageha", 1)], seed=0, coefficients="dickinson1999", fps=1.0, device="cpu")
+    out = tmp_path / f"slow{suffix}"
+    record.record(run, out, 1)
+    traj = open_trajectory(out)
+    traj.verify()
+    assert traj.fps == 1.0 and traj.frames == 2
