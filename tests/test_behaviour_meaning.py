@@ -183,3 +183,19 @@ def test_capacity_over_a_sequence_of_arrivals():
     bh.update()
     s = check()
     assert s["behaviour"][first[0]] == int(Behaviour.SEARCH) and s["flower"][first[0]] == -1
+
+
+def test_obstacles_steer_out_and_up_within_the_margin():
+    """Closer than obstacle_margin_cm (25 cm by default) to an obstacle's surface a flying butterfly's target is
+    50 cm out from it (away from a sphere's centre; horizontally away from a cylinder's axis) and 20 cm up; just
+    beyond the margin, no steering (searching beside itself, 1 cm at most)."""
+    world = world_of("{ ageha = 3 }", extra=(
+        'obstacles = [{ shape = "sphere", center_cm = [0.0, 0.0, 100.0], radius_cm = 20.0 }, '
+        '{ shape = "cylinder", center_cm = [200.0, 0.0, 0.0], radius_cm = 10.0, height_cm = 150.0 }]'))
+    pos = np.array([[30.0, 0.0, 100.0], [200.0, -25.0, 50.0], [0.0, 46.0, 100.0]])  # gaps 10, 15 and 26 cm
+    place(world, pos, [int(Behaviour.SEARCH)] * 3)
+    world.behaviour.update()
+    t = targets(world)
+    np.testing.assert_allclose(t[0, :3], [80.0, 0.0, 120.0], atol=1e-3)
+    np.testing.assert_allclose(t[1, :3], [200.0, -75.0, 70.0], atol=1e-3)
+    assert np.abs(t[2, :2] - pos[2, :2]).max() <= 1.0 + 1e-4 and t[2, 2] == pytest.approx(100.0)

@@ -198,3 +198,18 @@ def test_cli_replays_a_window_and_joins_mp4_segments(tmp_path):
     r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", "--from", "run.zarr", "--seed", "3"],
                        capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and "--seed" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_a_replay_draws_one_pose_per_butterfly_even_with_a_shutter(tmp_path):
+    """Motion blur needs the beat's half strokes, which a trajectory does not record: with a 180 degree shutter
+    the live renderer draws blur_poses sub-frame poses per butterfly, a replay's renderer one (no blur)."""
+    loaded = small_scene(tmp_path, {"render": {"shutter_deg": 180.0, "blur_poses": 4}})
+    record.record(record.SceneRun.from_scene(loaded, device="cpu"), tmp_path / "run.npz", 2)
+    settings = render.RenderSettings.from_scene(loaded.scene)
+    for world, copies in ((World(loaded, fps=loaded.scene.render.fps), 4),
+                          (ReplayWorld(open_trajectory(tmp_path / "run.npz"), loaded), 1)):
+        r = render.SceneRenderer(world, settings)  # one renderer at a time: GL contexts are not shared
+        try:
+            assert r.copies == copies and r.instances.copies == copies
+        finally:
+            r.close()

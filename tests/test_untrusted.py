@@ -87,6 +87,8 @@ SPECIES_CASES = {
     "the mix reordered": (_meta("run.mix", [["monshiro", 3], ["ageha", 2]]), "is not the resumed run's"),
     "a larger mix": (_meta("run.mix", [["ageha", 30], ["monshiro", 2]]), "swarm.state.pos: 5 butterflies, its species mix has 32"),
     "an unknown species": (_meta("run.mix", [["dodo", 3], ["monshiro", 2]]), "meta.run.mix: unknown species 'dodo'"),
+    "a mix entry without its count": (_meta("run.mix", [["ageha", 2], ["monshiro"]]), "meta.run.mix: = [['ageha', 2], ['monshiro']]"),
+    "a species counted 0": (_meta("run.mix", [["ageha", 0], ["monshiro", 5]]), "meta.run.mix: = [['ageha', 0], ['monshiro', 5]]"),
     "another seed": (_meta("run.seed", 5), "its seed is not the resumed run's"),
     "a negative frame": (_set("run.frame", np.int64(-1)), "run.frame: = -1"),
     "an unknown lift/drag model": (_meta("run.coefficients", "nope"), "meta.run.coefficients"),
