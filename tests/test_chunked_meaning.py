@@ -58,3 +58,15 @@ def test_a_chunked_sidecar_equals_a_single_render_s(tmp_path, local_ray):
     assert first["drawn_last_frame"] != single["drawn_last_frame"]
     assert single["poster_frame"] >= 10 and first["poster_score"] < single["poster_score"]
     assert close_frames(np.asarray(Image.open(tmp_path / "chunked.png")), np.asarray(Image.open(tmp_path / "single.png")))
+
+
+@pytest.mark.parametrize("chunks", [0, -2])
+def test_fewer_than_one_chunk_is_refused_before_any_work(tmp_path, chunks):
+    """The API's chunks (the CLI's --chunks is an IntRange from 1) below 1 is one ConfigError, nothing written
+    (not a one-window render)."""
+    from warpfly.errors import ConfigError
+
+    loaded = small_scene(tmp_path)
+    with pytest.raises(ConfigError, match=rf"--chunks = {chunks}: must be at least 1"):
+        render_chunked(loaded, tmp_path / "out.mp4", chunks=chunks, frames=8, quiet=True)
+    assert not (tmp_path / "out.mp4").exists() and not (tmp_path / "out.json").exists()
