@@ -3,7 +3,8 @@ tree, and the tests that cover the module run against each; a mutant is killed w
 
     python benchmarks/mutation.py planted                 # the bugs issue 15 planted (each must be caught)
     python benchmarks/mutation.py random --per-module 4   # seeded random mutants per module, a score per module
-    python benchmarks/mutation.py report                  # the table of the last run (docs/reliability.md)
+    python benchmarks/mutation.py rescore                 # the last run's survivors against the tests as they are now
+    python benchmarks/mutation.py report [--doc]          # the table of the last run (--doc: into docs/reliability.md)
 
 Random mutants change one token: a comparison (< <= > >= == !=), an arithmetic operator (+ - * /), and/or, a
 number (n -> n + 1, x -> 1.1 x, 0 <-> 1), True/False; mutants that do not compile are drawn again. The copy is
@@ -205,17 +206,16 @@ def mutate(source: str, cand) -> str:
     return "".join(lines)
 
 
-def random_run(args) -> list[dict]:
-    rng = random.Random(args.seed)
-    modules = args.modules or list(TESTS)
-    out = []
+def pick(seed: int, per_module: int, modules: list[str]):
+    """The seeded draw: (module, source, [(candidate, mutant source), ...]) per module, in order."""
+    rng = random.Random(seed)
     for module in modules:
         source = (ROOT / module).read_text()
         cands = candidates(source)
         rng.shuffle(cands)
         picked = []
         for cand in cands:
-            if len(picked) == args.per_module:
+            if len(picked) == per_module:
                 break
             mutant = mutate(source, cand)
             try:
@@ -223,6 +223,13 @@ def random_run(args) -> list[dict]:
             except SyntaxError:
                 continue
             picked.append((cand, mutant))
+        yield module, source, picked
+
+
+def random_run(args) -> list[dict]:
+    modules = args.modules or list(TESTS)
+    out = []
+    for module, source, picked in pick(args.seed, args.per_module, modules):
         for cand, mutant in picked:
             with tempfile.TemporaryDirectory(prefix="warpfly-mutant-") as d:
                 pkg = stage(ROOT, Path(d))
@@ -236,6 +243,49 @@ def random_run(args) -> list[dict]:
                 args.save_each(out)
             print(f"{module}:{cand[0]} {cand[3]!r}->{cand[4]!r}: {result} ({secs:.0f} s)  {line[:80]}", flush=True)
     return out
+
+
+def rescore(args) -> None:
+    """The last random run's survivors (and timeouts) drawn again (same seed, modules, tree) and run against the
+    tests as they are now: the tests written for them since; the records go to mutation-random.json's
+    ``rescore``."""
+    path = RESULTS / "mutation-random.json"
+    run = json.loads(path.read_text())
+    argv = run["command"].split()
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--per-module", type=int, default=4)
+    ap.add_argument("--seed", type=int, default=15)
+    ap.add_argument("--modules", nargs="*")
+    ap.add_argument("--timeout", type=float, default=900)
+    a, _ = ap.parse_known_args(argv[2:])
+    modules = list(dict.fromkeys(r["module"] for r in run["mutants"]))
+    left = [r for r in run["mutants"] if r["result"] != "killed"]
+    out = []
+    t0 = time.time()
+    for module, source, picked in pick(a.seed, a.per_module, modules):
+        for cand, mutant in picked:
+            mine = [r for r in left if (r["module"], r["line"], r["old"], r["new"]) == (module, cand[0], cand[3], cand[4])
+                    and r.get("col", cand[1]) == cand[1]]
+            if not mine:
+                continue
+            left.remove(mine[0])
+            with tempfile.TemporaryDirectory(prefix="warpfly-mutant-") as d:
+                pkg = stage(ROOT, Path(d))
+                staged_path(pkg, module).write_text(mutant)
+                result, secs, why = run_tests(pkg, TESTS[module], args.timeout)
+            rec = {**mine[0], "col": cand[1], "result": result, "seconds": round(secs, 1), "first_failure": why,
+                   "first_result": mine[0]["result"]}
+            out.append(rec)
+            print(f"{module}:{cand[0]}:{cand[1]} {cand[3]!r}->{cand[4]!r}: {result} ({secs:.0f} s)", flush=True)
+    run["rescore"] = {"date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": round(time.time() - t0),
+                      "not_drawn_again": left, "mutants": out}
+    path.write_text(json.dumps(run, indent=1) + "\n")
+
+
+def now_scores(run: dict) -> list[dict]:
+    """The run's records with the rescored survivors' results in place."""
+    new = {(r["module"], r["line"], r["old"], r["new"], r["code"]): r for r in run.get("rescore", {}).get("mutants", [])}
+    return [new.get((r["module"], r["line"], r["old"], r["new"], r["code"]), r) for r in run["mutants"]]
 
 
 def table(results: list[dict]) -> str:
@@ -270,11 +320,37 @@ def main() -> None:
     r.add_argument("--seed", type=int, default=15)
     r.add_argument("--modules", nargs="*")
     r.add_argument("--timeout", type=float, default=900)
-    sub.add_parser("report")
+    rs = sub.add_parser("rescore", help="the last random run's survivors against the tests as they are now")
+    rs.add_argument("--timeout", type=float, default=900)
+    rp = sub.add_parser("report")
+    rp.add_argument("--doc", action="store_true", help="write the table into docs/reliability.md (between its "
+                    "<!-- mutation --> markers) instead of printing it")
     args = ap.parse_args()
     RESULTS.mkdir(parents=True, exist_ok=True)
     if args.cmd == "report":
-        print(table(json.loads((RESULTS / "mutation-random.json").read_text())["mutants"]))
+        run = json.loads((RESULTS / "mutation-random.json").read_text())
+        if not args.doc:
+            print(table(run["mutants"]))
+            return
+        doc = ROOT / "docs" / "reliability.md"
+        text = doc.read_text()
+        head, rest = text.split("<!-- mutation -->\n", 1)
+        _, tail = rest.split("<!-- /mutation -->", 1)
+        modules = list(dict.fromkeys(r["module"] for r in run["mutants"]))
+        line = (f"Last run (generated by `python benchmarks/mutation.py report --doc` from "
+                f"benchmarks/results/mutation-random.json): `python {run['command']}`, {run['date']} UTC, "
+                f"{run['cpus']} CPUs, {run['wall_s'] / 60:.0f} min, {len(run['mutants'])} mutants over "
+                f"{len(modules)} modules{' (stopped before the end)' if run.get('partial') else ''}:")
+        block = f"{line}\n\n{table(run['mutants'])}\n"
+        if "rescore" in run:
+            rs = run["rescore"]
+            block += (f"\nIts {len(rs['mutants'])} survivors run again ({rs['date']} UTC, "
+                      "`python benchmarks/mutation.py rescore`) against the tests written for them since, "
+                      "the others' results kept:\n\n" + table(now_scores(run)) + "\n")
+        doc.write_text(f"{head}<!-- mutation -->\n{block}<!-- /mutation -->{tail}")
+        return
+    if args.cmd == "rescore":
+        rescore(args)
         return
     t0 = time.time()
     args.save_each = None
