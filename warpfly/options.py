@@ -100,6 +100,17 @@ def check_option(option: str, path: str, value) -> None:
         raise ConfigError(f"{option} = {show(value)}: {e['msg'].removeprefix('Value error, ')}") from None
 
 
+def option_overrides(options: dict[str, tuple[str, object]]) -> tuple[dict, dict]:
+    """The options given (option name -> (dotted scene path, value); a value None: not given) and the scene
+    overrides they make (nested tables, as warpfly.scene.load_scene takes them), for :func:`load_with_options`."""
+    given = {k: v for k, v in options.items() if v[1] is not None}
+    over: dict = {}
+    for path, value in given.values():
+        table, _, field = path.partition(".")
+        over.setdefault(table, {})[field] = value
+    return given, over
+
+
 def load_with_options(scene, overrides: dict, options: dict[str, tuple[str, object]], derived: dict | None = None):
     """The scene with the options' overrides (nested tables, as warpfly.scene.load_scene takes them).
     ``options``: option name -> (dotted scene path, value), each checked alone first; then the scene file alone

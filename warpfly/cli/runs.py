@@ -68,15 +68,10 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
             checkpoint.check_path(checkpoint_path)
         check_distinct({"--out": out, "--checkpoint": checkpoint_path}, {"--scene": _file(scene)})
         if scene is not None:
-            from ..options import load_with_options
+            from ..options import load_with_options, option_overrides
 
             # option -> (the scene field it sets, its value): checked as options, blamed as options
-            opts = {k: v for k, v in (("--seed", ("population.seed", seed)), ("--fps", ("render.fps", fps)))
-                    if v[1] is not None}
-            over: dict = {}
-            for _, (path, value) in opts.items():
-                table, _, field = path.partition(".")
-                over.setdefault(table, {})[field] = value
+            opts, over = option_overrides({"--seed": ("population.seed", seed), "--fps": ("render.fps", fps)})
             loaded = load_with_options(scene, over, opts)
             fps = fps or loaded.scene.render.fps
             seconds = seconds or loaded.scene.render.seconds
@@ -158,7 +153,7 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     from pathlib import Path
 
     from ..errors import ConfigError
-    from ..options import check_option, load_with_options
+    from ..options import check_option, load_with_options, option_overrides
     from ..scene import scale_population
     from ..video import check_output
 
@@ -209,11 +204,7 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
              "--follow": ("camera.follow_index", follow_index), "--camera": ("camera.mode", camera_mode),
              "--camera-position": ("camera.position_cm", list(camera_position) if camera_position else None),
              "--look-at": ("camera.look_at_cm", list(look_at) if look_at else None)}
-    given = {k: v for k, v in given.items() if v[1] is not None}
-    over: dict = {}
-    for _, (path, value) in given.items():
-        table, _, field = path.partition(".")
-        over.setdefault(table, {})[field] = value
+    given, over = option_overrides(given)
     if follow_index is not None:
         over["camera"].setdefault("mode", "follow")
     if from_path is not None:
@@ -336,15 +327,10 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         if bad:
             raise ConfigError(f"--from: the trajectory's scene and frames are exported; not with {_option(bad[0])}")
     else:
-        from ..options import load_with_options
+        from ..options import load_with_options, option_overrides
 
         # option -> (the scene field it sets, its value): checked as options, blamed as options
-        opts = {k: v for k, v in (("--seconds", ("render.seconds", seconds)), ("--seed", ("population.seed", seed)))
-                if v[1] is not None}
-        over: dict = {}
-        for _, (path, value) in opts.items():
-            table, _, field = path.partition(".")
-            over.setdefault(table, {})[field] = value
+        opts, over = option_overrides({"--seconds": ("render.seconds", seconds), "--seed": ("population.seed", seed)})
         loaded = load_with_options(scene, over, opts)
         if butterflies is not None:
             for key, value in scale_population(loaded.scene, butterflies).items():
