@@ -155,7 +155,7 @@ def test_fig14_ageha_body_moves_opposite_to_its_wings(fig14):
 
 
 @pytest.mark.xfail(strict=True, reason="documented miss (docs/calibration.md, Targets): Ichimonji-seseri's "
-                   "height range on Fig. 14's course is about 7-8 cm")
+                   "whole-run height range on Fig. 14's course is over 5 cm (the start from rest; Fig. 14's table)")
 def test_fig14_ichimonji_seseri_holds_its_height_within_5_cm(fig14):
     """Fig. 14: Ichimonji-seseri flies straight, its height within 5 cm."""
     i = fig14["ichimonji_seseri"]
