@@ -12,10 +12,10 @@ os.environ.setdefault("PYGLET_HEADLESS", "1")
 
 import warp as wp  # noqa: E402
 
-from warpfly.runtime import quiet_warp  # noqa: E402
+from warpfly.runtime import init_warp, quiet_warp  # noqa: E402
 
 quiet_warp()
-wp.init()
+init_warp()  # (as warpfly starts Warp: no CUDA-driver warning on a CPU-only machine)
 
 DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
 
