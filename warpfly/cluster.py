@@ -123,11 +123,11 @@ def _handlers_kept():
 @contextmanager
 def ray_session(command: str, address: str | None = None, workers: int | None = None) -> Iterator[RaySession]:
     """Ray, joined at ``address`` or started locally with ``workers`` CPUs (default: all), shut down on leaving
-    if it was started here (an initialised Ray, e.g. a caller's, is used as it is)."""
+    if it was started here (an initialised Ray, e.g. a caller's, is used as it is); the commands check ``address``
+    (:func:`check_address`) before any work, not here."""
     ray = import_ray(command)
     started_here = not ray.is_initialized()
     if started_here:
-        check_address(address)
         try:
             with _handlers_kept():
                 if address:
@@ -166,6 +166,7 @@ def tune_on_ray(objective, *, address: str | None = None, workers: int | None = 
     result, are those of one local batch (tests/test_tune.py)."""
     from . import tune
 
+    check_address(address)
     with ray_session("warpfly tune --workers", address, workers) as session:
         ray = session.ray
         n_slices = slices or max(1, int(ray.cluster_resources().get("GPU" if gpus_per_task else "CPU", 1)

@@ -137,12 +137,11 @@ def estimate_render(n: int, frames: int, substeps_per_frame: int, *, flowers: in
                     "fewer butterflies, fewer frames (--seconds, --fps, --frames) or a smaller frame (--width, --height)")
 
 
-# `warpfly export` (measured on the CI kind of machine, 2026-12-24: a .glb of 200 and 5000 butterflies, USD
-# clips of 50 and 200 butterflies x 30 frames)
-GLB_HOST_BYTES = 16 << 10  # per butterfly: trimesh's scene graph of its three parts (15 KB)
-GLB_FILE_BYTES = 1700  # per butterfly in the .glb (900-1625 B: its matrices are JSON text)
-GLB_S_PER_BUTTERFLY = 4.0e-4  # building and writing that graph (0.36 ms)
-USDA_RATIO = 4.0  # a .usda's text against the binary time samples (243 against 64 B per butterfly-frame)
+# `warpfly export`, from exports measured on the CI kind of machine (BENCHMARKS.md, thirteenth pass)
+GLB_HOST_BYTES = 16 << 10  # per butterfly: trimesh's scene graph of its three parts
+GLB_FILE_BYTES = 1700  # per butterfly in the .glb, at most (its matrices are JSON text of varying length)
+GLB_S_PER_BUTTERFLY = 4.0e-4  # building and writing that graph
+USDA_RATIO = 4.0  # a .usda's text against the binary time samples
 
 
 def estimate_export(n: int, frames: int, start_frame: int, substeps_per_frame: int, *, flowers: int, fmt: str,

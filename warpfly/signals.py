@@ -34,6 +34,12 @@ def check() -> None:
         raise Terminated(_raised)
 
 
+def number(err: KeyboardInterrupt) -> int:
+    """The signal that raised ``err``: a Terminated's, else the one received since :func:`install` (a Terminated
+    that Ray's wait turned into a plain KeyboardInterrupt), else SIGINT (Ctrl-C)."""
+    return int(err.signum if isinstance(err, Terminated) else _raised or signal.SIGINT)
+
+
 def received() -> int:
     """The signal raised as Terminated since :func:`install` (0: none)."""
     return _raised

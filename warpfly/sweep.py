@@ -31,7 +31,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from .cluster import check_address, ray_session
-from .errors import ConfigError, SimulationError, Terminated
+from .errors import ConfigError, SimulationError
 from . import signals
 from .io import atomic_output
 
@@ -420,7 +420,7 @@ def _run_todo(session, sweep: Sweep, todo: list, out: Path, summary: dict, progr
                 bar.update(1)
     except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM / SIGHUP (warpfly.signals)
         summary["interrupted"] = True
-        summary["signal"] = err.signum if isinstance(err, Terminated) else signals.received() or 2
+        summary["signal"] = signals.number(err)
         session.cancel(list(pending))
     finally:
         bar.close()

@@ -8,7 +8,7 @@ import sys
 
 import click
 
-from ..errors import Terminated, WarpflyError
+from ..errors import WarpflyError
 
 
 class _Group(click.Group):
@@ -34,8 +34,7 @@ class _Group(click.Group):
             click.echo(f"warpfly: error: {err.strerror or err}{where}", err=True)
             sys.exit(1)
         except KeyboardInterrupt as err:
-            # (a Terminated that Ray's wait turned into a plain KeyboardInterrupt is still its signal)
-            signum = err.signum if isinstance(err, Terminated) else signals.received() or 2
+            signum = signals.number(err)
             click.echo(f"warpfly: interrupted ({signals.name(signum)}); no output was written", err=True)
             sys.exit(128 + signum)
         except Exception:
