@@ -43,8 +43,8 @@ class Probe:
     inner: kt.WorldBounds
 
 
-def test_save_and_restore_go_by_the_declared_fields():
-    """A struct's fields, whatever they are, round-trip: arrays in place (same buffer), scalars, vectors, nested."""
+def probe() -> "Probe":
+    """A Probe with every kind of field filled: arrays of scalars, vectors and matrices, scalars, a nested struct."""
     p = Probe()
     p.a = wp.array(np.arange(4, dtype=np.float32), dtype=float)
     p.v = wp.array(np.ones((2, 3), np.float32), dtype=wp.vec3)
@@ -54,6 +54,12 @@ def test_save_and_restore_go_by_the_declared_fields():
     p.inner.ground_z, p.inner.n_obstacles = -2.0, 1
     p.inner.obstacles = wp.array(np.ones((1, 4), np.float32), dtype=wp.vec4)
     p.inner.obstacle_height = wp.array(np.ones(1, np.float32), dtype=float)
+    return p
+
+
+def test_save_and_restore_go_by_the_declared_fields():
+    """A struct's fields, whatever they are, round-trip: arrays in place (same buffer), scalars, vectors, nested."""
+    p = probe()
     saved = {}
     checkpoint.save_struct(p, "probe", saved)
     a_buffer = p.a.ptr
@@ -75,14 +81,7 @@ def test_save_and_restore_go_by_the_declared_fields():
 def test_restore_never_swaps_in_an_array_of_another_size():
     """An array of another shape or dtype, a null where the struct has an array, a non-finite float: refused naming
     the entry, and nothing of the struct is changed (the checks come before any assignment)."""
-    p = Probe()
-    p.a = wp.array(np.arange(4, dtype=np.float32), dtype=float)
-    p.v = wp.array(np.ones((2, 3), np.float32), dtype=wp.vec3)
-    p.m = wp.array(np.tile(np.eye(4, dtype=np.float32), (2, 1, 1)), dtype=wp.mat44)
-    p.k, p.x, p.e = 7, 0.25, wp.vec3(1.0, 2.0, 3.0)
-    p.inner = kt.WorldBounds()
-    p.inner.obstacles = wp.array(np.ones((1, 4), np.float32), dtype=wp.vec4)
-    p.inner.obstacle_height = wp.array(np.ones(1, np.float32), dtype=float)
+    p = probe()
     good = {}
     checkpoint.save_struct(p, "probe", good)
     zeroed = {k: np.zeros_like(v) for k, v in good.items()}
