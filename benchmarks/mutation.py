@@ -54,7 +54,9 @@ TESTS = {
     "warpfly/coefficients.py": ["test_coefficients.py", "test_oracle.py"],
     "warpfly/cli/__init__.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
     "warpfly/cli/runs.py": ["test_cli.py", "test_safety.py", "test_fuzz.py"],
-    "warpfly/trajectory.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_cli.py", "test_guard.py", "test_safety.py"],
+    "warpfly/trajectory_fields.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_cli.py", "test_guard.py", "test_safety.py"],
+    "warpfly/trajectory_writer.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_cli.py", "test_guard.py", "test_safety.py"],
+    "warpfly/trajectory_reader.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_cli.py", "test_guard.py", "test_safety.py"],
     # merged from main (not in the first random run, which predates the merge)
     "warpfly/record.py": ["test_trajectory.py", "test_checkpoint.py", "test_safety.py"],
     "warpfly/checkpoint.py": ["test_checkpoint.py", "test_untrusted.py", "test_trajectory_meaning.py::test_a_run_interrupted_twice_and_resumed_twice_equals_an_uninterrupted_one"],

@@ -542,7 +542,7 @@ def test_a_failed_segment_join_is_a_one_line_error_and_keeps_the_old_video(tmp_p
 def test_a_failed_folder_publish_puts_the_older_trajectory_back(tmp_path, monkeypatch):
     """Replacing a .zarr trajectory: if the new folder cannot be moved into place, the older one is back under its
     name (it stayed in a hidden .NAME.XXXX.old folder, then was removed)."""
-    from warpfly import trajectory
+    from warpfly import trajectory_writer
 
     old, new = tmp_path / "t.zarr", tmp_path / ".t.zarr.new.partial"
     old.mkdir()
@@ -552,9 +552,9 @@ def test_a_failed_folder_publish_puts_the_older_trajectory_back(tmp_path, monkey
     def fail(*_a):
         raise errors.OutputError("disk full")
 
-    monkeypatch.setattr(trajectory, "publish", fail)
+    monkeypatch.setattr(trajectory_writer, "publish", fail)
     with pytest.raises(errors.OutputError):
-        trajectory.publish_folder(new, old)
+        trajectory_writer.publish_folder(new, old)
     assert (old / "zarr.json").read_text() == "old"
     assert hidden(tmp_path) == [new.name]  # the caller's temporary folder, which its abort() removes
 
