@@ -64,6 +64,7 @@ TESTS = {
     # issue 28: the meaning tests (independent checks of what each output holds) and the modules they cover
     "warpfly/sweep.py": ["test_sweep_meaning.py", "test_sweep.py", "test_sweep_state.py"],
     "warpfly/tune.py": ["test_tune_meaning.py", "test_tune.py"],
+    "warpfly/objective.py": ["test_tune.py", "test_tune_meaning.py"],
     "warpfly/replay.py": ["test_trajectory_meaning.py", "test_replay.py"],
     "warpfly/chunked.py": ["test_chunked_meaning.py", "test_chunked.py", "test_safety.py"],
     "warpfly/render/resumable.py": ["test_replay.py", "test_safety.py"],

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from warpfly import tune
+from warpfly.errors import ConfigError
 
 TOY = """
 [search]
@@ -264,5 +265,5 @@ def test_an_objective_is_a_shipped_name_or_any_file_and_nothing_else_is_found(tm
     assert tune.load_objective("monshiro").targets
     (tmp_path / "toy.txt").write_text(TOY.format(candidates=8, rounds=1, extra=""))
     assert tune.load_objective("toy.txt").search.candidates == 8
-    with pytest.raises(tune.ConfigError, match=r"'no_such_objective': no such file, and not a shipped objective"):
+    with pytest.raises(ConfigError, match=r"'no_such_objective': no such file, and not a shipped objective"):
         tune.load_objective("no_such_objective")
