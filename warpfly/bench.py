@@ -5,8 +5,10 @@ Simulation variants of the full per-frame pipeline (neighbour grid + behaviours 
   fused        one launch of the fused substep kernel per frame (state in registers)
   per-substep  one launch per substep
   graph        the whole frame captured once as a CUDA graph and replayed (CUDA only)
-and, for the flight model alone (manual control, no behaviours), the fused kernel against the vectorised
-NumPy implementation of the same model (warpfly.reference, float64: what a user would otherwise write).
+and, for the flight model alone (manual control, no behaviours), the fused kernel against array code of the same
+model, what a user would otherwise write: on the CPU the vectorised NumPy reference (warpfly.reference, float64),
+on CUDA the same substep in PyTorch on the same GPU and swarm (warpfly.peer, eager or torch.compile, float32,
+checked against the float64 reference) when PyTorch is installed.
 Throughput is butterfly-substeps per second. Rendering: frames per second at 720p and 1080p, and end to end
 (simulate + render + encode) per frame.
 """
@@ -107,7 +109,7 @@ def repeats_for(fn, frames: int, device: str, min_seconds: float = 0.5, most: in
     return max(frames, min(most, math.ceil(min_seconds / max(t, 1e-9))))
 
 
-def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20) -> dict:
+def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20, peer: str = "eager") -> dict:
     """Butterfly-substeps per second of each variant at population n (same run, same swarm)."""
     out: dict = {"n": n}
     world = World(bench_scene(n), device=device, fps=FPS, fast_math=False)  # precise: the fast-math variant is below
@@ -157,12 +159,33 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
         ref.run(P, st, ctl, n=numpy_substeps)
         out["numpy"] = n * numpy_substeps / (time.perf_counter() - t0)
         out["fused_over_numpy"] = out["flight_fused"] / out["numpy"]
+    if wp.get_device(device).is_cuda and peer != "none":
+        out["peer"] = torch_peer_row(manual, peer)
+        if "substeps_per_s" in out["peer"]:
+            out["fused_over_peer"] = out["flight_fused"] / out["peer"]["substeps_per_s"]
     out["realtime_butterflies_fused"] = out["fused"] / 12000.0
     # the fastest variant of the full pipeline (on CUDA: the captured frame with fast math, warpfly's default there)
     out["best_variant"] = max(("fused", "graph", "graph_fast_math"), key=lambda k: out.get(k, 0.0))
     out["ms_per_frame_best"] = 1000.0 * n * SUBSTEPS / out[out["best_variant"]]
     out["realtime_butterflies_best"] = out[out["best_variant"]] / 12000.0
     return out
+
+
+def torch_peer_row(swarm, mode: str) -> dict:
+    """The PyTorch peer (warpfly.peer) on ``swarm`` (manual control, the swarm's device): eager runs of 20 substeps
+    (launch-bound: longer runs change nothing), torch.compile runs of a frame's 200, or why it did not run."""
+    from .peer import torch_peer
+
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        return {"skipped": "PyTorch is not installed (pip install torch)"}
+    try:
+        if mode == "compile":
+            return torch_peer(swarm, SUBSTEPS, compile=True, reps=3)
+        return torch_peer(swarm, 20, reps=3)
+    except Exception as err:  # noqa: BLE001 - torch.compile's own failures: reported, the kernel's figures stand
+        return {"skipped": f"{type(err).__name__}: {str(err).splitlines()[0][:200]}"}
 
 
 FAR_VARIANTS = ("instanced", "merged", "splat")  # SceneRenderer(far=...)
@@ -239,14 +262,15 @@ def behaviour_cost(n: int, device: str, frames: int = 5) -> dict:
             "ns_per_butterfly": 1e9 * both / n}
 
 
-def run(device: str, sizes_sim, sizes_render, frames: int = 3, sizes_behaviour=(), e2e_frames: int = 40) -> dict:
+def run(device: str, sizes_sim, sizes_render, frames: int = 3, sizes_behaviour=(), e2e_frames: int = 40,
+        peer: str = "eager") -> dict:
     peak, how = peak_fp32(device)
     res = {"device": str(wp.get_device(device)), "device_name": wp.get_device(device).name, "fps": FPS,
            "substeps_per_frame": SUBSTEPS, "flops_per_substep": flops_per_substep(),
            "special_functions_per_substep": specials_per_substep(), "bytes_per_butterfly_per_launch": BYTES_PER_BUTTERFLY_LAUNCH,
            "peak_fp32_flops": peak, "peak_fp32_basis": how, "simulation": [], "rendering": []}
     for n in sizes_sim:
-        r = simulation(n, device, frames=frames)
+        r = simulation(n, device, frames=frames, peer=peer)
         best = r[r["best_variant"]]
         r["fraction_of_fp32_peak"] = best * flops_per_substep() / peak if math.isfinite(peak) else None
         res["simulation"].append(r)
@@ -270,6 +294,18 @@ def format_results(res: dict) -> str:
                      f"{f(r['flight_fused']):>12} {f(r.get('numpy')):>9} {ratio(r):>11} | "
                      f"{r.get('ms_per_frame_best', r['ms_per_frame_fused']):8.2f} "
                      f"{r.get('realtime_butterflies_best', r['realtime_butterflies_fused']):10.0f} {('-' if pk is None else f'{100 * pk:5.1f}'):>6}")
+    peers = [r for r in res["simulation"] if "peer" in r]
+    if peers:
+        lines.append("flight alone against the same model as PyTorch array code (warpfly.peer) on this device:")
+        for r in peers:
+            pr = r["peer"]
+            if "skipped" in pr:
+                lines.append(f"{r['n']:>9} | peer not run: {pr['skipped']}")
+                continue
+            e = pr["err"]
+            lines.append(f"{r['n']:>9} | warpfly {r['flight_fused']:9.3g} | {pr['name']} {pr['substeps_per_s']:9.3g} | "
+                         f"warpfly/peer {r['fused_over_peer']:.1f}x | peer vs float64 reference after "
+                         f"{pr['check_substeps']} substeps: {e['pos_cm']:.2g} cm, {e['vel_cm_s']:.2g} cm/s")
     if res.get("behaviour"):
         head = f"{'N':>9} | {'grid ms':>8} {'behaviour ms':>12} {'total ms':>9} {'ns/butterfly':>12}"
         lines += ["behaviours + neighbours, per frame:", head, "-" * len(head)]

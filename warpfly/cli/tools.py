@@ -85,8 +85,10 @@ def scene_summary(name: str, text: str) -> dict:
 @click.option("--frames", type=click.IntRange(min=1), default=3, show_default=True, help="timed frames per measurement (at least; simulation cases run for >= 0.5 s)")
 @click.option("--e2e-frames", type=click.IntRange(min=1), default=40, show_default=True,
               help="timed end-to-end frames per rendering size (after 10 to start the encoder)")
+@click.option("--peer", type=click.Choice(["eager", "compile", "none"]), default="eager", show_default=True,
+              help="on CUDA: the flight model as PyTorch array code beside the kernel (eager, torch.compile, or none)")
 @click.option("--json", "as_json", is_flag=True, help="print the results as one JSON document")
-def bench(device, sizes, render_sizes, behaviour_sizes, frames, e2e_frames, as_json):
+def bench(device, sizes, render_sizes, behaviour_sizes, frames, e2e_frames, peer, as_json):
     """Simulation and rendering throughput, variants side by side in one run (see BENCHMARKS.md)."""
     import json
 
@@ -111,7 +113,7 @@ def bench(device, sizes, render_sizes, behaviour_sizes, frames, e2e_frames, as_j
     sim = parse(sizes, [10_000, 100_000, 1_000_000, 4_000_000] if cuda else [100, 1000, 10_000], "--sizes")
     ren = parse(render_sizes, [10_000, 100_000, 1_000_000] if cuda else [100, 1000, 10_000], "--render-sizes")
     beh = parse(behaviour_sizes, [10_000, 100_000, 1_000_000] if cuda else [1000, 10_000, 100_000], "--behaviour-sizes")
-    res = b.run(device, sim, ren, frames=frames, sizes_behaviour=beh, e2e_frames=e2e_frames)
+    res = b.run(device, sim, ren, frames=frames, sizes_behaviour=beh, e2e_frames=e2e_frames, peer=peer)
     click.echo(json.dumps(res, indent=2) if as_json else b.format_results(res))
 
 @main.command()
