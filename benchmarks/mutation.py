@@ -60,6 +60,8 @@ TESTS = {
     # merged from main (not in the first random run, which predates the merge)
     "warpfly/record.py": ["test_trajectory.py", "test_checkpoint.py", "test_safety.py"],
     "warpfly/checkpoint.py": ["test_checkpoint.py", "test_untrusted.py", "test_trajectory_meaning.py::test_a_run_interrupted_twice_and_resumed_twice_equals_an_uninterrupted_one"],
+    "warpfly/checkpoint_structs.py": ["test_checkpoint.py", "test_untrusted.py", "test_trajectory_meaning.py::test_a_run_interrupted_twice_and_resumed_twice_equals_an_uninterrupted_one"],
+    "warpfly/checkpoint_meta.py": ["test_checkpoint.py", "test_untrusted.py", "test_trajectory_meaning.py::test_a_run_interrupted_twice_and_resumed_twice_equals_an_uninterrupted_one"],
     "warpfly/export.py": ["test_export_meaning.py", "test_export.py"],
     # issue 28: the meaning tests (independent checks of what each output holds) and the modules they cover
     "warpfly/sweep.py": ["test_sweep_meaning.py", "test_sweep.py", "test_sweep_state.py"],
