@@ -48,6 +48,7 @@ TESTS = {
     "warpfly/io.py": ["test_safety.py", "test_fuzz.py"],
     "warpfly/video.py": ["test_safety.py", "test_render.py", "test_fuzz.py"],
     "warpfly/scene.py": ["test_scene_bounds.py", "test_scene.py", "test_strength.py", "test_safety.py", "test_fuzz.py"],
+    "warpfly/scene_schema.py": ["test_scene_bounds.py", "test_scene.py", "test_strength.py", "test_safety.py", "test_fuzz.py"],
     "warpfly/options.py": ["test_safety.py", "test_fuzz.py", "test_cli.py"],
     "warpfly/guard.py": ["test_guard.py"],
     "warpfly/species.py": ["test_species.py", "test_scene.py"],

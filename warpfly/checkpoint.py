@@ -23,9 +23,9 @@ from .checkpoint_meta import check_meta
 from .checkpoint_structs import Entries, assign_struct, check_counter, check_struct, refuse, restore_struct, save_struct
 from .errors import ConfigError
 from .io import atomic_output, check_output_path
+from .limits import NUMBER_MAX
 
 FORMAT = "warpfly-checkpoint"
-NUMBER_MAX = 1e12  # as a scene's numbers (warpfly.scene.NUMBER_MAX)
 VERSION = 1
 SUFFIXES = (".npz",)
 

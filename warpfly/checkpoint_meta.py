@@ -11,6 +11,7 @@ import numpy as np
 
 from .checkpoint_structs import check_counter, refuse
 from .errors import ConfigError
+from .limits import SEED_MAX
 
 __all__ = ["FRAMES_MAX", "check_meta"]
 
@@ -54,8 +55,6 @@ def _rows(data, key: str) -> int:
 def check_meta(data, meta: dict) -> None:
     """The checkpoint's description against itself and its arrays: the scene (or species mix) it rebuilds has as
     many butterflies (and flowers) as the arrays; rates, frame counts and cursors are in range."""
-    from .options import SEED_MAX
-
     n = _rows(data, "swarm.state.pos")
     if "world" in meta:
         from .scene import parse_scene

@@ -10,8 +10,7 @@ import click
 from pydantic import ConfigDict, TypeAdapter, ValidationError
 
 from .errors import ConfigError
-
-SEED_MAX = 2**31 - 1  # seeds (the scene's and --seed) reach the kernels as 32-bit ints
+from .limits import NUMBER_MAX, SEED_MAX  # noqa: F401 (SEED_MAX re-exported: the CLI takes it from here)
 
 
 class FiniteFloat(click.ParamType):
@@ -85,8 +84,6 @@ def show(value) -> str:
 
 def check_option(option: str, path: str, value) -> None:
     """One option's value against the constraints of the scene field it sets; the error names the option."""
-    from .scene import NUMBER_MAX
-
     for v in value if isinstance(value, (list, tuple)) else [value]:
         if isinstance(v, (int, float)) and not isinstance(v, bool) and not abs(v) <= NUMBER_MAX:
             raise ConfigError(f"{option} = {show(value)}: out of range (at most {NUMBER_MAX:g} in size)")
