@@ -66,6 +66,7 @@ TESTS = {
     "warpfly/export.py": ["test_export_meaning.py", "test_export.py"],
     # issue 28: the meaning tests (independent checks of what each output holds) and the modules they cover
     "warpfly/sweep.py": ["test_sweep_meaning.py", "test_sweep.py", "test_sweep_state.py"],
+    "warpfly/sweep_output.py": ["test_sweep_meaning.py", "test_sweep.py", "test_sweep_state.py"],
     "warpfly/tune.py": ["test_tune_meaning.py", "test_tune.py"],
     "warpfly/objective.py": ["test_tune.py", "test_tune_meaning.py"],
     "warpfly/replay.py": ["test_trajectory_meaning.py", "test_replay.py"],
