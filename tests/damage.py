@@ -1,4 +1,4 @@
-"""Helpers of the tests that damage what warpfly reads back (tests/test_untrusted.py, tests/test_fuzz.py): real
+"""Helpers of the tests that damage what warpfly reads back (tests/test_untrusted.py, tests/test_fuzz_damage.py): real
 checkpoints and trajectories made by warpfly, rewritten with one thing wrong, and the CLI run on them in a
 forked child, so that a crash (a signal) is reported as such instead of taking pytest down."""
 
