@@ -207,7 +207,7 @@ def test_a_failed_publish_leaves_no_frames_folder(tmp_path, monkeypatch):
     def fail(*_a):
         raise OutputError("disk full")
 
-    monkeypatch.setattr(ex, "publish", fail)
+    monkeypatch.setattr(ex.usd, "publish", fail)  # (the writer module's name for it)
     with pytest.raises(OutputError):
         ex.export_usd(loaded, out, frames=4, clip_frames=2)
     assert out.read_bytes() == before

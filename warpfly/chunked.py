@@ -36,11 +36,13 @@ def windows(start: int, frames: int, chunks: int, min_frames: int = MIN_CHUNK_FR
 
 
 def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start: int, count: int, kind: str,
-                   device: str, fps: float, camera_state: dict | None = None, tmp_root: str | None = None) -> dict:
+                   device: str, fps: float, camera_state: dict | None = None, tmp_root: str | None = None,
+                   blender: dict | None = None) -> dict:
     """One window (a Ray task): the world from the checkpoint (or the scene at frame 0), ``count`` frames from
     ``start`` rendered into a temporary piece; returns its bytes (MP4) or its PNG frames, and the sidecar. The
     piece's folder is made in the driver's ``tmp_root`` where this machine has it (a local Ray), so the driver
-    removes it even when the worker is killed."""
+    removes it even when the worker is killed. ``blender``: render with warpfly.blender (its engine, samples,
+    f-stop) instead of pyrender."""
     import ray
 
     from .runtime import quiet_warp, resolve_device
@@ -64,8 +66,14 @@ def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start:
             loaded = parse_scene(scene_toml, where)
             world = World(loaded, device=resolve_device(device), fps=fps)
         out = tmp / ("piece.mp4" if kind == "mp4" else "piece")
-        meta = render_job(loaded, out, device=world.device, frames=count, quiet=True, start_frame=start, world=world,
-                          camera_state=camera_state)
+        if blender is not None:
+            from .blender.job import render_blender
+
+            meta = render_blender(loaded, out, device=world.device, frames=count, quiet=True, start_frame=start,
+                                  world=world, camera_state=camera_state, **blender)
+        else:
+            meta = render_job(loaded, out, device=world.device, frames=count, quiet=True, start_frame=start,
+                              world=world, camera_state=camera_state)
         if kind == "mp4":
             poster = Path(meta["poster"]).read_bytes()
             return {"start": start, "count": count, "mp4": out.read_bytes(), "poster": poster, "meta": dict(meta)}
@@ -85,8 +93,9 @@ def _stateful_camera(loaded, world):
 
 def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int | None = None, start_frame: int = 0,
                    ray_address: str | None = None, workers: int | None = None, gpus_per_chunk: float = 0.0,
-                   max_retries: int = 2, quiet: bool = False) -> dict:
-    """Renders ``loaded`` to ``out`` (.mp4 or PNG folder) in ``chunks`` windows on Ray; returns the sidecar."""
+                   max_retries: int = 2, quiet: bool = False, blender: dict | None = None) -> dict:
+    """Renders ``loaded`` to ``out`` (.mp4 or PNG folder) in ``chunks`` windows on Ray; returns the sidecar.
+    ``blender``: each window rendered by warpfly.blender.job.render_blender with these options."""
     from .cluster import check_address, import_ray, ray_session
 
     ray = import_ray("warpfly render --chunks")
@@ -138,7 +147,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
                               retry_exceptions=False)(_render_window)
             text = to_toml(sc)
             refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count, kind,
-                                device, sc.render.fps, cs, tmp) for (first, count), ck, cs in zip(wins, starts, cams)]
+                                device, sc.render.fps, cs, tmp, blender) for (first, count), ck, cs in zip(wins, starts, cams)]
             bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
             pieces = {}
             try:

@@ -10,6 +10,7 @@ from ..options import SEED_MAX, FiniteFloat
 from . import main
 
 SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
+BLENDER_SAMPLES = 64  # --engine cycles/eevee without --samples: samples per pixel (Cycles denoises them)
 CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this often [s of wall time]
 
 
@@ -117,7 +118,14 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 @click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies "
               "(the ground and the flower field grow with them, keeping the scene's density)")
 @click.option("--keep-world", is_flag=True, help="with --butterflies: keep the scene's world and flowers (denser swarm)")
-@click.option("--samples", type=click.Choice(["0", "2", "4", "8"]), help="anti-aliasing samples per pixel, 0 = off (scene's render.samples)")
+@click.option("--samples", type=click.IntRange(min=0), help="pyrender: anti-aliasing samples per pixel, 0, 2, 4 or 8 "
+              "(0 = off; scene's render.samples); cycles/eevee: samples per pixel (default 64)")
+@click.option("--engine", type=click.Choice(["pyrender", "cycles", "eevee"]), default="pyrender", show_default=True,
+              help="the renderer: pyrender (fast), or Blender's Cycles or EEVEE (film quality: pip install "
+                   "\"warpfly[blender]\" && pip install --no-deps bpy==5.0.1; docs/blender.md)")
+@click.option("--f-stop", "f_stop", type=FiniteFloat(min=0), default=None,
+              help="cycles/eevee: the lens's f-number for depth of field, focused on what the camera looks at "
+                   "(default 0: none)")
 @click.option("--far", "far_level", type=click.Choice(["auto", "instanced", "merged", "splat"]),
               help="how butterflies and flowers a few pixels wide are drawn (scene's render.far; auto: splat on CUDA)")
 @click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow", "flyby"]),
@@ -146,7 +154,8 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 @click.option("--preview", is_flag=True, help="instead of the video: a contact sheet of 12 evenly spaced frames at a "
               "third of the size, as OUT-preview.png (OUT.mp4) or OUT/preview.png (a folder)")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, far_level, camera_mode,
+def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butterflies, keep_world, samples, engine, f_stop,
+           far_level, camera_mode,
            camera_position, look_at, follow_index, device, start_frame, from_path, checkpoint_path, checkpoint_every,
            resume_path, chunks, ray_address, workers, gpus_per_chunk, preview, quiet):
     """Render SCENE (a scene file, or a shipped scene name; default: the built-in meadow) offscreen to a video."""
@@ -173,6 +182,18 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         return
     if checkpoint_every is not None and checkpoint_path is None:
         raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
+    blender = None  # --engine cycles/eevee: what render_blender is told beyond the scene
+    if engine != "pyrender":
+        for name in ("checkpoint_path", "preview", "far_level"):
+            if name in given:
+                raise ConfigError(f"--engine {engine}: not with {_option(name)}")
+        from ..blender import require_bpy
+
+        require_bpy()  # one line naming the install, before any work
+        blender = {"engine": engine, "samples": BLENDER_SAMPLES if samples is None else samples, "f_stop": f_stop or 0.0}
+        samples = None  # (the scene's render.samples is pyrender's anti-aliasing)
+    elif f_stop is not None:
+        raise ConfigError("--f-stop: needs --engine cycles or eevee")
     for name in ("ray_address", "workers", "gpus_per_chunk"):
         if name in given and chunks is None:
             raise ConfigError(f"{_option(name)}: needs --chunks K")
@@ -199,7 +220,7 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
                    {"SCENE": _file(scene), "--from": from_path})
     # option -> (the scene field it sets, its value): checked as options, blamed as options
     given = {"--encoder": ("render.encoder", encoder), "--width": ("render.width", width), "--height": ("render.height", height), "--fps": ("render.fps", fps),
-             "--seconds": ("render.seconds", seconds), "--samples": ("render.samples", None if samples is None else int(samples)),
+             "--seconds": ("render.seconds", seconds), "--samples": ("render.samples", samples),
              "--far": ("render.far", far_level), "--seed": ("population.seed", seed),
              "--follow": ("camera.follow_index", follow_index), "--camera": ("camera.mode", camera_mode),
              "--camera-position": ("camera.position_cm", list(camera_position) if camera_position else None),
@@ -225,7 +246,14 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
             raise ConfigError(f"--start-frame {start_frame} --frames {frames}: the trajectory {from_path} has "
                               f"{traj.frames} frames")
         world = ReplayWorld(traj, loaded, device)
-        meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame, world=world)
+        if blender is not None:
+            from ..blender.job import render_blender
+
+            meta = render_blender(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame,
+                                  world=world, **blender)
+        else:
+            meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame,
+                              world=world)
         _render_summary(meta | {"replayed_from": str(from_path)}, quiet)
         return
     loaded = load_with_options(scene, {}, given)
@@ -257,19 +285,24 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     n_frames = window_length(loaded.scene, frames, start_frame)
     guard.check(guard.estimate_render(sum(loaded.scene.population.mix.values()), start_frame + n_frames,
                                       max(1, round(SUBSTEPS_PER_SECOND / r.fps)), flowers=len(loaded.flowers["height"]),
-                                      width=r.width, height=r.height, samples=r.samples,
+                                      width=r.width, height=r.height, samples=r.samples,  # (pyrender's estimate)
                                       png=check_output(Path(out)) == "png", on_cuda=device.startswith("cuda")),
                 device=device, out=Path(out), quiet=quiet or chunks is not None)  # (chunks: the time is split)
     if chunks is not None:
         from ..chunked import render_chunked
 
         meta = render_chunked(loaded, out, chunks=chunks, device=device, frames=frames, start_frame=start_frame,
-                              ray_address=ray_address, workers=workers, gpus_per_chunk=gpus_per_chunk, quiet=quiet)
+                              ray_address=ray_address, workers=workers, gpus_per_chunk=gpus_per_chunk, quiet=quiet,
+                              blender=blender)
     elif checkpoint_path is not None:
         from ..render.resumable import render_resumable
 
         meta = render_resumable(loaded, out, checkpoint_path=checkpoint_path, every_s=checkpoint_every or CHECKPOINT_EVERY_S,
                                 device=device, frames=frames, start_frame=start_frame, quiet=quiet)
+    elif blender is not None:
+        from ..blender.job import render_blender
+
+        meta = render_blender(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame, **blender)
     else:
         meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame)
     _render_summary(meta, quiet)

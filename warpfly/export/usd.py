@@ -1,22 +1,4 @@
-"""``warpfly export``: the animated scene as USD (usd-core) for Blender, Omniverse, Houdini or usdview, or one frame
-as glTF binary (trimesh) for tools without USD.
-
-USD layout: ``/World`` (the default prim; ``upAxis = Z``, ``metersPerUnit = 0.01``: warpfly's centimetres, time
-codes = frame numbers at the scene's fps) holds the ground and obstacles (meshes), the flowers (a static
-``PointInstancer``), one ``PointInstancer`` per species under ``/World/Swarm`` whose prototypes are the body and
-the two wings the renderer draws (high detail, per-vertex colours as ``displayColor``, bound to a
-``UsdPreviewSurface`` that reads them), and the scene's camera (``UsdGeomCamera``). Each frame's instance
-positions and orientations come from the renderer's pose function (kernels/poses.py ``butterfly_matrices``,
-through kernels/export.py), so wings flap as rendered; orientations are ``quath`` (half floats: every USD
-reader takes them), positions exact.
-
-Streaming: a USD layer keeps all its time samples in memory until saved, so a long or large clip is written
-as value clips: every ``clip_frames`` frames (about ``CLIP_BYTES`` of samples) go to a layer of their own
-(``NAME.frames.ID/clip_NNNN.usdc``), saved and released, and the root layer lists them (``clips`` metadata on
-``/World``, with a manifest). Memory then holds one clip, whatever the clip length. A clip that fits in one
-such layer is written as one self-contained file. The root appears under its name only when everything is
-written (its frames folder is moved in first under a new name; an older export's folder is removed after).
-"""
+"""The USD writer of ``warpfly export`` (the layout: warpfly.export's docstring)."""
 
 from __future__ import annotations
 
@@ -30,113 +12,30 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import warp as wp
 
-from .errors import ConfigError
-from . import signals
-from .io import EXPORT_SUFFIXES, GLB_SUFFIXES, USD_SUFFIXES, atomic_output, check_output_path, publish
-from .kernels import export as kx
-from .kernels import poses as kp
+from .. import signals
+from ..errors import ConfigError
+from ..io import EXPORT_SUFFIXES, USD_SUFFIXES, check_output_path, publish
+from . import look as xl
+from ..render import look as lk
+from ..render.look import Look
+from .parts import InstancePoses, butterfly_meshes, decompose, static_parts
 
 CLIP_BYTES = 64 << 20  # time samples per clip layer, at most about this many bytes
 APERTURE_MM = 20.955  # the USD camera's vertical aperture (its default); the focal length gives the field of view
-
-
-# ---------------------------------------------------------------------- every instance's pose, per frame
-class InstancePoses:
-    """Positions, quaternions (x, y, z, w) and optionally 4x4 matrices of every butterfly part, computed on the
-    world's device by kernels/export.py; per species a block of 3 n_k rows (bodies, left wings, right wings).
-
-    Attributes:
-        blocks: per species (name, species index, first row, butterflies).
-    """
-
-    def __init__(self, world, matrices: bool = False):
-        from .render.instances import wing_roots
-
-        self.world = world
-        sw = world.swarm
-        dev = world.device
-        sid = sw.species_id_np
-        n = len(sid)
-        self.blocks, first, count = [], np.zeros(n, np.int32), np.zeros(n, np.int32)
-        row = 0
-        for k, name in enumerate(world.species_names):
-            members = np.flatnonzero(sid == k)
-            first[members] = row + np.arange(len(members))
-            count[members] = len(members)
-            if len(members):
-                self.blocks.append((name, k, row, len(members)))
-            row += 3 * len(members)
-        self.rows = row
-        self.first = wp.array(first, dtype=int, device=dev)
-        self.count = wp.array(count, dtype=int, device=dev)
-        self.root = wp.array(wing_roots(sw), dtype=wp.vec3, device=dev)
-        self.pos = wp.zeros(row, dtype=wp.vec3, device=dev)
-        self.rot = wp.zeros(row, dtype=wp.quat, device=dev)
-        self.matrices = wp.zeros(row, dtype=wp.mat44, device=dev) if matrices else None
-
-    def compute(self):
-        """This frame's (positions (rows, 3) float32 [cm], quaternions (rows, 4) float32, matrices or None)."""
-        s = self.world.swarm.state
-        b = kp.Butterflies()
-        b.pos, b.yaw, b.pitch, b.flap, b.feather, b.root = s.pos, s.yaw, s.pitch, s.flap, s.feather, self.root
-        wp.launch(kx.instance_transforms, len(self.world.swarm.species_id_np),
-                  inputs=[b, self.first, self.count, self.pos, self.rot, self.matrices], device=self.world.device)
-        m = self.matrices.numpy() if self.matrices is not None else None
-        return self.pos.numpy(), self.rot.numpy(), m
-
-
-def butterfly_meshes(world) -> dict[str, list]:
-    """Per species name: the body, left wing and right wing meshes the renderer draws at high detail."""
-    from .assets import butterflies
-
-    out = {}
-    for k, name in enumerate(world.species_names):
-        sp = world.swarm.species[k]
-        res = butterflies.WING_RES["high"]
-        out[name] = [butterflies.body_mesh(sp, name, "high"), butterflies.wing_mesh(sp, name, +1, res),
-                     butterflies.wing_mesh(sp, name, -1, res)]
-    return out
-
-
-def static_parts(loaded, world):
-    """Ground and obstacle meshes, and the flowers' parts (warpfly.render.instances.flower_parts), as drawn."""
-    from .render.instances import flower_parts
-    from .render.scenery import static_meshes
-
-    sc = loaded.scene
-    ground, solids = static_meshes(sc.world.ground_color, sc.world.size_cm, sc.behaviour.obstacles, sc.flowers.seed,
-                                   canopies=sc.world.tree_canopies)
-    return ground, solids, flower_parts(world.flowers, sc.flowers.seed)
-
-
-def decompose(m: np.ndarray):
-    """(n, 4, 4) transforms without shear -> translations (n, 3), unit quaternions (n, 4) as (x, y, z, w),
-    scales (n, 3)."""
-    t = m[:, :3, 3]
-    s = np.linalg.norm(m[:, :3, :3], axis=1)
-    r = m[:, :3, :3] / s[:, None, :]
-    w = np.sqrt(np.maximum(0.0, 1.0 + r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2])) / 2
-    x = np.sqrt(np.maximum(0.0, 1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2])) / 2
-    y = np.sqrt(np.maximum(0.0, 1.0 - r[:, 0, 0] + r[:, 1, 1] - r[:, 2, 2])) / 2
-    z = np.sqrt(np.maximum(0.0, 1.0 - r[:, 0, 0] - r[:, 1, 1] + r[:, 2, 2])) / 2
-    x = np.copysign(x, r[:, 2, 1] - r[:, 1, 2])
-    y = np.copysign(y, r[:, 0, 2] - r[:, 2, 0])
-    z = np.copysign(z, r[:, 1, 0] - r[:, 0, 1])
-    return t, np.column_stack([x, y, z, w]), s
 
 
 # ---------------------------------------------------------------------- USD
 class _UsdWriter:
     """Authors the stage; per frame the time samples go to the root layer or to the current clip layer."""
 
-    def __init__(self, root_path: Path, frames_dir: Path | None, rel_dir: str | None, loaded, world, k0: int,
-                 n_frames: int, clip_frames: int):
+    def __init__(self, root_path: Path, assets_dir: Path, rel_dir: str, loaded, world, k0: int, n_frames: int,
+                 clip_frames: int, single: bool, f_stop: float = 0.0):
         from pxr import Usd, UsdGeom
 
         self.loaded, self.world, self.k0, self.n_frames, self.clip_frames = loaded, world, k0, n_frames, clip_frames
-        self.frames_dir, self.rel_dir = frames_dir, rel_dir
+        self.assets_dir, self.rel_dir, self.f_stop = assets_dir, rel_dir, f_stop
+        self.frames_dir = None if single else assets_dir  # the clip layers' folder (None: the root holds the samples)
         self.stage = Usd.Stage.CreateNew(str(root_path))
         st = self.stage
         UsdGeom.SetStageUpAxis(st, UsdGeom.Tokens.z)
@@ -149,7 +48,10 @@ class _UsdWriter:
         self.world_prim = UsdGeom.Xform.Define(st, "/World").GetPrim()
         st.SetDefaultPrim(self.world_prim)
         st.GetRootLayer().documentation = f"warpfly export of scene {loaded.scene.name!r} ({loaded.where})"
-        self.material = self._material()
+        (assets_dir / xl.TEXTURES).mkdir()
+        self.look = Look.from_world(loaded.scene.world)
+        self.materials = {"vertex": xl.preview_surface(st, "/World/Looks/VertexColor"),
+                          "plant": xl.preview_surface(st, "/World/Looks/Plant", roughness=0.6)}
         self.clips: list[str] = []
         self.clip_starts: list[int] = []
         self._layer = None
@@ -157,42 +59,42 @@ class _UsdWriter:
         self._static()
         self._swarm()
         self._camera()
+        sky = self._image("sky.png", xl.sky_image(self.look))
+        xl.lights(st, self.look, sky)
 
     # ------------------------------------------------------------------ what does not move
-    def _material(self):
-        from pxr import Sdf, UsdShade
+    def _image(self, name: str, image: np.ndarray) -> str:
+        """Writes an image into the textures folder; returns its asset path (relative to the root layer)."""
+        xl.write_png(self.assets_dir / xl.TEXTURES / name, image)
+        return f"./{self.rel_dir}/{xl.TEXTURES}/{name}"
 
-        st = self.stage
-        mat = UsdShade.Material.Define(st, "/World/Looks/VertexColor")
-        surf = UsdShade.Shader.Define(st, "/World/Looks/VertexColor/PreviewSurface")
-        surf.CreateIdAttr("UsdPreviewSurface")
-        reader = UsdShade.Shader.Define(st, "/World/Looks/VertexColor/DisplayColor")
-        reader.CreateIdAttr("UsdPrimvarReader_float3")
-        reader.CreateInput("varname", Sdf.ValueTypeNames.String).Set("displayColor")
-        reader.CreateOutput("result", Sdf.ValueTypeNames.Float3)
-        surf.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(reader.ConnectableAPI(), "result")
-        surf.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.8)
-        mat.CreateSurfaceOutput().ConnectToSource(surf.ConnectableAPI(), "surface")
-        return mat
-
-    def _mesh(self, path: str, tm, transform: np.ndarray | None = None):
+    def _mesh(self, path: str, tm, transform: np.ndarray | None = None, material=None, uv: np.ndarray | None = None):
         from pxr import Gf, Sdf, UsdGeom, UsdShade, Vt
 
         m = UsdGeom.Mesh.Define(self.stage, path)
         v = np.asarray(tm.vertices, np.float32)
         faces = np.asarray(tm.faces, np.int32)
+        half = _one_side(v, faces)
+        if half is not None:  # both windings of one sheet (assets.common.double_sided): one, marked double-sided
+            v, faces = v[:half], faces[:len(faces) // 2]
+            m.CreateDoubleSidedAttr(True)
+            uv = None if uv is None else uv[:half]
         m.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(v))
         m.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, np.int32)))
         m.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.ravel()))
         m.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        m.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.repeat(np.asarray(tm.face_normals, np.float32), 3, axis=0)))
+        normals = np.asarray(tm.face_normals, np.float32)[:len(faces)]
+        m.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.repeat(normals, 3, axis=0)))
         m.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)  # flat shading, as pyrender draws them
         m.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([v.min(0), v.max(0)])))
-        rgb = np.asarray(tm.visual.vertex_colors, np.float32)[:, :3] / 255.0
+        rgb = lk.linear(np.asarray(tm.visual.vertex_colors, np.float32)[:len(v), :3] / 255.0)  # USD colours are linear
         pv = UsdGeom.PrimvarsAPI(m).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
                                                   UsdGeom.Tokens.vertex)
         pv.Set(Vt.Vec3fArray.FromNumpy(rgb))
-        UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(self.material)
+        if uv is not None:
+            st = UsdGeom.PrimvarsAPI(m).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex)
+            st.Set(Vt.Vec2fArray.FromNumpy(np.asarray(uv, np.float32)))
+        UsdShade.MaterialBindingAPI.Apply(m.GetPrim()).Bind(material or self.materials["vertex"])
         if transform is not None:
             m.AddTransformOp().Set(Gf.Matrix4d(transform.T.tolist()))
         return m
@@ -202,6 +104,8 @@ class _UsdWriter:
 
         ground, solids, flowers = static_parts(self.loaded, self.world)
         self._mesh("/World/Ground", ground)
+        if solids:
+            UsdGeom.Scope.Define(self.stage, "/World/Obstacles")  # (a typed parent: importers keep its children under /World)
         for k, m in enumerate(solids):
             self._mesh(f"/World/Obstacles/obstacle_{k}", m)
         if not flowers:
@@ -209,7 +113,8 @@ class _UsdWriter:
         inst = UsdGeom.PointInstancer.Define(self.stage, "/World/Flowers")
         protos, index, placements = [], [], []
         for j, (poses, near, _far, _size) in enumerate(flowers):
-            protos.append(self._mesh(f"/World/Flowers/Prototypes/part_{j}", near).GetPath())
+            protos.append(self._mesh(f"/World/Flowers/Prototypes/part_{j}", near, material=self.materials["plant"])
+                          .GetPath())
             index.append(np.full(len(poses), j, np.int32))
             placements.append(poses)
         t, q, s = decompose(np.concatenate(placements))
@@ -223,13 +128,18 @@ class _UsdWriter:
         from pxr import UsdGeom, Vt
 
         meshes = butterfly_meshes(self.world)
+        textured = xl.wing_textures(self.world)
         self.instancers = []
         UsdGeom.Scope.Define(self.stage, "/World/Swarm")
         for name, k, row, n in self.poses.blocks:
             path = f"/World/Swarm/{_prim_name(name)}"
             inst = UsdGeom.PointInstancer.Define(self.stage, path)
-            parts = [self._mesh(f"{path}/Prototypes/{part}", tm).GetPath()
-                     for part, tm in zip(("body", "left_wing", "right_wing"), meshes[name])]
+            wing = textured[name]["left_wing"]  # (one texture for both sides: the right's is mirrored in y only)
+            tex = self._image(f"wing_{_prim_name(name)}.png", wing.image)
+            mat = xl.preview_surface(self.stage, f"/World/Looks/Wing_{_prim_name(name)}", texture=tex, roughness=0.6)
+            parts = [self._mesh(f"{path}/Prototypes/body", meshes[name][0]).GetPath()]
+            parts += [self._mesh(f"{path}/Prototypes/{part}", tm, material=mat, uv=textured[name][part].uv).GetPath()
+                      for part, tm in zip(("left_wing", "right_wing"), meshes[name][1:])]
             inst.CreatePrototypesRel().SetTargets(parts)
             inst.CreateProtoIndicesAttr(Vt.IntArray.FromNumpy(np.repeat(np.arange(3, dtype=np.int32), n)))
             inst.CreatePositionsAttr()
@@ -241,7 +151,7 @@ class _UsdWriter:
     def _camera(self) -> None:
         from pxr import Gf, UsdGeom
 
-        from .render import camera as rc
+        from ..render import camera as rc
 
         cam = self.loaded.scene.camera
         r = self.loaded.scene.render
@@ -252,12 +162,23 @@ class _UsdWriter:
         c.CreateHorizontalApertureAttr(APERTURE_MM * r.width / r.height)
         c.CreateFocalLengthAttr(APERTURE_MM / (2.0 * math.tan(math.radians(cam.fov_deg) / 2.0)))
         c.CreateClippingRangeAttr(Gf.Vec2f(lens.znear, lens.zfar))
+        c.CreateFStopAttr(float(self.f_stop))  # 0: a pinhole, sharp everywhere (as pyrender draws)
+        self.focus = c.CreateFocusDistanceAttr()
         self.cam_op = c.AddTransformOp()
         self.cam_animated = cam.mode != "fixed"
+        self.focus_animated = cam.mode == "follow"  # (an orbit keeps its distance to the look-at point)
         # the renderer's camera: a flyby's default path time is the clip's, a follow camera lags on its springs
         self.camera = rc.make_camera(cam, self.world, r.seconds)
         if not self.cam_animated:
             self.cam_op.Set(Gf.Matrix4d(rc.camera_pose(cam, 0.0, self.world).T.tolist()))
+        if not self.focus_animated:
+            self.focus.Set(self._focus(rc.camera_pose(cam, 0.0, self.world)))
+
+    def _focus(self, pose: np.ndarray) -> float:
+        """The focus distance [cm] of a camera pose: to what the camera holds in focus (warpfly.export.look)."""
+        cam = self.loaded.scene.camera
+        target = xl.focus_target(cam, self.world)
+        return float(cam.look_ahead_cm) if target is None else xl.focus_distance(pose, target)
 
     # ------------------------------------------------------------------ what moves
     def _target(self, k: int):
@@ -286,6 +207,8 @@ class _UsdWriter:
                     (path, "extent", Sdf.ValueTypeNames.Float3Array)]
         if self.cam_animated:
             out.append(("/World/Camera", self.cam_op.GetOpName(), Sdf.ValueTypeNames.Matrix4d))
+        if self.focus_animated:
+            out.append(("/World/Camera", "focusDistance", Sdf.ValueTypeNames.Float))
         return out
 
     def frame(self, k: int) -> None:
@@ -304,6 +227,8 @@ class _UsdWriter:
         if self.cam_animated:
             pose = self.camera.pose(self.world)
             layer.SetTimeSample(Sdf.Path(f"/World/Camera.{self.cam_op.GetOpName()}"), k, Gf.Matrix4d(pose.T.tolist()))
+            if self.focus_animated:
+                layer.SetTimeSample(Sdf.Path("/World/Camera.focusDistance"), k, self._focus(pose))
 
     def _close_clip(self) -> None:
         if self._layer is not None:
@@ -328,6 +253,15 @@ class _UsdWriter:
         self.stage.Save()
 
 
+def _one_side(v: np.ndarray, faces: np.ndarray) -> int | None:
+    """The number of vertices of one side if the mesh is a sheet with both windings (the second half of its vertices
+    a copy of the first, its second half of faces the first reversed onto them), else None."""
+    n, k = len(v) // 2, len(faces) // 2
+    if len(v) % 2 or len(faces) % 2 or not n or not np.array_equal(v[:n], v[n:]):
+        return None
+    return n if np.array_equal(faces[k:], faces[:k, ::-1] + n) else None
+
+
 def _declare(layer, varying) -> None:
     """Attribute specs (no values) for the time-varying attributes, in a clip layer or the manifest."""
     from pxr import Sdf
@@ -350,7 +284,7 @@ def require_usd() -> None:
     uses, before any output exists: USD loads its libraries' Python modules lazily at a module's first import, and
     a SIGTERM arriving inside that loader comes out as USD's own warning with a traceback."""
     try:
-        from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, Vt  # noqa: F401
+        from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt  # noqa: F401
     except ImportError:
         raise ConfigError("USD export needs usd-core: pip install \"warpfly[export]\"") from None
 
@@ -375,17 +309,20 @@ def frame_bytes(n: int) -> int:
 
 
 def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, start_frame: int = 0, world=None,
-               clip_frames: int | None = None, progress=None) -> dict:
+               clip_frames: int | None = None, progress=None, f_stop: float = 0.0,
+               camera_state: dict | None = None) -> dict:
     """Writes frames ``start_frame`` .. ``start_frame + frames - 1`` of ``loaded`` (default: the scene's clip) to
     ``out`` (.usd, .usda or .usdc), streaming; returns a summary (frames, clips, butterflies).
 
     Args:
         world: a :class:`~warpfly.world.World` (or :class:`~warpfly.replay.ReplayWorld`) at a frame <= start_frame
             (default: a new world of ``loaded``).
-        clip_frames: frames per clip layer (default: as many as fit in ``CLIP_BYTES``; all of them: one file).
+        clip_frames: frames per clip layer (default: as many as fit in ``CLIP_BYTES``; all of them: one layer).
+        f_stop: the camera's f-number (0: no depth of field), focused on what it looks at.
+        camera_state: a follow camera's springs after frame ``start_frame - 1`` (as warpfly.render.job.bring_to).
     """
-    from .render.job import bring_to
-    from .world import World, window_length
+    from ..render.job import bring_to, camera_state_json
+    from ..world import World, window_length
 
     out = check_output_path(out, USD_SUFFIXES, "--out")
     require_usd()
@@ -395,14 +332,12 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
     per_clip = clip_frames or max(1, CLIP_BYTES // frame_bytes(world.n))
     single = per_clip >= n_frames
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    rel = None if single else f"{out.name}.frames.{secrets.token_hex(4)}"
+    rel = f"{out.name}.frames.{secrets.token_hex(4)}"  # the textures, and the clip layers if more than one
     try:
-        if rel is not None:
-            (tmp / rel).mkdir()
-            (tmp / rel / FRAMES_MARKER).write_text(f"clip layers of {out.name}, written by warpfly export\n")
-        w = _UsdWriter(tmp / out.name, None if single else tmp / rel, rel, loaded, world, start_frame, n_frames,
-                       per_clip)
-        bring_to(world, w.camera, start_frame)  # a follow camera sees every frame on the way, as a render's does
+        (tmp / rel).mkdir()
+        (tmp / rel / FRAMES_MARKER).write_text(f"textures and clip layers of {out.name}, written by warpfly export\n")
+        w = _UsdWriter(tmp / out.name, tmp / rel, rel, loaded, world, start_frame, n_frames, per_clip, single, f_stop)
+        bring_to(world, w.camera, start_frame, camera_state)  # a follow camera sees the frames on the way
         for j in range(n_frames):
             if j:
                 world.step_frame()
@@ -411,15 +346,13 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
             if progress is not None:
                 progress(1)
         w.finish()
-        clips = len(w.clips)
+        clips, cam_state = len(w.clips), camera_state_json(w.camera)
         del w
-        if rel is not None:
-            os.replace(tmp / rel, out.parent / rel)
+        os.replace(tmp / rel, out.parent / rel)
         try:
             publish(tmp / out.name, out)
         except BaseException:  # the new frames folder goes too: the older export keeps its own
-            if rel is not None:
-                shutil.rmtree(out.parent / rel, ignore_errors=True)
+            shutil.rmtree(out.parent / rel, ignore_errors=True)
             raise
         for old in out.parent.glob(f"{glob.escape(out.name)}.frames.*"):  # an older export's frames, now unreferenced
             if old.name != rel and is_frames_folder(old, out):
@@ -427,44 +360,7 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return {"output": str(out), "frames": n_frames, "start_frame": start_frame, "clips": clips,
-            "frames_folder": rel, "butterflies": world.n, "fps": world.fps}
+            "frames_folder": rel, "butterflies": world.n, "fps": world.fps, "simulated_seconds": world.time,
+            "camera_state": cam_state}
 
 
-# ---------------------------------------------------------------------- glTF binary, one frame
-def export_glb(loaded, out, *, device: str = "cpu", frame: int = 0, world=None) -> dict:
-    """Writes frame ``frame`` of ``loaded`` as a glTF binary (.glb): the same meshes, one node per butterfly part
-    and flower part (shared meshes), metres and +Y up as glTF wants (a root node scales and turns the scene)."""
-    import trimesh
-
-    from .world import World
-
-    out = check_output_path(out, GLB_SUFFIXES, "--out")
-    if world is None:
-        world = World(loaded, device=device, fps=loaded.scene.render.fps)
-    world.advance_to(frame)
-    sc = trimesh.Scene()
-    root = "warpfly"  # under the base frame ("world"): it turns cm, Z up into m, Y up
-    to_gltf = trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0]) @ np.diag([0.01, 0.01, 0.01, 1.0])
-    sc.graph.update(frame_from=sc.graph.base_frame, frame_to=root, matrix=to_gltf)
-    ground, solids, flowers = static_parts(loaded, world)
-    sc.add_geometry(ground, geom_name="ground", node_name="ground", parent_node_name=root)
-    for k, m in enumerate(solids):
-        sc.add_geometry(m, geom_name=f"obstacle_{k}", node_name=f"obstacle_{k}", parent_node_name=root)
-    for j, (poses, near, _far, _size) in enumerate(flowers):
-        sc.geometry[f"flower_part_{j}"] = near
-        for i, m in enumerate(poses):
-            sc.graph.update(frame_from=root, frame_to=f"flower_part_{j}_{i}", matrix=m, geometry=f"flower_part_{j}")
-    poses = InstancePoses(world, matrices=True)
-    _, _, mats = poses.compute()
-    meshes = butterfly_meshes(world)
-    for name, _k, row, n in poses.blocks:
-        for p, (part, tm) in enumerate(zip(("body", "left_wing", "right_wing"), meshes[name])):
-            geom = f"{name}_{part}"
-            sc.geometry[geom] = tm
-            for i in range(n):
-                sc.graph.update(frame_from=root, frame_to=f"{name}_{i}_{part}",
-                                matrix=np.asarray(mats[row + p * n + i], np.float64), geometry=geom)
-    data = sc.export(file_type="glb")
-    with atomic_output(out) as tmp:
-        tmp.write_bytes(data)
-    return {"output": str(out), "frames": 1, "start_frame": frame, "butterflies": world.n}

@@ -1,0 +1,92 @@
+"""``warpfly render --engine cycles|eevee``: film-quality frames through Blender's renderers (``bpy``, Blender as a
+Python module), from the same stage ``warpfly export`` writes.
+
+The path: the scene is simulated (or a trajectory replayed) into a USD stage in a temporary folder
+(warpfly.export: the swarm's instancers, the textured wings, the sky image, the sun, the camera's optics), Blender
+imports it (:mod:`.stage`: the world's sky from that image, the sun, translucent wings and petals, motion blur over
+the scene's shutter, depth of field, the denoiser, the device), and each frame rendered goes to the same sinks as
+pyrender's (:mod:`.job`: MP4 or PNG folder, the sidecar with per-frame times, the poster, the atomic publish).
+
+bpy 5.0.1 is installed without its dependencies (``pip install --no-deps bpy==5.0.1``): its metadata pins
+``numpy<2`` (the NumPy Blender bundles) while pyrender-maintained and zarr need NumPy 2; with NumPy 2 every part
+used here works (only Blender's audio module, unused, fails to load its NumPy bridge, which :func:`import_bpy`
+keeps off the terminal).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import tempfile
+
+from ..errors import ConfigError
+
+ENGINES = {"cycles": "CYCLES", "eevee": "BLENDER_EEVEE"}  # --engine -> Blender's render engine
+BPY_VERSION = "5.0.1"
+INSTALL = f'pip install "warpfly[blender]" && pip install --no-deps bpy=={BPY_VERSION}'
+@contextlib.contextmanager
+def quiet_fds(log: list[str] | None = None):
+    """Standard output and error of the process (Blender's C code writes there) go to a file while inside; their
+    text is appended to ``log`` after."""
+    import sys
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with tempfile.TemporaryFile(mode="w+b") as f:
+        os.dup2(f.fileno(), 1)
+        os.dup2(f.fileno(), 2)
+        try:
+            yield
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            if log is not None:
+                f.seek(0)
+                log.append(f.read().decode("utf-8", "replace"))
+
+
+def import_bpy():
+    """bpy, imported once (about 1 s) with its start-up noise kept off the terminal and Python's signal handlers
+    (SIGINT, SIGTERM, SIGHUP: warpfly.signals) as they were; a clear error naming the install if it is missing."""
+    import sys
+
+    if "bpy" in sys.modules:
+        return sys.modules["bpy"]
+    # (what bpy prints on import is dropped: its audio module's NumPy 1 bridge failing under NumPy 2, and the like)
+    kept = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s}
+    log: list[str] = []
+    try:
+        with quiet_fds(log):
+            import bpy
+    except ImportError as err:
+        raise ConfigError(f"--engine cycles/eevee needs Blender {BPY_VERSION} as a Python module (bpy, CPython 3.11): "
+                          f"{INSTALL} ({err})") from None
+    finally:
+        for s, h in kept.items():
+            if h is not None:
+                signal.signal(s, h)
+    return bpy
+
+
+def require_bpy() -> None:
+    """The one-line error, before any work, when bpy cannot be imported (``warpfly[blender]`` missing)."""
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec("bpy")
+    except (ImportError, ValueError):  # (ValueError: a module set to None in sys.modules)
+        spec = None
+    if spec is None:
+        raise ConfigError(f"--engine cycles/eevee needs Blender {BPY_VERSION} as a Python module (bpy): {INSTALL}")
+
+
+def check_engine(engine: str) -> str:
+    if engine not in ENGINES:
+        raise ConfigError(f"--engine = {engine!r}: one of pyrender, {', '.join(ENGINES)}")
+    return ENGINES[engine]

@@ -1,0 +1,96 @@
+"""Every butterfly part's pose per frame and the meshes the export writes (as the renderer draws them)."""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from ..kernels import export as kx
+from ..kernels import poses as kp
+
+
+# ---------------------------------------------------------------------- every instance's pose, per frame
+class InstancePoses:
+    """Positions, quaternions (x, y, z, w) and optionally 4x4 matrices of every butterfly part, computed on the
+    world's device by kernels/export.py; per species a block of 3 n_k rows (bodies, left wings, right wings).
+
+    Attributes:
+        blocks: per species (name, species index, first row, butterflies).
+    """
+
+    def __init__(self, world, matrices: bool = False):
+        from ..render.instances import wing_roots
+
+        self.world = world
+        sw = world.swarm
+        dev = world.device
+        sid = sw.species_id_np
+        n = len(sid)
+        self.blocks, first, count = [], np.zeros(n, np.int32), np.zeros(n, np.int32)
+        row = 0
+        for k, name in enumerate(world.species_names):
+            members = np.flatnonzero(sid == k)
+            first[members] = row + np.arange(len(members))
+            count[members] = len(members)
+            if len(members):
+                self.blocks.append((name, k, row, len(members)))
+            row += 3 * len(members)
+        self.rows = row
+        self.first = wp.array(first, dtype=int, device=dev)
+        self.count = wp.array(count, dtype=int, device=dev)
+        self.root = wp.array(wing_roots(sw), dtype=wp.vec3, device=dev)
+        self.pos = wp.zeros(row, dtype=wp.vec3, device=dev)
+        self.rot = wp.zeros(row, dtype=wp.quat, device=dev)
+        self.matrices = wp.zeros(row, dtype=wp.mat44, device=dev) if matrices else None
+
+    def compute(self):
+        """This frame's (positions (rows, 3) float32 [cm], quaternions (rows, 4) float32, matrices or None)."""
+        s = self.world.swarm.state
+        b = kp.Butterflies()
+        b.pos, b.yaw, b.pitch, b.flap, b.feather, b.root = s.pos, s.yaw, s.pitch, s.flap, s.feather, self.root
+        wp.launch(kx.instance_transforms, len(self.world.swarm.species_id_np),
+                  inputs=[b, self.first, self.count, self.pos, self.rot, self.matrices], device=self.world.device)
+        m = self.matrices.numpy() if self.matrices is not None else None
+        return self.pos.numpy(), self.rot.numpy(), m
+
+
+def butterfly_meshes(world) -> dict[str, list]:
+    """Per species name: the body, left wing and right wing meshes the renderer draws at high detail."""
+    from ..assets import butterflies
+
+    out = {}
+    for k, name in enumerate(world.species_names):
+        sp = world.swarm.species[k]
+        res = butterflies.WING_RES["high"]
+        out[name] = [butterflies.body_mesh(sp, name, "high"), butterflies.wing_mesh(sp, name, +1, res),
+                     butterflies.wing_mesh(sp, name, -1, res)]
+    return out
+
+
+def static_parts(loaded, world):
+    """Ground and obstacle meshes, and the flowers' parts (warpfly.render.instances.flower_parts), as drawn."""
+    from ..render.instances import flower_parts
+    from ..render.scenery import static_meshes
+
+    sc = loaded.scene
+    ground, solids = static_meshes(sc.world.ground_color, sc.world.size_cm, sc.behaviour.obstacles, sc.flowers.seed,
+                                   canopies=sc.world.tree_canopies)
+    return ground, solids, flower_parts(world.flowers, sc.flowers.seed)
+
+
+def decompose(m: np.ndarray):
+    """(n, 4, 4) transforms without shear -> translations (n, 3), unit quaternions (n, 4) as (x, y, z, w),
+    scales (n, 3)."""
+    t = m[:, :3, 3]
+    s = np.linalg.norm(m[:, :3, :3], axis=1)
+    r = m[:, :3, :3] / s[:, None, :]
+    w = np.sqrt(np.maximum(0.0, 1.0 + r[:, 0, 0] + r[:, 1, 1] + r[:, 2, 2])) / 2
+    x = np.sqrt(np.maximum(0.0, 1.0 + r[:, 0, 0] - r[:, 1, 1] - r[:, 2, 2])) / 2
+    y = np.sqrt(np.maximum(0.0, 1.0 - r[:, 0, 0] + r[:, 1, 1] - r[:, 2, 2])) / 2
+    z = np.sqrt(np.maximum(0.0, 1.0 - r[:, 0, 0] - r[:, 1, 1] + r[:, 2, 2])) / 2
+    x = np.copysign(x, r[:, 2, 1] - r[:, 1, 2])
+    y = np.copysign(y, r[:, 0, 2] - r[:, 2, 0])
+    z = np.copysign(z, r[:, 1, 0] - r[:, 0, 1])
+    return t, np.column_stack([x, y, z, w]), s
+
+
