@@ -3,6 +3,7 @@
 from pathlib import Path as _Path
 
 __version__ = "0.1.0"
+__all__ = ["open_trajectory", "verbose"]  # what docs/api.md uses (tests/test_api_docs.py)
 
 # In an installed warpfly, warpfly.kernels and warpfly.scenes are subpackages (pyproject.toml maps the
 # repository's kernels/ and scenes/ there). When Python finds this source folder instead (``python -m ...``

@@ -29,9 +29,8 @@ FORMAT = "warpfly-checkpoint"
 VERSION = 1
 SUFFIXES = (".npz",)
 
-__all__ = ["FORMAT", "SUFFIXES", "VERSION", "Entries", "Periodic", "check_behaviour", "check_path", "check_swarm",
-           "check_world", "read", "read_meta", "refuse", "restore_struct", "restore_swarm", "restore_world",
-           "save_struct", "stored_device", "swarm_arrays", "world_arrays", "write"]
+__all__ = ["Periodic", "check_path", "check_swarm", "read", "read_meta", "refuse", "restore_struct", "restore_swarm",
+           "restore_world", "save_struct", "stored_device", "swarm_arrays", "world_arrays", "write"]
 
 
 # ---------------------------------------------------------------------- the file

@@ -13,7 +13,7 @@ from .checkpoint_structs import check_counter, refuse
 from .errors import ConfigError
 from .limits import SEED_MAX
 
-__all__ = ["FRAMES_MAX", "check_meta"]
+__all__ = ["check_meta"]
 
 FRAMES_MAX = 36000 * 12000  # a scene's longest clip (render.seconds <= 36000) at the highest --fps of simulate
 DEVICE = re.compile(r"cpu|cuda(:\d+)?")

@@ -9,8 +9,7 @@ import warp as wp
 
 from .errors import ConfigError
 
-__all__ = ["Entries", "assign_struct", "check_counter", "check_struct", "refuse", "restore_struct", "save_struct",
-           "struct_fields"]
+__all__ = ["Entries", "assign_struct", "check_counter", "check_struct", "refuse", "restore_struct", "save_struct"]
 
 
 def struct_fields(struct) -> list[str]:

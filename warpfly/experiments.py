@@ -437,4 +437,5 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["table1", "claims", "species", "course", "cruise", "format_table", "fly_table1", "fly_fig14", "fly_fig15"]
+__all__ = ["DEFAULT_PROTOCOL", "TABLE1_PROTOCOLS", "claims", "completion_time", "course", "cruise", "format_table",
+           "fly_fig14", "fly_fig15", "fly_table1", "retries", "species", "table1", "table1_variants"]

@@ -234,4 +234,4 @@ def check(est: Estimate, *, device: str, out: Path, quiet: bool = False, announc
                                                          est.device_bytes else "") + ")", file=sys.stderr)
 
 
-__all__ = ["Estimate", "check", "estimate_render", "estimate_simulate"]
+__all__ = ["Estimate", "check", "estimate_export", "estimate_render", "estimate_simulate"]

@@ -47,8 +47,8 @@ from .errors import ConfigError
 from .experiments import DEFAULT_PROTOCOL
 from .species import PRESETS, Shape, Species, format_validation_error, parse_species
 
-__all__ = ["ALONE_FLIGHTS", "FLIGHTS", "MEASURES", "TABLE1_FLIGHTS", "Objective", "Search", "Target", "harnesses",
-           "load_objective", "set_params", "shipped_objectives", "with_search"]
+__all__ = ["ALONE_FLIGHTS", "TABLE1_FLIGHTS", "Objective", "Target", "harnesses", "load_objective", "set_params",
+           "shipped_objectives", "with_search"]
 
 TABLE1_FLIGHTS = ("table1.A", "table1.B", "table1.C", "table1.D")
 ALONE_FLIGHTS = ("alone.flapping", "alone.pitching", "alone.feathering", "alone.all")

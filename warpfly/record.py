@@ -17,6 +17,8 @@ from . import checkpoint
 from .errors import ConfigError
 from .trajectory import BEHAVIOUR_FIELDS, FRAME_FIELDS, TrajectoryWriter, flower_arrays, frame_values, versions
 
+__all__ = ["SceneRun", "SpeciesRun", "load_run", "record", "resume"]
+
 
 class SceneRun:
     """A scene's world, one recorded frame per :meth:`step`."""

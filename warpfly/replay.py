@@ -17,6 +17,8 @@ from .kernels.types import SwarmState
 from .trajectory import ANGLES, Trajectory
 from .world import WorldView
 
+__all__ = ["ReplayWorld"]
+
 
 class ReplaySwarm:
     """The part of a :class:`~warpfly.swarm.Swarm` the renderer reads: ``state`` (pos, vel, yaw, pitch, flap,

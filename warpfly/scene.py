@@ -20,14 +20,13 @@ from pydantic import ValidationError
 
 from .assets.flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
 from .errors import ConfigError
-from .scene_schema import (CAMERA_REACH, DEFAULT_COEFFICIENTS, NUMBER_MAX, WORLD_MAX_CM, Behaviour, Camera, Flower,
-                           FlowerField, Obstacle, Population, Render, Scene, World)
+from .scene_schema import (CAMERA_REACH, DEFAULT_COEFFICIENTS, NUMBER_MAX, WORLD_MAX_CM, Behaviour, Camera, Obstacle,
+                           Scene)
 from .species import PRESETS, Species, did_you_mean, format_validation_error, short_value
 
-__all__ = ["CAMERA_REACH", "DEFAULT_COEFFICIENTS", "DEFAULT_SCENE", "NUMBER_MAX", "WORLD_MAX_CM", "Behaviour", "Camera",
-           "Flower", "FlowerField", "LoadedScene", "Obstacle", "Population", "Render", "Scene", "World", "check_fits_world",
-           "check_numbers", "layout_flowers", "load_scene", "parse_scene", "read_scene_text", "scale_mix",
-           "scale_population", "set_path", "shipped_scenes"]
+__all__ = ["CAMERA_REACH", "DEFAULT_COEFFICIENTS", "NUMBER_MAX", "WORLD_MAX_CM", "Behaviour", "Camera", "LoadedScene",
+           "Obstacle", "Scene", "load_scene", "parse_scene", "read_scene_text", "scale_mix", "scale_population",
+           "shipped_scenes"]
 
 DEFAULT_SCENE = "meadow"
 

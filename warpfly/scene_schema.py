@@ -11,8 +11,8 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from .assets.flower_kinds import FLOWER_KINDS
 from .limits import NUMBER_MAX, SEED_MAX
 
-__all__ = ["CAMERA_REACH", "DEFAULT_COEFFICIENTS", "NUMBER_MAX", "SEED_MAX", "WORLD_MAX_CM", "WORLD_MIN_CM", "Behaviour",
-           "Camera", "Flower", "FlowerField", "Obstacle", "Population", "Render", "Scene", "World"]
+__all__ = ["CAMERA_REACH", "DEFAULT_COEFFICIENTS", "NUMBER_MAX", "WORLD_MAX_CM", "Behaviour", "Camera", "Flower",
+           "FlowerField", "Obstacle", "Population", "Render", "Scene", "World"]
 
 # warpfly.coefficients.DEFAULT, named here so that reading a scene imports no Warp (a fast start, and an error in a
 # scene file before any work); tests/test_first_minutes.py checks that the two agree

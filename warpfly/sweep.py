@@ -35,8 +35,7 @@ from . import signals
 from .sweep_output import (check_out_dir, check_state, finished, plot_metrics, run_id, write_json, write_state,
                            write_table)
 
-__all__ = ["METRICS", "Run", "Sweep", "SweepSpec", "load_sweep", "measure", "plot_metrics", "run_one", "run_sweep",
-           "write_json", "write_state"]
+__all__ = ["Sweep", "load_sweep", "plot_metrics", "run_one", "run_sweep", "write_json", "write_state"]
 
 MAX_RUNS = 10_000  # combinations a sweep file may have (each is validated up front, and each is a Ray task)
 METRICS = ("mean_speed", "flower_visits", "dance_time", "nearest_neighbour", "blowups", "wall_time")

@@ -18,8 +18,8 @@ from .io import atomic_output
 if TYPE_CHECKING:
     from .sweep import Sweep
 
-__all__ = ["RUN_FIELDS", "RUN_FILE", "check_out_dir", "check_state", "fingerprint", "finished", "plot_metrics", "run_id",
-           "strict", "write_json", "write_state", "write_table"]
+__all__ = ["check_out_dir", "check_state", "finished", "plot_metrics", "run_id", "write_json", "write_state",
+           "write_table"]
 
 
 def run_id(key: dict) -> str:

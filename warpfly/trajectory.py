@@ -15,13 +15,9 @@ This module is the import path; the code is in three: ``trajectory_fields`` (wha
 ``trajectory_writer`` and ``trajectory_reader``.
 """
 
-from .trajectory_fields import (ANGLES, BEHAVIOUR_FIELDS, CHUNK_BYTES, DEGREES, DEGREES_MAX, ENUM_OF, EVERY_CHUNK,
-                                FORMAT, FRAME_FIELDS, FRAMES_MAX, POSITION_MAX, STATIC_UNITS, SUFFIXES, VERSION,
-                                VERSIONS, enums, flatten, flower_arrays, frame_values, unflatten, versions)
+from .trajectory_fields import ANGLES, BEHAVIOUR_FIELDS, CHUNK_BYTES, FRAME_FIELDS, flower_arrays, frame_values, versions
 from .trajectory_reader import Trajectory, open_trajectory
-from .trajectory_writer import TrajectoryWriter, check_path, publish_folder
+from .trajectory_writer import TrajectoryWriter, check_path
 
-__all__ = ["ANGLES", "BEHAVIOUR_FIELDS", "CHUNK_BYTES", "DEGREES", "DEGREES_MAX", "ENUM_OF", "EVERY_CHUNK", "FORMAT",
-           "FRAME_FIELDS", "FRAMES_MAX", "POSITION_MAX", "STATIC_UNITS", "SUFFIXES", "VERSION", "VERSIONS",
-           "Trajectory", "TrajectoryWriter", "check_path", "enums", "flatten", "flower_arrays", "frame_values",
-           "open_trajectory", "publish_folder", "unflatten", "versions"]
+__all__ = ["ANGLES", "BEHAVIOUR_FIELDS", "CHUNK_BYTES", "FRAME_FIELDS", "Trajectory", "TrajectoryWriter", "check_path",
+           "flower_arrays", "frame_values", "open_trajectory", "versions"]

@@ -22,12 +22,11 @@ from pydantic import ValidationError
 from .course import CourseRun
 from .kernels.types import Mode
 from .objective import (ALONE_FLIGHTS, TABLE1_FLIGHTS, Objective, Target, harnesses, load_objective, set_params,
-                        shipped_objectives, with_search)
-from .species import Species, with_angles, with_shape
+                        with_search)
+from .species import Species, with_angles
 
-__all__ = ["SHAPE_RANGES", "Objective", "Target", "TuneResult", "evaluate", "format_report", "load_objective",
-           "random_shapes", "result_toml", "run", "shipped_objectives", "species_toml", "with_angles", "with_search",
-           "with_shape"]
+__all__ = ["SHAPE_RANGES", "Target", "TuneResult", "evaluate", "format_report", "load_objective", "measure",
+           "random_shapes", "result_toml", "run", "species_toml", "with_search"]
 
 SHAPE_RANGES = {
     "downstroke_fraction": (0.25, 0.7),

@@ -15,6 +15,8 @@ from .kernels.types import SUBSTEPS_PER_SECOND
 from .scene import LoadedScene
 from .swarm import Swarm
 
+__all__ = ["World", "WorldView", "window_length"]
+
 BLOWUP_REACH = 4.0  # world diagonals from the origin (as far as the camera sees): farther is blow-up, not flight
 
 
