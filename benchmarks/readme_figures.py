@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-RESULTS = ROOT / "benchmarks" / "h100-2026-12-24"
+RESULTS = ROOT / "benchmarks" / "results" / "2026-12-24-h100"
 README = ROOT / "README.md"
 MARK = re.compile(r"(<!-- gpu-figures -->)(.*?)(<!-- /gpu-figures -->)", re.S)
 SUBSTEP_HZ = 12000.0
@@ -57,7 +57,8 @@ def read(results: Path) -> dict:
     if not (card and pipe and e2e6 and e2e5 and big):
         raise SystemExit(f"{results}: a figure is missing (card {card}, pipeline {pipe}, 1e6 {e2e6}, 1e5 {e2e5}, "
                          f"1e7 {big})")
-    return {"card": card, "pipe": pipe, "e2e6": e2e6, "e2e5": e2e5, "big": big, "date": results.name[-10:]}
+    # the date is the folder name's start: results/<date>-<machine>
+    return {"card": card, "pipe": pipe, "e2e6": e2e6, "e2e5": e2e5, "big": big, "date": results.name[:10]}
 
 
 def sentence(f: dict) -> str:
