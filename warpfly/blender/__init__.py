@@ -56,7 +56,7 @@ def import_bpy():
     (SIGINT, SIGTERM, SIGHUP: warpfly.signals) as they were; a clear error naming the install if it is missing."""
     import sys
 
-    if "bpy" in sys.modules:
+    if sys.modules.get("bpy") is not None:
         return sys.modules["bpy"]
     # (what bpy prints on import is dropped: its audio module's NumPy 1 bridge failing under NumPy 2, and the like)
     kept = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s}

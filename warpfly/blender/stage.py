@@ -132,7 +132,8 @@ def sky(bpy, scene, image: Path, look: lk.Look) -> None:
     lighting the scene at :func:`sky_light_share` of that."""
     w = bpy.data.worlds.new("Sky")
     scene.world = w
-    w.use_nodes = True
+    if w.node_tree is None:  # (Blender 5 makes a world's nodes with it)
+        w.use_nodes = True
     nt = w.node_tree
     env = nt.nodes.new("ShaderNodeTexEnvironment")
     env.image = bpy.data.images.load(str(image))

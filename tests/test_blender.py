@@ -1,0 +1,198 @@
+"""`warpfly render --engine cycles` with a real Blender (bpy): a tiny scene (six butterflies a hand's width from a fixed
+camera) exported, imported and rendered by Cycles at 64 x 36 and 1 sample. Its butterflies land in the pixels
+pyrender rasterises them into for the same camera and frame (the camera's lens, pose and the frame's time
+code carried through USD and Blender's importer), and its wings let light through (lit from behind only, they
+are not dark). The CLI writes a real MP4 with its sidecar and poster; without bpy it says how to install it
+before any work. Skipped only when bpy cannot be imported."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pxr", reason="the Blender path writes a USD stage: the [export] extra")
+try:
+    from warpfly.blender import import_bpy
+
+    bpy = import_bpy()
+except Exception as err:  # noqa: BLE001  (ConfigError: bpy missing, with the install line)
+    pytest.skip(f"bpy (Blender as a Python module) is not importable: {err}", allow_module_level=True)
+
+from warpfly.export import InstancePoses, butterfly_meshes, export_usd  # noqa: E402
+from warpfly.scene import load_scene  # noqa: E402
+from warpfly.world import World  # noqa: E402
+
+W, H, FRAME = 64, 36, 3
+SCENE = f"""
+name = "tiny"
+[world]
+size_cm = [300.0, 300.0, 150.0]
+sun_elevation_deg = 40.0
+[flowers]
+count = 0
+[population]
+mix = {{ ageha = 4, monshiro = 4 }}
+area_cm = [24.0, 24.0]
+height_cm = [58.0, 72.0]
+[camera]
+mode = "fixed"
+position_cm = [0.0, -50.0, 68.0]
+look_at_cm = [0.0, 0.0, 65.0]
+fov_deg = 50.0
+[render]
+width = {W}
+height = {H}
+fps = 30.0
+seconds = 0.2
+samples = 0
+shutter_deg = 0.0
+"""
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    d = tmp_path_factory.mktemp("blender")
+    (d / "tiny.toml").write_text(SCENE)
+    return d, load_scene(d / "tiny.toml")
+
+
+@pytest.fixture(scope="module")
+def cycles_scene(tiny):
+    """Blender's scene of the tiny scene's stage (frames 0 to FRAME), at 1 sample through pixel centres."""
+    from warpfly.blender.stage import build
+
+    d, loaded = tiny
+    export_usd(loaded, d / "stage.usdc", frames=FRAME + 1)
+    scene = build(bpy, d / "stage.usdc", loaded, engine="cycles", samples=1, width=W, height=H, frames=(0, FRAME),
+                  denoise=False)
+    scene.cycles.filter_width = 0.01  # one ray through each pixel's centre, as a rasteriser samples it
+    scene.cycles.seed = 0
+    scene.frame_set(FRAME)
+    return d, loaded, scene
+
+
+def render_png(scene, path, rgba: bool = False) -> np.ndarray:
+    from PIL import Image
+
+    scene.render.image_settings.color_mode = "RGBA" if rgba else "RGB"
+    scene.render.filepath = str(path)
+    bpy.ops.render.render(write_still=True)
+    return np.asarray(Image.open(path))
+
+
+def butterflies_only(scene) -> None:
+    """Everything but the swarm's instancers hidden; the sky black."""
+    for o in scene.collection.objects:  # (the prototypes the instancers draw sit in a hidden collection of their own)
+        if o.type in ("MESH", "POINTCLOUD") and not (o.parent is not None and o.parent.name == "Swarm"):
+            o.hide_render = True
+    bg = scene.world.node_tree.nodes["Background"]
+    for link in list(bg.inputs["Strength"].links):
+        scene.world.node_tree.links.remove(link)
+    bg.inputs["Strength"].default_value = 0.0
+
+
+def grown(mask: np.ndarray) -> np.ndarray:
+    """The mask and its pixels' four neighbours."""
+    out = mask.copy()
+    out[1:] |= mask[:-1]
+    out[:-1] |= mask[1:]
+    out[:, 1:] |= mask[:, :-1]
+    out[:, :-1] |= mask[:, 1:]
+    return out
+
+
+def pyrender_mask(loaded) -> np.ndarray:
+    """The pixels pyrender covers with the butterflies' meshes (as the export draws them) at FRAME, from the
+    scene's camera (warpfly.render.camera's lens and pose)."""
+    import pyrender
+    import trimesh
+
+    from warpfly.render import camera as rc
+    from warpfly.render import gl  # noqa: F401  (the headless GL platform, before pyrender draws)
+
+    world = World(loaded)
+    world.advance_to(FRAME)
+    poses = InstancePoses(world, matrices=True)
+    _, _, mats = poses.compute()
+    meshes = butterfly_meshes(world)
+    cam = loaded.scene.camera
+    sc = pyrender.Scene(bg_color=[0, 0, 0, 0], ambient_light=[1, 1, 1])
+    sc.add(rc.lens(cam, W, H, loaded.scene.world.size_cm), pose=rc.camera_pose(cam, 0.0, world))
+    for name, _k, row, n in poses.blocks:
+        for p, tm in enumerate(meshes[name]):
+            m = trimesh.Trimesh(tm.vertices, tm.faces, process=False)
+            sc.add(pyrender.Mesh.from_trimesh(m, poses=np.asarray(mats[row + p * n:row + (p + 1) * n], np.float64),
+                                              smooth=False))
+    r = pyrender.OffscreenRenderer(W, H)
+    try:
+        _, depth = r.render(sc, flags=pyrender.RenderFlags.FLAT)
+    finally:
+        r.delete()
+    return depth > 0
+
+
+def test_cycles_puts_the_butterflies_in_pyrender_s_pixels_and_light_passes_through_the_wings(cycles_scene):
+    """Projection: the butterflies Cycles draws (film alpha, everything else hidden) lie where pyrender's
+    rasteriser puts the same meshes for the same camera and frame: over 85 % of either's pixels within a pixel of
+    the other's at 64 x 36 (measured: 96 %; planted, the field of view spread over the frame's width: 20-31 %;
+    the swarm's time samples a time code late, so frame 3 shows frame 2: 42-47 %). Translucency: with the sun
+    exactly behind the butterflies (nothing the camera sees is lit from its side), their pixels are not dark
+    (planted: wings without their Translucent BSDF, a mean of 0.08 of 255)."""
+    d, loaded, scene = cycles_scene
+    want = pyrender_mask(loaded)
+    assert want.sum() >= 40  # (six butterflies of a few pixels each: the check means something)
+    butterflies_only(scene)
+    scene.render.film_transparent = True
+    got = render_png(scene, d / "mask.png", rgba=True)[:, :, 3] > 127
+    near = [(got & grown(want)).sum() / got.sum(), (want & grown(got)).sum() / want.sum()]
+    assert min(near) > 0.85, (near, got.sum(), want.sum())
+    scene.render.film_transparent = False
+    cam = scene.objects["Camera"]
+    forward = -np.asarray(cam.matrix_world.to_3x3().col[2])  # the camera looks along its -z
+    import mathutils
+
+    sun = next(o for o in scene.objects if o.type == "LIGHT")
+    sun.rotation_mode = "QUATERNION"
+    sun.rotation_quaternion = mathutils.Vector(forward).to_track_quat("Z", "Y")  # towards the sun: ahead of the camera
+    lit = render_png(scene, d / "backlit.png").astype(float)[:, :, :3].max(axis=2)
+    assert lit[got].mean() > 12.0, lit[got].mean()  # through the wings (opaque: under 1)
+
+
+def test_cli_renders_an_mp4_with_cycles_through_the_sinks(tiny):
+    """`warpfly render --engine cycles` writes an MP4 of the frames asked for, its sidecar (the engine, per-frame
+    times, one per frame) and a poster frame of the video's size; nothing else is left beside them."""
+    from warpfly.video import mp4_frames
+
+    d, _ = tiny
+    out = d / "clip.mp4"
+    r = subprocess.run([sys.executable, "-m", "warpfly.cli", "render", str(d / "tiny.toml"), "--engine", "cycles",
+                        "--samples", "1", "--frames", "3", "--out", str(out), "-q"], capture_output=True, text=True,
+                       timeout=300, cwd=d)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stderr == "" and r.stdout == "", (r.stdout, r.stderr)  # (-q: Blender's own prints kept off too)
+    assert mp4_frames(out) == 3
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["engine"] == "cycles" and meta["frames"] == 3 and len(meta["frame_seconds"]) == 3
+    assert all(s > 0 for s in meta["frame_seconds"]) and meta["samples"] == 1
+    from PIL import Image
+
+    assert Image.open(out.with_suffix(".png")).size == (W, H)
+    assert not [p.name for p in d.iterdir() if p.name.startswith(".")]
+
+
+def test_without_bpy_the_engine_is_one_line_naming_the_install(tiny):
+    """bpy not importable: `--engine cycles` is one line naming `pip install "warpfly[blender]"` (and the bpy wheel),
+    exit 2, before any work: no output, no traceback, neither Warp nor USD imported (planted: the CLI leaving the
+    check to the render job, which finds bpy missing after Warp and the scene's world are up)."""
+    d, _ = tiny
+    code = ("import sys\nsys.modules['bpy'] = None\nfrom warpfly.cli import main\ntry:\n"
+            f"    main(['render', {str(d / 'tiny.toml')!r}, '--engine', 'cycles', '--out', 'none.mp4'])\n"
+            "except SystemExit as e:\n"
+            "    print('EXIT', e.code, sorted(m for m in ('warp', 'pxr', 'pyrender') if m in sys.modules))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=d)
+    assert r.stdout.strip() == "EXIT 2 []", (r.stdout, r.stderr)
+    assert 'pip install "warpfly[blender]"' in r.stderr and "bpy==5.0.1" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert not (d / "none.mp4").exists()
