@@ -147,8 +147,9 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
     rng = np.random.default_rng(0)
     sid = rng.integers(0, 4, n)
     species = world.loaded.species
-    manual = Swarm(species, sid % len(species), rng.uniform(-100, 100, (n, 3)), yaw_deg=rng.uniform(-180, 180, n),
-                   phase=rng.uniform(0, 1, n), device=device, fast_math=False)  # vs NumPy: precise
+    start = (species, sid % len(species), rng.uniform(-100, 100, (n, 3)))
+    start_kw = {"yaw_deg": rng.uniform(-180, 180, n), "phase": rng.uniform(0, 1, n), "device": device}
+    manual = Swarm(*start, **start_kw, fast_math=False)  # vs NumPy: precise
     manual.advance(SUBSTEPS)
     step = lambda: manual.advance(SUBSTEPS)  # noqa: E731
     t = timed(step, repeats_for(step, frames, device), device)
@@ -159,10 +160,18 @@ def simulation(n: int, device: str, *, frames: int = 3, numpy_substeps: int = 20
         ref.run(P, st, ctl, n=numpy_substeps)
         out["numpy"] = n * numpy_substeps / (time.perf_counter() - t0)
         out["fused_over_numpy"] = out["flight_fused"] / out["numpy"]
+    if wp.get_device(device).is_cuda:
+        # the same swarm under the fast-math kernel, warpfly's default on CUDA (the peer's float32 compares with it)
+        fast = Swarm(*start, **start_kw, fast_math=True)
+        fast.advance(SUBSTEPS)
+        step = lambda: fast.advance(SUBSTEPS)  # noqa: E731
+        out["flight_fused_fast_math"] = n * SUBSTEPS / timed(step, repeats_for(step, frames, device), device)
+        del fast
     if wp.get_device(device).is_cuda and peer != "none":
         out["peer"] = torch_peer_row(manual, peer)
         if "substeps_per_s" in out["peer"]:
             out["fused_over_peer"] = out["flight_fused"] / out["peer"]["substeps_per_s"]
+            out["fused_fast_math_over_peer"] = out["flight_fused_fast_math"] / out["peer"]["substeps_per_s"]
     out["realtime_butterflies_fused"] = out["fused"] / 12000.0
     # the fastest variant of the full pipeline (on CUDA: the captured frame with fast math, warpfly's default there)
     out["best_variant"] = max(("fused", "graph", "graph_fast_math"), key=lambda k: out.get(k, 0.0))
@@ -303,8 +312,9 @@ def format_results(res: dict) -> str:
                 lines.append(f"{r['n']:>9} | peer not run: {pr['skipped']}")
                 continue
             e = pr["err"]
-            lines.append(f"{r['n']:>9} | warpfly {r['flight_fused']:9.3g} | {pr['name']} {pr['substeps_per_s']:9.3g} | "
-                         f"warpfly/peer {r['fused_over_peer']:.1f}x | peer vs float64 reference after "
+            lines.append(f"{r['n']:>9} | warpfly fast math {r['flight_fused_fast_math']:9.3g}, precise {r['flight_fused']:9.3g} | "
+                         f"{pr['name']} {pr['substeps_per_s']:9.3g} | warpfly/peer {r['fused_fast_math_over_peer']:.1f}x "
+                         f"(precise {r['fused_over_peer']:.1f}x) | peer vs float64 reference after "
                          f"{pr['check_substeps']} substeps: {e['pos_cm']:.2g} cm, {e['vel_cm_s']:.2g} cm/s")
     if res.get("behaviour"):
         head = f"{'N':>9} | {'grid ms':>8} {'behaviour ms':>12} {'total ms':>9} {'ns/butterfly':>12}"
