@@ -96,8 +96,8 @@ def test_each_equation_has_a_row_with_its_kernel_and_float64_check():
         assert len(rows) == 1, f"equation ({n}): expected one table row starting '| ({n}) |', found {len(rows)}"
         refs = references(rows[0])
         assert any(p.startswith("kernels/") for p, _ in refs), f"equation ({n}): no kernel named in {rows[0]!r}"
-        assert any(p in ("warpfly/reference.py", "warpfly/oracle.py") for p, _ in refs), \
-            f"equation ({n}): no float64 check (warpfly/reference.py or warpfly/oracle.py) in {rows[0]!r}"
+        assert any(p in ("warpfly/reference.py", "tests/oracle.py") for p, _ in refs), \
+            f"equation ({n}): no float64 check (warpfly/reference.py or tests/oracle.py) in {rows[0]!r}"
 
 
 def _sections(text: str, level: str) -> dict[str, str]:

@@ -1,6 +1,6 @@
 """The flight kernel against the float64 oracle beyond manual flight with moving wings: the controller (control
 points, decisions, turns and sharp turns, every altitude mode, the speed-limit brake), the ground and obstacle
-contacts, held wings, and every lift/drag model (warpfly.oracle, warpfly.reference).
+contacts, held wings, and every lift/drag model (tests/oracle.py, warpfly.reference).
 
 Step by step: the oracle starts from the kernel's state before every substep and the next state is compared
 field by field (continuous fields to float32 rounding, discrete ones exactly), so a wrong branch shows at the
@@ -9,7 +9,7 @@ substep it is taken, however chaotic the flight that follows."""
 import numpy as np
 import pytest
 
-from warpfly import oracle
+import oracle
 from warpfly import reference as ref
 from warpfly.coefficients import get_coefficients
 from warpfly.kernels.types import Mode

@@ -5,6 +5,7 @@ dive, the speed-limit brake) and the ground and obstacle contacts, in NumPy from
 
 One :func:`step` advances a :class:`State` (the kernel's whole state, float64) by one substep, so tests can start
 it from the kernel's state every substep and compare the next one field by field (tests/test_oracle.py).
+Test-only: it lives in tests/, not in the package.
 Angles in radians, CGS units; arrays per butterfly.
 """
 
@@ -14,7 +15,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from . import reference as ref
+from warpfly import reference as ref
 
 CONTROL_INTERVAL = 4  # kernels/types.py: the controller decides every 4th substep
 BRAKE_GAIN = np.radians(45.0)  # kernels/types.py: head-up offset at twice the speed limit
