@@ -20,13 +20,14 @@ from pydantic import ValidationError
 
 from .assets.flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
 from .errors import ConfigError
-from .scene_schema import (CAMERA_REACH, DEFAULT_COEFFICIENTS, NUMBER_MAX, WORLD_MAX_CM, Behaviour, Camera, Obstacle,
-                           Scene)
+from .scene_schema import (CAMERA_REACH, DEFAULT_COEFFICIENTS, NUMBER_MAX, WORLD_MAX_CM, Behaviour, Camera, Flower,
+                           FlowerField, Obstacle, Population, Render, Scene, World)
 from .species import PRESETS, Species, did_you_mean, format_validation_error, short_value
 
-__all__ = ["CAMERA_REACH", "DEFAULT_COEFFICIENTS", "NUMBER_MAX", "WORLD_MAX_CM", "Behaviour", "Camera", "LoadedScene",
-           "Obstacle", "Scene", "load_scene", "parse_scene", "read_scene_text", "scale_mix", "scale_population",
-           "shipped_scenes"]
+# the scene's models are re-exported (warpfly.scene.World, ... as the docstrings name them)
+__all__ = ["CAMERA_REACH", "DEFAULT_COEFFICIENTS", "NUMBER_MAX", "WORLD_MAX_CM", "Behaviour", "Camera", "Flower",
+           "FlowerField", "LoadedScene", "Obstacle", "Population", "Render", "Scene", "World", "load_scene",
+           "parse_scene", "read_scene_text", "scale_mix", "scale_population", "shipped_scenes"]
 
 DEFAULT_SCENE = "meadow"
 
