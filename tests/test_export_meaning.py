@@ -5,6 +5,7 @@ renderer's own camera (warpfly.render.SceneRenderer, brought to the window as `r
 and, for the orbit, from its formula. Every window starts after frame 0."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -182,3 +183,111 @@ def test_glb_frame_is_the_state_s_pose(tmp_path):
             heads.append(np.linalg.inv(to_gltf) @ m)
     got = np.array(sorted(np.array([h[:3, 3] for h in heads]).round(3).tolist()))
     np.testing.assert_allclose(got, flower_heads(world), atol=2e-3)
+
+
+def _read_png(path) -> np.ndarray:
+    """A PNG's pixels (row 0 at the top): 8-bit through PIL; 16-bit colour decoded from its chunks here (PIL reads
+    it as 8-bit)."""
+    import struct
+    import zlib
+
+    data = path.read_bytes()
+    w, h, depth, ctype = struct.unpack(">IIBB", data[16:26])
+    if depth == 8:
+        from PIL import Image
+
+        return np.asarray(Image.open(path))
+    assert (depth, ctype) == (16, 2)
+    i, idat = 8, b""
+    while i < len(data):
+        n, kind = struct.unpack(">I4s", data[i:i + 8])
+        if kind == b"IDAT":
+            idat += data[i + 8:i + 8 + n]
+        i += 12 + n
+    rows = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + 6 * w)
+    assert not rows[:, 0].any()  # (filter type 0 on every row: what the writer uses)
+    return rows[:, 1:].copy().view(">u2").reshape(h, w, 3).astype(np.uint16)
+
+
+def test_usd_carries_the_look_textured_wings_sky_sun_and_optics(tmp_path):
+    """The stage carries what the renderer draws with: each species' wings bound to a UsdPreviewSurface whose
+    UsdUVTexture is the wing texture the renderer uses (the same pixels), its alpha the opacity cut out at 0.5,
+    read through ``st`` = the wings' texture coordinates, one sheet marked double-sided; colours linear (the
+    renderer's gamma 2.2 undone); the sky a dome light over a lat-long image whose brightest texel is the sun's
+    direction and whose zenith is the renderer's zenith colour plus the sun's glow, computed here from the shader's
+    formula; the sun a distant light shining along -sun_dir; the camera's f-stop as asked and its focus on the
+    look-at point (the orbit: its distance from the eye)."""
+    from pxr import UsdLux, UsdShade
+
+    from warpfly.assets import butterflies
+    from warpfly.render import look as lk
+
+    loaded = small_scene(tmp_path)
+    out = tmp_path / "look.usda"
+    ex.export_usd(loaded, out, frames=2, f_stop=2.8)
+    stage = Usd.Stage.Open(str(out))
+    world = World(loaded)
+    for k, name in enumerate(world.species_names):
+        sp = world.swarm.species[k]
+        for part, side in (("left_wing", 1), ("right_wing", -1)):
+            prim = stage.GetPrimAtPath(f"/World/Swarm/{name}/Prototypes/{part}")
+            want = butterflies.wings(sp, name, side, "high")
+            mesh = UsdGeom.Mesh(prim)
+            half = len(want.mesh.vertices) // 2
+            assert mesh.GetDoubleSidedAttr().Get() is True and len(mesh.GetPointsAttr().Get()) == half
+            st = np.asarray(UsdGeom.PrimvarsAPI(prim).GetPrimvar("st").Get())
+            np.testing.assert_allclose(st, want.uv[:half], atol=1e-6)
+            mat = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial()[0]
+            surf = mat.ComputeSurfaceSource()[0]
+            tex_src = surf.GetInput("diffuseColor").GetConnectedSources()[0][0]
+            tex = UsdShade.Shader(tex_src.source.GetPrim())
+            assert tex.GetIdAttr().Get() == "UsdUVTexture"
+            assert surf.GetInput("opacity").GetConnectedSources()[0][0].sourceName == "a"
+            assert surf.GetInput("opacityThreshold").Get() == pytest.approx(0.5)
+            png = Path(tex.GetInput("file").Get().resolvedPath)
+            np.testing.assert_array_equal(_read_png(png), want.image)
+        body = stage.GetPrimAtPath(f"/World/Swarm/{name}/Prototypes/body")
+        rgb = np.asarray(butterflies.body_mesh(sp, name, "high").visual.vertex_colors[:, :3], float) / 255
+        np.testing.assert_allclose(np.asarray(UsdGeom.PrimvarsAPI(body).GetPrimvar("displayColor").Get()),
+                                   rgb ** 2.2, atol=1e-5)
+    w = loaded.scene.world
+    e, a = math.radians(w.sun_elevation_deg), math.radians(w.sun_azimuth_deg)
+    sun_dir = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
+    dome = UsdLux.DomeLight(stage.GetPrimAtPath("/World/Sky"))
+    assert dome.GetTextureFormatAttr().Get() == "latlong"
+    sky = _read_png(Path(dome.GetTextureFileAttr().Get().resolvedPath)).astype(float) / 65535 * dome.GetIntensityAttr().Get()
+    h, wd, _ = sky.shape
+    i, j = np.unravel_index(np.argmax(sky.sum(axis=2)), (h, wd))
+    el, az = (0.5 - (i + 0.5) / h) * math.pi, (0.5 - (j + 0.5) / wd) * 2 * math.pi  # Blender's lat-long
+    seen = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+    assert math.degrees(math.acos(min(1.0, seen @ sun_dir))) < 1.0
+    unenc = -np.log(1 - np.minimum(np.asarray(w.sky_color) ** 2.2, 0.995)) / lk.EXPOSURE
+    cs = math.sin(e)  # the zenith's cosine to the sun
+    glow = np.asarray(w.sun_color) * w.sun_intensity * (0.30 * cs ** 28 + 0.075 * cs ** 4)
+    np.testing.assert_allclose(sky[0].mean(axis=0), unenc + glow, rtol=0.02, atol=2e-4)
+    sun = UsdLux.DistantLight(stage.GetPrimAtPath("/World/Sun"))
+    m = np.array(UsdGeom.Xformable(sun).ComputeLocalToWorldTransform(0)).T
+    np.testing.assert_allclose(-m[:3, 2] / np.linalg.norm(m[:3, 2]), -sun_dir, atol=1e-6)  # it shines along its -z
+    assert sun.GetIntensityAttr().Get() == pytest.approx(w.sun_intensity)
+    cam = UsdGeom.Camera(stage.GetPrimAtPath("/World/Camera"))
+    assert cam.GetFStopAttr().Get() == pytest.approx(2.8)
+    eye = np.array(cam.GetCamera(0).frustum.GetPosition())
+    assert cam.GetFocusDistanceAttr().Get() == pytest.approx(np.linalg.norm(eye - loaded.scene.camera.look_at_cm), rel=1e-5)
+
+
+def test_glb_wings_are_textured_with_cut_out_alpha(tmp_path):
+    """The GLB's wings carry the renderer's wing texture (the same pixels) as their base colour, alpha as a mask at
+    0.5, double-sided, with the wings' texture coordinates."""
+    from warpfly.assets import butterflies
+
+    loaded = small_scene(tmp_path)
+    ex.export_glb(loaded, tmp_path / "f.glb", frame=1)
+    sc = trimesh.load(tmp_path / "f.glb")
+    world = World(loaded)
+    for k, name in enumerate(world.species_names):
+        want = butterflies.wings(world.swarm.species[k], name, -1, "high")
+        g = sc.geometry[f"{name}_right_wing"]
+        mat = g.visual.material
+        assert mat.alphaMode == "MASK" and mat.alphaCutoff == pytest.approx(0.5) and mat.doubleSided
+        np.testing.assert_array_equal(np.asarray(mat.baseColorTexture.convert("RGBA")), want.image)
+        np.testing.assert_allclose(g.visual.uv, want.uv, atol=1e-6)

@@ -15,6 +15,7 @@ keeps off the terminal).
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import signal
@@ -71,7 +72,20 @@ def import_bpy():
         for s, h in kept.items():
             if h is not None:
                 signal.signal(s, h)
+    atexit.register(_quiet_exit)
     return bpy
+
+
+def _quiet_exit() -> None:
+    """At the interpreter's exit (warpfly's last words said): Blender's own reports as it unloads (a leak count after
+    an interrupted render, its Cycles engine's finaliser tripping over an engine already freed) go nowhere."""
+    import sys
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    null = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(null, 1)
+    os.dup2(null, 2)
 
 
 def require_bpy() -> None:

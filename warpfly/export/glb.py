@@ -7,13 +7,28 @@ import math
 import numpy as np
 
 from ..io import GLB_SUFFIXES, atomic_output, check_output_path
+from .look import WING_OPACITY_THRESHOLD, wing_textures
 from .parts import InstancePoses, butterfly_meshes, static_parts
 
 
-# ---------------------------------------------------------------------- glTF binary, one frame
+def textured(wing):
+    """A wing (warpfly.assets.butterflies.TexturedMesh) as a trimesh whose glTF material is its texture, its alpha
+    a cut-out (alphaMode MASK at WING_OPACITY_THRESHOLD), double-sided."""
+    import trimesh
+    from PIL import Image
+
+    mat = trimesh.visual.material.PBRMaterial(baseColorTexture=Image.fromarray(wing.image, "RGBA"), alphaMode="MASK",
+                                              alphaCutoff=WING_OPACITY_THRESHOLD, doubleSided=True,
+                                              metallicFactor=0.0, roughnessFactor=0.6)
+    m = wing.mesh.copy()
+    m.visual = trimesh.visual.TextureVisuals(uv=wing.uv, material=mat)
+    return m
+
+
 def export_glb(loaded, out, *, device: str = "cpu", frame: int = 0, world=None) -> dict:
     """Writes frame ``frame`` of ``loaded`` as a glTF binary (.glb): the same meshes, one node per butterfly part
-    and flower part (shared meshes), metres and +Y up as glTF wants (a root node scales and turns the scene)."""
+    and flower part (shared meshes), the wings textured (:func:`textured`), metres and +Y up as glTF wants (a root
+    node scales and turns the scene)."""
     import trimesh
 
     from ..world import World
@@ -37,10 +52,11 @@ def export_glb(loaded, out, *, device: str = "cpu", frame: int = 0, world=None) 
     poses = InstancePoses(world, matrices=True)
     _, _, mats = poses.compute()
     meshes = butterfly_meshes(world)
+    wings = wing_textures(world)
     for name, _k, row, n in poses.blocks:
         for p, (part, tm) in enumerate(zip(("body", "left_wing", "right_wing"), meshes[name])):
             geom = f"{name}_{part}"
-            sc.geometry[geom] = tm
+            sc.geometry[geom] = tm if part == "body" else textured(wings[name][part])
             for i in range(n):
                 sc.graph.update(frame_from=root, frame_to=f"{name}_{i}_{part}",
                                 matrix=np.asarray(mats[row + p * n + i], np.float64), geometry=geom)
