@@ -160,6 +160,30 @@ def test_cycles_puts_the_butterflies_in_pyrender_s_pixels_and_light_passes_throu
     assert lit[got].mean() > 12.0, lit[got].mean()  # through the wings (opaque: under 1)
 
 
+def test_motion_blur_spreads_the_butterflies_over_the_shutter(tiny):
+    """The scene's shutter (360 deg here) turns on Cycles' motion blur, which reads the swarm's time samples between
+    frames: the flapping wings smear, so many more of the butterflies' pixels are partly covered than with the
+    shutter closed (measured: 3.3 times at 160 x 90; planted: a shutter of a thousandth of a frame, the same count)."""
+    from warpfly.blender.stage import build
+
+    d, _ = tiny
+    partial = []
+    for shutter in (0.0, 360.0):
+        (d / "blur.toml").write_text(SCENE.replace("shutter_deg = 0.0", f"shutter_deg = {shutter}")
+                                     .replace(f"width = {W}", "width = 160").replace(f"height = {H}", "height = 90"))
+        loaded = load_scene(d / "blur.toml")
+        export_usd(loaded, d / "blur.usdc", frames=FRAME + 1)
+        scene = build(bpy, d / "blur.usdc", loaded, engine="cycles", samples=8, width=160, height=90,
+                      frames=(0, FRAME), denoise=False)
+        assert scene.render.use_motion_blur == (shutter > 0)
+        scene.frame_set(FRAME)
+        butterflies_only(scene)
+        scene.render.film_transparent = True
+        alpha = render_png(scene, d / "blur.png", rgba=True)[:, :, 3]
+        partial.append(int(((alpha > 5) & (alpha < 150)).sum()))
+    assert partial[1] > 2 * partial[0], partial
+
+
 def test_cli_renders_an_mp4_with_cycles_through_the_sinks(tiny):
     """`warpfly render --engine cycles` writes an MP4 of the frames asked for, its sidecar (the engine, per-frame
     times, one per frame) and a poster frame of the video's size; nothing else is left beside them."""

@@ -255,7 +255,8 @@ def test_usd_carries_the_look_textured_wings_sky_sun_and_optics(tmp_path):
     sun_dir = np.array([math.cos(e) * math.cos(a), math.cos(e) * math.sin(a), math.sin(e)])
     dome = UsdLux.DomeLight(stage.GetPrimAtPath("/World/Sky"))
     assert dome.GetTextureFormatAttr().Get() == "latlong"
-    sky = _read_png(Path(dome.GetTextureFileAttr().Get().resolvedPath)).astype(float) / 65535 * dome.GetIntensityAttr().Get()
+    sky = _read_png(Path(dome.GetTextureFileAttr().Get().resolvedPath)).astype(float) / 65535
+    sky *= dome.GetIntensityAttr().Get()
     h, wd, _ = sky.shape
     i, j = np.unravel_index(np.argmax(sky.sum(axis=2)), (h, wd))
     el, az = (0.5 - (i + 0.5) / h) * math.pi, (0.5 - (j + 0.5) / wd) * 2 * math.pi  # Blender's lat-long
@@ -272,7 +273,8 @@ def test_usd_carries_the_look_textured_wings_sky_sun_and_optics(tmp_path):
     cam = UsdGeom.Camera(stage.GetPrimAtPath("/World/Camera"))
     assert cam.GetFStopAttr().Get() == pytest.approx(2.8)
     eye = np.array(cam.GetCamera(0).frustum.GetPosition())
-    assert cam.GetFocusDistanceAttr().Get() == pytest.approx(np.linalg.norm(eye - loaded.scene.camera.look_at_cm), rel=1e-5)
+    focus = np.linalg.norm(eye - loaded.scene.camera.look_at_cm)
+    assert cam.GetFocusDistanceAttr().Get() == pytest.approx(focus, rel=1e-5)
 
 
 def test_glb_wings_are_textured_with_cut_out_alpha(tmp_path):

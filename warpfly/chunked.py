@@ -147,7 +147,8 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
                               retry_exceptions=False)(_render_window)
             text = to_toml(sc)
             refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count, kind,
-                                device, sc.render.fps, cs, tmp, blender) for (first, count), ck, cs in zip(wins, starts, cams)]
+                                device, sc.render.fps, cs, tmp, blender)
+                    for (first, count), ck, cs in zip(wins, starts, cams)]
             bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
             pieces = {}
             try:

@@ -6,7 +6,8 @@ that let light through the wings and the plants, motion blur over the scene's sh
 pyrender's sub-frame poses), depth of field, the denoiser and the render device.
 
 Light: the sky image holds the radiance pyrender's sky shows (warpfly.export.look), the sun's strength is the
-scene's ``sun_intensity`` times ``SUN_W_PER_UNIT``; the Khronos PBR Neutral view transform maps the result to the frame."""
+scene's ``sun_intensity`` times ``SUN_W_PER_UNIT``; the Khronos PBR Neutral view transform maps the result to the
+frame."""
 
 from __future__ import annotations
 

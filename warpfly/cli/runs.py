@@ -190,7 +190,8 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         from ..blender import require_bpy
 
         require_bpy()  # one line naming the install, before any work
-        blender = {"engine": engine, "samples": BLENDER_SAMPLES if samples is None else samples, "f_stop": f_stop or 0.0}
+        blender = {"engine": engine, "samples": BLENDER_SAMPLES if samples is None else samples,
+                   "f_stop": f_stop or 0.0}
         samples = None  # (the scene's render.samples is pyrender's anti-aliasing)
     elif f_stop is not None:
         raise ConfigError("--f-stop: needs --engine cycles or eevee")

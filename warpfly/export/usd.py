@@ -105,7 +105,7 @@ class _UsdWriter:
         ground, solids, flowers = static_parts(self.loaded, self.world)
         self._mesh("/World/Ground", ground)
         if solids:
-            UsdGeom.Scope.Define(self.stage, "/World/Obstacles")  # (a typed parent: importers keep its children under /World)
+            UsdGeom.Scope.Define(self.stage, "/World/Obstacles")  # (typed: importers keep its children under /World)
         for k, m in enumerate(solids):
             self._mesh(f"/World/Obstacles/obstacle_{k}", m)
         if not flowers:
