@@ -15,9 +15,10 @@ swarm state). An array field a launch does not use stays unset (a null array): i
 
 Frames follow kernels/flight.py: body R_z(yaw) R_y(-pitch); wing of side s: R_x(s phi) R_y(-beta) about its root.
 
-Motion blur: at the near levels each butterfly's parts take ``View.copies`` consecutive rows, its poses at that
-many instants over the shutter (the exposure ``View.shutter`` [s] that ends at the state's time): the body
-moved back along its velocity, its pitch where it was then (a prescribed pitch: the pitching curve at the
+Motion blur: at the near levels each butterfly's parts take ``View.copies`` consecutive rows (or the wings
+``View.copies_low`` / ``copies_high``, the body ``copies_body``, where set), its poses at that many instants
+over the shutter (the exposure ``View.shutter`` [s] that ends at the state's time): the body moved back along
+its velocity, its pitch where it was then (a prescribed pitch: the pitching curve at the
 earlier beat phase, the offset held; a dynamic pitch, issue 14: back along its rate), the wings' flapping and
 feathering angles where the beat phase was then (:func:`wing_angles_before`: the half
 strokes before the current one taken as its mirror image, as they are in steady flapping). The shaders give
@@ -83,7 +84,12 @@ class View:
     focal_px: float  # pixels per unit of size / distance
     counts: wp.array(dtype=int)  # instances per level, every family's entries back to back, zeroed before
     shutter: float  # exposure per frame, ending at the state's time [s]
-    copies: int  # sub-frame poses per butterfly at the near levels (1: the state's pose only)
+    copies: int  # sub-frame poses per butterfly at the near levels (1: the state's pose only), but where set:
+    copies_low: int  # its wings' at the low level and ...
+    copies_high: int  # ... at the high level (more than the body's: the wings sweep many pixels) ...
+    copies_body: int  # ... and its body's at both
+    gap_px: float  # > 0: a butterfly's wings take only as many of their copies (halving) as keep the wing tip's
+    # steps between them under this on screen [px] (at least ``copies``)
 
 
 @wp.struct
@@ -275,16 +281,82 @@ def wing_angles_before(b: Butterflies, i: int, beat: Beat, dt: float):
 
 
 @wp.func
-def write_copies(out: Parts, slot: int, b: Butterflies, i: int, beat: Beat, view: View):
-    """Butterfly i's ``view.copies`` poses over the shutter into rows slot * copies ... (earliest first)."""
-    n = view.copies
+def sub_frame_dt(shutter: float, k: int, n: int):
+    """How long before the state's time pose k of n over the shutter [s] was (earliest first; one pose: now)."""
+    if n <= 1:
+        return 0.0
+    return shutter * (1.0 - (float(k) + 0.5) / float(n))
+
+
+@wp.func
+def or_copies(n: int, fallback: int):
+    """A View's count of copies, where 0 (unset) means ``fallback``."""
+    return wp.where(n > 0, n, fallback)
+
+
+@wp.func
+def pose_before(b: Butterflies, i: int, beat: Beat, dt: float):
+    """Body, left and right wing matrices of butterfly i ``dt`` [s] before its state."""
+    phi, beta, pitch = wing_angles_before(b, i, beat, dt)
+    return butterfly_matrices(b.pos[i] - b.vel[i] * dt, b.yaw[i], pitch, phi, beta, b.root[i])
+
+
+@wp.func
+def wing_copies(b: Butterflies, i: int, beat: Beat, view: View, n: int, span: float):
+    """How many of its ``n`` wing copies butterfly i takes: ``n`` without ``view.gap_px``, else the fewest of
+    copies, 2 copies, 4 copies ... n that keep the steps of its left wing's tip (``span`` [cm] out along the wing)
+    between them under gap_px on screen, its path over the shutter measured at n poses."""
+    if view.gap_px <= 0.0 or n <= view.copies:
+        return n
+    travel = float(0.0)
+    prev = wp.vec3(0.0)
     for k in range(n):
-        dt = view.shutter * (1.0 - (float(k) + 0.5) / float(n))
-        if n == 1:
-            dt = 0.0
-        phi, beta, pitch = wing_angles_before(b, i, beat, dt)
-        body, left, right = butterfly_matrices(b.pos[i] - b.vel[i] * dt, b.yaw[i], pitch, phi, beta, b.root[i])
-        write_parts(out, slot * n + k, body, left, right)
+        body, left, right = pose_before(b, i, beat, sub_frame_dt(view.shutter, k, n))
+        tip = wp.transform_point(left, wp.vec3(0.0, span, 0.0))
+        if k > 0:
+            travel += wp.length(tip - prev)
+        prev = tip
+    px = travel * view.focal_px / wp.max(wp.length(b.pos[i] - view.eye), 1.0e-3)
+    m = wp.max(view.copies, 1)
+    for _ in range(8):
+        if m < n and float(m) * view.gap_px < px:
+            m *= 2
+    return wp.min(m, n)
+
+
+@wp.func
+def write_used(out: wp.array2d(dtype=float), r: int, m: wp.mat44, used: int):
+    """A wing copy's matrix into row r with the butterfly's count of copies in its bottom row (an affine matrix
+    has 0 there; the vertex shaders read it and put it back): shaders/common.glsl ``instance_pose``."""
+    write_cm(out, r, m)
+    out[r, 3] = float(used)
+
+
+@wp.func
+def write_copies(out: Parts, slot: int, b: Butterflies, i: int, beat: Beat, view: View, n: int, span: float):
+    """Butterfly i's wings at ``n`` poses over the shutter ``view.shutter`` into rows slot * n ... (with
+    ``view.gap_px``: at as few as :func:`wing_copies` says, the rows after them marked unused) and its body at
+    ``view.copies_body`` poses into rows slot * copies_body ... (earliest first)."""
+    used = wing_copies(b, i, beat, view, n, span)
+    for k in range(n):
+        if k < used:
+            body, left, right = pose_before(b, i, beat, sub_frame_dt(view.shutter, k, used))
+            if n > 1:
+                write_used(out.left, slot * n + k, left, used)
+                write_used(out.right, slot * n + k, right, used)
+            else:
+                write_cm(out.left, slot * n + k, left)
+                write_cm(out.right, slot * n + k, right)
+        else:
+            for c in range(16):
+                out.left[slot * n + k, c] = 0.0
+                out.right[slot * n + k, c] = 0.0
+            out.left[slot * n + k, 3] = float(used)
+            out.right[slot * n + k, 3] = float(used)
+    nb = or_copies(view.copies_body, view.copies)
+    for k in range(nb):
+        body, left, right = pose_before(b, i, beat, sub_frame_dt(view.shutter, k, nb))
+        write_cm(out.body, slot * nb + k, body)
 
 
 @wp.kernel
@@ -292,7 +364,7 @@ def butterfly_instances(b: Butterflies, fam: Family, view: View, high: Parts, lo
                         count_only: int):
     """Frustum culling and level of detail for one species group (one thread per member): every visible
     butterfly's three matrices go to the next free row of its level's instance buffers (the near levels: its
-    ``view.copies`` poses over the shutter); a far butterfly's template vertices into the far level's merged,
+    poses over the shutter); a far butterfly's template vertices into the far level's merged,
     non-instanced mesh (``FAR_MERGED``), or its index into the list kernels/splat.py draws (``FAR_SPLAT``).
     ``view.counts`` says how many instances each level has; with ``count_only`` != 0 nothing else is written
     (to map just the buffers that will be written)."""
@@ -316,10 +388,10 @@ def butterfly_instances(b: Butterflies, fam: Family, view: View, high: Parts, lo
         far.ids[slot] = i
         return
     if level == 0:
-        write_copies(high, slot, b, i, fam.beat, view)
+        write_copies(high, slot, b, i, fam.beat, view, or_copies(view.copies_high, view.copies), fam.size)
         return
     if level == 1:
-        write_copies(low, slot, b, i, fam.beat, view)
+        write_copies(low, slot, b, i, fam.beat, view, or_copies(view.copies_low, view.copies), fam.size)
         return
     body, left, right = butterfly_pose(b, i)
     if far.mode == FAR_INSTANCED:

@@ -37,6 +37,8 @@ USED_LEVELS = {"auto": (True, True, True), "high": (True, False, False), "low": 
 # than a 1080p frame shows at 40 px (high) and 6 px (low), so the host's share of the render stays bounded
 NEAR_CAPACITY = (16384, 262144)
 UNBOUNDED = 2**31 - 1
+TAG_BUTTERFLY_MAX = 0.25  # vertex tags below this are butterfly parts (shaders/common.glsl) ...
+MAX_COPIES = 63  # ... so a tag holds at most this many sub-frame poses (in 255ths)
 
 
 def resolve_far(far: str, on_cuda: bool) -> str:
@@ -78,13 +80,18 @@ def soup(tm: trimesh.Trimesh, part=None):
     return t_pos, t_nrm, t_col, t_part
 
 
-def lit_mesh(tm, kind: int = KIND_LIT, poses: np.ndarray | None = None) -> pyrender.Mesh:
+def lit_mesh(tm, kind: int = KIND_LIT, poses: np.ndarray | None = None, copies: int = 0) -> pyrender.Mesh:
     """A pyrender mesh of flat-shaded triangles (as :func:`soup` lays them out) for the shaders' surface ``kind``:
     a vertex-coloured trimesh (the colours' alpha: the shaders' tag), or an
-    :class:`warpfly.assets.butterflies.TexturedMesh` with its texture; instanced by ``poses`` (n, 4, 4) if given."""
+    :class:`warpfly.assets.butterflies.TexturedMesh` with its texture; instanced by ``poses`` (n, 4, 4) if given;
+    ``copies`` > 0: its butterfly vertices' tag says that many sub-frame poses per instance (shaders/common.glsl)."""
     textured = isinstance(tm, butterflies.TexturedMesh)
     mesh = tm.mesh if textured else tm
     t_pos, t_nrm, t_col, _ = soup(mesh)
+    if copies > 0:
+        if copies > MAX_COPIES:
+            raise ValueError(f"blur poses: at most {MAX_COPIES} per butterfly (a vertex tag), got {copies}")
+        t_col[t_col[:, 3] < TAG_BUTTERFLY_MAX, 3] = copies / 255.0
     uv = tm.uv[mesh.faces].reshape(-1, 2).astype(np.float32) if textured else None
     prim = pyrender.Primitive(positions=t_pos, normals=t_nrm, texcoord_0=uv, color_0=t_col, poses=poses,
                               material=material(kind, tm.image if textured else None))
@@ -232,16 +239,18 @@ class Instances:
         far: how the far level is drawn: "instanced", "merged" or "splat".
         detail: "auto" (level of detail by projected size), "high" or "low" (every butterfly at that level).
         flower_seed: seed of the flowers' random spin about their stems (and of the grass tufts).
-        copies: sub-frame poses per butterfly at the near levels (motion blur; 1: none).
+        copies: sub-frame poses per butterfly's body at the near levels (motion blur; 1: none) ...
+        wing_copies: ... and of its wings at the low and the high level (0: ``copies``).
         tufts: (count, area x, area y [cm]) of the grass tufts, spread uniformly over that area around the origin.
     """
 
     near_capacity = NEAR_CAPACITY  # (high, low): see NEAR_CAPACITY
 
     def __init__(self, scene: pyrender.Scene, world, far: str, detail: str, flower_seed: int, copies: int = 1,
-                 tufts: tuple[int, float, float] = (0, 0.0, 0.0)):
+                 tufts: tuple[int, float, float] = (0, 0.0, 0.0), wing_copies: tuple[int, int] = (0, 0)):
         self.scene, self.world, self.far, self.detail = scene, world, far, detail
         self.copies = copies
+        self.wing_copies = tuple(n or copies for n in wing_copies)  # (low, high)
         self.device = world.device
         self.families: list[Family] = []
         self.batches: list[Batch] = []  # every GL mesh, in the order built
@@ -262,7 +271,7 @@ class Instances:
         :class:`warpfly.assets.butterflies.TexturedMesh` (a wing: the shaders' wing surface)."""
         full = np.zeros((capacity * copies, 4, 4), dtype=np.float32)
         kind = KIND_WING if isinstance(tm, butterflies.TexturedMesh) else KIND_LIT
-        mesh = lit_mesh(tm, kind, poses=full)
+        mesh = lit_mesh(tm, kind, poses=full, copies=copies)
         return self._add(Batch(mesh, capacity, full=mesh.primitives[0].poses, copies=copies))
 
     def _template(self, t_pos, t_nrm, t_col, t_part) -> kp.Template:
@@ -376,8 +385,9 @@ class Instances:
                     tag = np.concatenate([np.full(len(tm.faces), j) for j, tm in enumerate(parts)])
                     levels.append([self._far_level(trimesh.util.concatenate(parts), len(members), part=tag)])
                 else:
-                    copies = 1 if lvl == "far" else self.copies
-                    levels.append([self._instanced(tm, room, copies) for tm in parts])
+                    wing = {"low": self.wing_copies[0], "high": self.wing_copies[1]}.get(lvl, 1)
+                    body = 1 if lvl == "far" else self.copies
+                    levels.append([self._instanced(tm, room, n) for tm, n in zip(parts, (body, wing, wing))])
                     if lvl == "far":
                         self.far_batches += levels[-1]
                 self.butterfly_batches += [b for b in levels[-1] if not b.splat]

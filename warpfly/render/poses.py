@@ -37,10 +37,13 @@ class PoseUpload:
         world: the :class:`warpfly.world.World` drawn (its swarm state is read every frame).
         focal_px: the camera's pixels per unit of size / distance.
         use_interop: on CUDA, try CUDA-OpenGL interop (else always the host path).
-        shutter_s: exposure per frame [s] (the near levels' sub-frame poses span it; ``instances.copies`` of them).
+        shutter_s: exposure per frame [s] (the near levels' sub-frame poses span it: ``instances.copies`` and
+            ``wing_copies``).
+        gap_px: the wings' poses are as few as keep their tips' steps under this on screen [px] (0: all).
     """
 
-    def __init__(self, instances: Instances, world, focal_px: float, use_interop: bool, shutter_s: float = 0.0):
+    def __init__(self, instances: Instances, world, focal_px: float, use_interop: bool, shutter_s: float = 0.0,
+                 gap_px: float = 0.0):
         self.instances, self.world = instances, world
         self.device = world.device
         self.on_cuda = wp.get_device(self.device).is_cuda
@@ -53,7 +56,9 @@ class PoseUpload:
         self.view.counts = self.counts
         self.view.focal_px = focal_px
         self.view.shutter = shutter_s
-        self.view.copies = instances.copies
+        self.view.copies = self.view.copies_body = instances.copies
+        self.view.copies_low, self.view.copies_high = instances.wing_copies
+        self.view.gap_px = gap_px
         self.interop = False  # True once the GL buffers are registered with CUDA
         self.error = ""  # why interop is off, where it failed
         self._static_pose = None  # camera pose the static instances were last culled for

@@ -48,9 +48,11 @@ class SceneRenderer:
         self.scenery = Scenery(self.scene, s.look, self.lens.zfar, s.obstacles, s.flower_seed)
         # motion blur: sub-frame poses from the beat's state (a replayed trajectory has none: one pose)
         self.copies = s.blur_poses if s.shutter_s > 0 and getattr(world, "sub_frame_poses", True) else 1
+        wings = [max(n, self.copies) if self.copies > 1 else 1 for n in (s.blur_poses_low, s.blur_poses_high)]
         ax, ay = s.tuft_area_cm
         tufts = (round(s.look.grass_tufts_per_m2 * ax * ay / 1.0e4), ax, ay)
-        self.instances = Instances(self.scene, world, self.far, s.detail, s.flower_seed, self.copies, tufts)
+        self.instances = Instances(self.scene, world, self.far, s.detail, s.flower_seed, self.copies, tufts,
+                                   wing_copies=tuple(wings))
         self.camera = camera.make_camera(s.camera, world, s.clip_seconds)
         self.cam_node = self.scene.add(self.lens, pose=np.eye(4))
         self.gl = PyrenderGL(s.width, s.height, s.samples, float_depth=self.far == "splat")
@@ -59,7 +61,7 @@ class SceneRenderer:
                                      u_samples=s.samples, u_time=0.0, u_frame=0,
                                      u_shadow=(0.001, 0.0, 0.0, 1.0))
         self.poses = PoseUpload(self.instances, world, camera.focal_px(s.camera, s.height), s.use_interop,
-                                shutter_s=s.shutter_s if self.copies > 1 else 0.0)
+                                shutter_s=s.shutter_s if self.copies > 1 else 0.0, gap_px=s.blur_gap_px)
         self.splat = SplatLevel(self.instances.splat_families, self.gl, world, self.instances.root, s.width,
                                 s.height, s.use_interop, s.look)
         self._gl_ready = False

@@ -29,7 +29,12 @@ class RenderSettings:
         shadow_distance_cm: shadows are drawn up to this far from the camera [cm].
         shadow_softness_cm: width of a shadow's soft edge [cm].
         shutter_s: exposure per frame [s] (0: no motion blur).
-        blur_poses: sub-frame poses of a butterfly over the exposure.
+        blur_poses: sub-frame poses of a butterfly's body over the exposure (and of its wings where the next two
+            are 0) ...
+        blur_poses_low, blur_poses_high: ... and of its wings at the low and the high level (they sweep many
+            pixels: with few poses the blur shows discrete copies of them), at least ``blur_poses``, at most 63;
+        blur_gap_px: a butterfly's wings take only as many of those poses (blur_poses, twice that ... halving) as
+            keep their tips' steps between poses under this on screen [px] (0: all of them).
         clip_seconds: the clip's length [s] (a flyby's default path time).
         tuft_area_cm: the area the grass tufts cover (the flower field's) [cm].
     """
@@ -51,6 +56,9 @@ class RenderSettings:
     shadow_softness_cm: float = 0.6
     shutter_s: float = 0.0
     blur_poses: int = 8
+    blur_poses_low: int = 16
+    blur_poses_high: int = 32
+    blur_gap_px: float = 3.0
     clip_seconds: float = 10.0
     tuft_area_cm: tuple[float, float] = (0.0, 0.0)
 

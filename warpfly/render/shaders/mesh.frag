@@ -2,7 +2,7 @@
 // warpfly's surfaces, in place of pyrender's mesh.frag: Lambert sun light with soft shadows (four taps of the
 // shadow map in a cross turned per pixel, each a hardware-filtered 2x2 compare), sky and ground light, distance haze towards the sky's colour, the
 // sky dome's gradient and sun glow, the ground's procedural grass, alpha-tested wing textures, and the motion
-// blur of butterflies: each of the u_copies sub-frame poses writes its own share of the pixel's samples.
+// blur of butterflies: each of its sub-frame poses writes its own share of the pixel's samples.
 // kernels/splat.py lights the splatted far level the same way (warpfly/render/look.py holds the constants).
 
 struct DirectionalLight {
@@ -43,7 +43,6 @@ uniform vec3 u_ground_lush;  // linear RGB
 uniform vec3 u_ground_dry;
 uniform int u_samples;       // multisample samples per pixel (0: off)
 uniform int u_frame;         // frame counter (the blur's per-pixel choice of poses changes every frame)
-uniform int u_copies;
 uniform float u_exposure;
 
 in vec3 frag_position;
@@ -57,6 +56,7 @@ in vec2 uv_0;
 in vec4 color_multiplier;
 #endif
 flat in int frag_copy;
+flat in int frag_copies;
 
 out vec4 frag_color;
 
@@ -65,7 +65,6 @@ const int KIND_GROUND = 1;
 const int KIND_SKY = 2;
 const int KIND_WING = 3;
 
-const int BAYER[16] = int[](0, 8, 2, 10, 12, 4, 14, 6, 3, 11, 1, 9, 15, 7, 13, 5);
 
 uint hash(uvec3 v)
 {
@@ -117,29 +116,32 @@ float sun_visible(vec3 n)
 #endif
 }
 
-// Motion blur: sample s of the pixel shows one of the u_copies / samples sub-frame poses of its stratum, by an
-// ordered dither over the pixels (shifted every frame); with fewer poses than samples every pose writes samples / u_copies of them. Without
-// multisampling a pixel shows one of the poses.
+// Motion blur: sample s of the pixel shows one of the copies / samples sub-frame poses of its stratum, by a
+// dither over the pixels (shifted every frame); with fewer poses than samples every pose writes samples / copies
+// of them. Without multisampling a pixel shows one of the poses.
 void blur_mask()
 {
     gl_SampleMask[0] = -1;  // (a shader that writes the mask must write it on every path)
-    if (frag_copy < 0 || u_copies <= 1) {
+    int copies = frag_copies;
+    if (frag_copy < 0 || copies <= 1) {
         return;
     }
     int samples = max(u_samples, 1);
-    if (u_copies <= samples) {
+    if (copies <= samples) {
         int mask = 0;
-        for (int s = frag_copy; s < samples; s += u_copies) {
+        for (int s = frag_copy; s < samples; s += copies) {
             mask |= 1 << s;
         }
         gl_SampleMask[0] = mask;
         return;
     }
-    int per = u_copies / samples;
+    int per = copies / samples;
     int stratum = frag_copy / per;
-    ivec2 px = ivec2(gl_FragCoord.xy) + ivec2(u_frame, 3 * u_frame);
-    int bayer = BAYER[(px.y & 3) * 4 + (px.x & 3)];  // an ordered dither: neighbouring pixels show other poses
-    if (frag_copy % per != (bayer * per / 16 + stratum) % per) {
+    // interleaved gradient noise, moved every frame and turned per stratum: neighbouring pixels show other poses
+    // (without the grid an ordered dither shows on a fan of poses)
+    vec2 px = floor(gl_FragCoord.xy) + vec2(5.0, 11.0) * float(u_frame % 64);
+    float noise = fract(52.9829189 * fract(dot(px, vec2(0.06711056, 0.00583715))) + 0.618034 * float(stratum));
+    if (frag_copy % per != min(int(noise * float(per)), per - 1)) {
         discard;
     }
     if (samples > 1) {

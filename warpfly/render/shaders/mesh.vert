@@ -28,7 +28,8 @@ out vec2 uv_0;
 #ifdef COLOR_0_LOC
 out vec4 color_multiplier;
 #endif
-flat out int frag_copy;  // which sub-frame pose (butterflies), else -1
+flat out int frag_copy;  // which sub-frame pose (butterflies), else -1 ...
+flat out int frag_copies;  // ... of how many
 
 void main()
 {
@@ -37,11 +38,17 @@ void main()
     tag = color_0.a;
     color_multiplier = color_0;
 #endif
-    mat4 model = M * inst_m;
+    int copy, copies;
+    mat4 model = M * instance_pose(inst_m, tag, copy, copies);
+    frag_copy = copy;
+    frag_copies = copies;
+    if (copy == -2) {
+        gl_Position = NOWHERE;
+        return;
+    }
     vec3 p = sway((model * vec4(position, 1.0)).xyz, tag);
     frag_position = p;
     gl_Position = P * V * vec4(p, 1.0);
-    frag_copy = is_butterfly(tag) ? gl_InstanceID % u_copies : -1;
 #ifdef NORMAL_LOC
     mat3 m = mat3(model);  // the cofactor matrix: the inverse transpose up to a positive factor
     mat3 cof = mat3(cross(m[1], m[2]), cross(m[2], m[0]), cross(m[0], m[1]));

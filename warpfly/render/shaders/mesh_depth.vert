@@ -19,10 +19,12 @@ void main()
 #ifdef COLOR_0_LOC
     tag = color_0.a;
 #endif
-    if (!centre_copy(tag)) {
+    int copy, copies;
+    mat4 m = instance_pose(inst_m, tag, copy, copies);
+    if (copy != -1 && copy != copies / 2) {  // a butterfly: its shutter-centre pose only
         gl_Position = NOWHERE;
         return;
     }
-    vec3 p = sway((M * inst_m * vec4(position, 1.0)).xyz, tag);
+    vec3 p = sway((M * m * vec4(position, 1.0)).xyz, tag);
     gl_Position = P * V * vec4(p, 1.0);
 }
