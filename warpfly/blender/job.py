@@ -114,8 +114,10 @@ def render_blender(loaded, out, *, engine: str = "cycles", samples: int | None =
                 "frames": n_frames, "start_frame": start_frame, "width": r.width, "height": r.height, "fps": r.fps,
                 "butterflies": world.n, "flowers": int(len(loaded.flowers["height"])), "seed": sc.population.seed,
                 "device": world.device, "engine": engine, "blender_engine": ENGINES[engine],
-                "render_device": f"{gpu}: {', '.join(gpu_names)}" if gpu else "CPU",
-                "gl_renderer": f"Blender {bpy.app.version_string} {engine} on {gpu or 'CPU'}",
+                "render_device": (f"{gpu}: {', '.join(gpu_names)}" if gpu else "CPU") if engine == "cycles"
+                else "Blender's OpenGL context (a GPU's, else Mesa's software rasteriser)",
+                "gl_renderer": f"Blender {bpy.app.version_string} {engine} on "
+                               + (gpu or "CPU" if engine == "cycles" else "OpenGL"),
                 "far_level": "none", "samples": samples, "denoise": denoise and engine == "cycles",
                 "f_stop": f_stop, "shutter_deg": r.shutter_deg, "motion_blur": r.shutter_deg > 0,
                 "drawn_last_frame": None, "simulated_seconds": summary["simulated_seconds"],
