@@ -166,13 +166,15 @@ def test_ctrl_c_keeps_finished_runs_and_resumes(tmp_path):
     cmd = [sys.executable, "-m", "warpfly.cli", "sweep", str(p), "--out", str(out), "--workers", "1", "-q"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
-    while time.time() < deadline and not list((out / "runs").glob("*.json")):
+    # finished runs only: a run being written is a hidden temporary file (.ID.XXXX.json) that "*.json" also matches
+    finished = lambda: [f for f in (out / "runs").glob("*.json") if not f.name.startswith(".")]  # noqa: E731
+    while time.time() < deadline and not finished():
         time.sleep(0.2)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "resume" in err and "Traceback" not in err
-    done = len(list((out / "runs").glob("*.json")))
+    done = len(finished())
     assert 1 <= done < 6 and len(rows(out)) == done
     assert not [q for q in out.rglob("*") if q.name.startswith(".")]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
