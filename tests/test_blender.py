@@ -220,3 +220,21 @@ def test_without_bpy_the_engine_is_one_line_naming_the_install(tiny):
     assert 'pip install "warpfly[blender]"' in r.stderr and "bpy==5.0.1" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not (d / "none.mp4").exists()
+
+
+def test_device_cuda_finds_cycles_gpu_or_says_it_has_none():
+    """`--device cuda`'s check: Cycles' first GPU back-end with a device (OptiX, else CUDA) and its devices enabled,
+    or one line saying there is none (this CPU-only machine: the line; planted: the check passing with no device,
+    Cycles then silently rendering on the CPU)."""
+    from warpfly.blender.stage import check_gpu, gpu_devices
+    from warpfly.errors import ConfigError
+
+    kind, names = gpu_devices(bpy)
+    if kind is None:
+        with pytest.raises(ConfigError, match="no CUDA or OptiX GPU"):
+            check_gpu(bpy, "cycles")
+    else:
+        assert check_gpu(bpy, "cycles") == (kind, names) and names
+        prefs = bpy.context.preferences.addons["cycles"].preferences
+        assert prefs.compute_device_type == kind and any(d.use for d in prefs.devices if d.type == kind)
+    assert check_gpu(bpy, "eevee") == (None, [])  # (EEVEE draws on Blender's GL context whatever the device)

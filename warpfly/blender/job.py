@@ -46,7 +46,7 @@ def render_blender(loaded, out, *, engine: str = "cycles", samples: int | None =
     from ..render.job import Clip, camera_state_json, poster_path  # noqa: F401  (camera_state_json: its format)
     from ..video import FrameSink, check_encoder, check_output
     from ..world import World, window_length
-    from .stage import build, check_gpu
+    from .stage import build, check_gpu, focus_track
 
     t_call = time.perf_counter()
     check_engine(engine)
@@ -81,6 +81,7 @@ def render_blender(loaded, out, *, engine: str = "cycles", samples: int | None =
                 scene = build(bpy, stage, loaded, engine=engine, samples=samples, width=r.width, height=r.height,
                               frames=(start_frame, start_frame + n_frames - 1), gpu=gpu, f_stop=f_stop,
                               denoise=denoise)
+            focus = focus_track(stage) if f_stop > 0 else None
             t_build = time.perf_counter() - t0 - t_sim
             sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset, encoder=r.encoder)
             frame_s, encode_s = [], 0.0
@@ -90,6 +91,8 @@ def render_blender(loaded, out, *, engine: str = "cycles", samples: int | None =
             for k in range(start_frame, start_frame + n_frames):
                 t1 = time.perf_counter()
                 scene.frame_set(k)
+                if focus is not None:  # (a follow camera's focus moves with its butterfly)
+                    scene.camera.data.dof.focus_distance = focus[k]
                 scene.render.filepath = str(still)
                 with quiet_fds(log):
                     bpy.ops.render.render(write_still=True)

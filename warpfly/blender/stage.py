@@ -223,6 +223,16 @@ def build(bpy, stage: Path, loaded, *, engine: str, samples: int, width: int, he
     return scene
 
 
+def focus_track(stage: Path) -> dict[int, float] | None:
+    """The camera's focus distance per frame where the stage animates it (a follow camera) [cm], else None (the
+    importer's single value stands)."""
+    from pxr import Usd, UsdGeom
+
+    attr = UsdGeom.Camera(Usd.Stage.Open(str(stage)).GetPrimAtPath("/World/Camera")).GetFocusDistanceAttr()
+    times = attr.GetTimeSamples()
+    return {int(round(t)): float(attr.Get(t)) for t in times} if times else None
+
+
 def _frames_folder(stage: Path) -> str:
     """The stage's frames folder (warpfly.export writes exactly one beside its root layer)."""
     from ..export import is_frames_folder
