@@ -19,6 +19,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from .assets.flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
+from .flower_layout import spaced
 from .errors import ConfigError
 from .scene_schema import (CAMERA_REACH, DEFAULT_COEFFICIENTS, NUMBER_MAX, WORLD_MAX_CM, Behaviour, Camera, Flower,
                            FlowerField, Obstacle, Population, Render, Scene, World)
@@ -50,7 +51,8 @@ class LoadedScene:
 
 
 def layout_flowers(scene: Scene, where: str) -> dict[str, np.ndarray]:
-    """Flower positions (x, y), heights, kinds (index into FLOWER_KINDS), colours, capacities, head radii."""
+    """Flower positions (x, y), heights, kinds (index into FLOWER_KINDS), colours, capacities, head radii; the
+    procedural field spaced so that no two heads come closer than warpfly.flower_layout.GAP_CM."""
     f = scene.flowers
     sx, sy, _ = scene.world.size_cm
     ax, ay = f.area_cm or [0.9 * sx, 0.9 * sy]
@@ -81,7 +83,8 @@ def layout_flowers(scene: Scene, where: str) -> dict[str, np.ndarray]:
     if len(heights) and heights.max() >= scene.world.size_cm[2]:
         raise ConfigError(f"{where}: flowers.height_cm: flowers of {heights.max():.0f} cm do not fit under the "
                           f"world's height {scene.world.size_cm[2]}")
-    radii = np.array([FLOWER_GEOMETRY[FLOWER_KINDS[k]].head_radius for k in kinds])
+    radii = np.array([FLOWER_GEOMETRY[FLOWER_KINDS[k]].head_radius for k in kinds]).reshape(-1)
+    xy = spaced(xy.reshape(-1, 2), radii, n, (ax / 2, ay / 2), rng)
     return {"xy": xy.reshape(-1, 2), "height": heights, "kind": kinds.astype(int), "color": colors.reshape(-1, 3),
             "capacity": caps.astype(int), "head_radius": radii.reshape(-1)}
 
