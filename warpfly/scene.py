@@ -19,8 +19,8 @@ import numpy as np
 from pydantic import ValidationError
 
 from .assets.flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS
-from .flower_layout import spaced
 from .errors import ConfigError
+from .flower_layout import spaced
 from .scene_schema import (CAMERA_REACH, DEFAULT_COEFFICIENTS, NUMBER_MAX, WORLD_MAX_CM, Behaviour, Camera, Flower,
                            FlowerField, Obstacle, Population, Render, Scene, World)
 from .species import PRESETS, Species, did_you_mean, format_validation_error, short_value
