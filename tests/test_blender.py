@@ -206,6 +206,34 @@ def test_cli_renders_an_mp4_with_cycles_through_the_sinks(tiny):
     assert not [p.name for p in d.iterdir() if p.name.startswith(".")]
 
 
+def test_sigterm_mid_render_leaves_nothing(tiny, tmp_path):
+    """SIGTERM while Cycles renders the frames: exit 143 with warpfly's one line (no traceback, none of Blender's
+    exit reports: planted, the exit left to Blender, its engine's finaliser's traceback and a leak count came
+    through), no output, and the temporary stage folder removed."""
+    import os
+    import signal
+    import time
+
+    d, _ = tiny
+    out = tmp_path / "out"
+    out.mkdir()
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    cmd = [sys.executable, "-m", "warpfly.cli", "render", str(d / "tiny.toml"), "--engine", "cycles", "--samples", "1",
+           "--frames", "200", "-q", "--out", str(out / "clip.mp4")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "TMPDIR": str(tmp)})
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(tmp.glob("warpfly-blender-*/frame.png")):  # a frame rendered
+        time.sleep(0.05)
+    assert list(tmp.glob("warpfly-blender-*/frame.png")), "no frame rendered"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert err.strip() == "warpfly: interrupted (SIGTERM); no output was written", err
+    assert list(out.iterdir()) == [] and list(tmp.iterdir()) == [], (list(out.iterdir()), list(tmp.iterdir()))
+
+
 def test_without_bpy_the_engine_is_one_line_naming_the_install(tiny):
     """bpy not importable: `--engine cycles` is one line naming `pip install "warpfly[blender]"` (and the bpy wheel),
     exit 2, before any work: no output, no traceback, neither Warp nor USD imported (planted: the CLI leaving the
