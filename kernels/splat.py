@@ -12,8 +12,8 @@ grid pattern of 4x multisampling, depth-tested against GL's depth:
 2. pass 1: the triangle that owns that depth blends its flat-shaded colour over the pixel with
    alpha = covered samples / 4 (sub-pixel triangles fade in as multisampling would show them).
 
-Triangles are shaded flat as shaders/mesh.frag lights a surface (sun, sky and ground light, haze), without
-shadows: far butterflies and flowers neither cast nor receive them. Images are GL's: bottom row first, window
+Triangles are shaded flat as shaders/mesh.frag lights a surface (sun, sky and ground light, a wing's
+translucency, haze), without shadows: far butterflies and flowers neither cast nor receive them. Images are GL's: bottom row first, window
 depth in [0, 1]. The far instances and their mesh come in a
 :class:`~warpfly.kernels.poses.Far` (the pose kernels wrote its index list). On the CPU launches are
 sequential, so the frame is deterministic; on CUDA only exact depth ties between different triangles can race.
@@ -52,6 +52,8 @@ class Raster:
     sky_horizon: wp.vec3
     glow: wp.vec2  # the sun's glow: strength, power
     exposure: float  # the frame's colour: (1 - exp(-exposure c))^(1/2.2)
+    translucency: float  # a wing (template part 1 or 2 of a butterfly) also lets this share of the light on its
+    # other side through: + translucency (mix(sky_light, ground_light, (1 + n.z) / 2) + sun max(-n . light, 0))
 
 
 @wp.func
@@ -133,11 +135,14 @@ def sky(r: Raster, d: wp.vec3):
 
 
 @wp.func
-def shade(r: Raster, base: wp.vec3, n: wp.vec3, x: wp.vec3):
-    """RGB in [0, 255] of a surface of colour ``base`` and normal n at x, lit and hazed as the shaders do."""
+def shade(r: Raster, base: wp.vec3, n: wp.vec3, x: wp.vec3, thin: float):
+    """RGB in [0, 255] of a surface of colour ``base`` and normal n at x, lit and hazed as the shaders do; ``thin``
+    of the light on its other side comes through it (a wing's translucency, else 0)."""
     lin = wp.vec3(wp.pow(base[0], 2.2), wp.pow(base[1], 2.2), wp.pow(base[2], 2.2))
     a = 0.5 + 0.5 * n[2]
-    lit = r.ground_light + (r.sky_light - r.ground_light) * a + r.sun * wp.max(wp.dot(n, r.light), 0.0)
+    nl = wp.dot(n, r.light)
+    lit = r.ground_light + (r.sky_light - r.ground_light) * a + r.sun * wp.max(nl, 0.0)
+    lit += (r.sky_light + (r.ground_light - r.sky_light) * a + r.sun * wp.max(-nl, 0.0)) * thin
     c = wp.cw_mul(lin, lit)
     to = x - r.eye
     dist = wp.length(to)
@@ -156,14 +161,18 @@ def shade(r: Raster, base: wp.vec3, n: wp.vec3, x: wp.vec3):
 
 @wp.func
 def splat_mesh(r: Raster, m0: wp.mat44, m1: wp.mat44, m2: wp.mat44, t: Template, write: int):
-    """Every triangle of a far template (triangle soup; ``t.part`` picks m0 / m1 / m2 per vertex)."""
+    """Every triangle of a far template (triangle soup; ``t.part`` picks m0 / m1 / m2 per vertex: a butterfly's
+    wings, translucent, are parts 1 and 2)."""
     for k in range(t.pos.shape[0] // 3):
         j = 3 * k
         m = m0
+        thin = float(0.0)
         if t.part[j] == 1:
             m = m1
+            thin = r.translucency
         elif t.part[j] == 2:
             m = m2
+            thin = r.translucency
         pa = wp.transform_point(m, t.pos[j])
         pb = wp.transform_point(m, t.pos[j + 1])
         pc = wp.transform_point(m, t.pos[j + 2])
@@ -176,7 +185,7 @@ def splat_mesh(r: Raster, m0: wp.mat44, m1: wp.mat44, m2: wp.mat44, t: Template,
         if write != 0:
             n = wp.normalize(wp.transform_vector(m, t.nrm[j]))
             base = (t.col[j] + t.col[j + 1] + t.col[j + 2]) * (1.0 / 3.0)  # GL interpolates vertex colours
-            rgb = shade(r, base, n, (pa + pb + pc) * (1.0 / 3.0))
+            rgb = shade(r, base, n, (pa + pb + pc) * (1.0 / 3.0), thin)
         raster_triangle(r, a, b, c, rgb, write)
 
 

@@ -251,7 +251,7 @@ def test_motion_blur_covers_the_swept_area(tmp_path):
         bg = r.draw(color_only=True)[0].astype(int)
         pin(world, at)
         r.close()
-        seen[blur] = dilate(np.abs(img - bg).max(axis=2) > 10)
+        seen[blur] = dilate(np.abs(img - bg).max(axis=2) > 4)
     cover = {k: (v & swept).sum() / swept.sum() for k, v in seen.items()}
     assert cover[shutter] > 0.9, cover
     assert cover[0.0] < 0.7, cover

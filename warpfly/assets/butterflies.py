@@ -16,9 +16,6 @@ from .common import TAG_BUTTERFLY, TAG_RIGID, colored, double_sided, lathe
 # Butterflies: each side's wings are a forewing over a hindwing (one part: they beat together), outlined per species
 # in units of the wing length l (x towards the head, y out along the span from the root), painted into a
 # texture; species fall back to the preset of their flight type.
-# Butterflies: each side's wings are a forewing over a hindwing (one part: they beat together), outlined per species
-# in units of the wing length l (x towards the head, y out along the span from the root), painted into a
-# texture; species fall back to the preset of their flight type.
 OUTLINES = {
     "ageha": (  # Papilio xuthus: long forewing, hindwing with a tail
         [(0.00, 0.03), (0.07, 0.30), (0.09, 0.62), (0.07, 0.88), (0.02, 1.00), (-0.08, 0.99), (-0.20, 0.88),
@@ -258,7 +255,8 @@ def wings(sp: Species, name: str, side: int, level: str = "high"):
     """One side's forewing and hindwing (side +1 left, -1 right) in the wing's rest frame: root at the origin, span
     along +y (left) / -y (right), chord towards -x, double-sided, the hindwing a hair below the forewing.
     ``high`` and ``low``: a :class:`TexturedMesh` (the species' pattern); ``far``: a trimesh of one quad per wing
-    in its mean colour."""
+    in its mean colour (the pattern's linear light averaged over the wings, as pixels that each cover much of the
+    wing average it)."""
     ws = wing_set(preset_for(name, sp), sp.wing_length_cm, sp.wing_area_cm2, side)
     lift = 0.004 * sp.wing_length_cm
     if level == "far":  # one fan from the root over both wings' outer points, in the pattern's mean colour
@@ -271,7 +269,7 @@ def wings(sp: Species, name: str, side: int, level: str = "high"):
         rim = [ws.fore[np.argmax(angle(ws.fore))], farthest(ws.fore), farthest(ws.hind), ws.hind[np.argmin(angle(ws.hind))]]
         v = np.vstack([[0.0, 0.0, 0.0], np.column_stack([np.array(rim), np.zeros(4)])])
         f = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4]])
-        mean = ws.image[:, :, :3][ws.image[:, :, 3] > 127].mean(axis=0) / 255.0
+        mean = mean_color(ws.image)
         return double_sided(v, _ccw_up(v, f), np.tile(mean, (5, 1)))
     n = OUTLINE_POINTS[level]
     verts, faces = [], []
@@ -285,6 +283,13 @@ def wings(sp: Species, name: str, side: int, level: str = "high"):
     colours = np.tile([255, 255, 255, TAG_BUTTERFLY], (len(v), 1))
     mesh = double_sided(v, f, colours)
     return TexturedMesh(mesh, np.tile(ws.uv(v[:, :2]), (2, 1)), ws.image)
+
+
+def mean_color(image: np.ndarray) -> np.ndarray:
+    """The mean colour in [0, 1] of a wing texture (H, W, 4) uint8 over its wings (alpha > 127): the mean of the
+    texels' linear values (``c ** 2.2``, as the shaders light them), encoded back."""
+    rgb = image[:, :, :3][image[:, :, 3] > 127] / 255.0
+    return (rgb**2.2).mean(axis=0) ** (1 / 2.2)
 
 
 def _ccw_up(v: np.ndarray, f: np.ndarray) -> np.ndarray:

@@ -94,8 +94,17 @@ def lit_mesh(tm, kind: int = KIND_LIT, poses: np.ndarray | None = None, copies: 
         t_col[t_col[:, 3] < TAG_BUTTERFLY_MAX, 3] = copies / 255.0
     uv = tm.uv[mesh.faces].reshape(-1, 2).astype(np.float32) if textured else None
     prim = pyrender.Primitive(positions=t_pos, normals=t_nrm, texcoord_0=uv, color_0=t_col, poses=poses,
-                              material=material(kind, tm.image if textured else None))
+                              material=material(kind, linear_texture(tm.image) if textured else None))
     return pyrender.Mesh([prim])
+
+
+def linear_texture(image: np.ndarray) -> np.ndarray:
+    """An (H, W, 4) uint8 texture with its colours' linear values (``c ** 2.2``; alpha as it is): GL's mipmaps
+    average the texels as they are, and an average of encoded colours is darker than the light it stands for
+    (a wing's yellow and black a third of their light, small on screen)."""
+    out = image.copy()
+    out[:, :, :3] = np.round(255.0 * (image[:, :, :3] / 255.0) ** 2.2).astype(np.uint8)
+    return out
 
 
 def rot_z(angles: np.ndarray) -> np.ndarray:
@@ -266,11 +275,11 @@ class Instances:
         self.splat_families = [(f, f.levels[-1][0]) for f in self.families if f.levels[-1] and f.levels[-1][0].splat]
 
     # ------------------------------------------------------------------ levels
-    def _instanced(self, tm, capacity: int, copies: int = 1) -> Batch:
+    def _instanced(self, tm, capacity: int, copies: int = 1, wing: bool = False) -> Batch:
         """An instanced mesh of ``capacity`` instances of ``copies`` rows each: a vertex-coloured trimesh, or an
-        :class:`warpfly.assets.butterflies.TexturedMesh` (a wing: the shaders' wing surface)."""
+        :class:`warpfly.assets.butterflies.TexturedMesh` (a wing: the shaders' wing surface, as is ``wing``)."""
         full = np.zeros((capacity * copies, 4, 4), dtype=np.float32)
-        kind = KIND_WING if isinstance(tm, butterflies.TexturedMesh) else KIND_LIT
+        kind = KIND_WING if wing or isinstance(tm, butterflies.TexturedMesh) else KIND_LIT
         mesh = lit_mesh(tm, kind, poses=full, copies=copies)
         return self._add(Batch(mesh, capacity, full=mesh.primitives[0].poses, copies=copies))
 
@@ -387,7 +396,8 @@ class Instances:
                 else:
                     wing = {"low": self.wing_copies[0], "high": self.wing_copies[1]}.get(lvl, 1)
                     body = 1 if lvl == "far" else self.copies
-                    levels.append([self._instanced(tm, room, n) for tm, n in zip(parts, (body, wing, wing))])
+                    levels.append([self._instanced(tm, room, n, wing=j > 0)
+                                   for j, (tm, n) in enumerate(zip(parts, (body, wing, wing)))])
                     if lvl == "far":
                         self.far_batches += levels[-1]
                 self.butterfly_batches += [b for b in levels[-1] if not b.splat]

@@ -5,9 +5,10 @@ Colours in the scene are sRGB-like values in [0, 1]; lighting happens on their l
 the result is encoded back with a soft shoulder instead of clipping: ``(1 - exp(-EXPOSURE c)) ** (1 / 2.2)``
 (:func:`encode`; the sky's colours are given as they are to appear: :func:`unencode`). A surface of albedo ``a`` and normal ``n`` is lit by
 
-    a * (mix(ground_light, sky_light, (1 + n.z) / 2) + sun * max(n . l, 0) * visible)
+    a * (E(n) + t E(-n)),   E(n) = mix(ground_light, sky_light, (1 + n.z) / 2) + sun * max(n . l, 0) * visible
 
-(``visible``: 1 in the sun, 0 in a shadow, soft in between), then hazed towards the sky's colour in the
+(``visible``: 1 in the sun, 0 in a shadow, soft in between; ``t``: the share of the light on its other side a
+thin wing lets through, ``wing_translucency``, 0 for every other surface), then hazed towards the sky's colour in the
 direction it is seen: ``mix(c, sky(d), 1 - exp(-distance / haze_distance))``, complete at the far plane (so the
 ground meets the sky without an edge). The sky is a gradient from the horizon's colour to the zenith's with a
 glow around the sun.
@@ -30,6 +31,9 @@ BLADE_CONTRAST = 0.55
 
 
 EXPOSURE = 1.25
+# a wing lets this share of the light on its other side through (butterfly wings are a few scale layers thick:
+# seen from below against the sky they glow in their colours instead of showing a dark underside)
+WING_TRANSLUCENCY = 0.45
 
 
 def linear(rgb) -> np.ndarray:
@@ -71,6 +75,7 @@ class Look:
     wind_gust_hz: float
     grass_tufts_per_m2: float
     tree_canopies: bool
+    wing_translucency: float = WING_TRANSLUCENCY  # (not a scene field: 0 shows wings opaque)
 
     @classmethod
     def from_world(cls, w) -> Look:
@@ -108,6 +113,7 @@ class Look:
             "u_wind": (*self.wind_direction, self.wind_sway_cm, self.wind_gust_hz),
             "u_ground": (1.0 / GRASS_TILES_CM[0], 0.0, 1.0 / GRASS_TILES_CM[2], BLADE_CONTRAST),
             "u_exposure": EXPOSURE,
+            "u_translucency": self.wing_translucency,
         }
 
 

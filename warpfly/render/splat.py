@@ -78,6 +78,7 @@ class SplatLevel:
         r.sky_zenith, r.sky_horizon = wp.vec3(*unencode(lk.sky_zenith)), wp.vec3(*unencode(lk.sky_horizon))
         r.glow = wp.vec2(GLOW_STRENGTH, GLOW_POWER)
         r.exposure = EXPOSURE
+        r.translucency = lk.wing_translucency
         host_color = wp.zeros((h, w, 3), dtype=wp.uint8, device="cpu", pinned=self.on_cuda)
         host_depth = wp.zeros((h, w), dtype=float, device="cpu", pinned=self.on_cuda)
         fr = SplatFrame(r, host_color, host_depth, zbuf=wp.zeros((h, w), dtype=float, device=dev),

@@ -44,6 +44,7 @@ uniform vec3 u_ground_dry;
 uniform int u_samples;       // multisample samples per pixel (0: off)
 uniform int u_frame;         // frame counter (the blur's per-pixel choice of poses changes every frame)
 uniform float u_exposure;
+uniform float u_translucency;  // the share of the light on a wing's other side that comes through it
 
 in vec3 frag_position;
 #ifdef NORMAL_LOC
@@ -182,7 +183,7 @@ void main()
             discard;
         }
         alpha = clamp((t.a - 0.5) / max(fwidth(t.a), 1e-3) + 0.5, 0.0, 1.0);
-        albedo = to_linear(t.rgb);
+        albedo = t.rgb;  // (wing textures hold linear values: their mipmaps average light, not encoded colours)
     }
 #endif
     vec3 n = vec3(0.0, 0.0, 1.0);
@@ -193,7 +194,11 @@ void main()
     vec3 sun = directional_lights[0].color * directional_lights[0].intensity;
     float nl = dot(n, l);
     vec3 light = mix(u_ground_light, u_sky_light, 0.5 + 0.5 * n.z);
-    float facing = nl > 0.0 ? nl : (kind == KIND_WING ? -0.3 * nl : 0.0);  // thin wings glow when backlit
+    float facing = max(nl, 0.0);
+    if (kind == KIND_WING) {  // thin wings let some of the light on their other side through
+        light += u_translucency * mix(u_ground_light, u_sky_light, 0.5 - 0.5 * n.z);
+        facing += u_translucency * max(-nl, 0.0);
+    }
     light += sun * (facing * sun_visible(nl > 0.0 ? n : -n));
     vec3 c = hazed(albedo * light, dist, d);
     frag_color = vec4(encode(c), alpha);

@@ -1,0 +1,106 @@
+"""Butterflies that keep their colours (issue 30): a far butterfly is drawn in its species' mean wing colour, the
+mean of the pattern's light as the near level shows it (not darker, not grey), by GL and by the splat; wings lit
+from behind let light through."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pyrender
+from test_render import dilate, erode, far_everything, place, pose, small_scene
+
+from warpfly import render
+from warpfly.render.look import unencode
+from warpfly.world import World
+
+SPECIES = ("ageha", "monshiro", "ruri_tateha", "ichimonji_seseri")
+W, H = 640, 480
+AT = [[-7.0, -6.0, 40.0], [7.0, -6.0, 40.0], [-7.0, 6.0, 40.0], [7.0, 6.0, 40.0]]
+
+
+def four_scene(tmp_path, camera_z: float, sun_elevation: float = 50.0, dark: bool = False):
+    """One butterfly of each species on a 2 x 2 grid at 40 cm, the camera ``camera_z`` [cm] up, nearly straight
+    above or below them; no grass, flowers or shadows; ``dark``: a black sky and ground (only the sun lights)."""
+    world = {"grass_tufts_per_m2": 0.0, "sun_elevation_deg": sun_elevation}
+    if dark:
+        world |= dict.fromkeys(("sky_color", "sky_horizon_color", "ground_color", "ground_dry_color"), [0.0] * 3)
+    return small_scene(tmp_path, population={"mix": dict.fromkeys(SPECIES, 1)}, flowers={"explicit": []},
+                       world=world, render={"shadows": False},
+                       camera={"position_cm": [0.0, -4.0, camera_z], "look_at_cm": [0.0, 0.0, 40.0],
+                               "fov_deg": 60.0})
+
+
+def flat(world):
+    """The butterflies on their grid, wings spread flat (their planes horizontal) until the next step."""
+    place(world, AT, yaw_deg=90.0)
+    pose(world)
+
+
+def wings_seen(world, masks_from=None, **settings):
+    """The frame's linear light (its colours un-encoded), with the butterflies' bodies hidden (where GL draws
+    them), and per species the pixels of its wings: those of a segmentation render of the level they are drawn
+    at (``masks_from``: RenderSettings fields of another renderer to take them from)."""
+    def draw(kw, seg: bool):
+        r = render.SceneRenderer(world, render.RenderSettings.from_scene(world.loaded.scene, width=W, height=H,
+                                                                         **kw))
+        flat(world)
+        r.upload_poses()
+        out = {}
+        for fam in (f for f in r.instances.families if f.butterflies):
+            body, *wings = next(lv for lv in fam.levels if lv and lv[0].count)
+            if not seg:
+                if not body.splat:
+                    body.mesh.is_visible = False
+                continue
+            img, _ = r.draw(flags=pyrender.RenderFlags.SEG, seg_node_map={b.node: (255, 0, 0) for b in wings},
+                            upload=False)
+            out[world.species_names[world.swarm.species_id_np[int(fam.args.members.numpy()[0])]]] = img[:, :, 0] > 200
+        if not seg:
+            out = unencode(r.draw(color_only=True, upload=False)[0] / 255.0)
+        r.close()
+        return out
+
+    return draw(settings, False), draw(settings if masks_from is None else masks_from, True)
+
+
+def test_far_butterflies_keep_their_species_colour(tmp_path, monkeypatch):
+    """Each species' far butterfly (its wings one flat fan in one colour) shows the mean light its textured near
+    wings show in the same place and pose, channel by channel within 12 %, seen from above and (lit through)
+    from below with only the sun lighting them (the near wings' light summed over their pixels, edges and all,
+    over their area); the splat draws it as GL does. The texels' mean value (the colour before) is darker:
+    Ageha's yellow and black at a third of the light, Ruri-tateha's blue band lost to grey."""
+    for camera_z in (72.0, 10.0):  # above, and below against the sky with the sun behind the wings
+        world = World(four_scene(tmp_path, camera_z, dark=True))
+        light, wings = wings_seen(world)
+        near = {k: light[dilate(m)].sum(axis=0) / m.sum() for k, m in wings.items()}
+        with monkeypatch.context() as m:
+            far_everything(m)
+            light, wings = wings_seen(world, far="instanced")
+            far = {k: light[erode(m)].mean(axis=0) for k, m in wings.items()}
+            splat, _ = wings_seen(world, masks_from={"far": "instanced"}, far="splat")
+        for name in SPECIES:
+            np.testing.assert_allclose(far[name], near[name], rtol=0.12, err_msg=f"{name} {camera_z}")
+            np.testing.assert_allclose(splat[erode(wings[name])].mean(axis=0), far[name], rtol=0.05,
+                                       err_msg=f"{name} splat {camera_z}")
+        assert near["ruri_tateha"][2] > 1.5 * near["ruri_tateha"][0]  # blue, not grey
+
+
+def test_wings_lit_from_behind_let_light_through(tmp_path):
+    """Seen from below with the sun above, a wing shows its underside's light plus the translucency's share t of
+    the light on its top: what translucency adds there, over what the top shows seen from above (its light and
+    t of the underside's), is t (sky + sun sin(elevation)) / (sky + sun sin(elevation) + t ground), channel by
+    channel, whatever the pattern; with translucency off the underside is lit by the ground's bounce alone."""
+    below = World(four_scene(tmp_path, camera_z=10.0, sun_elevation=60.0))
+    look = render.RenderSettings.from_scene(below.loaded.scene).look
+    t = look.wing_translucency
+    assert t > 0.2
+    on, wings = wings_seen(below)
+    off, _ = wings_seen(below, look=dataclasses.replace(look, wing_translucency=0.0))
+    top, top_wings = wings_seen(World(four_scene(tmp_path, camera_z=72.0, sun_elevation=60.0)))
+    lit = look.sky_light_rgb + np.asarray(look.sun_color) * look.sun_intensity * math.sin(math.radians(60.0))
+    expected = t * lit / (lit + t * look.ground_light_rgb)
+    for name, mask in wings.items():
+        inner, above = erode(mask), erode(top_wings[name])
+        added = (on[inner] - off[inner]).mean(axis=0) / top[above].mean(axis=0)
+        np.testing.assert_allclose(added, expected, rtol=0.12, err_msg=name)
+        assert (on[inner].mean(axis=0) > 2.0 * off[inner].mean(axis=0)).all(), name
