@@ -54,7 +54,8 @@ def run(frames: int, samples: int) -> Path:
                 for n in ("pyrender", "cycles"))
     ms = pyr["ms_per_frame"]
     log = {
-        "date": day, "machine": f"{platform.node()}: {os.cpu_count()} CPUs ({platform.processor() or platform.machine()})",
+        "date": day,
+        "machine": f"{platform.node()}: {os.cpu_count()} CPUs ({platform.processor() or platform.machine()})",
         "load_average": os.getloadavg(), "scene": "meadow", "width": 1280, "height": 720, "start_frame": START,
         "frames": frames, "samples": samples,
         "pyrender": {"gl_renderer": pyr["gl_renderer"], "render_s_per_frame": sum(v for k, v in ms.items()

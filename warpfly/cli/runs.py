@@ -336,8 +336,10 @@ def _render_summary(meta: dict, quiet: bool) -> None:
 @click.option("--from", "from_path", default=None, help="export a trajectory (simulate --scene ... --out run.zarr) "
               "instead of simulating")
 @click.option("--device", default="cpu", show_default=True, help="simulation device: cpu, cuda or cuda:N")
+@click.option("--f-stop", "f_stop", type=FiniteFloat(min=0), default=0.0, show_default=True,
+              help="USD: the camera's f-number (0: no depth of field), focused on what it looks at")
 @click.option("-q", "--quiet", is_flag=True, help="no progress bar or summary")
-def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, from_path, device, quiet):
+def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, from_path, device, f_stop, quiet):
     """Export SCENE's animated swarm as USD (one PointInstancer per species, body and wings as prototypes, a time
     sample per frame; flowers, obstacles, ground and the camera), or one frame as glTF binary (--format glb)."""
     from pathlib import Path
@@ -411,7 +413,7 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
     else:
         with Progress(n_frames, desc="warpfly export", quiet=quiet) as bar:
             meta = ex.export_usd(loaded, out, device=device, frames=frames, start_frame=start_frame, world=world,
-                                 progress=bar.update)
+                                 progress=bar.update, f_stop=f_stop)
     if not quiet:
         extra = f", {meta['clips']} clip layers in {meta['frames_folder']}" if meta.get("clips") else ""
         click.echo(f"wrote {meta['output']}: {meta['butterflies']} butterflies, {meta['frames']} frame(s) from frame "
