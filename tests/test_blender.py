@@ -69,6 +69,8 @@ def cycles_scene(tiny):
                   denoise=False)
     scene.cycles.filter_width = 0.01  # one ray through each pixel's centre, as a rasteriser samples it
     scene.cycles.seed = 0
+    scene.frame_set(FRAME - 1)
+    render_png(scene, d / "before.png")  # a frame first: with persistent data, FRAME re-syncs only what moved
     scene.frame_set(FRAME)
     return d, loaded, scene
 

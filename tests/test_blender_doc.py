@@ -27,3 +27,10 @@ def test_the_doc_s_costs_are_the_saved_log_s():
     got = text[text.index(bd.MARK[0]) + len(bd.MARK[0]):text.index(bd.MARK[1])]
     assert got == "\n" + bd.block(log)
     assert Image.open(bd.IMAGE).size == (1280, 360)
+
+
+def test_the_doc_s_shares_of_light_through_wings_and_plants_are_the_code_s():
+    from warpfly.blender.stage import PLANT_TRANSLUCENCY, WING_TRANSLUCENCY
+
+    text = _script().DOC.read_text()
+    assert f"wings ({round(100 * WING_TRANSLUCENCY)} %)" in text and f"plants ({round(100 * PLANT_TRANSLUCENCY)} %)" in text
