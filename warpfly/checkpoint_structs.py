@@ -12,12 +12,6 @@ from .errors import ConfigError
 __all__ = ["Entries", "assign_struct", "check_counter", "check_struct", "refuse", "restore_struct", "save_struct"]
 
 
-def struct_fields(struct) -> list[str]:
-    """The declared fields of a ``wp.struct`` class or instance, in declaration order."""
-    cls = getattr(struct, "_cls", struct)
-    return list(cls.vars)
-
-
 def save_struct(obj, prefix: str, out: dict[str, np.ndarray]) -> None:
     """Host copies of every field of the struct instance ``obj`` into ``out`` as ``prefix.field`` (nested structs
     as ``prefix.field.sub``); an unset (null) array field is stored as an empty marker so restore leaves it unset."""
