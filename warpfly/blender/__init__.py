@@ -25,6 +25,7 @@ from ..errors import ConfigError
 
 ENGINES = {"cycles": "CYCLES", "eevee": "BLENDER_EEVEE"}  # --engine -> Blender's render engine
 BPY_VERSION = "5.0.1"
+SAMPLES = 64  # --engine cycles/eevee without --samples: samples per pixel (Cycles denoises them)
 INSTALL = f'pip install "warpfly[blender]" && pip install --no-deps bpy=={BPY_VERSION}'
 @contextlib.contextmanager
 def quiet_fds(log: list[str] | None = None):
@@ -104,3 +105,13 @@ def check_engine(engine: str) -> str:
     if engine not in ENGINES:
         raise ConfigError(f"--engine = {engine!r}: one of pyrender, {', '.join(ENGINES)}")
     return ENGINES[engine]
+
+
+def cli_options(engine: str, samples: int | None, f_stop: float | None, clashes: list[str]) -> dict:
+    """``warpfly render --engine cycles|eevee``'s options, checked before any work (``clashes``: the pyrender-only
+    options given), bpy found: what warpfly.blender.job.render_blender is told beyond the scene."""
+    check_engine(engine)
+    if clashes:
+        raise ConfigError(f"--engine {engine}: not with {clashes[0]}")
+    require_bpy()
+    return {"engine": engine, "samples": SAMPLES if samples is None else samples, "f_stop": f_stop or 0.0}

@@ -10,7 +10,6 @@ from ..options import SEED_MAX, FiniteFloat
 from . import main
 
 SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
-BLENDER_SAMPLES = 64  # --engine cycles/eevee without --samples: samples per pixel (Cycles denoises them)
 CHECKPOINT_EVERY_S = 300.0  # --checkpoint without --checkpoint-every: this often [s of wall time]
 
 
@@ -118,14 +117,12 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
 @click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies "
               "(the ground and the flower field grow with them, keeping the scene's density)")
 @click.option("--keep-world", is_flag=True, help="with --butterflies: keep the scene's world and flowers (denser swarm)")
-@click.option("--samples", type=click.IntRange(min=0), help="pyrender: anti-aliasing samples per pixel, 0, 2, 4 or 8 "
-              "(0 = off; scene's render.samples); cycles/eevee: samples per pixel (default 64)")
+@click.option("--samples", type=click.IntRange(min=0), help="pyrender: anti-aliasing samples per pixel, 0/2/4/8, 0 = off "
+              "(scene's render.samples); cycles/eevee: samples per pixel (default 64)")
 @click.option("--engine", type=click.Choice(["pyrender", "cycles", "eevee"]), default="pyrender", show_default=True,
-              help="the renderer: pyrender (fast), or Blender's Cycles or EEVEE (film quality: pip install "
-                   "\"warpfly[blender]\" && pip install --no-deps bpy==5.0.1; docs/blender.md)")
-@click.option("--f-stop", "f_stop", type=FiniteFloat(min=0), default=None,
-              help="cycles/eevee: the lens's f-number for depth of field, focused on what the camera looks at "
-                   "(default 0: none)")
+              help="pyrender (fast), or Blender's Cycles or EEVEE (film quality; docs/blender.md)")
+@click.option("--f-stop", "f_stop", type=FiniteFloat(min=0), help="cycles/eevee: the f-number for depth of field "
+              "(default 0: none), focused on what the camera looks at")
 @click.option("--far", "far_level", type=click.Choice(["auto", "instanced", "merged", "splat"]),
               help="how butterflies and flowers a few pixels wide are drawn (scene's render.far; auto: splat on CUDA)")
 @click.option("--camera", "camera_mode", type=click.Choice(["fixed", "orbit", "follow", "flyby"]),
@@ -183,15 +180,11 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     if checkpoint_every is not None and checkpoint_path is None:
         raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
     blender = None  # --engine cycles/eevee: what render_blender is told beyond the scene
-    if engine != "pyrender":
-        for name in ("checkpoint_path", "preview", "far_level"):
-            if name in given:
-                raise ConfigError(f"--engine {engine}: not with {_option(name)}")
-        from ..blender import require_bpy
+    if engine != "pyrender":  # (checked, and bpy found, before any work)
+        from ..blender import cli_options
 
-        require_bpy()  # one line naming the install, before any work
-        blender = {"engine": engine, "samples": BLENDER_SAMPLES if samples is None else samples,
-                   "f_stop": f_stop or 0.0}
+        blender = cli_options(engine, samples, f_stop, [_option(k) for k in ("checkpoint_path", "preview", "far_level")
+                                                        if k in given])
         samples = None  # (the scene's render.samples is pyrender's anti-aliasing)
     elif f_stop is not None:
         raise ConfigError("--f-stop: needs --engine cycles or eevee")
@@ -230,7 +223,6 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     if follow_index is not None:
         over["camera"].setdefault("mode", "follow")
     if from_path is not None:
-        from ..render import render_job
         from ..replay import ReplayWorld
         from ..runtime import resolve_device
         from ..trajectory import open_trajectory
@@ -247,14 +239,8 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
             raise ConfigError(f"--start-frame {start_frame} --frames {frames}: the trajectory {from_path} has "
                               f"{traj.frames} frames")
         world = ReplayWorld(traj, loaded, device)
-        if blender is not None:
-            from ..blender.job import render_blender
-
-            meta = render_blender(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame,
-                                  world=world, **blender)
-        else:
-            meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame,
-                              world=world)
+        meta = _render(blender, loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame,
+                       world=world)
         _render_summary(meta | {"replayed_from": str(from_path)}, quiet)
         return
     loaded = load_with_options(scene, {}, given)
@@ -267,7 +253,6 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         loaded = load_with_options(scene, over, given, derived)
     from .. import guard
     from ..kernels.types import SUBSTEPS_PER_SECOND
-    from ..render import render_job
     from ..runtime import resolve_device
     from ..world import window_length
 
@@ -300,13 +285,19 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
 
         meta = render_resumable(loaded, out, checkpoint_path=checkpoint_path, every_s=checkpoint_every or CHECKPOINT_EVERY_S,
                                 device=device, frames=frames, start_frame=start_frame, quiet=quiet)
-    elif blender is not None:
-        from ..blender.job import render_blender
-
-        meta = render_blender(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame, **blender)
     else:
-        meta = render_job(loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame)
+        meta = _render(blender, loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame)
     _render_summary(meta, quiet)
+
+def _render(blender: dict | None, loaded, out, **kw):
+    """render_job (pyrender), or with ``blender`` (its engine, samples, f-stop) warpfly.blender's render job."""
+    if blender is None:
+        from ..render import render_job
+
+        return render_job(loaded, out, **kw)
+    from ..blender.job import render_blender
+
+    return render_blender(loaded, out, **kw, **blender)
 
 def _render_summary(meta: dict, quiet: bool) -> None:
     if not quiet:
