@@ -19,6 +19,10 @@ from pathlib import Path
 
 from .errors import ConfigError, OutputError
 
+__all__ = ["EXPORT_SUFFIXES", "GLB_SUFFIXES", "PNG_FRAME", "PNG_SIDECAR", "USD_SUFFIXES", "atomic_output",
+           "check_distinct", "check_output_path", "check_png_folder", "check_writable_folder", "publish", "remove",
+           "strict_json", "sweep", "temp_file", "temp_folder", "write_error"]
+
 # what a PNG sequence folder of warpfly's holds (warpfly.video): a folder holding only these may be replaced
 PNG_FRAME = re.compile(r"frame_\d{6}\.png")
 PNG_SIDECAR = "render.json"

@@ -20,6 +20,8 @@ from .errors import ConfigError, OutputError
 from .io import PNG_FRAME, PNG_SIDECAR, check_png_folder, check_writable_folder, publish, remove, temp_file, \
     temp_folder, write_error
 
+__all__ = ["FrameSink", "check_encoder", "check_output", "encoder_options", "mp4_frames", "probe"]
+
 VIDEO_SUFFIXES = (".mp4",)
 
 
