@@ -3,8 +3,9 @@ tree, and the tests that cover the module run against each; a mutant is killed w
 
     python benchmarks/mutation.py planted                 # the bugs issue 15 planted (each must be caught)
     python benchmarks/mutation.py random --per-module 4   # seeded random mutants per module, a score per module
-    python benchmarks/mutation.py rescore                 # the last run's survivors against the tests as they are now
-    python benchmarks/mutation.py report [--now]          # the table of the last run (--now: rescored)
+    python benchmarks/mutation.py random --out random-2   # records in mutation-random-2.json (default: mutation-random.json)
+    python benchmarks/mutation.py rescore [--run NAME]    # a run's survivors against the tests as they are now
+    python benchmarks/mutation.py report [--now] [--run NAME]  # the table of a run (--now: rescored)
 
 Random mutants change one token: a comparison (< <= > >= == !=), an arithmetic operator (+ - * /), and/or, a
 number (n -> n + 1, x -> 1.1 x, 0 <-> 1), True/False; mutants that do not compile are drawn again. The copy is
@@ -83,6 +84,55 @@ TESTS = {
     "warpfly/render/poses.py": ["test_render.py"],
     "warpfly/render/job.py": ["test_render.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py"],
     "warpfly/reference.py": ["test_flight.py", "test_oracle.py"],
+    # issue 28, the second random run: every other module of warpfly/ and kernels/
+    "kernels/__init__.py": ["test_flight.py", "test_behaviour.py"],
+    "kernels/types.py": ["test_flight.py", "test_oracle.py", "test_control.py", "test_behaviour.py", "test_checkpoint.py"],
+    "kernels/targets.py": ["test_tune_meaning.py", "test_tune.py"],
+    "kernels/export.py": ["test_export_meaning.py", "test_export.py"],
+    "kernels/flight_fast.py": ["test_flight.py", "test_bench.py"],
+    "warpfly/__init__.py": ["test_first_minutes.py", "test_api_docs.py", "test_flight.py"],
+    "warpfly/sim/__init__.py": ["test_flight.py", "test_api_docs.py"],
+    "warpfly/trajectory.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_api_docs.py"],
+    "warpfly/course.py": ["test_tune_meaning.py", "test_tune.py"],
+    "warpfly/limits.py": ["test_scene.py", "test_fuzz.py", "test_untrusted.py", "test_cli.py", "test_safety_messages.py"],
+    "warpfly/progress.py": ["test_first_minutes.py", "test_safety.py"],
+    "warpfly/runtime.py": ["test_first_minutes.py", "test_api_docs.py", "test_safety_messages.py"],
+    "warpfly/signals.py": ["test_safety_signals.py", "test_sweep_state.py"],
+    "warpfly/swarm.py": ["test_flight.py", "test_control.py", "test_guard.py", "test_strength.py", "test_peer.py"],
+    "warpfly/experiments.py": ["test_strength.py", "test_tune_meaning.py", "test_calibration_docs.py",
+                               "test_experiments.py::test_fixed_protocol_row_a_stays_exactly_still_with_the_paper_body",
+                               "test_experiments.py::test_experiment_command_options"],
+    "warpfly/peer.py": ["test_peer.py"],
+    "warpfly/flower_layout.py": ["test_flower_layout.py", "test_scene.py"],
+    "warpfly/bench.py": ["test_bench.py"],
+    "warpfly/cluster.py": ["test_cluster.py"],
+    "warpfly/scenedoc.py": ["test_scenedoc.py", "test_scene_bounds.py"],
+    "warpfly/errors.py": ["test_safety_messages.py", "test_safety_signals.py", "test_cli.py", "test_safety.py"],
+    # modules other work was changing when the second run was made (not in it yet)
+    "warpfly/cli/__main__.py": ["test_cli.py", "test_packaging.py"],
+    "warpfly/cli/science.py": ["test_cli.py", "test_tune.py", "test_experiments.py::test_experiment_command_options"],
+    "warpfly/cli/tools.py": ["test_cli.py", "test_first_minutes.py", "test_scenedoc.py"],
+    "warpfly/render/__init__.py": ["test_render.py", "test_api_docs.py"],
+    "warpfly/render/gl.py": ["test_render_gl.py", "test_render.py", "test_render_wings.py"],
+    "warpfly/render/look.py": ["test_render_look.py", "test_render_wings.py"],
+    "warpfly/render/renderer.py": ["test_render.py", "test_render_gl.py"],
+    "warpfly/render/scenery.py": ["test_render_look.py", "test_render.py"],
+    "warpfly/render/settings.py": ["test_render.py", "test_render_blur.py", "test_scene.py"],
+    "warpfly/render/splat.py": ["test_render.py", "test_render_wings.py"],
+    "warpfly/assets/__init__.py": ["test_render.py"],
+    "warpfly/assets/butterflies.py": ["test_render_wings.py", "test_render.py", "test_export_meaning.py"],
+    "warpfly/assets/common.py": ["test_render.py", "test_export_meaning.py"],
+    "warpfly/assets/flower_kinds.py": ["test_render.py", "test_scene.py"],
+    "warpfly/assets/flowers.py": ["test_render.py", "test_export_meaning.py"],
+    "warpfly/assets/scenery.py": ["test_render_look.py", "test_render.py"],
+    "warpfly/export/__init__.py": ["test_export_meaning.py", "test_export.py"],
+    "warpfly/export/glb.py": ["test_export_meaning.py", "test_export.py"],
+    "warpfly/export/look.py": ["test_export_meaning.py", "test_export.py"],
+    "warpfly/export/parts.py": ["test_export_meaning.py", "test_export.py"],
+    "warpfly/export/usd.py": ["test_export_meaning.py", "test_export.py"],
+    "warpfly/blender/__init__.py": ["test_blender.py"],
+    "warpfly/blender/job.py": ["test_blender.py"],
+    "warpfly/blender/stage.py": ["test_blender.py"],
 }
 
 
@@ -255,9 +305,9 @@ def random_run(args) -> list[dict]:
 
 def rescore(args) -> None:
     """The last random run's survivors (and timeouts) drawn again (same seed, modules, tree) and run against the
-    tests as they are now: the tests written for them since; the records go to mutation-random.json's
-    ``rescore``."""
-    path = RESULTS / "mutation-random.json"
+    tests as they are now: the tests written for them since; the records go to the run's file (mutation-RUN.json),
+    under ``rescore``."""
+    path = RESULTS / f"mutation-{args.run}.json"
     run = json.loads(path.read_text())
     argv = run["command"].split()
     ap = argparse.ArgumentParser()
@@ -328,15 +378,19 @@ def main() -> None:
     r.add_argument("--seed", type=int, default=15)
     r.add_argument("--modules", nargs="*")
     r.add_argument("--timeout", type=float, default=900)
+    r.add_argument("--out", default="random", help="the run's name: its records go to mutation-NAME.json (default "
+                   "random; the second run of issue 28 is random-2)")
     rs = sub.add_parser("rescore", help="the last random run's survivors against the tests as they are now")
     rs.add_argument("--timeout", type=float, default=900)
+    rs.add_argument("--run", default="random", help="which run: mutation-RUN.json")
     rp = sub.add_parser("report")
+    rp.add_argument("--run", default="random", help="which run: mutation-RUN.json")
     rp.add_argument("--now", action="store_true", help="with the rescored survivors' results in place (`rescore`); "
                     "the run's own table is what benchmarks/reliability_doc.py writes into docs/reliability.md")
     args = ap.parse_args()
     RESULTS.mkdir(parents=True, exist_ok=True)
     if args.cmd == "report":
-        run = json.loads((RESULTS / "mutation-random.json").read_text())
+        run = json.loads((RESULTS / f"mutation-{args.run}.json").read_text())
         print(table(now_scores(run) if args.now else run["mutants"]))
         return
     if args.cmd == "rescore":
@@ -346,7 +400,7 @@ def main() -> None:
     args.save_each = None
     if args.cmd == "random":  # written after every mutant (a run stopped by hand keeps what it measured)
         def save_each(done):
-            (RESULTS / "mutation-random.json").write_text(json.dumps(
+            (RESULTS / f"mutation-{args.out}.json").write_text(json.dumps(
                 {"command": " ".join(sys.argv), "date": time.strftime("%Y-%m-%d %H:%M"), "cpus": os.cpu_count(),
                  "wall_s": round(time.time() - t0), "partial": True, "mutants": done}, indent=1) + "\n")
         args.save_each = save_each
@@ -360,7 +414,7 @@ def main() -> None:
         full["reruns"] = full.get("reruns", []) + [{"command": doc["command"], "date": doc["date"],
                                                     "wall_s": doc["wall_s"], "names": [r["name"] for r in results]}]
         doc = full
-    (RESULTS / f"mutation-{args.cmd}.json").write_text(json.dumps(doc, indent=1) + "\n")
+    (RESULTS / f"mutation-{args.out if args.cmd == 'random' else args.cmd}.json").write_text(json.dumps(doc, indent=1) + "\n")
     if args.cmd == "random":
         print(table(results))
 
