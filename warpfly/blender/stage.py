@@ -106,6 +106,7 @@ def materials(bpy) -> None:
         nt = mat.node_tree
         if nt is None:
             continue
+        mat.surface_render_method = "DITHERED"  # EEVEE: cut-outs by dithering, as opaque surfaces (no sorting)
         if mat.name.startswith("Wing_"):
             tex = next(n for n in nt.nodes if n.bl_idname == "ShaderNodeTexImage")
             tex.extension = "CLIP"

@@ -273,7 +273,8 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
                                       max(1, round(SUBSTEPS_PER_SECOND / r.fps)), flowers=len(loaded.flowers["height"]),
                                       width=r.width, height=r.height, samples=r.samples,  # (pyrender's estimate)
                                       png=check_output(Path(out)) == "png", on_cuda=device.startswith("cuda")),
-                device=device, out=Path(out), quiet=quiet or chunks is not None)  # (chunks: the time is split)
+                device=device, out=Path(out), quiet=quiet or chunks is not None or blender is not None)
+    # (quiet with chunks: the time is split; with Blender: the estimate is pyrender's, its own bar times the frames)
     if chunks is not None:
         from ..chunked import render_chunked
 
