@@ -162,28 +162,33 @@ def test_cycles_puts_the_butterflies_in_pyrender_s_pixels_and_light_passes_throu
     assert lit[got].mean() > 12.0, lit[got].mean()  # through the wings (opaque: under 1)
 
 
-def test_motion_blur_spreads_the_butterflies_over_the_shutter(tiny):
+def test_motion_blur_and_depth_of_field_spread_the_butterflies(tiny):
     """The scene's shutter (360 deg here) turns on Cycles' motion blur, which reads the swarm's time samples between
     frames: the flapping wings smear, so many more of the butterflies' pixels are partly covered than with the
-    shutter closed (measured: 3.3 times at 160 x 90; planted: a shutter of a thousandth of a frame, the same count)."""
+    shutter closed (measured: 3.3 times at 160 x 90; planted: a shutter of a thousandth of a frame, the same
+    count). An f-stop of 0.5 focused 3 m away (the camera looking at a point on the same line, farther off) blurs
+    the butterflies half a metre from the lens likewise (measured: 4.5 times; planted: the f-number given to
+    Blender as it is, whose aperture then comes out a hundredth of the size in this centimetre scene: the same
+    count)."""
     from warpfly.blender.stage import build
 
     d, _ = tiny
     partial = []
-    for shutter in (0.0, 360.0):
-        (d / "blur.toml").write_text(SCENE.replace("shutter_deg = 0.0", f"shutter_deg = {shutter}")
+    far = SCENE.replace("look_at_cm = [0.0, 0.0, 65.0]", "look_at_cm = [0.0, 250.0, 50.0]")  # (the same view)
+    for text, shutter, f_stop in ((SCENE, 0.0, 0.0), (SCENE, 360.0, 0.0), (far, 0.0, 0.5)):
+        (d / "blur.toml").write_text(text.replace("shutter_deg = 0.0", f"shutter_deg = {shutter}")
                                      .replace(f"width = {W}", "width = 160").replace(f"height = {H}", "height = 90"))
         loaded = load_scene(d / "blur.toml")
         export_usd(loaded, d / "blur.usdc", frames=FRAME + 1)
         scene = build(bpy, d / "blur.usdc", loaded, engine="cycles", samples=8, width=160, height=90,
-                      frames=(0, FRAME), denoise=False)
-        assert scene.render.use_motion_blur == (shutter > 0)
+                      frames=(0, FRAME), denoise=False, f_stop=f_stop)
+        assert scene.render.use_motion_blur == (shutter > 0) and scene.camera.data.dof.use_dof == (f_stop > 0)
         scene.frame_set(FRAME)
         butterflies_only(scene)
         scene.render.film_transparent = True
         alpha = render_png(scene, d / "blur.png", rgba=True)[:, :, 3]
         partial.append(int(((alpha > 5) & (alpha < 150)).sum()))
-    assert partial[1] > 2 * partial[0], partial
+    assert partial[1] > 2 * partial[0] and partial[2] > 2 * partial[0], partial
 
 
 def test_cli_renders_an_mp4_with_cycles_through_the_sinks(tiny):

@@ -24,6 +24,7 @@ SUN_W_PER_UNIT = math.pi  # Blender's sun strength [W/m^2] per unit of the scene
 WING_TRANSLUCENCY = 0.4  # share of a wing's light that passes through it (a Translucent BSDF)
 PLANT_TRANSLUCENCY = 0.25  # petals, leaves and stems
 VIEW_TRANSFORM = "Khronos PBR Neutral"  # keeps the colours' hue and saturation (AgX greys the sky)
+CM_PER_M = 100.0
 GPU_TYPES = ("OPTIX", "CUDA")  # Cycles' GPU back-ends for --device cuda, first that has a device
 
 
@@ -201,8 +202,8 @@ def build(bpy, stage: Path, loaded, *, engine: str, samples: int, width: int, he
     cam.data.sensor_height = APERTURE_MM
     cam.data.lens = APERTURE_MM / (2.0 * math.tan(math.radians(sc.camera.fov_deg) / 2.0))
     cam.data.dof.use_dof = f_stop > 0
-    if f_stop > 0:
-        cam.data.dof.aperture_fstop = f_stop
+    if f_stop > 0:  # (Blender sizes the aperture from the lens's millimetres as metres; the units here are cm)
+        cam.data.dof.aperture_fstop = f_stop / CM_PER_M
     materials(bpy)
     sky(bpy, scene, stage.parent / _frames_folder(stage) / xl.TEXTURES / "sky.png", look)
     sun(bpy, scene, look)
