@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, OutputError
 from ..io import atomic_output, strict_json
 from . import ENGINES, check_engine, import_bpy, quiet_fds
 
@@ -94,9 +94,14 @@ def render_blender(loaded, out, *, engine: str = "cycles", samples: int | None =
                 if focus is not None:  # (a follow camera's focus moves with its butterfly)
                     scene.camera.data.dof.focus_distance = focus[k]
                 scene.render.filepath = str(still)
+                still.unlink(missing_ok=True)
                 with quiet_fds(log):
                     bpy.ops.render.render(write_still=True)
+                if not still.is_file():
+                    said = [line for line in "".join(log[-1:]).splitlines() if line.strip()][-3:]
+                    raise OutputError(f"Blender wrote no frame {k}: {' / '.join(said) or 'no message'}")
                 image = _read_png(still)
+                del log[:-1]  # (what Blender said about this frame is kept until the next)
                 t2 = time.perf_counter()
                 sink.write(image)
                 encode_s += time.perf_counter() - t2
