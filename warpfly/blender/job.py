@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ConfigError, OutputError
 from ..io import atomic_output, strict_json
-from . import ENGINES, check_engine, import_bpy, quiet_fds
+from . import ENGINES, SAMPLES, check_engine, import_bpy, quiet_fds
 
 POSTER_RULE = "the frame with the most of the frame's pixels changed by the swarm's motion (the first of equals)"
 
@@ -36,14 +36,14 @@ def render_blender(loaded, out, *, engine: str = "cycles", samples: int | None =
     render succeeds.
 
     Args:
-        samples: samples per pixel (default: the scene's render.samples, at least 1; Cycles denoises them).
+        samples: samples per pixel (default warpfly.blender.SAMPLES; at least 1; Cycles denoises them).
         device: the simulation's device; ``cuda``: Cycles renders on the GPU too (OptiX, else CUDA), one line
             if it has none.
         f_stop: the camera's f-number for depth of field (0: none), focused on what the camera looks at.
     """
     from ..export import export_usd, require_usd
     from ..progress import Progress
-    from ..render.job import Clip, camera_state_json, poster_path  # noqa: F401  (camera_state_json: its format)
+    from ..render.job import Clip, poster_path
     from ..video import FrameSink, check_encoder, check_output
     from ..world import World, window_length
     from .stage import build, check_gpu, focus_track
@@ -64,7 +64,7 @@ def render_blender(loaded, out, *, engine: str = "cycles", samples: int | None =
     with quiet_fds(log):
         gpu, gpu_names = check_gpu(bpy, engine) if device.startswith("cuda") else (None, [])
     n_frames = window_length(sc, frames, start_frame)
-    samples = max(1, r.samples if samples is None else samples)
+    samples = max(1, SAMPLES if samples is None else samples)
     sink = bar = None
     with tempfile.TemporaryDirectory(prefix="warpfly-blender-") as tmp:
         tmp = Path(tmp)
