@@ -88,7 +88,8 @@ def test_usd_window_is_the_renderer_s_frames(tmp_path, mode):
     """Frames START .. START + FRAMES - 1 exported (as value clips of 3 frames: a clip boundary inside the window):
     at every time code each species' PointInstancer places bodies and wings where the state puts them (positions
     to float32, orientations to half floats, unit scales), the flowers where the world's layout has them, and
-    the camera has the live renderer's pose of that frame, its field of view (both ways) and clipping range.
+    the camera has the live renderer's pose of that frame, its field of view (both ways), clipping range and focus
+    distance (planted: a follow camera's focus not animated, left at its rest pose's: 44.7 cm for 58.8).
     Caught: positions sampled at k + 1; the left and right wings swapped; the flowers' scales dropped or their
     quaternions (w, x, y, z); the focal length from the horizontal aperture; the stage starting at 0; and the
     real bugs it found: a flyby's default path over 10 s instead of the clip's, a follow camera at rest."""
@@ -138,6 +139,11 @@ def test_usd_window_is_the_renderer_s_frames(tmp_path, mode):
             diag = math.sqrt(sum(v * v for v in sc.world.size_cm))
             rng = c.clippingRange
             assert (rng.min, rng.max) == pytest.approx((renderer.lens.znear, 4 * diag))
+            # in focus: what the camera looks at, along its view axis (a follow camera: its butterfly, frame by frame)
+            subject = (world.swarm.state.pos.numpy()[sc.camera.follow_index] if mode == "follow"
+                       else np.asarray(sc.camera.look_at_cm))
+            focus = sc.camera.look_ahead_cm if mode == "flyby" else (subject - want_cam[:3, 3]) @ -want_cam[:3, 2]
+            assert usd_cam.GetFocusDistanceAttr().Get(k) == pytest.approx(focus, rel=1e-5)
     finally:
         renderer.close()
 
