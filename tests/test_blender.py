@@ -191,6 +191,30 @@ def test_motion_blur_and_depth_of_field_spread_the_butterflies(tiny):
     assert partial[1] > 2 * partial[0] and partial[2] > 2 * partial[0], partial
 
 
+def test_haze_fades_the_far_ground_towards_the_horizon_and_leaves_the_sky(tiny):
+    """pyrender's distance haze (here 3 m, so the ground a few metres off is mostly hazed) by the compositor: the
+    same render with and without it differs nowhere in the sky (the top rows) and moves the ground below the
+    horizon towards the sky's horizon colour (planted: the compositor's result left unused, no change)."""
+    from warpfly.blender.stage import build
+
+    d, _ = tiny
+    (d / "haze.toml").write_text(SCENE.replace("sun_elevation_deg = 40.0", "sun_elevation_deg = 40.0\nhaze_distance_cm = 300.0"))
+    loaded = load_scene(d / "haze.toml")
+    export_usd(loaded, d / "haze.usdc", frames=1)
+    scene = build(bpy, d / "haze.usdc", loaded, engine="cycles", samples=1, width=W, height=H, frames=(0, 0),
+                  denoise=False)
+    scene.cycles.seed = 0
+    hazed = render_png(scene, d / "hazed.png").astype(float)
+    scene.render.use_compositing = False
+    plain = render_png(scene, d / "plain.png").astype(float)
+    assert np.abs(hazed[:3] - plain[:3]).max() == 0  # the sky
+    horizon = hazed[:H // 3].reshape(-1, 3).mean(axis=0)  # (the sky's lower part, as seen)
+    ground = slice(H // 2 + 2, H // 2 + 6)  # just below the horizon: the ground 2 to 7 m off
+    before = np.linalg.norm(plain[ground] - horizon, axis=2).mean()
+    after = np.linalg.norm(hazed[ground] - horizon, axis=2).mean()
+    assert after < 0.7 * before, (before, after)
+
+
 def test_cli_renders_an_mp4_with_cycles_through_the_sinks(tiny):
     """`warpfly render --engine cycles` writes an MP4 of the frames asked for, its sidecar (the engine, per-frame
     times, one per frame) and a poster frame of the video's size; nothing else is left beside them."""

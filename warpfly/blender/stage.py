@@ -3,7 +3,8 @@ importer (the swarm's instancers as instanced point clouds reading the stage's t
 motion blur interpolates between them), then the scene's frame rate, frame size and camera lens as pyrender's
 (the vertical field of view over the frame's height), the world lit by the stage's sky image, the sun, materials
 that let light through the wings and the plants, motion blur over the scene's shutter (ending at the frame, as
-pyrender's sub-frame poses), depth of field, the denoiser and the render device.
+pyrender's sub-frame poses), depth of field, pyrender's distance haze (by the compositor), the denoiser and the
+render device.
 
 Light: the sky image holds the radiance pyrender's sky shows (warpfly.export.look), the sun's strength is the
 scene's ``sun_intensity`` times ``SUN_W_PER_UNIT``; the Khronos PBR Neutral view transform maps the result to the
@@ -25,6 +26,7 @@ WING_TRANSLUCENCY = 0.4  # share of a wing's light that passes through it (a Tra
 PLANT_TRANSLUCENCY = 0.25  # petals, leaves and stems
 VIEW_TRANSFORM = "Khronos PBR Neutral"  # keeps the colours' hue and saturation (AgX greys the sky)
 CM_PER_M = 100.0
+HAZE_SKY_DEPTH = 1.0e8  # a depth at least this [cm] is the sky (Blender's background: 1e10)
 GPU_TYPES = ("OPTIX", "CUDA")  # Cycles' GPU back-ends for --device cuda, first that has a device
 
 
@@ -170,6 +172,38 @@ def sun(bpy, scene, look: lk.Look) -> None:
     data.angle = math.radians(xl.SUN_ANGLE_DEG)
 
 
+def haze(bpy, scene, look: lk.Look) -> None:
+    """pyrender's distance haze, by the compositor: each pixel mixed towards the sky's horizon radiance (what
+    pyrender's haze reaches near the horizon) by 1 - exp(-depth / haze_distance_cm); the sky itself untouched."""
+    scene.view_layers[0].use_pass_z = True
+    ng = bpy.data.node_groups.new("Haze", "CompositorNodeTree")
+    ng.interface.new_socket(name="Image", in_out="OUTPUT", socket_type="NodeSocketColor")
+    layers = ng.nodes.new("CompositorNodeRLayers")
+    layers.scene = scene
+
+    def op(kind: str, a, b):
+        n = ng.nodes.new("ShaderNodeMath")
+        n.operation = kind
+        for sock, v in zip(n.inputs, (a, b)):
+            if isinstance(v, float):
+                sock.default_value = v
+            else:
+                ng.links.new(v, sock)
+        return n.outputs[0]
+
+    depth = layers.outputs["Depth"]
+    seen = op("SUBTRACT", 1.0, op("EXPONENT", op("MULTIPLY", depth, -1.0 / look.haze_distance_cm), 0.0))
+    share = op("MULTIPLY", seen, op("LESS_THAN", depth, HAZE_SKY_DEPTH))
+    mix = ng.nodes.new("ShaderNodeMix")
+    mix.data_type = "RGBA"
+    ng.links.new(share, mix.inputs["Factor"])
+    ng.links.new(layers.outputs["Image"], mix.inputs[6])  # (A, colour)
+    mix.inputs[7].default_value = (*(float(c) for c in lk.unencode(look.sky_horizon)), 1.0)  # (B, colour)
+    ng.links.new(mix.outputs[2], ng.nodes.new("NodeGroupOutput").inputs[0])
+    scene.compositing_node_group = ng
+    scene.render.use_compositing = True
+
+
 def build(bpy, stage: Path, loaded, *, engine: str, samples: int, width: int, height: int, frames: tuple[int, int],
           gpu: str | None = None, f_stop: float = 0.0, denoise: bool = True):
     """Blender's scene of ``stage`` (a warpfly export of ``loaded``) for ``engine`` (cycles, eevee) at width x
@@ -207,6 +241,7 @@ def build(bpy, stage: Path, loaded, *, engine: str, samples: int, width: int, he
     materials(bpy)
     sky(bpy, scene, stage.parent / _frames_folder(stage) / xl.TEXTURES / "sky.png", look)
     sun(bpy, scene, look)
+    haze(bpy, scene, look)
     shutter = sc.render.shutter_deg / 360.0
     r.use_motion_blur = shutter > 0
     if shutter > 0:
