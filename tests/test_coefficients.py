@@ -108,12 +108,28 @@ def test_user_table_interpolates_in_kernel(device):
         ({"alpha_deg": [0, 90], "cl": [0, 1], "cd": [-1, 1]}, "cannot be negative"),
         ({"alpha_deg": [0, 90], "cl": [0, 1]}, "missing field"),
         ({"alpha_deg": [0, 90], "cl": [0, 1], "cd": [0, 1], "cm": [0, 0]}, "unknown field"),
+        # one non-finite list is enough (each on its own)
+        ({"alpha_deg": [0, 90], "cl": [0, float("nan")], "cd": [0, 1]}, "must be finite"),
+        ({"alpha_deg": [0, 90], "cl": [0, 1], "cd": [0, float("inf")]}, "must be finite"),
+        ({"alpha_deg": [0, float("nan"), 90], "cl": [0, 1, 1], "cd": [0, 1, 1]}, "must be finite"),
     ],
 )
 def test_bad_tables_are_rejected(table, text):
     """Malformed user tables give an error naming what is wrong."""
     with pytest.raises(ConfigError, match=text):
         get_coefficients(table)
+
+
+def test_a_preset_cannot_be_changed_in_place():
+    """Presets are shared by every run in the process: assigning to one is refused, not a silent change of the
+    next run's aerodynamics."""
+    import dataclasses
+
+    m = PRESETS["wang2004_re1000"]
+    before = m.cl_table.copy()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        m.cl_table = np.zeros(91)
+    np.testing.assert_array_equal(get_coefficients("wang2004_re1000").cl_table, before)
 
 
 def test_unknown_preset():

@@ -112,3 +112,16 @@ def test_scale_population_keeps_the_density():
     assert dense.world.size_cm == base.world.size_cm and dense.flowers.count == base.flowers.count
     small = load_scene(None, scale_population(base, n0 // 3)).scene
     assert small.world.size_cm == base.world.size_cm and sum(small.population.mix.values()) == n0 // 3
+
+
+def test_every_default_of_the_scene_is_a_value_its_own_bounds_accept():
+    """A scene that leaves a field out gets its default, which pydantic does not check: each default, written into
+    a scene file, must load (a default of 0 for a field that needs >= 1 would be a value no user could write)."""
+    import json
+
+    from warpfly.scene_schema import Scene
+
+    default = Scene()
+    assert Scene.model_validate(json.loads(default.model_dump_json())) == default
+    # a minimal scene file: every field of every table left out is its default
+    assert default.flowers.capacity >= 1 and default.render.samples in (0, 2, 4, 8)

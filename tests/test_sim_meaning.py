@@ -1,0 +1,30 @@
+"""warpfly.sim's public pieces mean what their docstrings say (issue 28: mutants the flight tests let through)."""
+
+import math
+
+import numpy as np
+
+from warpfly.sim import Model, initial_state
+from warpfly.species import PRESETS
+from warpfly.swarm import Swarm
+
+
+def test_initial_state_defaults_are_at_rest_heading_x_at_the_top_of_the_stroke():
+    """Left out: velocity 0, heading 0 (+x), phase 0; flapping from Table 2's maximum up-stroke angle (Ageha: 90
+    deg, down to -75) at its maximum frequency (15 Hz)."""
+    model = Model([PRESETS["ageha"]], [0, 0, 0], device="cpu")
+    s = initial_state(model, [[0.0, 0.0, 100.0], [10.0, 0.0, 100.0], [0.0, 10.0, 50.0]])
+    np.testing.assert_array_equal(s.vel.numpy(), 0.0)
+    np.testing.assert_array_equal(s.yaw.numpy(), 0.0)
+    np.testing.assert_array_equal(s.phase.numpy(), 0.0)
+    np.testing.assert_allclose(s.stroke_from.numpy(), math.radians(90.0), rtol=1e-6)
+    np.testing.assert_allclose(s.stroke_to.numpy(), math.radians(-75.0), rtol=1e-6)
+    np.testing.assert_allclose(s.stroke_freq.numpy(), 15.0)
+    np.testing.assert_allclose(s.pos.numpy()[2], [0.0, 10.0, 50.0])
+
+
+def test_a_swarm_left_unturned_heads_along_x():
+    """A Swarm made without yaw_deg faces +x, in its state and in its manual heading."""
+    swarm = Swarm([PRESETS["monshiro"]], [0, 0], [[0.0, 0.0, 100.0], [5.0, 0.0, 100.0]])
+    np.testing.assert_array_equal(swarm.state.yaw.numpy(), 0.0)
+    np.testing.assert_array_equal(swarm.control.yaw.numpy(), 0.0)
