@@ -86,7 +86,7 @@ TESTS = {
                                "test_safety_messages.py::test_custom_species_blow_up_names_the_species"],
     "warpfly/sim/state.py": ["test_sim_meaning.py", "test_flight.py", "test_control.py",
                              "test_safety.py::test_start_positions_that_overflow_float32_are_refused"],
-    "warpfly/sim/control.py": ["test_flight.py", "test_control.py", "test_oracle.py"],
+    "warpfly/sim/control.py": ["test_sim_meaning.py", "test_flight.py", "test_control.py", "test_oracle.py"],
     "warpfly/sim/model.py": ["test_sim_meaning.py", "test_flight.py", "test_safety.py::test_position_blow_up_is_caught_with_its_substep_time",
                              "test_safety_messages.py::test_custom_species_blow_up_names_the_species"],
     "warpfly/render/camera.py": ["test_camera_meaning.py", "test_render.py", "test_strength.py"],

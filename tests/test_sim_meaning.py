@@ -28,3 +28,22 @@ def test_a_swarm_left_unturned_heads_along_x():
     swarm = Swarm([PRESETS["monshiro"]], [0, 0], [[0.0, 0.0, 100.0], [5.0, 0.0, 100.0]])
     np.testing.assert_array_equal(swarm.state.yaw.numpy(), 0.0)
     np.testing.assert_array_equal(swarm.control.yaw.numpy(), 0.0)
+
+
+def test_any_positive_control_point_radius_is_taken_by_both_forms():
+    """Radius must be positive, nothing more: 0.5 cm and 1e-3 cm are taken by the list and the (N, K, 4) array
+    form alike, 0 refused by both, naming the butterfly."""
+    import pytest
+
+    from warpfly.errors import ConfigError
+
+    pts = np.zeros((2, 2, 4))
+    pts[:, :, 0] = [[50.0, 100.0], [-50.0, -100.0]]
+    pts[:, :, 3] = [[0.5, 1e-3], [0.5, 0.9]]
+    for form in (pts, list(pts)):
+        swarm = Swarm([PRESETS["ageha"]], [0, 0], np.zeros((2, 3)), control_points=form)
+        np.testing.assert_allclose(swarm.control.cp_points.numpy()[:, 3], [0.5, 1e-3, 0.5, 0.9], rtol=1e-6)
+    pts[1, 0, 3] = 0.0
+    for form in (pts, list(pts)):
+        with pytest.raises(ConfigError, match=r"control_points\[1\]: radius must be positive"):
+            Swarm([PRESETS["ageha"]], [0, 0], np.zeros((2, 3)), control_points=form)
