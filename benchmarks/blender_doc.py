@@ -94,8 +94,8 @@ def block(log: dict) -> str:
             f"Not counted: simulating the world to frame {log['start_frame']} (both), and on the Cycles path "
             f"writing the USD stage as it goes, then Blender's import of it and the scene's set-up "
             f"({c['scene_s']:.1f} s); the first Cycles frame also loads its kernels. A GPU's cost could not be "
-            "measured here: this machine has none, and bpy's 374 MB wheel cannot reach the GPU machines lent to this "
-            "work (no network there, 64 MiB carried); no GPU number is given.\n")
+            "measured: this machine has none, and bpy 5.0.1 is built for CPython 3.11 only while the GPU machines lent "
+            "to this work run Python 3.12 (with no network to fetch another); no GPU number is given.\n")
 
 
 def doc() -> None:
