@@ -47,3 +47,15 @@ def test_any_positive_control_point_radius_is_taken_by_both_forms():
     for form in (pts, list(pts)):
         with pytest.raises(ConfigError, match=r"control_points\[1\]: radius must be positive"):
             Swarm([PRESETS["ageha"]], [0, 0], np.zeros((2, 3)), control_points=form)
+
+
+def test_manual_angles_are_taken_in_degrees_and_held_in_radians():
+    """set_manual's *_deg inputs reach the kernels in radians (freq_hz as it is), each one on its own."""
+    swarm = Swarm([PRESETS["ageha"]], [0, 0], np.zeros((2, 3)))
+    swarm.set_manual(up_deg=[60.0, 45.0], down_deg=-30.0, freq_hz=12.0, offset_deg=10.0, yaw_deg=[90.0, -45.0],
+                     hold_angle_deg=20.0)
+    c = swarm.control
+    for name, want in (("up", [60.0, 45.0]), ("down", [-30.0, -30.0]), ("offset", [10.0, 10.0]),
+                       ("yaw", [90.0, -45.0]), ("hold_angle", [20.0, 20.0])):
+        np.testing.assert_allclose(getattr(c, name).numpy(), np.radians(want), rtol=1e-6, err_msg=name)
+    np.testing.assert_allclose(c.freq.numpy(), 12.0)
