@@ -38,8 +38,8 @@ def flat(world):
 
 def wings_seen(world, masks_from=None, **settings):
     """The frame's linear light (its colours un-encoded), with the butterflies' bodies hidden (where GL draws
-    them), and per species the pixels of its wings: those of a segmentation render of the level they are drawn
-    at (``masks_from``: RenderSettings fields of another renderer to take them from)."""
+    them); per species the pixels of its wings: those of a segmentation render of the level they are drawn at
+    (``masks_from``: RenderSettings fields of another renderer to take them from); the light without them."""
     def draw(kw, seg: bool):
         r = render.SceneRenderer(world, render.RenderSettings.from_scene(world.loaded.scene, width=W, height=H,
                                                                          **kw))
@@ -57,10 +57,13 @@ def wings_seen(world, masks_from=None, **settings):
             out[world.species_names[world.swarm.species_id_np[int(fam.args.members.numpy()[0])]]] = img[:, :, 0] > 200
         if not seg:
             out = unencode(r.draw(color_only=True, upload=False)[0] / 255.0)
+            place(world, [[0.0, 0.0, 500.0]] * len(AT))  # out of view: the background behind them
+            out = (out, unencode(r.draw(color_only=True)[0] / 255.0))
         r.close()
         return out
 
-    return draw(settings, False), draw(settings if masks_from is None else masks_from, True)
+    (light, background), masks = draw(settings, False), draw(settings if masks_from is None else masks_from, True)
+    return light, masks, background
 
 
 def test_far_butterflies_keep_their_species_colour(tmp_path, monkeypatch):
@@ -71,13 +74,17 @@ def test_far_butterflies_keep_their_species_colour(tmp_path, monkeypatch):
     Ageha's yellow and black at a third of the light, Ruri-tateha's blue band lost to grey."""
     for camera_z in (72.0, 10.0):  # above, and below against the sky with the sun behind the wings
         world = World(four_scene(tmp_path, camera_z, dark=True))
-        light, wings = wings_seen(world)
-        near = {k: light[dilate(m)].sum(axis=0) / m.sum() for k, m in wings.items()}
+        look = render.RenderSettings.from_scene(world.loaded.scene).look
+        clear = {"look": dataclasses.replace(look, clouds=0.0)}  # (the sun's glow alone behind them)
+        light, wings, bg = wings_seen(world, **clear)
+        # a pixel's light is c wing + (1 - c) background, c its coverage: the sum of light - background over the
+        # wings' pixels and their edges is their area times wing - background
+        near = {k: (light - bg)[dilate(m)].sum(axis=0) / m.sum() + bg[m].mean(axis=0) for k, m in wings.items()}
         with monkeypatch.context() as m:
             far_everything(m)
-            light, wings = wings_seen(world, far="instanced")
+            light, wings, _ = wings_seen(world, far="instanced", **clear)
             far = {k: light[erode(m)].mean(axis=0) for k, m in wings.items()}
-            splat, _ = wings_seen(world, masks_from={"far": "instanced"}, far="splat")
+            splat, _, _ = wings_seen(world, masks_from={"far": "instanced"} | clear, far="splat", **clear)
         for name in SPECIES:
             np.testing.assert_allclose(far[name], near[name], rtol=0.12, err_msg=f"{name} {camera_z}")
             np.testing.assert_allclose(splat[erode(wings[name])].mean(axis=0), far[name], rtol=0.05,
@@ -94,9 +101,9 @@ def test_wings_lit_from_behind_let_light_through(tmp_path):
     look = render.RenderSettings.from_scene(below.loaded.scene).look
     t = look.wing_translucency
     assert t > 0.2
-    on, wings = wings_seen(below)
-    off, _ = wings_seen(below, look=dataclasses.replace(look, wing_translucency=0.0))
-    top, top_wings = wings_seen(World(four_scene(tmp_path, camera_z=72.0, sun_elevation=60.0)))
+    on, wings, _ = wings_seen(below)
+    off, _, _ = wings_seen(below, look=dataclasses.replace(look, wing_translucency=0.0))
+    top, top_wings, _ = wings_seen(World(four_scene(tmp_path, camera_z=72.0, sun_elevation=60.0)))
     lit = look.sky_light_rgb + np.asarray(look.sun_color) * look.sun_intensity * math.sin(math.radians(60.0))
     expected = t * lit / (lit + t * look.ground_light_rgb)
     for name, mask in wings.items():

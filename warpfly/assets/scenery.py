@@ -49,6 +49,17 @@ def grass_texture(seed: int, n: int = 256) -> np.ndarray:
     return (img * 255).round().astype(np.uint8)
 
 
+def cloud_texture(seed: int, n: int = 256) -> np.ndarray:
+    """The sky's clouds (n, n, 4) uint8, tileable: R billows, G their detail, B where the sky is clear or
+    overcast (the shader mixes them into a cover); A unused (255)."""
+    rng = np.random.default_rng(seed + 23)
+    billows = _periodic_noise(n, rng, 3.0, 9.0)
+    detail = _periodic_noise(n, rng, 14.0, 40.0)
+    regions = _periodic_noise(n, rng, 1.0, 2.5)
+    img = np.stack([billows, detail, regions, np.ones((n, n))], axis=-1)
+    return (img * 255).round().astype(np.uint8)
+
+
 def tuft_mesh(seed: int = 0) -> trimesh.Trimesh:
     """A tuft of grass: six curved blades 7-15 cm high from one foot, both sides, swaying (darker at the foot)."""
     rng = np.random.default_rng(seed)
@@ -113,8 +124,8 @@ def rock_mesh(radius: float, seed: int = 0) -> trimesh.Trimesh:
 
 def tree_mesh(radius: float, height: float, seed: int = 0, canopy: bool = True) -> trimesh.Trimesh:
     """A tree over a trunk obstacle (a cylinder of ``radius`` and ``height`` from the origin up): the bark-coloured
-    trunk, flared at the foot and tapering, three branches, and a canopy of lumpy foliage clusters around its top
-    (rigid trunk; the foliage sways a little)."""
+    trunk, flared at the foot and tapering, three branches, and a canopy of lumpy foliage clusters around its upper
+    part, from about 0.4 of its height up (rigid trunk; the foliage sways a little)."""
     rng = np.random.default_rng(seed)
     rings = 12
     z = np.linspace(0.0, height, rings)
@@ -125,27 +136,30 @@ def tree_mesh(radius: float, height: float, seed: int = 0, canopy: bool = True) 
     bark = 0.5 + 0.5 * _noise3(np.column_stack([v[:, 0] * 0.4, v[:, 1] * 0.4, v[:, 2] * 0.03]), seed)
     rgb = np.array([0.33, 0.24, 0.16]) * (0.7 + 0.5 * bark[:, None])
     parts = [(trunk, rgb, TAG_RIGID)]
-    if canopy:
-        crown = max(3.5 * radius, 50.0)
-        top = np.array([0.0, 0.0, height])
+    if canopy:  # a crown from 0.4 of the trunk's height up (seen from flower height, not only from above)
+        crown = max(4.5 * radius, 60.0)
+        mid = np.array([0.0, 0.0, 0.75 * height])
         for k in range(3):  # branches into the crown
             a = 2 * math.pi * k / 3 + rng.uniform(-0.4, 0.4)
             br = trimesh.creation.cylinder(radius=0.28 * radius, height=0.9 * crown, sections=8)
             br.apply_translation([0, 0, 0.45 * crown])
             br.apply_transform(trimesh.transformations.rotation_matrix(math.radians(50), [-math.sin(a), math.cos(a), 0]))
-            br.apply_translation(top - [0, 0, 0.25 * height])
+            br.apply_translation([0.0, 0.0, 0.5 * height])
             parts.append((br, np.tile([0.30, 0.22, 0.15], (len(br.vertices), 1)), TAG_RIGID))
-        centres = [top + [0, 0, 0.45 * crown]]
-        for k in range(7):
+        centres = [mid + [0, 0, 0.55 * crown]]
+        for k in range(7):  # a ring around the trunk's top ...
             a = 2 * math.pi * k / 7 + rng.uniform(-0.3, 0.3)
-            centres.append(top + [0.65 * crown * math.cos(a), 0.65 * crown * math.sin(a), rng.uniform(-0.1, 0.5) * crown])
+            centres.append(mid + [0.7 * crown * math.cos(a), 0.7 * crown * math.sin(a), rng.uniform(-0.2, 0.35) * crown])
+        for k in range(4):  # ... and a lower one
+            a = 2 * math.pi * (k + 0.5) / 4 + rng.uniform(-0.3, 0.3)
+            centres.append(mid + [0.5 * crown * math.cos(a), 0.5 * crown * math.sin(a), -0.5 * crown])
         for j, c in enumerate(centres):
             blob = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
             d = blob.vertices
-            s = crown * rng.uniform(0.5, 0.68) * (1.0 + 0.22 * _noise3(d * 2.2 + j, seed + 10 + j))
+            s = crown * rng.uniform(0.45, 0.62) * (1.0 + 0.22 * _noise3(d * 2.2 + j, seed + 10 + j))
             blob = trimesh.Trimesh(d * s[:, None] + c, blob.faces, process=False)
             leaf = 0.5 + 0.5 * _noise3(blob.vertices * 0.09, seed + 30 + j)
-            under = np.clip(0.6 + 0.4 * d[:, 2], 0.35, 1.0)[:, None]  # darker underneath and inside
+            under = np.clip(0.75 + 0.3 * d[:, 2], 0.55, 1.0)[:, None]  # darker underneath and inside
             rgb = np.array([0.20, 0.38, 0.12]) * (0.65 + 0.6 * leaf[:, None]) * under
             parts.append((blob, rgb, sway_tag(0.12)))
     meshes = []

@@ -11,7 +11,8 @@ the result is encoded back with a soft shoulder instead of clipping: ``(1 - exp(
 thin wing lets through, ``wing_translucency``, 0 for every other surface), then hazed towards the sky's colour in the
 direction it is seen: ``mix(c, sky(d), 1 - exp(-distance / haze_distance))``, complete at the far plane (so the
 ground meets the sky without an edge). The sky is a gradient from the horizon's colour to the zenith's with a
-glow around the sun.
+glow around the sun, and clouds (a layer high above: two lookups of a tileable noise texture, drifting with the
+wind, faded towards the horizon).
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ EXPOSURE = 1.25
 # a wing lets this share of the light on its other side through (butterfly wings are a few scale layers thick:
 # seen from below against the sky they glow in their colours instead of showing a dark underside)
 WING_TRANSLUCENCY = 0.45
+# clouds: the share of the sky they cover, their layer's scale (texture tiles per unit of d.xy / d.z) and how fast
+# they drift with the wind (tiles per second)
+CLOUD_COVER, CLOUD_SCALE, CLOUD_DRIFT = 0.35, 0.22, 0.004
 
 
 def linear(rgb) -> np.ndarray:
@@ -76,6 +80,7 @@ class Look:
     grass_tufts_per_m2: float
     tree_canopies: bool
     wing_translucency: float = WING_TRANSLUCENCY  # (not a scene field: 0 shows wings opaque)
+    clouds: float = CLOUD_COVER  # the share of the sky clouds cover (not a scene field: 0, a clear sky)
 
     @classmethod
     def from_world(cls, w) -> Look:
@@ -114,6 +119,7 @@ class Look:
             "u_ground": (1.0 / GRASS_TILES_CM[0], 0.0, 1.0 / GRASS_TILES_CM[2], BLADE_CONTRAST),
             "u_exposure": EXPOSURE,
             "u_translucency": self.wing_translucency,
+            "u_clouds": (self.clouds, CLOUD_SCALE, CLOUD_DRIFT, 0.0),
         }
 
 

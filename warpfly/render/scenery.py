@@ -9,7 +9,7 @@ import numpy as np
 import pyrender
 import trimesh
 
-from ..assets.scenery import grass_texture, ground_mesh, rock_mesh, tree_mesh
+from ..assets.scenery import cloud_texture, grass_texture, ground_mesh, rock_mesh, tree_mesh
 from .camera import look_at
 from .gl import Shadow
 from .instances import lit_mesh
@@ -38,8 +38,9 @@ class Scenery:
         self.look, self.zfar = look, zfar
         self.sky_radius = radius = SKY_RADIUS * zfar
         dome = trimesh.creation.icosphere(subdivisions=2, radius=radius)
-        sky = pyrender.Primitive(positions=dome.vertices[dome.faces[:, ::-1]].reshape(-1, 3).astype(np.float32),
-                                 material=material(KIND_SKY))  # wound to face inwards
+        positions = dome.vertices[dome.faces[:, ::-1]].reshape(-1, 3).astype(np.float32)  # wound to face inwards
+        sky = pyrender.Primitive(positions=positions, texcoord_0=np.zeros((len(positions), 2), np.float32),
+                                 material=material(KIND_SKY, cloud_texture(seed) if look.clouds > 0 else None))
         self.sky = scene.add(pyrender.Mesh([sky]))
         half = zfar  # beyond the dome in every direction
         quad = np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, -half, 0], [half, half, 0],

@@ -45,6 +45,9 @@ uniform int u_samples;       // multisample samples per pixel (0: off)
 uniform int u_frame;         // frame counter (the blur's per-pixel choice of poses changes every frame)
 uniform float u_exposure;
 uniform float u_translucency;  // the share of the light on a wing's other side that comes through it
+uniform vec4 u_clouds;        // the share of the sky clouds cover, their layer's scale, drift [tiles/s]
+uniform float u_time;
+uniform vec4 u_wind;
 
 in vec3 frag_position;
 #ifdef NORMAL_LOC
@@ -96,6 +99,27 @@ vec3 hazed(vec3 c, float dist, vec3 d)
     f = max(f, smoothstep(0.6 * u_haze.y, u_haze.y, dist));
     return mix(c, sky(vec3(d.xy, max(d.z, 0.0))), f);
 }
+
+#ifdef HAS_BASE_COLOR_TEX
+// Clouds over the sky's colour c in direction d: a layer high above (the texture's noise fields in the plane
+// d.xy / d.z) drifting with the wind, lit by the sky and the sun, darker where thick, faded towards the horizon.
+vec3 clouds(vec3 c, vec3 d)
+{
+    if (d.z <= 0.0 || u_clouds.x <= 0.0) {
+        return c;
+    }
+    vec2 uv = d.xy / (d.z + 0.12) * u_clouds.y + u_wind.xy * (u_time * u_clouds.z);
+    vec4 big = texture(material.base_color_texture, uv);
+    vec4 fine = texture(material.base_color_texture, uv * 3.3 + vec2(0.21, 0.57));
+    float density = 0.75 * big.r + 0.25 * fine.g + 0.5 * (big.b - 0.5);
+    float edge = 1.0 - u_clouds.x;
+    float cover = smoothstep(edge - 0.06, edge + 0.1, density) * smoothstep(0.0, 0.08, d.z);
+    float thick = smoothstep(edge, edge + 0.35, density);
+    vec3 sun = directional_lights[0].color * directional_lights[0].intensity;
+    vec3 lit = (u_sky_light + 0.55 * sun) * mix(1.0, 0.62, thick) * (0.9 + 0.2 * fine.g);
+    return mix(c, lit, cover * 0.95);
+}
+#endif
 
 float sun_visible(vec3 n)
 {
@@ -156,14 +180,17 @@ void main()
     vec3 to_eye = cam_pos - frag_position;
     float dist = length(to_eye);
     vec3 d = -to_eye / max(dist, 1e-6);
+    blur_mask();  // (first: gl_SampleMask is written on every path, the sky's too, or its samples are undefined)
     if (kind == KIND_SKY) {
         vec3 c = sky(d);
         float cs = dot(d, u_sun_dir);
         c += directional_lights[0].color * u_glow.z * smoothstep(u_glow.w, mix(u_glow.w, 1.0, 0.4), cs);
+#ifdef HAS_BASE_COLOR_TEX
+        c = clouds(c, d);
+#endif
         frag_color = vec4(encode(c), 1.0);
         return;
     }
-    blur_mask();
     vec3 albedo = vec3(0.8);
     float alpha = 1.0;
 #ifdef COLOR_0_LOC
