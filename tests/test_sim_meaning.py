@@ -59,3 +59,20 @@ def test_manual_angles_are_taken_in_degrees_and_held_in_radians():
                        ("yaw", [90.0, -45.0]), ("hold_angle", [20.0, 20.0])):
         np.testing.assert_allclose(getattr(c, name).numpy(), np.radians(want), rtol=1e-6, err_msg=name)
     np.testing.assert_allclose(c.freq.numpy(), 12.0)
+
+
+def test_dynamic_pitch_constants_by_hand_with_no_unit_values():
+    """The packed pitch constants for a shape whose numbers are not 1 (where r^2 = r^3 and 2 pi f = omega would
+    hide a wrong power or factor): omega_n^2, 2 zeta omega_n and 1 / (m r^2), by hand."""
+    from warpfly.sim.model import pack_species
+    from warpfly.species import with_shape
+
+    sp = with_shape(PRESETS["ageha"], pitch_model="dynamic", pitch_frequency_hz=12.0, pitch_damping=0.7,
+                    pitch_arm_cm=0.4, pitch_gyration_cm=0.6)
+    p = pack_species(sp)
+    w = 2 * math.pi * 12.0
+    assert p.pitch_dynamic == 1
+    assert abs(p.pitch_stiffness / (w * w) - 1) < 1e-6
+    assert abs(p.pitch_damping_rate / (2 * 0.7 * w) - 1) < 1e-6
+    assert abs(p.pitch_inv_inertia * 0.319 * 0.36 - 1) < 1e-6
+    assert abs(p.pitch_arm - 0.4) < 1e-7
