@@ -297,3 +297,15 @@ def test_device_cuda_finds_cycles_gpu_or_says_it_has_none():
         prefs = bpy.context.preferences.addons["cycles"].preferences
         assert prefs.compute_device_type == kind and any(d.use for d in prefs.devices if d.type == kind)
     assert check_gpu(bpy, "eevee") == (None, [])  # (EEVEE draws on Blender's GL context whatever the device)
+
+
+def test_bpy_is_pinned_at_run_time():
+    """The installed bpy is the one the path is made for (5.0.1); another version is one line naming the pin
+    (planted: any version accepted)."""
+    from warpfly.blender import check_version
+    from warpfly.errors import ConfigError
+
+    assert bpy.app.version_string.split()[0] == "5.0.1"
+    check_version(bpy.app.version_string)
+    with pytest.raises(ConfigError, match=r"bpy 4\.2\.0 is installed.*pip install --no-deps bpy==5\.0\.1"):
+        check_version("4.2.0")

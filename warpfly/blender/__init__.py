@@ -74,7 +74,16 @@ def import_bpy():
             if h is not None:
                 signal.signal(s, h)
     atexit.register(_quiet_exit)
+    check_version(bpy.app.version_string)
     return bpy
+
+
+def check_version(found: str) -> None:
+    """bpy pinned at run time (pip cannot pin it: the extra would not resolve): the importer options, node names
+    and unit conventions warpfly.blender.stage relies on are those of Blender 5.0.1."""
+    if found.split()[0] != BPY_VERSION:
+        raise ConfigError(f"--engine cycles/eevee: bpy {found} is installed; warpfly's Blender path is made for "
+                          f"{BPY_VERSION}: pip install --no-deps bpy=={BPY_VERSION}")
 
 
 def _quiet_exit() -> None:
