@@ -131,3 +131,28 @@ def test_the_cli_refuses_an_export_that_cannot_fit_before_any_work(tmp_path, mon
         r = CliRunner().invoke(main, ["export", *args, "-q"])
         assert r.exit_code == 2 and needle in r.stderr and r.stderr.count("\n") == 1, (args, r.stderr)
         assert list(tmp_path.iterdir()) == []
+
+
+def test_a_render_needs_at_least_what_its_world_and_its_frames_hold(monkeypatch):
+    """Lower bounds any estimate must respect, from what a render holds (not the estimate's own formula): on
+    CUDA the device holds the simulated world and more (the instance buffers), so at least what simulating the same
+    world needs; the host holds at least one colour frame per sample; and the simulation's time shares out over
+    the cores: twice the cores, half the simulation's seconds; more samples, more host memory, per sample."""
+    n, frames, sub = 20_000, 240, 100
+    for samples in (0, 4):
+        r = guard.estimate_render(n, frames, sub, flowers=500, width=1280, height=720, samples=samples, png=False,
+                                  on_cuda=True)
+        s = guard.estimate_simulate(n, frames, sub, scene=True, flowers=500, on_cuda=True)
+        assert r.device_bytes > s.device_bytes
+        assert r.host_bytes >= 1280 * 720 * 3 * max(samples, 1)
+    # multisampled buffers are per sample: the host's bytes grow in proportion to the samples beyond the world's
+    host = {k: guard.estimate_render(n, frames, sub, flowers=500, width=1280, height=720, samples=k,
+                                     png=False).host_bytes for k in (2, 4, 8)}
+    assert host[8] - host[4] == pytest.approx(2 * (host[4] - host[2])) and host[4] > host[2]
+    monkeypatch.setattr(guard, "CPU_CORES_USED", 64)
+    secs = {}
+    for cores in (1, 2):
+        monkeypatch.setattr(guard.os, "sched_getaffinity", lambda _pid, c=cores: set(range(c)), raising=False)
+        monkeypatch.setattr(guard.os, "cpu_count", lambda c=cores: c)
+        secs[cores] = guard.estimate_simulate(n, frames, sub, scene=True).seconds
+    assert secs[2] == pytest.approx(secs[1] / 2)
