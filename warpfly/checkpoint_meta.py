@@ -71,7 +71,7 @@ def check_meta(data, meta: dict) -> None:
             refuse(data, "swarm.state.pos", f"{n} butterflies, its scene has {want} (a checkpoint of another scene, "
                                             "or tampered with)")
         if sc.behaviour.mode == "visit":
-            flowers = len(loaded.flowers["height"])
+            flowers = max(len(loaded.flowers["height"]), 1)  # a scene without flowers keeps one placeholder row
             if _rows(data, "behaviour.flowers.head") != flowers:
                 refuse(data, "behaviour.flowers.head", f"{_rows(data, 'behaviour.flowers.head')} flowers, its scene "
                                                        f"has {flowers}")
