@@ -5,7 +5,7 @@
 
 ``run`` renders the built-in meadow at 1280 x 720 from frame START (the flyby among the flowers) with pyrender
 and with Cycles (``--samples`` per pixel, denoised) on this machine, saves the timings in
-``benchmarks/blender-DATE/log.json`` and both first frames side by side (each at half size) as
+``benchmarks/results/DATE-cpu-blender/log.json`` and both first frames side by side (each at half size) as
 ``docs/img/blender-side-by-side.png``; ``doc`` writes the block between ``<!-- blender-costs -->`` and
 ``<!-- /blender-costs -->`` in docs/blender.md from the newest log (tests/test_blender_doc.py checks it)."""
 
@@ -28,9 +28,9 @@ MARK = ("<!-- blender-costs -->", "<!-- /blender-costs -->")
 
 
 def newest_log() -> Path:
-    logs = sorted(ROOT.glob("benchmarks/blender-*/log.json"))
+    logs = sorted(ROOT.glob("benchmarks/results/*-cpu-blender/log.json"))
     if not logs:
-        raise SystemExit("no benchmarks/blender-*/log.json: run `python benchmarks/blender_doc.py run` first")
+        raise SystemExit("no benchmarks/results/*-cpu-blender/log.json: run `python benchmarks/blender_doc.py run` first")
     return logs[-1]
 
 
@@ -43,7 +43,7 @@ def run(frames: int, samples: int) -> Path:
 
     loaded = load_scene("meadow", {"render": {"width": 1280, "height": 720}})
     day = dt.date.today().isoformat()
-    folder = ROOT / "benchmarks" / f"blender-{day}"
+    folder = ROOT / "benchmarks" / "results" / f"{day}-cpu-blender"
     folder.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
