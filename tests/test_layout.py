@@ -10,9 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 LINES_MAX = 450
 FOLDERS = ("warpfly", "kernels", "tests", "benchmarks")
 # files allowed over LINES_MAX for now, each with its reason; the test fails once one is back under the limit
-EXCEPTIONS = {
-    "kernels/flight.py": "issue 33 kernel work: the lead is reshaping the flight kernel's stages",
-}
+EXCEPTIONS: dict[str, str] = {}
 
 
 def line_counts() -> dict[str, int]:
