@@ -103,7 +103,7 @@ TESTS = {
     "warpfly/__init__.py": ["test_first_minutes.py", "test_api_docs.py", "test_flight.py"],
     "warpfly/sim/__init__.py": ["test_flight.py", "test_api_docs.py"],
     "warpfly/trajectory.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_api_docs.py"],
-    "warpfly/course.py": ["test_tune_meaning.py", "test_tune.py"],
+    "warpfly/course.py": ["test_course_meaning.py", "test_tune_meaning.py", "test_tune.py"],
     "warpfly/limits.py": ["test_limits_meaning.py", "test_scene.py", "test_fuzz.py", "test_untrusted.py", "test_cli.py", "test_safety_messages.py"],
     "warpfly/progress.py": ["test_first_minutes.py", "test_safety.py"],
     "warpfly/runtime.py": ["test_first_minutes.py", "test_api_docs.py", "test_safety_messages.py"],
