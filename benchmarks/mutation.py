@@ -73,7 +73,7 @@ TESTS = {
     "warpfly/sweep.py": ["test_sweep_meaning.py", "test_sweep.py", "test_sweep_state.py"],
     "warpfly/sweep_output.py": ["test_sweep_meaning.py", "test_sweep.py", "test_sweep_state.py"],
     "warpfly/tune.py": ["test_tune_meaning.py", "test_tune.py"],
-    "warpfly/objective.py": ["test_tune.py", "test_tune_meaning.py"],
+    "warpfly/objective.py": ["test_objective_meaning.py", "test_tune.py", "test_tune_meaning.py"],
     "warpfly/replay.py": ["test_trajectory_meaning.py", "test_replay.py"],
     "warpfly/chunked.py": ["test_chunked_meaning.py", "test_chunked.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py"],
     "warpfly/render/resumable.py": ["test_replay.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py"],
