@@ -248,12 +248,12 @@ def test_chunk_join_replaces_only_an_earlier_sequence(tmp_path):
         (seq / f"frame_{k:06d}.png").write_bytes(b"old")
     (seq / "render.json").write_text("{}")
     pieces = [{"pngs": [b"a", b"b"]}, {"pngs": [b"c"]}]
-    _join(pieces, seq, "png", None)
+    _join(pieces, seq, "png")
     assert sorted(p.name for p in seq.iterdir()) == [f"frame_{k:06d}.png" for k in range(3)]
     assert (seq / "frame_000002.png").read_bytes() == b"c" and hidden(tmp_path) == []
     (seq / "holiday.jpg").write_text("x")
     with pytest.raises(errors.OutputError, match="other files"):
-        _join(pieces, seq, "png", None)
+        _join(pieces, seq, "png")
     assert (seq / "holiday.jpg").read_text() == "x" and hidden(tmp_path) == []
 
 

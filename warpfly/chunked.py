@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from .errors import ConfigError
-from .io import atomic_output, publish, strict_json
+from .io import atomic_output, strict_json
 
 MIN_CHUNK_FRAMES = 8  # H.264 pieces shorter than this join with a stall (warpfly.render.resumable)
 
@@ -103,7 +103,6 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     from tqdm import tqdm
 
     from .render.job import bring_to, camera_state_json, poster_path
-    from .render.resumable import concat_mp4
     from .scenedoc import to_toml
     from .video import check_encoder, check_output
     from .world import World, window_length
@@ -160,7 +159,7 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     t_render = time.perf_counter() - t0 - t_sim
     ordered = [pieces[first] for first, _ in wins]
     meta = dict(ordered[0]["meta"])
-    _join(ordered, out, kind, concat_mp4)
+    _join(ordered, out, kind)
     if kind == "mp4":  # the poster: the best of the pieces' (the first of equals, as in one render)
         best = max(ordered, key=lambda p: (p["meta"]["poster_score"], -p["start"]))
         with atomic_output(poster_path(out)) as tmp:
@@ -184,22 +183,20 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     return Clip(meta)  # (a notebook shows the video)
 
 
-def _join(pieces: list[dict], out: Path, kind: str, concat_mp4) -> None:
-    """The pieces, in order, into ``out``: MP4s joined by stream copy, PNG frames renumbered into a new folder."""
+def _join(pieces: list[dict], out: Path, kind: str) -> None:
+    """The pieces, in order, into ``out`` through warpfly.video.join_segments: MP4s joined by stream copy, PNG
+    frames renumbered into a new folder."""
+    from .video import join_segments
+
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
         tmp = Path(tmp)
-        if kind == "mp4":
-            paths = []
-            for i, p in enumerate(pieces):
-                paths.append(tmp / f"piece{i:04d}.mp4")
+        paths = []
+        for i, p in enumerate(pieces):
+            paths.append(tmp / (f"piece{i:04d}.mp4" if kind == "mp4" else f"piece{i:04d}"))
+            if kind == "mp4":
                 paths[-1].write_bytes(p["mp4"])
-            concat_mp4(paths, out)
-            return
-        folder = tmp / "frames"
-        folder.mkdir()
-        k = 0
-        for p in pieces:
-            for png in p["pngs"]:
-                (folder / f"frame_{k:06d}.png").write_bytes(png)
-                k += 1
-        publish(folder, out)  # replaces only a missing, empty or earlier warpfly PNG folder (warpfly.io.publish)
+                continue
+            paths[-1].mkdir()
+            for k, png in enumerate(p["pngs"]):
+                (paths[-1] / f"frame_{k:06d}.png").write_bytes(png)
+        join_segments(paths, out, kind)

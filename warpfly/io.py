@@ -18,6 +18,7 @@ import tempfile
 from pathlib import Path
 
 from .errors import ConfigError, OutputError
+from .outputs import suffixes
 
 __all__ = ["EXPORT_SUFFIXES", "GLB_SUFFIXES", "PNG_FRAME", "PNG_SIDECAR", "USD_SUFFIXES", "atomic_output",
            "check_distinct", "check_output_path", "check_png_folder", "check_writable_folder", "publish", "remove",
@@ -70,9 +71,9 @@ def _same(a: Path, b: Path) -> bool:
     return a.resolve() == b.resolve()
 
 
-USD_SUFFIXES = (".usd", ".usda", ".usdc")  # warpfly export's outputs (warpfly.export)
-GLB_SUFFIXES = (".glb",)
-EXPORT_SUFFIXES = USD_SUFFIXES + GLB_SUFFIXES
+USD_SUFFIXES = suffixes("usd")  # warpfly export's outputs (warpfly.outputs, the registry)
+GLB_SUFFIXES = suffixes("glb")
+EXPORT_SUFFIXES = suffixes("usd", "glb")
 
 
 def check_distinct(outputs: dict, inputs: dict | None = None) -> None:

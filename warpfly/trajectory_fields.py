@@ -7,9 +7,11 @@ from importlib.metadata import version
 
 import numpy as np
 
+from .outputs import suffixes
+
 FORMAT = "warpfly-trajectory"
 VERSION = 1
-SUFFIXES = (".zarr", ".npz")
+SUFFIXES = suffixes("zarr", "npz")  # (warpfly.outputs, the registry)
 VERSIONS = ("warpfly", "warp-lang", "numpy", "zarr")
 CHUNK_BYTES = 8 << 20  # a Zarr chunk holds about this many bytes of the largest per-frame array
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 import queue
+import re
 import struct
 import subprocess
 import tempfile
@@ -16,35 +17,18 @@ from pathlib import Path
 
 import numpy as np
 
+from . import outputs
 from .errors import ConfigError, OutputError
-from .io import PNG_FRAME, PNG_SIDECAR, check_png_folder, check_writable_folder, publish, remove, temp_file, \
-    temp_folder, write_error
+from .io import PNG_FRAME, PNG_SIDECAR, atomic_output, publish, remove, temp_file, temp_folder, write_error
 
-__all__ = ["FrameSink", "check_encoder", "check_output", "encoder_options", "mp4_frames", "probe"]
-
-VIDEO_SUFFIXES = (".mp4",)
-
-
-def output_kind(path: Path) -> str:
-    """'mp4' for .mp4, 'png' for a folder (a path ending in '/' or without a suffix)."""
-    if path.suffix.lower() == ".mp4":
-        return "mp4"
-    if path.suffix == "" or str(path).endswith(os.sep):
-        return "png"
-    raise ConfigError(f"--out = {str(path)!r}: use a .mp4 file, or a folder (no extension) for a PNG sequence")
+__all__ = ["FrameSink", "check_encoder", "check_output", "concat_mp4", "encoder_options", "join_segments", "mp4_frames",
+           "probe"]
 
 
 def check_output(path: Path) -> str:
-    """Validates the output location before any work; returns its kind."""
-    path = Path(path)
-    kind = output_kind(path)
-    if kind == "mp4":
-        if path.is_dir():
-            raise ConfigError(f"--out = {str(path)!r}: is a folder")
-        check_writable_folder(path.parent if str(path.parent) else Path("."), "--out", path)
-    else:
-        check_png_folder(path)
-    return kind
+    """Validates a render's output location before any work (warpfly.outputs); returns its kind, mp4 or png."""
+    outputs.check(path, "render")
+    return outputs.kind_of(path, "render").name
 
 
 def sidecar_path(path: Path, kind: str) -> Path:
@@ -338,6 +322,59 @@ class FrameSink:
         self._close_log()
         remove(self.tmp)
         remove(self._side)
+
+
+def concat_mp4(segments: list[Path], out: Path) -> None:
+    """Joins MP4 files of the same encoding into ``out`` (stream copy, no re-encoding), atomically."""
+    import imageio_ffmpeg
+
+    folder = {p.parent for p in segments}
+    if len(folder) != 1 or not all(re.fullmatch(r"[A-Za-z0-9_.-]+", p.name) for p in segments):
+        raise ValueError(f"concat_mp4: segments of warpfly's naming in one folder, not {segments}")
+    with atomic_output(out) as tmp:
+        # the list beside the segments, naming them alone: ffmpeg reads its entries relative to the list, so no
+        # path of the user's (a quote, a newline) is ever written into it
+        listing = folder.pop() / "segments.txt"
+        listing.write_text("".join(f"file '{p.name}'\n" for p in segments))
+        try:
+            r = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "concat", "-safe",
+                                "0", "-i", str(listing), "-c", "copy", "-movflags", "+faststart", str(tmp)],
+                               capture_output=True, text=True)
+        finally:
+            listing.unlink(missing_ok=True)
+        if r.returncode != 0:
+            raise OutputError(f"joining the segments of {str(out)!r} failed: ffmpeg exited with status "
+                              f"{r.returncode}: {' '.join(r.stderr.split())[-300:] or 'no message'}; nothing was "
+                              "written under that name")
+        # the joined file read back before it replaces anything: every segment's frames in its sample table
+        want = sum(mp4_frames(p) for p in segments)
+        try:
+            got = mp4_frames(tmp)
+        except (ValueError, OSError) as err:
+            raise OutputError(f"joining the segments of {str(out)!r} failed: the joined file is incomplete ({err}); "
+                              "nothing was written under that name") from None
+        if got != want:
+            raise OutputError(f"joining the segments of {str(out)!r} failed: {got} of {want} frames; nothing was "
+                              "written under that name")
+
+
+def join_segments(segments: list[Path], out: Path, kind: str) -> None:
+    """Segment outputs of one render, in order, into ``out`` (the one joiner of warpfly.chunked and
+    warpfly.render.resumable): MP4 files by :func:`concat_mp4`; PNG folders' frames renumbered into a new hidden
+    folder beside ``out``, published in one move (only over a missing, empty or earlier warpfly PNG folder)."""
+    if kind == "mp4":
+        concat_mp4(segments, out)
+        return
+    tmp = temp_folder(out)
+    try:
+        k = 0
+        for seg in segments:
+            for name in sorted(n for n in os.listdir(seg) if PNG_FRAME.fullmatch(n)):
+                os.replace(seg / name, tmp / f"frame_{k:06d}.png")
+                k += 1
+        publish(tmp, out)
+    finally:
+        remove(tmp)
 
 
 def probe(path: Path) -> dict:

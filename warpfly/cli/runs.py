@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import click
 
 from ..io import check_distinct
@@ -38,8 +37,9 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
     """Simulate butterflies and write their trajectory (positions, velocities, wing angles, flight modes, and
     with --scene the behaviour states, per frame) to a .zarr folder or an .npz file, streamed as the run goes.
     Without --scene: the --species mix in level manual flight from random positions."""
-    from .. import guard, trajectory
+    from .. import guard
     from ..errors import ConfigError
+    from ..outputs import check
     from ..progress import Progress
 
     if checkpoint_every is not None and checkpoint_path is None and resume_path is None:
@@ -56,12 +56,12 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         device = resolve_device(device) if "device" in given else None
         run, meta = record.load_run(resume_path, device)  # validates the checkpoint before any work
         rec = meta["record"]
-        trajectory.check_path(rec["out"])
+        check(rec["out"], "simulate")  # .zarr or .npz (warpfly.outputs)
         check_distinct({"the checkpoint's output": rec["out"]}, {"--resume": resume_path})
         with Progress(rec["frames"], initial=run.frame, desc="warpfly simulate", quiet=quiet) as bar:
             run, out_path = record.resume(resume_path, device=device, progress=bar.update, every_s=checkpoint_every)
     else:
-        out_path = trajectory.check_path(out)
+        out_path = check(out, "simulate")  # .zarr or .npz (warpfly.outputs)
         if checkpoint_path is not None:
             from .. import checkpoint
 
@@ -203,13 +203,13 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         extra = [k for k in given if k in ("scene", "fps", "seconds", "seed", "butterflies", "keep_world", "checkpoint_path")]
         if extra:
             raise ConfigError(f"--from: the trajectory's scene and frames are replayed; not with {_option(extra[0])}")
-    check_output(Path(out))
+    kind = check_output(Path(out))  # mp4 or png (warpfly.outputs)
     if checkpoint_path is not None:
         from ..checkpoint import check_path
 
         check_path(checkpoint_path)
-    sidecars = {} if Path(out).suffix.lower() != ".mp4" else {"--out's sidecar": Path(out).with_suffix(".json"),
-                                                              "--out's poster": Path(out).with_suffix(".png")}
+    sidecars = {} if kind != "mp4" else {"--out's sidecar": Path(out).with_suffix(".json"),
+                                         "--out's poster": Path(out).with_suffix(".png")}
     check_distinct({"--out": out, **sidecars, "--checkpoint": checkpoint_path},
                    {"SCENE": _file(scene), "--from": from_path})
     # option -> (the scene field it sets, its value): checked as options, blamed as options
@@ -338,15 +338,15 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
 
     from .. import guard
     from ..errors import ConfigError
-    from ..io import EXPORT_SUFFIXES, check_output_path
+    from ..outputs import check, kind_of
     from ..progress import Progress
     from ..scene import scale_population
 
     # the output, the options and the scene checked before Warp, the kernels and USD are imported (a fast error)
-    fmt = fmt or ("glb" if Path(out).suffix.lower() == ".glb" else "usd")
-    check_output_path(out, EXPORT_SUFFIXES, "--out")
+    kind = kind_of(check(out, "export"), "export").name  # usd or glb (warpfly.outputs)
+    fmt = fmt or kind
     check_distinct({"--out": out}, {"SCENE": _file(scene), "--from": from_path})
-    if (fmt == "glb") != (Path(out).suffix.lower() == ".glb"):
+    if fmt != kind:
         raise ConfigError(f"--out = {out!r}: --format {fmt} writes {'a .glb' if fmt == 'glb' else '.usd, .usda or .usdc'}")
     if from_path is not None:
         ctx = click.get_current_context()

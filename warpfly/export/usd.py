@@ -15,7 +15,8 @@ import numpy as np
 
 from .. import signals
 from ..errors import ConfigError
-from ..io import EXPORT_SUFFIXES, USD_SUFFIXES, check_output_path, publish
+from .. import outputs
+from ..io import check_output_path, publish
 from . import look as xl
 from ..render import look as lk
 from ..render.look import Look
@@ -290,7 +291,8 @@ def require_usd() -> None:
 
 
 def check_usd_path(path, what: str = "--out") -> Path:
-    return check_output_path(path, EXPORT_SUFFIXES, what)
+    """An export's output (.usd, .usda, .usdc or .glb: warpfly.outputs) checked before any work."""
+    return outputs.check(path, "export", what)
 
 
 FRAMES_MARKER = ".warpfly-frames"  # in every clip-layer folder an export makes: only those are ever removed
@@ -324,7 +326,7 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
     from ..render.job import bring_to, camera_state_json
     from ..world import World, window_length
 
-    out = check_output_path(out, USD_SUFFIXES, "--out")
+    out = check_output_path(out, outputs.suffixes("usd"), "--out")
     require_usd()
     n_frames = window_length(loaded.scene, frames, start_frame)
     if world is None:

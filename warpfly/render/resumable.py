@@ -14,18 +14,17 @@ CPU); its MP4 differs only in where the encoder starts a new group of pictures (
 from __future__ import annotations
 
 import math
-import os
 import re
 import shutil
-import subprocess
 import tempfile
 import time
 from pathlib import Path
 
-from ..errors import ConfigError, OutputError
-from ..io import atomic_output, check_distinct, publish, strict_json
+from .. import outputs
+from ..errors import ConfigError
+from ..io import atomic_output, check_distinct, strict_json
 from ..scene import LoadedScene
-from ..video import check_output, mp4_frames
+from ..video import check_output, concat_mp4, join_segments, mp4_frames  # noqa: F401 (concat_mp4: its old home)
 from ..world import World, window_length
 from .job import Clip, poster_path, render_job
 
@@ -125,7 +124,7 @@ def resume(checkpoint_path, *, device: str | None = None, quiet: bool = False) -
 def _segments(world: World, loaded: LoadedScene, job: dict, checkpoint_path: Path, quiet: bool) -> dict:
     out = Path(job["out"])
     parts = Path(job["parts"])
-    suffix = out.suffix if out.suffix.lower() == ".mp4" else ""
+    suffix = out.suffix if outputs.kind_of(out, "render").name == "mp4" else ""
     done = sum(s["frames"] for s in job["segments"])
     while done < job["frames"]:
         k0 = job["start_frame"] + done
@@ -157,8 +156,9 @@ def _join(out: Path, parts: Path, job: dict) -> dict:
     names = [s["name"] for s in job["segments"]]
     segs = [s["sidecar"] for s in job["segments"]]
     poster = {}
-    if out.suffix.lower() == ".mp4":
-        concat_mp4([parts / n for n in names], out)
+    kind = outputs.kind_of(out, "render").name
+    join_segments([parts / n for n in names], out, kind)
+    if kind == "mp4":
         side = out.with_suffix(".json")
         # the poster: the best of the segments' (the first of equals, as in one render)
         best = max(range(len(segs)), key=lambda i: (segs[i]["poster_score"], -i))
@@ -167,13 +167,6 @@ def _join(out: Path, parts: Path, job: dict) -> dict:
         poster = {"poster": str(poster_path(out)), "poster_frame": segs[best]["poster_frame"],
                   "poster_score": segs[best]["poster_score"]}
     else:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-        k = 0
-        for n in names:
-            for f in sorted((parts / n).glob("frame_*.png")):
-                os.replace(f, tmp / f"frame_{k:06d}.png")
-                k += 1
-        publish(tmp, out)  # replaces only a missing, empty or earlier warpfly PNG folder (warpfly.io.publish)
         side = out / "render.json"
     meta = dict(segs[-1]) | poster
     meta |= {"output": str(out), "frames": job["frames"], "start_frame": job["start_frame"],
@@ -187,37 +180,3 @@ def _join(out: Path, parts: Path, job: dict) -> dict:
         tmp.write_text(strict_json(meta))
     shutil.rmtree(parts, ignore_errors=True)
     return meta
-
-
-def concat_mp4(segments: list[Path], out: Path) -> None:
-    """Joins MP4 files of the same encoding into ``out`` (stream copy, no re-encoding), atomically."""
-    import imageio_ffmpeg
-
-    folder = {p.parent for p in segments}
-    if len(folder) != 1 or not all(re.fullmatch(r"[A-Za-z0-9_.-]+", p.name) for p in segments):
-        raise ValueError(f"concat_mp4: segments of warpfly's naming in one folder, not {segments}")
-    with atomic_output(out) as tmp:
-        # the list beside the segments, naming them alone: ffmpeg reads its entries relative to the list, so no
-        # path of the user's (a quote, a newline) is ever written into it
-        listing = folder.pop() / "segments.txt"
-        listing.write_text("".join(f"file '{p.name}'\n" for p in segments))
-        try:
-            r = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-loglevel", "error", "-f", "concat", "-safe",
-                                "0", "-i", str(listing), "-c", "copy", "-movflags", "+faststart", str(tmp)],
-                               capture_output=True, text=True)
-        finally:
-            listing.unlink(missing_ok=True)
-        if r.returncode != 0:
-            raise OutputError(f"joining the segments of {str(out)!r} failed: ffmpeg exited with status "
-                              f"{r.returncode}: {' '.join(r.stderr.split())[-300:] or 'no message'}; nothing was "
-                              "written under that name")
-        # the joined file read back before it replaces anything: every segment's frames in its sample table
-        want = sum(mp4_frames(p) for p in segments)
-        try:
-            got = mp4_frames(tmp)
-        except (ValueError, OSError) as err:
-            raise OutputError(f"joining the segments of {str(out)!r} failed: the joined file is incomplete ({err}); "
-                              "nothing was written under that name") from None
-        if got != want:
-            raise OutputError(f"joining the segments of {str(out)!r} failed: {got} of {want} frames; nothing was "
-                              "written under that name")

@@ -1,0 +1,77 @@
+"""Every kind of output warpfly writes, chosen by the path's suffix in this one place: its suffixes, the commands
+that write it, and the check that refuses a bad path before any work (warpfly.io's rules: a writable folder, no
+folder clobbered, a folder output only where nothing of the user's is)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from .errors import ConfigError
+
+__all__ = ["KINDS", "Kind", "check", "kind_of", "suffixes"]
+
+
+@dataclass(frozen=True)
+class Kind:
+    name: str
+    suffixes: tuple[str, ...]  # () : a folder named without an extension
+    commands: tuple[str, ...]  # the warpfly commands whose --out writes it
+    folder: bool  # the output is a folder (replaced whole, never merged into)
+    check: Callable[[Path, str], Path]  # (path, option name) -> path, or a one-line ConfigError
+
+
+def _file(path: Path, what: str) -> Path:
+    from .io import check_output_path
+
+    return check_output_path(path, kind_of(path, None, what).suffixes, what)
+
+
+def _png(path: Path, what: str) -> Path:
+    from .io import check_png_folder
+
+    return check_png_folder(path, what)
+
+
+def _trajectory(path: Path, what: str) -> Path:
+    from .trajectory_writer import check_path
+
+    return check_path(path, what)
+
+
+KINDS: tuple[Kind, ...] = (
+    Kind("mp4", (".mp4",), ("render",), False, _file),
+    Kind("png", (), ("render",), True, _png),
+    Kind("zarr", (".zarr",), ("simulate",), True, _trajectory),
+    Kind("npz", (".npz",), ("simulate",), False, _trajectory),
+    Kind("usd", (".usd", ".usda", ".usdc"), ("export",), False, _file),
+    Kind("glb", (".glb",), ("export",), False, _file),
+)
+
+
+def suffixes(*names: str) -> tuple[str, ...]:
+    """The suffixes of the kinds named, in the registry's order."""
+    return tuple(s for k in KINDS if k.name in names for s in k.suffixes)
+
+
+def kind_of(path, command: str | None, what: str = "--out") -> Kind:
+    """The kind a ``command`` (None: any) writes to ``path``, by its suffix (none, or a trailing separator: a
+    folder kind); a suffix the command does not write is one line naming the option, the value and the
+    suffixes it accepts."""
+    p = Path(path)
+    kinds = [k for k in KINDS if command is None or command in k.commands]
+    for k in kinds:
+        if p.suffix.lower() in k.suffixes or (not k.suffixes and (p.suffix == "" or str(path).endswith(os.sep))):
+            return k
+    files = [s for k in kinds for s in k.suffixes]
+    if any(not k.suffixes for k in kinds):
+        raise ConfigError(f"{what} = {str(path)!r}: use a {' or '.join(files)} file, or a folder (no extension) for "
+                          "a PNG sequence")
+    raise ConfigError(f"{what} = {str(path)!r}: the extension must be one of {', '.join(files)}")
+
+
+def check(path, command: str, what: str = "--out") -> Path:
+    """Validates ``path`` as ``command``'s output (of the kind :func:`kind_of` gives) before any work."""
+    return kind_of(path, command, what).check(Path(path), what)
