@@ -98,3 +98,46 @@ def test_an_interrupted_write_leaves_nothing_and_keeps_the_old_file(here, monkey
     assert left == (["base.toml"] if kind.folder else ["base.toml", name_of(kind)]), left
     if not kind.folder:
         assert (here / name_of(kind)).read_bytes() == b"old"
+
+
+def test_the_one_joiner_renumbers_png_segments_in_order_and_leaves_nothing_on_a_failure(tmp_path):
+    """video.join_segments (render --checkpoint's and --chunks' joiner): segment frames renumbered in segment
+    order, byte for byte, other files left behind; refused over a folder of the user's, with no hidden folder and every segment's
+    frames back in place (a resume joins them again)."""
+    from warpfly.errors import OutputError
+    from warpfly.video import join_segments
+
+    segs = [tmp_path / "parts" / f"s{i}" for i in range(2)]
+    for i, seg in enumerate(segs):
+        seg.mkdir(parents=True)
+        for k in range(2 + i):
+            (seg / f"frame_{k:06d}.png").write_bytes(f"seg{i}-frame{k}".encode())
+        (seg / "render.json").write_text("{}")
+    want = [f"seg{i}-frame{k}".encode() for i in range(2) for k in range(2 + i)]
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "holiday.jpg").write_text("x")
+    with pytest.raises(OutputError, match="holds other files"):
+        join_segments(segs, mine, "png")
+    assert os.listdir(mine) == ["holiday.jpg"] and hidden(tmp_path) == []
+    assert [(s / f"frame_{k:06d}.png").read_bytes() for i, s in enumerate(segs) for k in range(2 + i)] == want
+    join_segments(segs, tmp_path / "clip", "png")
+    assert sorted(os.listdir(tmp_path / "clip")) == [f"frame_{k:06d}.png" for k in range(5)]
+    assert [(tmp_path / "clip" / f"frame_{k:06d}.png").read_bytes() for k in range(5)] == want
+    assert hidden(tmp_path) == [] and all((s / "render.json").exists() for s in segs)
+
+
+def test_the_one_joiner_joins_mp4_segments_with_every_frame(tmp_path):
+    import numpy as np
+
+    from warpfly.video import FrameSink, join_segments, mp4_frames, probe
+
+    segs = []
+    for i, n in enumerate((2, 3)):
+        sink = FrameSink(tmp_path / f"seg{i}.mp4", 64, 48, 30.0)
+        for k in range(n):
+            sink.write(np.full((48, 64, 3), 40 * (i * 3 + k), np.uint8))
+        segs.append(sink.commit())
+    join_segments(segs, tmp_path / "clip.mp4", "mp4")
+    assert mp4_frames(tmp_path / "clip.mp4") == 5 and probe(tmp_path / "clip.mp4")["frames"] == 5
+    assert hidden(tmp_path) == []

@@ -5,6 +5,7 @@ render never leaves a broken file under the requested name, nor replaces what wa
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
 import re
@@ -361,18 +362,24 @@ def concat_mp4(segments: list[Path], out: Path) -> None:
 def join_segments(segments: list[Path], out: Path, kind: str) -> None:
     """Segment outputs of one render, in order, into ``out`` (the one joiner of warpfly.chunked and
     warpfly.render.resumable): MP4 files by :func:`concat_mp4`; PNG folders' frames renumbered into a new hidden
-    folder beside ``out``, published in one move (only over a missing, empty or earlier warpfly PNG folder)."""
+    folder beside ``out``, published in one move (only over a missing, empty or earlier warpfly PNG folder); on a
+    failure the segments keep their frames."""
     if kind == "mp4":
         concat_mp4(segments, out)
         return
     tmp = temp_folder(out)
+    moved = []
     try:
-        k = 0
         for seg in segments:
             for name in sorted(n for n in os.listdir(seg) if PNG_FRAME.fullmatch(n)):
-                os.replace(seg / name, tmp / f"frame_{k:06d}.png")
-                k += 1
+                moved.append((seg / name, tmp / f"frame_{len(moved):06d}.png"))
+                os.replace(*moved[-1])
         publish(tmp, out)
+    except BaseException:  # (a signal too): the frames go back to their segments, which a resume joins again
+        for src, dst in moved:
+            with contextlib.suppress(OSError):
+                os.replace(dst, src)
+        raise
     finally:
         remove(tmp)
 
