@@ -96,7 +96,7 @@ TESTS = {
     "warpfly/reference.py": ["test_flight.py", "test_oracle.py"],
     # issue 28, the second random run: every other module of warpfly/ and kernels/
     "kernels/__init__.py": ["test_flight.py", "test_behaviour.py"],
-    "kernels/types.py": ["test_flight.py", "test_oracle.py", "test_control.py", "test_behaviour.py", "test_checkpoint.py"],
+    "kernels/types.py": ["test_trajectory_enums.py", "test_flight.py", "test_oracle.py", "test_control.py", "test_behaviour.py", "test_checkpoint.py"],
     "kernels/targets.py": ["test_tune_meaning.py", "test_tune.py"],
     "kernels/export.py": ["test_export_meaning.py", "test_export.py"],
     "kernels/flight_fast.py": ["test_flight.py", "test_bench.py"],
