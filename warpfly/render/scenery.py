@@ -37,8 +37,11 @@ class Scenery:
     def __init__(self, scene: pyrender.Scene, look: Look, zfar: float, obstacles, seed: int):
         self.look, self.zfar = look, zfar
         self.sky_radius = radius = SKY_RADIUS * zfar
-        dome = trimesh.creation.icosphere(subdivisions=2, radius=radius)
-        positions = dome.vertices[dome.faces[:, ::-1]].reshape(-1, 3).astype(np.float32)  # wound to face inwards
+        dome = trimesh.creation.icosphere(subdivisions=3, radius=radius)
+        # its upper part only, down to 3 degrees below the horizon: the ground hides the rest (from cameras up to
+        # 0.05 of the far plane high), and a fragment of the dome costs its shader even where the ground covers it
+        faces = dome.faces[dome.vertices[dome.faces][:, :, 2].max(axis=1) > -0.05 * radius]
+        positions = dome.vertices[faces[:, ::-1]].reshape(-1, 3).astype(np.float32)  # wound to face inwards
         sky = pyrender.Primitive(positions=positions, texcoord_0=np.zeros((len(positions), 2), np.float32),
                                  material=material(KIND_SKY, cloud_texture(seed) if look.clouds > 0 else None))
         self.sky = scene.add(pyrender.Mesh([sky]))
