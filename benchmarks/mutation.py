@@ -97,7 +97,7 @@ TESTS = {
     # issue 28, the second random run: every other module of warpfly/ and kernels/
     "kernels/__init__.py": ["test_flight.py", "test_behaviour.py"],
     "kernels/types.py": ["test_trajectory_enums.py", "test_flight.py", "test_oracle.py", "test_control.py", "test_behaviour.py", "test_checkpoint.py"],
-    "kernels/targets.py": ["test_tune_meaning.py", "test_tune.py"],
+    "kernels/targets.py": ["test_course_meaning.py", "test_tune_meaning.py", "test_tune.py"],
     "kernels/export.py": ["test_export_meaning.py", "test_export.py"],
     "kernels/flight_fast.py": ["test_flight.py", "test_bench.py"],
     "warpfly/__init__.py": ["test_first_minutes.py", "test_api_docs.py", "test_flight.py"],

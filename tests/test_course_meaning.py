@@ -58,3 +58,24 @@ def test_a_body_exactly_opposite_its_wings_correlates_at_minus_one_while_it_clim
     x = np.zeros((t.size, 1))
     r = run_of(t, x, (100.0 + 20.0 * t - 0.5 * beat)[:, None], (30.0 * beat)[:, None])
     assert r.wing_body_correlation(0.0)[0] < -0.99
+
+
+def test_the_course_point_is_lead_ahead_on_the_course_line():
+    """kernels/targets.py: each butterfly's one control point is ``lead`` cm ahead of it along +x, on the line
+    y = y0, z = z0, with the course's radius (all four numbers distinct, so a swapped one shows)."""
+    import warp as wp
+
+    from warpfly.kernels.targets import lead_targets
+
+    rng = np.random.default_rng(4)
+    pos = rng.uniform(-300, 300, (6, 3)).astype(np.float32)
+    course = np.column_stack([rng.uniform(50, 150, 6), rng.uniform(-40, 40, 6), rng.uniform(100, 300, 6),
+                              rng.uniform(0.5, 3, 6)]).astype(np.float32)  # z0, y0, lead, radius
+    start = np.arange(6, dtype=np.int32) * 2  # two slots each: only the first is the course's
+    out = wp.zeros(12, dtype=wp.vec4, device="cpu")
+    wp.launch(lead_targets, 6, inputs=[wp.array(pos, dtype=wp.vec3), wp.array(course, dtype=wp.vec4),
+                                       wp.array(start, dtype=int), out], device="cpu")
+    got = out.numpy()
+    want = np.column_stack([pos[:, 0] + course[:, 2], course[:, 1], course[:, 0], course[:, 3]])
+    np.testing.assert_allclose(got[0::2], want, rtol=1e-6)
+    np.testing.assert_array_equal(got[1::2], 0.0)
