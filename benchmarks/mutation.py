@@ -112,7 +112,7 @@ TESTS = {
     "warpfly/experiments.py": ["test_strength.py", "test_tune_meaning.py", "test_calibration_docs.py",
                                "test_experiments.py::test_fixed_protocol_row_a_stays_exactly_still_with_the_paper_body",
                                "test_experiments.py::test_experiment_command_options"],
-    "warpfly/peer.py": ["test_peer.py"],
+    "warpfly/peer.py": ["test_peer_meaning.py", "test_peer.py"],
     "warpfly/flower_layout.py": ["test_flower_layout.py", "test_scene.py"],
     "warpfly/bench.py": ["test_bench.py"],
     "warpfly/cluster.py": ["test_cluster.py"],
