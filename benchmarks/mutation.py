@@ -113,7 +113,7 @@ TESTS = {
                                "test_experiments.py::test_fixed_protocol_row_a_stays_exactly_still_with_the_paper_body",
                                "test_experiments.py::test_experiment_command_options"],
     "warpfly/peer.py": ["test_peer_meaning.py", "test_peer.py"],
-    "warpfly/flower_layout.py": ["test_flower_layout.py", "test_scene.py"],
+    "warpfly/flower_layout.py": ["test_flower_layout_meaning.py", "test_flower_layout.py", "test_scene.py"],
     "warpfly/bench.py": ["test_bench.py"],
     "warpfly/cluster.py": ["test_cluster.py"],
     "warpfly/scenedoc.py": ["test_scenedoc.py", "test_scene_bounds.py"],
