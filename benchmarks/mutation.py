@@ -77,7 +77,7 @@ TESTS = {
     "warpfly/replay.py": ["test_trajectory_meaning.py", "test_replay.py"],
     "warpfly/chunked.py": ["test_chunked_meaning.py", "test_chunked.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py"],
     "warpfly/render/resumable.py": ["test_replay.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py"],
-    "warpfly/world.py": ["test_behaviour.py", "test_behaviour_meaning.py", "test_safety.py::test_a_world_bounds_its_butterflies", "test_safety.py::test_butterflies_fewer_than_species", "test_bench.py::test_cpu_thread_split_is_exact"],
+    "warpfly/world.py": ["test_world_meaning.py", "test_behaviour.py", "test_behaviour_meaning.py", "test_safety.py::test_a_world_bounds_its_butterflies", "test_safety.py::test_butterflies_fewer_than_species", "test_bench.py::test_cpu_thread_split_is_exact"],
     "warpfly/behaviour.py": ["test_behaviour.py", "test_strength.py"],
     # (the safety tests' CLI runs that do not reach the module left out: a surviving mutant ran past 300 s here)
     "warpfly/sim/stepper.py": ["test_flight.py", "test_bench.py::test_cpu_thread_split_is_exact",
