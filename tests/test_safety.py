@@ -260,7 +260,7 @@ def test_chunk_join_replaces_only_an_earlier_sequence(tmp_path):
 def test_a_failed_segment_join_is_a_one_line_error_and_keeps_the_old_video(tmp_path):
     """Joining MP4 segments (render --checkpoint, --chunks) that ffmpeg cannot read: an OutputError (it was a
     RuntimeError, a traceback), the earlier video untouched, no temporary file."""
-    from warpfly.render.resumable import concat_mp4
+    from warpfly.video import concat_mp4
 
     (tmp_path / "o.mp4").write_bytes(b"old")
     (tmp_path / "seg.mp4").write_bytes(b"not an mp4")

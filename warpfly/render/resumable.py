@@ -24,7 +24,7 @@ from .. import outputs
 from ..errors import ConfigError
 from ..io import atomic_output, check_distinct, strict_json
 from ..scene import LoadedScene
-from ..video import check_output, concat_mp4, join_segments, mp4_frames  # noqa: F401 (concat_mp4: its old home)
+from ..video import check_output, join_segments, mp4_frames
 from ..world import World, window_length
 from .job import Clip, poster_path, render_job
 
