@@ -27,3 +27,17 @@ def test_butterflies_start_spread_over_the_start_area(area, half):
         assert p[:, axis].min() < -0.8 * h and p[:, axis].max() > 0.8 * h  # 300 uniform draws reach the edges
         assert abs(p[:, axis].mean()) < 0.15 * h
     assert p[:, 2].min() >= 50.0 and p[:, 2].max() <= 120.0
+
+
+def test_a_window_from_the_clips_last_frame_has_one_frame_and_past_it_none_is_refused():
+    """The meadow-like clip of 2 s at 24 fps has frames 0 to 47: from 47 one frame is left; from 48 none, refused
+    naming --start-frame."""
+    from warpfly.errors import ConfigError
+    from warpfly.world import window_length
+
+    scene = parse_scene(SCENE.format(area="") + "[render]\nseconds = 2.0\nfps = 24.0\n", "t.toml").scene
+    assert window_length(scene) == 48 and window_length(scene, start_frame=47) == 1
+    assert window_length(scene, frames=5, start_frame=47) == 5
+    for start in (48, 60):
+        with pytest.raises(ConfigError, match=rf"--start-frame = {start}: the clip has 48 frames \(0 to 47\)"):
+            window_length(scene, start_frame=start)
