@@ -76,3 +76,15 @@ def test_dynamic_pitch_constants_by_hand_with_no_unit_values():
     assert abs(p.pitch_damping_rate / (2 * 0.7 * w) - 1) < 1e-6
     assert abs(p.pitch_inv_inertia * 0.319 * 0.36 - 1) < 1e-6
     assert abs(p.pitch_arm - 0.4) < 1e-7
+
+
+def test_a_new_swarm_is_at_time_zero_at_its_start_and_counts_time_in_substeps():
+    """Made, a swarm has taken no step (its angle outputs are filled without moving it); 1200 substeps are 0.1 s
+    (dt = 1/12000 s)."""
+    pos = [[0.0, 0.0, 100.0], [5.0, 0.0, 100.0]]
+    swarm = Swarm([PRESETS["ageha"]], [0, 0], pos, vel=[[100.0, 0.0, 0.0]] * 2)
+    assert swarm.steps == 0 and swarm.time == 0.0
+    np.testing.assert_array_equal(swarm.state.pos.numpy(), np.float32(pos))
+    np.testing.assert_array_equal(swarm.state.phase.numpy(), 0.0)
+    swarm.advance(1200)
+    assert swarm.steps == 1200 and abs(swarm.time - 0.1) < 1e-12
