@@ -137,7 +137,7 @@ def finite(x) -> bool:
     return True
 
 
-FIELD = re.compile(r"^fuzz\.toml: (\[[a-z_]+\]|[a-z_]+|not valid TOML)")  # a field, or a table as [name]
+FIELD = re.compile(r"^fuzz\.toml: (\[[a-z_.]+\]|[a-z_]+|not valid TOML)")  # a field, or a table as [name]
 
 
 # ---------------------------------------------------------------------- scenes: validation
