@@ -1,10 +1,13 @@
 """The before/after frames of docs/rendering.md (docs/img/): the default clip's frame at 5 s (the code before issue
 17: its default, the orbit camera; after: the default flyby, and the orbit camera too), 480x270, quantised to a
-96-colour palette (a few tens of KB each); and (with --species) the close-up of the four species, one pose and
-blurred.
+96-colour palette (a few tens of KB each); (with --species) the close-up of the four species, one pose and
+blurred; (with --flight) issue 30's: the default clip's frame at 0.2 s, 720p, its 480x270 around the butterflies
+flying nearest (flight-TAG.png), and (after) a Monshiro's beat blurred as before (4 poses) and now (blur.png).
 
     PYTHONPATH=<an older checkout's package> python benchmarks/look_frames.py --tag before   (before.png)
     python benchmarks/look_frames.py --tag after --species                 (after.png, after-orbit.png, species.png)
+    PYTHONPATH=<main before issue 30> python benchmarks/look_frames.py --tag before --flight-only  (flight-before.png)
+    python benchmarks/look_frames.py --tag after --flight-only             (flight-after.png, blur.png)
 """
 
 from __future__ import annotations
@@ -65,16 +68,64 @@ def species_strip() -> np.ndarray:
     return np.vstack(rows)
 
 
+FLIGHT_FRAME = 5  # 0.21 s at 24 fps: butterflies flying against the sky, one over the flowers by the boulder
+FLIGHT_CROP = (300, 40)  # the 480x270 of the 1280x720 frame around them and the tree (x, y of its top left)
+
+
+def flight_frame() -> np.ndarray:
+    loaded = load_scene("meadow", {})
+    world = World(loaded)
+    r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene))
+    for _ in range(FLIGHT_FRAME):
+        world.step_frame()
+    image, _ = r.draw(color_only=True)
+    r.close()
+    x, y = FLIGHT_CROP
+    return image[y:y + H, x:x + W]
+
+
+def blur_pair() -> np.ndarray:
+    """A Monshiro 10 cm in front of the camera seen from behind (its wings beat about the view's axis) at the
+    meadow's 24 fps and 270 degree shutter: the wings at 4 poses (before issue 30) and now, 160x120 each, x2."""
+    over = {"population": {"mix": {"monshiro": 1}}, "flowers": {"count": 0},
+            "behaviour": {"mode": "wander", "obstacles": []}, "world": {"grass_tufts_per_m2": 0.0},
+            "camera": {"mode": "fixed", "position_cm": [0.0, -10.0, 40.0], "look_at_cm": [0.0, 0.0, 40.0],
+                       "fov_deg": 40.0},
+            "render": {"width": 160, "height": 120, "shadows": False, "blur_poses": 4}}
+    loaded = load_scene("meadow", over)
+    world = World(loaded)
+    s = world.swarm.state
+    for _ in range(4):
+        world.step_frame()
+        s.pos.assign(np.array([[0.0, 0.0, 40.0]], np.float32))
+        s.vel.zero_()
+        s.yaw.assign(np.full(1, math.radians(90), np.float32))
+    out = []
+    for kw in ({"blur_poses_low": 0, "blur_poses_high": 0}, {}):
+        r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene, **kw))
+        out.append(r.draw(color_only=True)[0])
+        r.close()
+    return np.hstack(out).repeat(2, axis=0).repeat(2, axis=1)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tag", required=True)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parents[1] / "docs" / "img"))
     ap.add_argument("--species", action="store_true")
     ap.add_argument("--species-only", action="store_true", help="only species.png")
+    ap.add_argument("--flight", action="store_true")
+    ap.add_argument("--flight-only", action="store_true", help="only flight-TAG.png (and after: blur.png)")
     a = ap.parse_args()
     quiet_warp()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.flight or a.flight_only:
+        save(flight_frame(), out / f"flight-{a.tag}.png")
+        if a.tag != "before":
+            save(blur_pair(), out / "blur.png")
+    if a.flight_only:
+        return
     if not a.species_only:
         save(frame_at({}, T), out / f"{a.tag}.png")
         if a.tag != "before":

@@ -56,7 +56,7 @@ class RenderSettings:
     shadow_softness_cm: float = 0.6
     shutter_s: float = 0.0
     blur_poses: int = 8
-    blur_poses_low: int = 8
+    blur_poses_low: int = 4
     blur_poses_high: int = 32
     blur_gap_px: float = 4.0
     clip_seconds: float = 10.0
