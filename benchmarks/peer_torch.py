@@ -22,28 +22,14 @@ import time
 import numpy as np
 
 from warpfly import reference as ref
-from warpfly.peer import CHECK_N, CHECK_SUBSTEPS, difference, run_numpy, state_of, subset, torch_peer
+from warpfly.peer import (CHECK_N, CHECK_SUBSTEPS, difference, random_manual_swarm, run_numpy, state_of, subset,
+                          torch_peer)
 
 
 def make_swarm(n: int, device: str, fast_math: bool, seed: int = 0):
     """n butterflies of the four shipped species (their defaults: the paper's body), random positions, headings,
-    phases and manual inputs within each species' ranges (tests/test_flight.py's random_manual_case)."""
-    from warpfly.species import PRESETS
-    from warpfly.swarm import Swarm
-
-    species = list(PRESETS.values())
-    rng = np.random.default_rng(seed)
-    sid = np.arange(n) % len(species)
-    col = lambda f: np.array([f(s) for s in species])[sid]  # noqa: E731
-    u = lambda lo, hi: lo + (hi - lo) * rng.uniform(0, 1, n)  # noqa: E731
-    yaw = rng.uniform(-180, 180, n)
-    sw = Swarm(species, sid, rng.uniform(-100, 100, (n, 3)), vel=rng.uniform(-150, 150, (n, 3)), yaw_deg=yaw,
-               phase=rng.uniform(0, 1, n), device=device, fast_math=fast_math)
-    sw.set_manual(up_deg=u(col(lambda s: s.flap_min_up_deg), col(lambda s: s.flap_max_up_deg)),
-                  down_deg=u(col(lambda s: s.flap_max_down_deg), col(lambda s: s.flap_min_down_deg)),
-                  freq_hz=u(col(lambda s: s.freq_min_hz), col(lambda s: s.freq_max_hz)),
-                  offset_deg=rng.uniform(-20, 20, n), yaw_deg=yaw)
-    return sw
+    phases and manual inputs within each species' ranges (warpfly.peer.random_manual_swarm)."""
+    return random_manual_swarm(n, device, fast_math=fast_math, seed=seed)[0]
 
 
 def check_numpy(n: int = 256, steps: int = CHECK_SUBSTEPS) -> None:

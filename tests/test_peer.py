@@ -9,7 +9,6 @@ import pytest
 from warpfly import peer
 from warpfly import reference as ref
 from warpfly.species import PRESETS, with_shape
-from warpfly.swarm import Swarm
 
 
 def _case(n=96, seed=3, held=0.25):
@@ -18,24 +17,12 @@ def _case(n=96, seed=3, held=0.25):
     species = list(PRESETS.values())
     species[1] = with_shape(species[1], pitch_model="dynamic", pitch_frequency_hz=15.0, pitch_damping=1.0,
                             pitch_arm_cm=0.3, pitch_gyration_cm=1.0)
-    rng = np.random.default_rng(seed)
-    sid = np.arange(n) % len(species)
-    col = lambda f: np.array([f(s) for s in species])[sid]  # noqa: E731
-    u = lambda lo, hi: lo + (hi - lo) * rng.uniform(0, 1, n)  # noqa: E731
-    yaw = rng.uniform(-180, 180, n)
-    sw = Swarm(species, sid, rng.uniform(-100, 100, (n, 3)), vel=rng.uniform(-150, 150, (n, 3)), yaw_deg=yaw,
-               phase=rng.uniform(0, 1, n), device="cpu")
-    hold = rng.uniform(0, 1, n) < held
-    sw.set_manual(up_deg=u(col(lambda s: s.flap_min_up_deg), col(lambda s: s.flap_max_up_deg)),
-                  down_deg=u(col(lambda s: s.flap_max_down_deg), col(lambda s: s.flap_min_down_deg)),
-                  freq_hz=u(col(lambda s: s.freq_min_hz), col(lambda s: s.freq_max_hz)),
-                  offset_deg=rng.uniform(-20, 20, n), yaw_deg=yaw, hold=hold, hold_angle_deg=rng.uniform(-30, 30, n))
+    sw, rng = peer.random_manual_swarm(n, species=species, seed=seed, held=held)
     sw.advance(1500)  # wings latched and held: the boundaries and holds below start from a flown state
-    sw.set_manual(up_deg=u(col(lambda s: s.flap_min_up_deg), col(lambda s: s.flap_max_up_deg)),
-                  down_deg=u(col(lambda s: s.flap_max_down_deg), col(lambda s: s.flap_min_down_deg)),
-                  freq_hz=u(col(lambda s: s.freq_min_hz), col(lambda s: s.freq_max_hz)),
-                  offset_deg=rng.uniform(-20, 20, n), yaw_deg=yaw, hold=hold & (rng.uniform(0, 1, n) < 0.5),
-                  hold_angle_deg=rng.uniform(-30, 30, n))
+    hold = sw.control.hold.numpy() != 0
+    yaw = sw.control.yaw.numpy() * 180.0 / np.pi
+    sw.set_manual(**peer.random_manual_inputs(species, np.arange(n) % len(species), rng, yaw,
+                                              hold & (rng.uniform(0, 1, n) < 0.5)))
     return sw
 
 

@@ -271,3 +271,38 @@ def torch_peer(swarm, substeps: int, *, dtype: str = "float32", compile: bool = 
     name = f"PyTorch {torch.__version__} {'torch.compile' if compile else 'eager'}, {dtype}"
     return {"name": name, "n": n, "substeps_per_s": rate, "err": err, "check_run_s": first,
             "check_n": nc, "check_substeps": CHECK_SUBSTEPS}
+
+
+def random_manual_inputs(species: list, sid: np.ndarray, rng: np.random.Generator, yaw_deg: np.ndarray,
+                         hold: np.ndarray | None = None) -> dict:
+    """Manual inputs (Swarm.set_manual's keywords) drawn uniformly within each butterfly's species ranges (Table 2's
+    flapping angles and frequency), offsets within +-20 deg; with ``hold``, those wings held at a random angle."""
+    n = len(sid)
+    col = lambda f: np.array([f(s) for s in species])[sid]  # noqa: E731
+    u = lambda lo, hi: lo + (hi - lo) * rng.uniform(0, 1, n)  # noqa: E731
+    out = {"up_deg": u(col(lambda s: s.flap_min_up_deg), col(lambda s: s.flap_max_up_deg)),
+           "down_deg": u(col(lambda s: s.flap_max_down_deg), col(lambda s: s.flap_min_down_deg)),
+           "freq_hz": u(col(lambda s: s.freq_min_hz), col(lambda s: s.freq_max_hz)),
+           "offset_deg": rng.uniform(-20, 20, n), "yaw_deg": yaw_deg}
+    if hold is not None:
+        out |= {"hold": hold, "hold_angle_deg": rng.uniform(-30, 30, n)}
+    return out
+
+
+def random_manual_swarm(n: int, device: str = "cpu", *, fast_math: bool | None = None, seed: int = 0,
+                        species: list | None = None, held: float | None = None):
+    """n butterflies of ``species`` in turn (default: the shipped presets, the paper's body), random positions,
+    velocities, headings and phases, and random manual inputs (:func:`random_manual_inputs`); with ``held``, that
+    fraction of them holding their wings. Returns (swarm, rng): the generator for further draws."""
+    from .species import PRESETS
+    from .swarm import Swarm
+
+    species = list(PRESETS.values()) if species is None else species
+    rng = np.random.default_rng(seed)
+    sid = np.arange(n) % len(species)
+    yaw = rng.uniform(-180, 180, n)
+    sw = Swarm(species, sid, rng.uniform(-100, 100, (n, 3)), vel=rng.uniform(-150, 150, (n, 3)), yaw_deg=yaw,
+               phase=rng.uniform(0, 1, n), device=device, fast_math=fast_math)
+    hold = None if held is None else rng.uniform(0, 1, n) < held
+    sw.set_manual(**random_manual_inputs(species, sid, rng, yaw, hold))
+    return sw, rng
