@@ -47,7 +47,7 @@ TESTS = {
                          "test_render_look.py::test_motion_blur_covers_the_swept_area"],
     "kernels/splat.py": ["test_render.py"],
     "warpfly/io.py": ["test_io_meaning.py", "test_safety.py", "test_safety_signals.py", "test_fuzz.py::test_png_folder_accepted_only_if_empty_or_ours"],
-    "warpfly/video.py": ["test_encoder.py", "test_safety.py", "test_fuzz.py::test_mp4_reader_refuses_garbage_with_a_value_error", "test_fuzz.py::test_png_folder_accepted_only_if_empty_or_ours"],
+    "warpfly/video.py": ["test_video_meaning.py", "test_encoder.py", "test_safety.py", "test_fuzz.py::test_mp4_reader_refuses_garbage_with_a_value_error", "test_fuzz.py::test_png_folder_accepted_only_if_empty_or_ours"],
     "warpfly/scene.py": ["test_scene_bounds.py", "test_scene.py", "test_strength.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py", "test_fuzz.py", "test_fuzz_damage.py"],
     "warpfly/scene_schema.py": ["test_scene_bounds.py", "test_scene.py",
                                 "test_strength.py::test_flowers_inside_the_world_to_the_centimetre",
@@ -60,7 +60,7 @@ TESTS = {
     "warpfly/coefficients.py": ["test_coefficients.py", "test_oracle.py"],
     "warpfly/cli/__init__.py": ["test_cli.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py", "test_fuzz.py", "test_fuzz_damage.py"],
     "warpfly/cli/runs.py": ["test_cli.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py", "test_fuzz.py", "test_fuzz_damage.py"],
-    "warpfly/trajectory_fields.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_guard.py", "test_safety.py::test_failed_writes_of_npz_and_png_are_one_line_errors", "test_safety.py::test_a_failed_folder_publish_puts_the_older_trajectory_back", "test_safety_signals.py::test_sigterm_while_the_npz_is_written", "test_safety_signals.py::test_sigterm_during_a_streamed_trajectory_or_export"],
+    "warpfly/trajectory_fields.py": ["test_trajectory_enums.py", "test_trajectory_meaning.py", "test_trajectory.py", "test_guard.py", "test_safety.py::test_failed_writes_of_npz_and_png_are_one_line_errors", "test_safety.py::test_a_failed_folder_publish_puts_the_older_trajectory_back", "test_safety_signals.py::test_sigterm_while_the_npz_is_written", "test_safety_signals.py::test_sigterm_during_a_streamed_trajectory_or_export"],
     "warpfly/trajectory_writer.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_guard.py", "test_safety.py::test_failed_writes_of_npz_and_png_are_one_line_errors", "test_safety.py::test_a_failed_folder_publish_puts_the_older_trajectory_back", "test_safety_signals.py::test_sigterm_while_the_npz_is_written", "test_safety_signals.py::test_sigterm_during_a_streamed_trajectory_or_export"],
     "warpfly/trajectory_reader.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_guard.py", "test_safety.py::test_failed_writes_of_npz_and_png_are_one_line_errors", "test_safety.py::test_a_failed_folder_publish_puts_the_older_trajectory_back", "test_safety_signals.py::test_sigterm_while_the_npz_is_written", "test_safety_signals.py::test_sigterm_during_a_streamed_trajectory_or_export"],
     # merged from main (not in the first random run, which predates the merge)
@@ -78,7 +78,7 @@ TESTS = {
     "warpfly/chunked.py": ["test_chunked_meaning.py", "test_chunked.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py"],
     "warpfly/render/resumable.py": ["test_replay.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py"],
     "warpfly/world.py": ["test_world_meaning.py", "test_behaviour.py", "test_behaviour_meaning.py", "test_safety.py::test_a_world_bounds_its_butterflies", "test_safety.py::test_butterflies_fewer_than_species", "test_bench.py::test_cpu_thread_split_is_exact"],
-    "warpfly/behaviour.py": ["test_behaviour.py", "test_strength.py"],
+    "warpfly/behaviour.py": ["test_world_meaning.py", "test_behaviour.py", "test_strength.py"],
     # (the safety tests' CLI runs that do not reach the module left out: a surviving mutant ran past 300 s here)
     "warpfly/sim/stepper.py": ["test_flight.py", "test_bench.py::test_cpu_thread_split_is_exact",
                                "test_bench.py::test_fused_per_substep_and_graph_agree",

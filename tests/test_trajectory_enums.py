@@ -12,3 +12,16 @@ def test_every_state_and_mode_has_a_value_of_its_own():
     assert set(e["mode"]) == {"CLIMB", "CRUISE", "DESCEND", "DIVE", "GLIDE", "MANUAL", "PERCHED"}
     for name in ("behaviour", "mode", "flower_kind"):
         assert sorted(e[name].values()) == list(range(len(e[name]))), name
+
+
+def test_an_npz_keeps_an_empty_table_of_its_attributes():
+    """A .npz holds arrays only: an attribute that is an empty table is kept as a marker entry and read back
+    empty (by hand, not only a round trip)."""
+    import numpy as np
+
+    from warpfly.trajectory_fields import flatten, unflatten
+
+    flat = flatten({"seed": 3, "overrides": {}, "scene": {"world": {}, "fps": 24.0}})
+    assert sorted(flat) == ["attrs.overrides.__empty__", "attrs.scene.fps", "attrs.scene.world.__empty__", "attrs.seed"]
+    assert flat["attrs.overrides.__empty__"].dtype == np.bool_ and int(flat["attrs.seed"]) == 3
+    assert unflatten(flat) == {"seed": 3, "overrides": {}, "scene": {"world": {}, "fps": 24.0}}

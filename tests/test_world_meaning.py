@@ -41,3 +41,12 @@ def test_a_window_from_the_clips_last_frame_has_one_frame_and_past_it_none_is_re
     for start in (48, 60):
         with pytest.raises(ConfigError, match=rf"--start-frame = {start}: the clip has 48 frames \(0 to 47\)"):
             window_length(scene, start_frame=start)
+
+
+def test_first_choices_are_staggered_over_the_first_second():
+    """A visiting world's butterflies do not all make their first choice in the same frame: their first timers
+    are spread uniformly over [0, 1) s."""
+    w = World(parse_scene(SCENE.format(area="") + "[flowers]\ncount = 20\n", "t.toml"), device="cpu")
+    t = w.behaviour.data.timer.numpy()
+    assert t.min() >= 0.0 and t.max() < 1.0
+    assert t.min() < 0.05 and t.max() > 0.95 and abs(t.std() - (1 / 12) ** 0.5) < 0.03
