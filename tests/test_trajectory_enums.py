@@ -25,3 +25,16 @@ def test_an_npz_keeps_an_empty_table_of_its_attributes():
     assert sorted(flat) == ["attrs.overrides.__empty__", "attrs.scene.fps", "attrs.scene.world.__empty__", "attrs.seed"]
     assert flat["attrs.overrides.__empty__"].dtype == np.bool_ and int(flat["attrs.seed"]) == 3
     assert unflatten(flat) == {"seed": 3, "overrides": {}, "scene": {"world": {}, "fps": 24.0}}
+
+
+def test_a_damaged_value_is_named_by_its_frame_and_butterfly():
+    """A bad value found in a block of frames read from frame ``start`` is named by its frame in the whole
+    trajectory (start + its row) and its butterfly (its column), by hand."""
+    import numpy as np
+
+    from warpfly.trajectory_reader import Trajectory
+
+    block = np.zeros((5, 3, 3))  # frames 100-104, 3 butterflies, xyz
+    i = np.ravel_multi_index((2, 1, 0), block.shape)
+    assert Trajectory._where("pos_cm", block, 100, i) == "frame 102, butterfly 1"
+    assert Trajectory._where("time_s", np.zeros(5), 100, 4) == "frame 104"
