@@ -45,6 +45,21 @@ def mutation_section(doc: dict) -> str:
     return head + "\n\n" + _load("mutation").table(doc["mutants"])
 
 
+def rescored_table(doc: dict, name: str) -> str:
+    """The run's table with its survivors' results after the tests written for them (``mutation.py rescore``)."""
+    mut = _load("mutation")
+    rs = doc.get("rescore")
+    if not rs:
+        return "(not rescored yet)"
+    return (f"Rescored: `python benchmarks/mutation.py rescore --run {name}`, {rs['date']}, {rs['wall_s'] / 60:.0f} min:"
+            "\n\n" + mut.table(mut.now_scores(doc)))
+
+
+# the later random runs (mutation-random-N.json): each run's own table and its rescored one, in sections
+# <!-- mutation-N --> and <!-- mutation-N-now -->
+LATER_RUNS = (2, 3, 4)
+
+
 def sections() -> dict[str, str]:
     out = {}
     if list(RESULTS.glob("soak-*x.json")):
@@ -53,6 +68,12 @@ def sections() -> dict[str, str]:
         f = RESULTS / f"mutation-{kind}.json"
         if f.exists():
             out["mutation" if kind == "random" else "planted"] = render(json.loads(f.read_text()))
+    for n in LATER_RUNS:
+        f = RESULTS / f"mutation-random-{n}.json"
+        if f.exists():
+            doc = json.loads(f.read_text())
+            out[f"mutation-{n}"] = mutation_section(doc)
+            out[f"mutation-{n}-now"] = rescored_table(doc, f"random-{n}")
     return out
 
 

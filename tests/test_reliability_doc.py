@@ -23,7 +23,8 @@ def test_measured_sections_are_what_the_results_say():
     spec.loader.exec_module(mod)
     text = DOC.read_text()
     assert mod.render(text) == text, "run python benchmarks/reliability_doc.py"
-    assert set(mod.sections()) == {"soak", "mutation", "planted"}  # every measurement is in the repository
+    later = {f"mutation-{n}{now}" for n in mod.LATER_RUNS for now in ("", "-now")}
+    assert set(mod.sections()) == {"soak", "mutation", "planted"} | later  # every measurement is in the repository
 
 
 def test_the_input_table_names_only_cases_that_exist():
