@@ -4,6 +4,7 @@ on the way out removes its temporary files. A second signal while that cleanup r
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
@@ -53,6 +54,26 @@ def install() -> dict:
         return {}
     _raised = 0
     return {sig: signal.signal(sig, handler) for sig in SIGNALS}
+
+
+@contextlib.contextmanager
+def deferred():
+    """SIGINT, SIGTERM and SIGHUP recorded, not raised, while the block runs, then raised as they would have been
+    (main thread only). For calls into code that catches exceptions raised inside it: Blender runs its Cycles
+    engine's Python during a render and swallows what the handler raised there, so a SIGTERM mid-frame was lost."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    came: list[int] = []
+    sigs = [signal.SIGINT, *SIGNALS]
+    before = {sig: signal.signal(sig, lambda signum, _frame: came.append(signum)) for sig in sigs}
+    try:
+        yield
+    finally:
+        for sig, h in before.items():
+            signal.signal(sig, h)
+        if came and callable(before[came[0]]):
+            before[came[0]](came[0], None)
 
 
 def restore(previous: dict) -> None:

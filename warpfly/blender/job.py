@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import signals
 from ..errors import ConfigError, OutputError
 from ..io import atomic_output, strict_json
 from . import ENGINES, SAMPLES, check_engine, import_bpy, quiet_fds
@@ -95,7 +96,7 @@ def render_blender(loaded, out, *, engine: str = "cycles", samples: int | None =
                     scene.camera.data.dof.focus_distance = focus[k]
                 scene.render.filepath = str(still)
                 still.unlink(missing_ok=True)
-                with quiet_fds(log):
+                with signals.deferred(), quiet_fds(log):  # (a signal is raised between frames, not inside Cycles)
                     bpy.ops.render.render(write_still=True)
                 if not still.is_file():
                     said = [line for line in "".join(log[-1:]).splitlines() if line.strip()][-3:]
