@@ -237,9 +237,11 @@ class FrameSink:
         self.frames += 1
 
     def _finish(self) -> None:
-        if self._thread.is_alive():
+        # the end marker again each second while the thread lives: a Blender render's SIGTERM once left the
+        # encoder waiting on an empty queue while this join waited for it (both seen with py-spy; the marker lost)
+        while self._thread.is_alive():
             self._queue.put(None)
-            self._thread.join()
+            self._thread.join(timeout=1.0)
 
     def _stop_encoder(self) -> int | None:
         """Closes ffmpeg's input and waits for it; its exit status."""
