@@ -259,7 +259,11 @@ def test_sigterm_mid_render_leaves_nothing(tiny, tmp_path):
         time.sleep(0.05)
     assert list(tmp.glob("warpfly-blender-*/frame.png")), "no frame rendered"
     proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
+    try:
+        _, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:  # a hang fails the test without leaving the process behind
+        proc.kill()
+        raise
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert err.strip() == "warpfly: interrupted (SIGTERM); no output was written", err
     assert list(out.iterdir()) == [] and list(tmp.iterdir()) == [], (list(out.iterdir()), list(tmp.iterdir()))

@@ -140,7 +140,11 @@ def test_a_signal_leaves_nothing(tmp_path, request, sig):
     assert list(tmp.rglob("warpfly-chunk-*")), "no worker started"
     time.sleep(1.0)
     proc.send_signal(sig)
-    _, err = proc.communicate(timeout=120)
+    try:
+        _, err = proc.communicate(timeout=120)
+    except subprocess.TimeoutExpired:  # a hang fails the test without leaving the process behind
+        proc.kill()
+        raise
     assert proc.returncode == 128 + sig, err
     assert "Traceback" not in err and "SIGTERM received" not in err and f"interrupted ({signal.Signals(sig).name})" in err, err
     assert list(out.iterdir()) == []
