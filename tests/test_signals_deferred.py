@@ -1,37 +1,48 @@
 """warpfly.signals.deferred: a signal during the block is held back and raised after it, as its handler would
-have raised it (the Blender job renders each frame inside it: Cycles' Python swallowed a SIGTERM raised in it)."""
+have raised it (the Blender job renders each frame inside it: Cycles' Python swallowed a SIGTERM raised in it).
+Each case runs in a fresh Python: in the full suite's process SIGINT stops reaching Python's handler after some
+earlier test (not yet found; the Ray Ctrl-C tests' children fail the same way), which is not what this checks."""
 
-import os
-import signal
+import subprocess
+import sys
 
-import pytest
-
+SIGTERM_CASE = """
+import os, signal
 from warpfly import signals
 from warpfly.errors import Terminated
+signals.install()
+reached = []
+try:
+    with signals.deferred():
+        os.kill(os.getpid(), signal.SIGTERM)
+        try:  # code inside that swallows exceptions, as Blender's does
+            sum(range(10000))
+        except BaseException:
+            pass
+        reached.append(True)
+except Terminated:
+    print("raised after", reached == [True], signal.getsignal(signal.SIGTERM) is signals.handler)
+"""
+
+SIGINT_CASE = """
+import os, signal
+from warpfly import signals
+try:
+    with signals.deferred():
+        os.kill(os.getpid(), signal.SIGINT)
+        sum(range(10000))
+except KeyboardInterrupt:
+    print("raised after", signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+"""
+
+
+def run(code: str) -> str:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout.strip()
 
 
 def test_a_signal_in_the_block_is_raised_after_it():
-    previous = signals.install()
-    try:
-        reached = []
-        with pytest.raises(Terminated):
-            with signals.deferred():
-                os.kill(os.getpid(), signal.SIGTERM)
-                try:  # code inside that swallows exceptions, as Blender's does
-                    sum(range(10000))
-                except BaseException:
-                    pass
-                reached.append(True)
-        assert reached == [True]  # the block ran to its end
-        assert signal.getsignal(signal.SIGTERM) is signals.handler  # the handler is back
-    finally:
-        signals.restore(previous)
-        signals._raised = 0  # (as a fresh process has it: later writers' signals.check() must not raise)
+    assert run(SIGTERM_CASE) == "raised after True True"
 
 
 def test_ctrl_c_in_the_block_is_a_keyboard_interrupt_after_it():
-    with pytest.raises(KeyboardInterrupt):
-        with signals.deferred():
-            os.kill(os.getpid(), signal.SIGINT)
-            sum(range(10000))
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert run(SIGINT_CASE) == "raised after True"
