@@ -62,3 +62,13 @@ def load_scene_text(tmp_path, text=SCENE):
     p = tmp_path / "base.toml"
     p.write_text(text)
     return load_scene(p)
+
+
+def as_a_terminal_gives_it():
+    """A child's signals as a user's terminal gives them (Popen's preexec_fn): SIGINT at its default and none of
+    SIGINT, SIGTERM, SIGHUP blocked. In full-suite runs the suite's own process came to hold another state after
+    some earlier test, which a child inherits: the Ray Ctrl-C tests' commands then ignored Ctrl-C (issue 28)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM, signal.SIGHUP})

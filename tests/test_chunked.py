@@ -26,6 +26,8 @@ ray = pytest.importorskip("ray", reason="Ray is the [cluster] extra")
 
 from warpfly.chunked import MIN_CHUNK_FRAMES, render_chunked, windows  # noqa: E402
 from warpfly.render import render_job  # noqa: E402
+from safety_cli import as_a_terminal_gives_it
+
 
 
 @pytest.fixture(scope="module")
@@ -133,7 +135,7 @@ def test_a_signal_leaves_nothing(tmp_path, request, sig):
     cmd = [sys.executable, "-m", "warpfly.cli", "render", str(scene), "--frames", "40", "--chunks", "2", "--workers",
            "2", "-q", "--out", str(out / "clip.mp4")]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env={**os.environ, "TMPDIR": str(tmp)})
+                            env={**os.environ, "TMPDIR": str(tmp)}, preexec_fn=as_a_terminal_gives_it)
     deadline = time.time() + 120
     while time.time() < deadline and not list(tmp.rglob("warpfly-chunk-*")):  # a worker has made its piece's folder
         time.sleep(0.1)

@@ -16,6 +16,7 @@ ray = pytest.importorskip("ray", reason="Ray is the [cluster] extra")
 
 from warpfly.errors import ConfigError  # noqa: E402
 from warpfly.sweep import load_sweep, run_sweep  # noqa: E402
+from safety_cli import as_a_terminal_gives_it  # noqa: E402
 
 SPECIES = """
 [species.feather]
@@ -54,6 +55,7 @@ seed = 5
 mix = { ageha = 6, feather = 6 }
 height_cm = [50.0, 100.0]
 """ + SPECIES
+
 
 
 def write(tmp_path, axes: str, seconds=1.0, extra=""):
@@ -164,7 +166,8 @@ def test_ctrl_c_keeps_finished_runs_and_resumes(tmp_path):
     p = write(tmp_path, '"population.seed" = [1, 2, 3, 4, 5, 6]', seconds=3.0)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "warpfly.cli", "sweep", str(p), "--out", str(out), "--workers", "1", "-q"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=as_a_terminal_gives_it)
     deadline = time.time() + 120
     # finished runs only: a run being written is a hidden temporary file (.ID.XXXX.json) that "*.json" also matches
     finished = lambda: [f for f in (out / "runs").glob("*.json") if not f.name.startswith(".")]  # noqa: E731
