@@ -26,7 +26,7 @@ ray = pytest.importorskip("ray", reason="Ray is the [cluster] extra")
 
 from warpfly.chunked import MIN_CHUNK_FRAMES, render_chunked, windows  # noqa: E402
 from warpfly.render import render_job  # noqa: E402
-from safety_cli import as_a_terminal_gives_it
+from safety_cli import as_a_terminal_gives_it  # noqa: E402
 
 
 
