@@ -1,10 +1,12 @@
 """warpfly.signals.deferred: a signal during the block is held back and raised after it, as its handler would
 have raised it (the Blender job renders each frame inside it: Cycles' Python swallowed a SIGTERM raised in it).
-Each case runs in a fresh Python: in the full suite's process SIGINT stops reaching Python's handler after some
-earlier test (not yet found; the Ray Ctrl-C tests' children fail the same way), which is not what this checks."""
+Each case runs in a fresh Python started as a terminal starts it: in full-suite runs the suite's process came to
+ignore SIGINT after some earlier test (not yet found), and a child inherits that (tests/safety_cli.py)."""
 
 import subprocess
 import sys
+
+from safety_cli import as_a_terminal_gives_it
 
 SIGTERM_CASE = """
 import os, signal
@@ -37,7 +39,8 @@ except KeyboardInterrupt:
 
 
 def run(code: str) -> str:
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60).stdout.strip()
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                          preexec_fn=as_a_terminal_gives_it).stdout.strip()
 
 
 def test_a_signal_in_the_block_is_raised_after_it():
