@@ -11,7 +11,7 @@
 # session.sh unpacks the archive into /tmp/wf, installs it with the wheels into /tmp/site, sets up EGL, and runs
 # COMMAND there (so uncommitted files of the calling checkout never reach the measurement), e.g.
 #   bash .device/part2/session.sh bash benchmarks/gpu_figures.sh
-# The calls must follow each other within the machine's idle release (about 30 s). ~5-8 minutes here.
+# The calls must follow each other within the machine's idle release (about 30 s).
 set -euo pipefail
 root=$(git rev-parse --show-toplevel)
 cd "$root"
