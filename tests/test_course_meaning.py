@@ -50,9 +50,9 @@ def test_a_body_opposite_its_wings_correlates_negatively_while_it_climbs():
     assert r.wing_body_correlation(0.0)[0] < 0.0
 
 
-@pytest.mark.xfail(strict=True, reason="warpfly/course.py wing_body_correlation: the detrended height is not "
-                   "centred again, so a drifting flight's correlation is diluted by its drift (-0.018 here)")
 def test_a_body_exactly_opposite_its_wings_correlates_at_minus_one_while_it_climbs():
+    """The drift is removed with the mean: a body exactly opposite its wings on a 40 cm climb reads -1 (the
+    end-point detrend without re-centring read -0.018)."""
     t = np.arange(0, 2.0, 1 / SAMPLE_HZ)
     beat = np.sin(2 * math.pi * 10 * t)
     x = np.zeros((t.size, 1))

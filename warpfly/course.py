@@ -27,6 +27,14 @@ from .swarm import Swarm
 SAMPLE_HZ = 600  # sampling rate of the measured signals (well above every beat frequency in Table 2)
 
 
+def _detrended(v: np.ndarray) -> np.ndarray:
+    """``v`` (samples x butterflies) less its least-squares line per column."""
+    s = np.linspace(-1.0, 1.0, v.shape[0])
+    a = np.column_stack([np.ones_like(s), s])
+    coef, *_ = np.linalg.lstsq(a, v, rcond=None)
+    return v - a @ coef
+
+
 @dataclass
 class CourseRun:
     """Signals sampled at SAMPLE_HZ, shape (samples, N): time [s], x, z [cm], forward speed u = v_x,
@@ -69,11 +77,12 @@ class CourseRun:
 
     def wing_body_correlation(self, start: float) -> np.ndarray:
         """Correlation of the flapping angle with the detrended height: < 0 when the body moves opposite to
-        the wings (body low while the wings are up), the fluttering signature of section 2."""
+        the wings (body low while the wings are up), the fluttering signature of section 2. Both are detrended
+        by their least-squares line over the window (mean and drift removed together), so a climb or a
+        descent does not dilute the beat's correlation."""
         w = self.window(start)
-        z = self.z[w] - self.z[w].mean(axis=0)
-        z = z - np.linspace(0, 1, z.shape[0])[:, None] * (z[-1] - z[0])
-        f = self.flap[w] - self.flap[w].mean(axis=0)
+        z = _detrended(self.z[w])
+        f = _detrended(self.flap[w])
         den = np.sqrt((z**2).sum(0) * (f**2).sum(0))
         return np.where(den > 0, (z * f).sum(0) / np.maximum(den, 1e-30), 0.0)
 
