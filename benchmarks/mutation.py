@@ -48,6 +48,8 @@ TESTS = {
     "kernels/splat.py": ["test_render.py"],
     "warpfly/io.py": ["test_io_meaning.py", "test_safety.py", "test_safety_signals.py", "test_fuzz.py::test_png_folder_accepted_only_if_empty_or_ours"],
     "warpfly/video.py": ["test_video_meaning.py", "test_encoder.py", "test_safety.py", "test_fuzz.py::test_mp4_reader_refuses_garbage_with_a_value_error", "test_fuzz.py::test_png_folder_accepted_only_if_empty_or_ours"],
+    "warpfly/mp4.py": ["test_fuzz.py::test_mp4_reader_refuses_garbage_with_a_value_error", "test_encoder.py", "test_outputs_registry.py"],
+    "warpfly/sinks.py": ["test_outputs_registry.py"],
     "warpfly/scene.py": ["test_scene_bounds.py", "test_scene.py", "test_strength.py", "test_safety.py", "test_safety_signals.py", "test_safety_messages.py", "test_fuzz.py", "test_fuzz_damage.py"],
     "warpfly/scene_schema.py": ["test_scene_bounds.py", "test_scene.py",
                                 "test_strength.py::test_flowers_inside_the_world_to_the_centimetre",

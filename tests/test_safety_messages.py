@@ -121,7 +121,8 @@ def test_an_aborted_encoder_prints_nothing(tmp_path, capfd, caplog):
     """Aborting before any frame (an early error, Ctrl-C): no "No frames have been written" from the encoder."""
     from warpfly.video import FrameSink
 
-    sink = FrameSink(tmp_path / "a.mp4", 64, 48, 30.0)
+    sink = FrameSink(tmp_path / "a.mp4", 64, 48, 30.0).open()  # (the encoder started)
+    assert sink._proc is not None and sink.tmp.exists()
     sink.abort()
     time.sleep(0.2)
     out, err = capfd.readouterr()

@@ -1,6 +1,7 @@
 """Every kind of output warpfly writes, chosen by the path's suffix in this one place: its suffixes, the commands
-that write it, and the check that refuses a bad path before any work (warpfly.io's rules: a writable folder, no
-folder clobbered, a folder output only where nothing of the user's is)."""
+that write it, the check that refuses a bad path before any work (warpfly.io's rules: a writable folder, no
+folder clobbered, a folder output only where nothing of the user's is), and its sink (warpfly.sinks' protocol),
+which :func:`sink` makes: the one way a job gets a writer."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from typing import Callable
 
 from .errors import ConfigError
 
-__all__ = ["KINDS", "Kind", "check", "kind_of", "suffixes"]
+__all__ = ["KINDS", "Kind", "check", "kind_of", "sink", "suffixes"]
 
 
 @dataclass(frozen=True)
@@ -21,6 +22,7 @@ class Kind:
     commands: tuple[str, ...]  # the warpfly commands whose --out writes it
     folder: bool  # the output is a folder (replaced whole, never merged into)
     check: Callable[[Path, str], Path]  # (path, option name) -> path, or a one-line ConfigError
+    sink: Callable[..., object]  # (path, **the writer's options) -> its warpfly.sinks.Sink, made, not opened
 
 
 def _file(path: Path, what: str) -> Path:
@@ -41,13 +43,37 @@ def _trajectory(path: Path, what: str) -> Path:
     return check_path(path, what)
 
 
+def _frames(path: Path, **options):
+    from .video import FrameSink
+
+    return FrameSink(path, **options)
+
+
+def _trajectory_sink(path: Path, **options):
+    from .trajectory_writer import TrajectoryWriter
+
+    return TrajectoryWriter(path, **options)
+
+
+def _usd(path: Path, **options):
+    from .export.usd import UsdSink
+
+    return UsdSink(path, **options)
+
+
+def _glb(path: Path, **options):
+    from .export.glb import GlbSink
+
+    return GlbSink(path, **options)
+
+
 KINDS: tuple[Kind, ...] = (
-    Kind("mp4", (".mp4",), ("render",), False, _file),
-    Kind("png", (), ("render",), True, _png),
-    Kind("zarr", (".zarr",), ("simulate",), True, _trajectory),
-    Kind("npz", (".npz",), ("simulate",), False, _trajectory),
-    Kind("usd", (".usd", ".usda", ".usdc"), ("export",), False, _file),
-    Kind("glb", (".glb",), ("export",), False, _file),
+    Kind("mp4", (".mp4",), ("render",), False, _file, _frames),
+    Kind("png", (), ("render",), True, _png, _frames),
+    Kind("zarr", (".zarr",), ("simulate",), True, _trajectory, _trajectory_sink),
+    Kind("npz", (".npz",), ("simulate",), False, _trajectory, _trajectory_sink),
+    Kind("usd", (".usd", ".usda", ".usdc"), ("export",), False, _file, _usd),
+    Kind("glb", (".glb",), ("export",), False, _file, _glb),
 )
 
 
@@ -75,3 +101,10 @@ def kind_of(path, command: str | None, what: str = "--out") -> Kind:
 def check(path, command: str, what: str = "--out") -> Path:
     """Validates ``path`` as ``command``'s output (of the kind :func:`kind_of` gives) before any work."""
     return kind_of(path, command, what).check(Path(path), what)
+
+
+def sink(path, command: str | None, what: str = "--out", **options):
+    """The sink (warpfly.sinks.Sink) of the kind ``command`` (None: any) writes to ``path``, made with the
+    writer's ``options`` (frame size, fields, the stage's world, ...): its path checked, nothing written yet."""
+    k = kind_of(path, command, what)
+    return k.sink(k.check(Path(path), what), **options)

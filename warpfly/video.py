@@ -9,7 +9,6 @@ import contextlib
 import os
 import queue
 import re
-import struct
 import subprocess
 import tempfile
 import threading
@@ -21,6 +20,8 @@ import numpy as np
 from . import outputs
 from .errors import ConfigError, OutputError
 from .io import PNG_FRAME, PNG_SIDECAR, atomic_output, publish, remove, temp_file, temp_folder, write_error
+from .mp4 import mp4_frames
+from .sinks import Sink
 
 __all__ = ["FrameSink", "check_encoder", "check_output", "concat_mp4", "encoder_options", "join_segments", "mp4_frames",
            "probe"]
@@ -35,59 +36,6 @@ def check_output(path: Path) -> str:
 def sidecar_path(path: Path, kind: str) -> Path:
     """Where the JSON sidecar of an output goes: beside an MP4 (same stem), inside a PNG folder."""
     return path.with_suffix(".json") if kind == "mp4" else path / PNG_SIDECAR
-
-
-# ---------------------------------------------------------------------- reading an MP4's structure back
-def _boxes(data: bytes, start: int, end: int):
-    """(type, payload start, box end) of the ISO-BMFF boxes tiling data[start:end]; ValueError if they do not."""
-    i = start
-    while i < end:
-        if end - i < 8:
-            raise ValueError(f"a truncated box header at byte {i}")
-        size, kind = struct.unpack(">I4s", data[i:i + 8])
-        head = 8
-        if size == 1:
-            if end - i < 16:
-                raise ValueError(f"a truncated box header at byte {i}")
-            size = struct.unpack(">Q", data[i + 8:i + 16])[0]
-            head = 16
-        elif size == 0:
-            size = end - i
-        if size < head or i + size > end:
-            raise ValueError(f"box {kind!r} at byte {i} runs past the end of the file")
-        yield kind, i + head, i + size
-        i += size
-
-
-def _child(data: bytes, start: int, end: int, kind: bytes):
-    for k, a, b in _boxes(data, start, end):
-        if k == kind:
-            return a, b
-    return None
-
-
-def mp4_frames(path: Path) -> int:
-    """Frames of the video track of a finished MP4, read from its sample table; ValueError when the file is
-    incomplete (no moov atom, a box cut off, no mdat, no video track)."""
-    data = Path(path).read_bytes()
-    top = {k: (a, b) for k, a, b in _boxes(data, 0, len(data))}
-    if b"moov" not in top or b"mdat" not in top:
-        raise ValueError("no moov atom" if b"moov" not in top else "no media data")
-    a, b = top[b"moov"]
-    for kind, t0, t1 in _boxes(data, a, b):
-        if kind != b"trak":
-            continue
-        mdia = _child(data, t0, t1, b"mdia")
-        hdlr = mdia and _child(data, *mdia, b"hdlr")
-        if not hdlr or data[hdlr[0] + 8:hdlr[0] + 12] != b"vide":
-            continue
-        minf = _child(data, *mdia, b"minf")
-        stbl = minf and _child(data, *minf, b"stbl")
-        stsz = stbl and _child(data, *stbl, b"stsz")
-        if not stsz:
-            raise ValueError("no sample table")
-        return struct.unpack(">I", data[stsz[0] + 8:stsz[0] + 12])[0]
-    raise ValueError("no video track")
 
 
 ENCODERS = ("libx264", "h264_nvenc")
@@ -145,30 +93,44 @@ def check_encoder(encoder: str) -> None:
                           f"use render.encoder = \"libx264\"")
 
 
-class FrameSink:
-    """Writes frames (H, W, 3) uint8; ``commit()`` checks and moves the result into place, ``abort()`` removes it.
+class FrameSink(Sink):
+    """Writes frames (H, W, 3) uint8 to an MP4 or a PNG folder (warpfly.sinks' protocol): ``open()`` starts the
+    encoder (``write`` opens it too), ``commit()`` checks and moves the result into place, ``abort()`` removes it.
 
     Encoding runs on a thread of its own (a queue of ``depth`` frames), so the next frame is simulated and drawn
     while this one is encoded; ``write`` blocks only when the encoder falls ``depth`` frames behind. An encoder
-    error is raised (as :class:`OutputError`) by the next ``write`` or by ``commit``.
+    error is raised (as :class:`OutputError`) by the next ``write`` or by ``commit``. The path and the encoder
+    are checked when the sink is made, before any work.
     """
 
-    def __init__(self, path: Path, width: int, height: int, fps: float, depth: int = 3, crf: int = 20,
-                 preset: str = "veryfast", encoder: str = "libx264"):
+    joins = True
+
+    def __init__(self, path: Path, width: int | None = None, height: int | None = None, fps: float | None = None,
+                 depth: int = 3, crf: int = 20, preset: str = "veryfast", encoder: str = "libx264"):
         self.path = Path(path)
         self.kind = check_output(self.path)
+        if self.kind == "mp4":
+            check_encoder(encoder)
         self.width, self.height, self.fps = width, height, fps
+        self.poster = self.path.with_suffix(".png") if self.kind == "mp4" else None  # the poster frame's PNG
         self.frames = 0
         self._proc: subprocess.Popen | None = None
         self._log = None
         self._side: Path | None = None
         self.tmp: Path | None = None
-        self.encoder = encoder
+        self.encoder, self._crf, self._preset, self._depth = encoder, crf, preset, depth
+        self._opened = self._finished = self._done = False
+
+    def open(self) -> FrameSink:
+        if self._opened:
+            return self
+        self._opened = True
         try:
-            self._start(crf, preset, depth)
+            self._start(self._crf, self._preset, self._depth)
         except BaseException:  # (a signal too): nothing of a half-started sink stays
             self.abort()
             raise
+        return self
 
     def _start(self, crf: int, preset: str, depth: int) -> None:
         if self.kind == "mp4":
@@ -231,6 +193,7 @@ class FrameSink:
     def write(self, frame: np.ndarray) -> None:
         from . import signals
 
+        self.open()
         signals.check()  # a signal whose Terminated a finalizer swallowed (warpfly.signals.check)
         self._raise()
         self._queue.put(np.ascontiguousarray(frame[:, :, :3], dtype=np.uint8))
@@ -255,7 +218,9 @@ class FrameSink:
 
     def finish(self) -> None:
         """Every frame encoded, the encoder gone and the file checked: ffmpeg's exit status, then the finished
-        MP4 read back (its sample table holds every frame), or the PNG folder's files counted."""
+        MP4 read back (its sample table holds every frame), or the PNG folder's files counted (once)."""
+        if self._finished:
+            return
         self._finish()
         self._raise()
         if self.kind == "mp4":
@@ -263,32 +228,32 @@ class FrameSink:
             if status != 0:
                 raise OutputError(f"encoding {str(self.path)!r} failed: ffmpeg exited with status {status}: "
                                   f"{self._ffmpeg_says() or 'no message'}; nothing was written under that name")
-            try:
-                n = mp4_frames(self.tmp)
-            except (ValueError, OSError) as err:
-                raise OutputError(f"encoding {str(self.path)!r} failed: the encoded file is incomplete ({err}); "
-                                  "nothing was written under that name") from None
-        else:
-            n = sum(1 for x in os.listdir(self.tmp) if PNG_FRAME.fullmatch(x))
+        try:
+            n = self.frames_in(self.tmp)
+        except (ValueError, OSError) as err:
+            raise OutputError(f"encoding {str(self.path)!r} failed: the encoded file is incomplete ({err}); "
+                              "nothing was written under that name") from None
         if n != self.frames:
             raise OutputError(f"encoding {str(self.path)!r} failed: {n} of {self.frames} frames were written; nothing "
                               "was written under that name")
         self._close_log()
+        self._finished = True
 
     def _close_log(self) -> None:
         if self._log is not None:
             self._log.close()
             self._log = None
 
-    def publish(self, sidecar: str | None = None) -> Path:
-        """Moves the finished output (and its JSON ``sidecar`` text, if given) into place; what was under those
-        names is replaced only now."""
+    def publish(self, sidecar: str | None = None, poster=None) -> Path:
+        """Moves the finished output (and its JSON ``sidecar`` text, and for an MP4 its ``poster``: an image or
+        PNG bytes, if given) into place; what was under those names is replaced only now."""
         side = sidecar_path(self.path, self.kind)
         try:
             if self.kind == "png":
                 if sidecar is not None:
                     (self.tmp / PNG_SIDECAR).write_text(sidecar, encoding="utf-8")
                 publish(self.tmp, self.path)
+                self._done = True
                 return self.path
             if sidecar is not None:
                 self._side = temp_file(side, ".json")
@@ -296,21 +261,44 @@ class FrameSink:
         except OSError as err:
             raise write_error(side if sidecar is not None else self.path, err) from None
         publish(self.tmp, self.path)
+        self._done = True
         if self._side is not None:
             publish(self._side, side)
+        if poster is not None:
+            write_poster(self.poster, poster)
         return self.path
 
-    def commit(self, sidecar: str | None = None) -> Path:
+    def commit(self, sidecar: str | None = None, poster=None) -> Path:
         """:meth:`finish`, then :meth:`publish`; on any failure the temporary files are removed."""
         try:
+            self.open()
             self.finish()
-            return self.publish(sidecar)
+            return self.publish(sidecar, poster)
         except BaseException:
             self.abort()
             raise
 
+    def join(self, segments: list[Path], sidecar: str | None = None, poster=None) -> Path:
+        """Segments of one render (MP4s or PNG folders of this kind), in order, into :attr:`path` by
+        :func:`join_segments`, then the ``poster`` (MP4) and the ``sidecar`` text, each moved into place."""
+        join_segments(segments, self.path, self.kind)
+        if poster is not None and self.poster is not None:
+            write_poster(self.poster, poster)
+        if sidecar is not None:
+            with atomic_output(sidecar_path(self.path, self.kind)) as tmp:
+                tmp.write_text(sidecar)
+        return self.path
+
+    def frames_in(self, segment: Path) -> int:
+        """Frames a finished segment of this kind holds (an MP4's sample table, a PNG folder's frames)."""
+        if self.kind == "mp4":
+            return mp4_frames(segment)
+        return sum(1 for x in os.listdir(segment) if PNG_FRAME.fullmatch(x))
+
     def abort(self) -> None:
-        """Stops the encoder and removes every temporary file (safe to call more than once)."""
+        """Stops the encoder and removes every temporary file (safe to call more than once, and after a commit)."""
+        if self._done:
+            return
         self._error = getattr(self, "_error", None) or RuntimeError("aborted")  # the thread drops what is queued
         if self._proc is not None and self._proc.poll() is None:
             self._proc.kill()
@@ -325,6 +313,17 @@ class FrameSink:
         self._close_log()
         remove(self.tmp)
         remove(self._side)
+
+
+def write_poster(path: Path, image) -> None:
+    """A poster frame (an (H, W, 3) image, or PNG bytes) written to ``path`` atomically."""
+    with atomic_output(path) as tmp:
+        if isinstance(image, (bytes, bytearray)):
+            tmp.write_bytes(image)
+        else:
+            from PIL import Image
+
+            Image.fromarray(image).save(tmp, format="PNG")
 
 
 def concat_mp4(segments: list[Path], out: Path) -> None:

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import warp as wp
 
+from .. import outputs
 from ..io import atomic_output, strict_json
 from ..progress import Progress
 from ..runtime import sync_stream
 from ..scene import Camera, LoadedScene
-from ..video import FrameSink, check_encoder, check_output
 from ..world import World, window_length
 from .renderer import SceneRenderer
 from .settings import RenderSettings
@@ -125,12 +125,6 @@ class Poster:
         if score > self.score:
             self.image, self.frame, self.score = image.copy(), k, score
 
-    def write(self, path: Path) -> None:
-        from PIL import Image
-
-        with atomic_output(path) as tmp:
-            Image.fromarray(self.image).save(tmp, format="PNG")
-
 
 def bring_to(world, cam, frame: int, camera_state: dict | None = None) -> None:
     """Steps ``world`` to ``frame`` (simulating, drawing nothing). A camera with a state (the follow camera's
@@ -225,51 +219,46 @@ def render_job(loaded: LoadedScene, out, *, device: str = "cpu", frames: int | N
     """
     t_call = time.perf_counter()
     out = Path(out)
-    kind = check_output(out)
     r = loaded.scene.render
-    if kind == "mp4":
-        check_encoder(r.encoder)
+    sink = frame_sink(out, r)  # (the output and the encoder checked before any work)
     n_frames = window_length(loaded.scene, frames, start_frame)
     if world is None:
         world = World(loaded, device=device, fps=r.fps)
     renderer = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, camera=camera))
-    sink = None
-    bar = None
     try:
         bring_to(world, renderer.camera, start_frame, camera_state)
-        sink = FrameSink(out, r.width, r.height, r.fps, crf=r.crf, preset=r.preset, encoder=r.encoder)
-        times = RenderTimes()
-        poster = Poster()
-        bar = Progress(n_frames, desc="warpfly render", quiet=quiet, started=t_call)
-        t_first = None
-        for k in range(n_frames):
-            frame = times.overlapped(world, renderer, sink, step_next=k + 1 < n_frames)
-            poster.offer(k, frame, renderer.drawn())
-            t_first = t_first or time.perf_counter()
-            bar.update(1)
-        bar.close()
-        t0 = time.perf_counter()
-        sink.finish()  # the encoder's last frames, its exit status and the finished file checked
-        times.encode += time.perf_counter() - t0
-        meta = sidecar(loaded, out, kind, n_frames, world, renderer, times) | {"start_frame": start_frame}
-        meta["camera_state"] = camera_state_json(renderer.camera)
-        meta["startup_seconds"] = t_first - t_call
-        meta["wall_seconds"] = time.perf_counter() - t_call  # (the poster's PNG, written after, is not counted)
-        if kind == "mp4":
-            meta |= {"poster": str(poster_path(out)), "poster_frame": start_frame + poster.frame,
-                     "poster_score": poster.score}
-        sink.publish(strict_json(meta))  # the output and its sidecar replace what was there only now
-        if kind == "mp4":
-            poster.write(poster_path(out))
+        with sink, Progress(n_frames, desc="warpfly render", quiet=quiet, started=t_call) as bar:
+            times = RenderTimes()
+            poster = Poster()
+            t_first = None
+            for k in range(n_frames):
+                frame = times.overlapped(world, renderer, sink, step_next=k + 1 < n_frames)
+                poster.offer(k, frame, renderer.drawn())
+                t_first = t_first or time.perf_counter()
+                bar.update(1)
+            bar.close()
+            t0 = time.perf_counter()
+            sink.finish()  # the encoder's last frames, its exit status and the finished file checked
+            times.encode += time.perf_counter() - t0
+            meta = sidecar(loaded, out, sink.kind, n_frames, world, renderer, times) | {"start_frame": start_frame}
+            meta["camera_state"] = camera_state_json(renderer.camera)
+            meta["startup_seconds"] = t_first - t_call
+            meta["wall_seconds"] = time.perf_counter() - t_call  # (the poster's PNG, written after, is not counted)
+            if sink.poster is not None:
+                meta |= {"poster": str(sink.poster), "poster_frame": start_frame + poster.frame,
+                         "poster_score": poster.score}
+            # the output and its sidecar replace what was there only now, then the poster
+            sink.commit(strict_json(meta), poster=poster.image if sink.poster is not None else None)
         return Clip(meta)
-    except BaseException:
-        if bar is not None:
-            bar.close(complete=False)
-        if sink is not None:
-            sink.abort()
-        raise
     finally:
         renderer.close()
+
+
+def frame_sink(out: Path, r):
+    """The sink of a render's frames (warpfly.outputs: an MP4 or a PNG folder) at the scene's ``render`` size,
+    rate and encoding, made (its path and encoder checked), not opened."""
+    return outputs.sink(out, "render", width=r.width, height=r.height, fps=r.fps, crf=r.crf, preset=r.preset,
+                        encoder=r.encoder)
 
 
 def sidecar(loaded: LoadedScene, out: Path, kind: str, n_frames: int, world: World, renderer: SceneRenderer,
