@@ -1,5 +1,7 @@
 #!/usr/bin/env bash
-# The GPU measurements, in steps (run on the GPU machine after .device/part2/assemble.sh; see ../shared/GPU.md):
+# The GPU measurements, in steps, on the GPU machine through what benchmarks/gpu_pack.sh packs (BENCHMARKS.md,
+# "Packing an offline GPU machine"): `bash .device/part2/session.sh bash benchmarks/gpu.sh STEP ...`, or
+# `bash benchmarks/gpu_session.sh STEP ...`:
 #   probe:        benchmarks/gpu_probe.py flight (variants at 1e6, registers), gpu_probe_render.py render (per-part render cost) + CUDA tests
 #   occupancy:    the fast-math flight kernel under register caps x block sizes (1e6)
 #   quick:        registers of the flight kernels, per-part render cost
@@ -8,7 +10,7 @@
 #   bench-render: rendering only (RENDER_SIZES, default 1e4,1e5,1e6; T_RENDER seconds)
 #   bench-sim:    simulation + behaviours only (SIM_SIZES, default 1e5,1e6,4e6; T_SIM seconds)
 #   pipeline:     the full per-frame pipeline at PIPE_SIZES (default 1e6,4e6) and its parts (flight, behaviours + grid); with an older
-#                 checkout's warpfly package in .device/old/warpfly, the same for it (an A/B in one session)
+#                 commit's warpfly package in .device/old/warpfly (OLD=REF bash benchmarks/gpu_pack.sh), the same for it (an A/B in one session)
 #   variants:     the flight kernel alone, generic against compiled for the swarm (specialised), caps, lean launch
 #   scale:        memory per butterfly (device, host), pipeline substeps/s and 1080p end to end at 1e6 and 1e7
 #   specials:     the flight kernel with polynomial or libm/hardware sines, cosines and lift/drag coefficients
@@ -20,7 +22,7 @@
 #   render:       a 1080p render of 1e5 butterflies through `warpfly render` (sidecar: interop, split, drawn)
 #   look:         issue 17's target: 1e5 at 1080p end to end with shadows and motion blur on and off (4 variants in
 #                 one process: benchmarks/look_ab.py, the bench scene's overview); with the code before issue 17 in
-#                 .device/old/warpfly (benchmarks/make_old.sh), its default frame too (the before); the CUDA tests of
+#                 .device/old/warpfly (OLD=REF gpu_pack.sh, benchmarks/make_old.sh), its default frame too (the before); the CUDA tests of
 #                 the look; the default clip and the 1e5 overview through `warpfly render` (sidecars, posters);
 #                 a table last (look_table.md). CPU check: LOOK_DEVICE=cpu LOOK_N=300 LOOK_SIZE=160x90 LOOK_FRAMES=3
 # e.g. `bash benchmarks/gpu.sh probe bench-render bench-sim`. Logs under $OUT.
@@ -28,7 +30,7 @@ set -uo pipefail
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
 [ -f /tmp/site/env.sh ] && . /tmp/site/env.sh  # (absent: this machine's own Python, e.g. the CPU check of a step)
-if [ -f .device/part3/iff.tar.xz ] && [ ! -d /tmp/site/imageio_ffmpeg ]; then tar xJf .device/part3/iff.tar.xz -C /tmp/site; fi
+if [ -f /tmp/part4/iff.tar.xz ] && [ -d /tmp/site ] && [ ! -d /tmp/site/imageio_ffmpeg ]; then tar xJf /tmp/part4/iff.tar.xz -C /tmp/site; fi
 chmod +x /tmp/site/imageio_ffmpeg/binaries/ffmpeg-* 2>/dev/null  # zip extraction drops the exec bit
 if command -v nvidia-smi >/dev/null; then
   nvidia-smi --query-gpu=name,driver_version,memory.total,clocks.max.sm --format=csv,noheader | tee "$OUT/gpu.txt"

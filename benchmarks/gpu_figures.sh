@@ -7,11 +7,11 @@
 #   benchmarks/peer_torch.py, the flight substep as PyTorch array code against warpfly's kernel).
 # Raw logs go to RAW (/tmp/figures/raw) as each step runs; after each step $OUT/raw.tar.gz is rewritten and the
 # main logs copied to $OUT (the device tool returns 8 files at most), so a call cut short still returns what finished; the table is printed last
-# (benchmarks/figures_table.py). On the GPU machine, after `cp .device/part1/* /tmp/` (and the imageio-ffmpeg
-# and kernel-cache part, ../shared/GPU.md):
-#   bash .device/part2/assemble.sh && . /tmp/site/env.sh && bash benchmarks/gpu_figures.sh
-# The tests need zarr's numcodecs among the packed wheels (without it they error at collection: BENCHMARKS.md,
-# fourteenth pass); the whole working tree of a call, a part included, must stay under 64 MiB.
+# (benchmarks/figures_table.py). On the GPU machine, after the three copying calls of benchmarks/gpu_pack.sh
+# (BENCHMARKS.md, "Packing an offline GPU machine"):
+#   bash .device/part2/session.sh bash benchmarks/gpu_figures.sh
+# The tests need zarr's numcodecs among the packed wheels (without it they error at collection:
+# benchmarks/ARCHIVE.md, fourteenth pass); the whole working tree of a call, a part included, must stay under 64 MiB.
 set -uo pipefail
 t_start=${T0:-$(date +%s)}  # T0: the command's start (the deadline then counts the assembly before this script too)
 OUT=${OUT:-/tmp/out}

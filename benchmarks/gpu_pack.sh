@@ -4,13 +4,15 @@
 #   part1  the first 58 MB of warp-lang's library             -> call 1: cp .device/part1/* /tmp/
 #   part3  the wheels warpfly and its tests need, as installed here (versions from this environment)
 #                                                              -> call 2: mkdir -p /tmp/part3 && cp -r .device/part3/* /tmp/part3/
-#   part4  this commit as a git archive, imageio-ffmpeg, the sm_90 kernel cache (benchmarks/precompile_sm90.py)
+#   part4  this commit as a git archive, imageio-ffmpeg, the sm_90 kernel cache (benchmarks/precompile_sm90.py) and,
+#          with OLD=REF, REF's warpfly package for gpu.sh's A/Bs (benchmarks/make_old.sh; its kernels in the cache too)
 #                                                              -> call 3: mkdir -p /tmp/part4 && cp -r .device/part4/* /tmp/part4/
 #   part2  the rest of warp-lang, the GL loader packages, assemble.sh and session.sh
 #                                                              -> call 4: bash .device/part2/session.sh COMMAND ...
 # session.sh unpacks the archive into /tmp/wf, installs it with the wheels into /tmp/site, sets up EGL, and runs
 # COMMAND there (so uncommitted files of the calling checkout never reach the measurement), e.g.
 #   bash .device/part2/session.sh bash benchmarks/gpu_figures.sh
+#   bash benchmarks/gpu_session.sh pipeline look      (the same for benchmarks/gpu.sh's steps)
 # The calls must follow each other within the machine's idle release (about 30 s).
 set -euo pipefail
 root=$(git rev-parse --show-toplevel)
@@ -49,6 +51,10 @@ site=$($py -c "import imageio_ffmpeg, os; print(os.path.dirname(os.path.dirname(
 tar cf - -C "$site" imageio_ffmpeg "imageio_ffmpeg-$(ver imageio-ffmpeg).dist-info" | xz -T2 -6 > .device/part4/iff.tar.xz
 # (compiled from this checkout's installed package: a module edited since HEAD misses the cache and compiles there)
 WARP_CACHE_PATH="$root/.device/tmp/cache" $py benchmarks/precompile_sm90.py >/dev/null
+if [ -n "${OLD:-}" ]; then  # the older commit's package, unpacked by session.sh into /tmp/wf/.device/old
+  PYTHON=$py bash benchmarks/make_old.sh "$OLD" .device/tmp/cache
+  tar cf - -C .device old | xz -T2 -6 > .device/part4/old.tar.xz && rm -rf .device/old
+fi
 tar cf - -C .device/tmp cache | xz -T2 -3 > .device/part4/cache.tar.xz
 rm -rf .device/tmp
 
@@ -84,6 +90,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 [ -f /tmp/part4/src.tar.xz ] || { echo "session: /tmp/part4 is missing: copy .device/part4 there" >&2; exit 3; }
 rm -rf /tmp/wf && mkdir -p /tmp/wf && tar xJf /tmp/part4/src.tar.xz -C /tmp/wf && cp /tmp/part4/COMMIT /tmp/wf/
 [ -d /tmp/cache ] || tar xJf /tmp/part4/cache.tar.xz -C /tmp
+[ -f /tmp/part4/old.tar.xz ] && mkdir -p /tmp/wf/.device && tar xJf /tmp/part4/old.tar.xz -C /tmp/wf/.device
 cd /tmp/wf && bash "$here/assemble.sh" | tail -1
 [ -d /tmp/site/imageio_ffmpeg ] || tar xJf /tmp/part4/iff.tar.xz -C /tmp/site
 chmod +x /tmp/site/imageio_ffmpeg/binaries/ffmpeg-* 2>/dev/null || true

@@ -51,3 +51,35 @@ def test_the_paths_and_sections_it_names_exist():
         if not (ROOT / doc).is_file() or not any(h.startswith(title) for h in headings(doc)):
             missing.append(f"{name}: section {section!r}")
     assert not missing, missing
+
+
+# a path that leaves the repository: the shared folder beside a checkout, or an absolute /work path (not "../../work/",
+# the relative staged paths reliability_doc.py strips from saved logs)
+OUTSIDE = re.compile(r"\.\./shared\b|(?<![\w.~-])/work\b")
+
+
+def outside_references(folder: Path) -> list[str]:
+    """file:line of every reference to a path outside the repository in the files under ``folder``, but the records:
+    results/ (saved logs, which hold the paths of the machine they ran on) and ARCHIVE.md (the journal of how
+    earlier passes were run)."""
+    found = []
+    for p in sorted(folder.rglob("*")):
+        rel = p.relative_to(folder)
+        if not p.is_file() or rel.parts[0] == "results" or rel == Path("ARCHIVE.md") or "__pycache__" in p.parts:
+            continue
+        for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1):
+            if OUTSIDE.search(line):
+                found.append(f"{folder.name}/{p.relative_to(folder)}:{i}: {line.strip()[:100]}")
+    return found
+
+
+def test_no_script_reaches_outside_the_repository(tmp_path):
+    """The GPU scripts run from what benchmarks/gpu_pack.sh packs: a file under benchmarks/ naming ../shared or an
+    absolute /work path fails here (the check itself is shown to find both)."""
+    assert not outside_references(ROOT / "benchmarks")
+    (tmp_path / "a.sh").write_text("ok=.device/part2\nsee ../shared/GPU.md\n")
+    (tmp_path / "b.py").write_text('staged = "../../work/x"\nPATH = "/work/main/x"\n')
+    (tmp_path / "results").mkdir()
+    (tmp_path / "results" / "log.txt").write_text("/work/main/tests/x.py\n")
+    assert [":".join(r.split(":")[:2]) for r in outside_references(tmp_path)] == [f"{tmp_path.name}/a.sh:2",
+                                                                                  f"{tmp_path.name}/b.py:2"]
