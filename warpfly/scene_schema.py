@@ -197,7 +197,7 @@ class Render(_Strict):
     # how the far level (butterflies and flowers a few pixels wide) is drawn: "splat" (rasterised by a Warp kernel into
     # the frame GL drew), "merged" (one GL mesh written by the kernel), "instanced"; auto: splat on CUDA, else instanced
     far: Literal["auto", "instanced", "merged", "splat"] = "auto"
-    # multisample anti-aliasing: samples per pixel (0: off; on a software renderer 4x costs ~1.7x the draw time)
+    # multisample anti-aliasing: samples per pixel (0: off; what it costs: BENCHMARKS.md, the default render)
     samples: Literal[0, 2, 4, 8] = 4
     # H.264 encoder: libx264 on the CPU, or h264_nvenc on an NVIDIA GPU's video encoder (through the bundled ffmpeg;
     # refused before any work where the card or its driver cannot open it). crf: constant rate factor (lower =
