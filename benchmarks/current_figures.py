@@ -136,8 +136,7 @@ def read_sass(files: list[Path]) -> dict:
             if m and name:
                 rows.append(name + tuple(int(x) for x in m.groups()))
                 name = None
-        if rows:
-            out.setdefault("sass", []).append((f, rows))
+        out.setdefault("sass", []).append((f, rows))  # none parsed: the table says so, not an older file's rows
     return out
 
 
@@ -334,8 +333,10 @@ def sass_table(found: dict) -> list[str]:
             + ", ".join(f"`{rel(f)}`" for f, _ in e["files"]) + "); the substep loop is the largest inner loop:", "",
             "| kernel | registers | spills/stack (B) | SASS instructions | substep loop | LDL / STL |",
             "|---|---|---|---|---|---|"]
-    for _, kernels in e["files"]:
+    for f, kernels in e["files"]:
         rows += [f"| {k} | {r} | {st} | {n} | {loop} | {ldl} / {stl} |" for k, r, st, n, loop, ldl, stl in kernels]
+        if not kernels:
+            rows.append(f"| (no kernel read from `{rel(f)}`: not sass_sm90.py's output?) | | | | | |")
     return rows
 
 
