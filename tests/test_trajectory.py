@@ -64,7 +64,7 @@ def test_memory_does_not_grow_with_the_frames(tmp_path, suffix):
     for frames in (40, 200):
         run = record.SpeciesRun([("ageha", 400)], seed=0, coefficients="dickinson1999", fps=600.0, device="cpu")
         w = trajectory.TrajectoryWriter(tmp_path / f"r{frames}{suffix}", n=400, frames=frames, fields=run.fields(),
-                                        static=run.static(), attrs=run.attrs(), chunk_frames=8)
+                                        static=run.static(), attrs=run.attrs(), chunk_frames=8).open()
         values = run.values()
         tracemalloc.start()
         for _ in range(frames):

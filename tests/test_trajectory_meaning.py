@@ -31,7 +31,7 @@ def test_zarr_chunks_hold_whole_frames_within_the_budget(tmp_path, n):
     single frame. The chunk shapes are read from each array's zarr.json; the writer's buffers are one chunk."""
     fields = FRAME_FIELDS | BEHAVIOUR_FIELDS
     frames = 12_000
-    w = TrajectoryWriter(tmp_path / "big.zarr", n=n, frames=frames, fields=fields)
+    w = TrajectoryWriter(tmp_path / "big.zarr", n=n, frames=frames, fields=fields).open()
     try:
         largest = max(frame_bytes(dt, shape, n) for dt, shape, *_ in fields.values())
         want = max(1, min(256, CHUNK_BYTES // largest))  # frames per chunk, computed here from the budget

@@ -177,7 +177,7 @@ def record(run, out, frames: int, *, checkpoint_path=None, every_s: float | None
     ``cursor``: continue a partial output (from a checkpoint)."""
     n = run.swarm.n
     writer = TrajectoryWriter(out, n=n, frames=frames + 1, fields=run.fields(), static=run.static(),
-                              attrs=run.attrs(), resume=cursor)
+                              attrs=run.attrs(), resume=cursor).open()  # (a cursor's partial output checked first)
     clock = checkpoint.Periodic(every_s)
     saved = cursor is not None
 

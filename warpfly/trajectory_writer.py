@@ -17,6 +17,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .io import atomic_output, check_output_path, publish
+from .sinks import Sink
 from .trajectory_fields import (CHUNK_BYTES, ENUM_OF, EVERY_CHUNK, FORMAT, STATIC_UNITS, SUFFIXES, VERSION, enums,
                                 flatten, unflatten)
 
@@ -54,9 +55,10 @@ def publish_folder(tmp: Path, path: Path) -> None:
             shutil.rmtree(old, ignore_errors=True)
 
 
-class TrajectoryWriter:
-    """Streams a trajectory to ``path`` (.zarr or .npz) frame by frame; ``commit()`` moves it into place,
-    ``abort()`` removes it.
+class TrajectoryWriter(Sink):
+    """Streams a trajectory to ``path`` (.zarr or .npz) frame by frame (warpfly.sinks' protocol): ``open()`` lays
+    out the temporary output (or checks the one a cursor resumes; ``write`` opens it too), ``commit()`` moves it
+    into place, ``abort()`` removes it, ``keep()`` leaves it for a resume.
 
     Args:
         path: the output (validated by :func:`check_path`).
@@ -75,26 +77,33 @@ class TrajectoryWriter:
         self.n, self.frames, self.fields = n, frames, dict(fields)
         largest = max(np.dtype(dt).itemsize * int(np.prod(shape, dtype=int)) for dt, shape, *_ in fields.values()) * n
         self.chunk_frames = chunk_frames or int(np.clip(CHUNK_BYTES // max(largest, 1), 1, 256))
-        if resume is not None:
-            self.tmp = Path(resume["tmp"])
-            self.written = int(resume["frames"])
-            self.resume_label = resume.get("label", "checkpoint")
-            self._check_partial(static or {}, attrs or {})
-            self._open(create=False)
-        else:
-            self.written = 0
-            self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent))
-            try:
-                self._open(create=True, static=static or {}, attrs=attrs or {})
-            except BaseException:  # a failure or a signal (warpfly.signals) while it is being laid out
-                self.abort()
-                raise
+        self._static, self._attrs, self._resume = static or {}, attrs or {}, resume
+        self.written = 0 if resume is None else int(resume["frames"])
+        self.tmp: Path | None = None
 
-    def _check_partial(self, static: dict, attrs: dict) -> None:
+    def open(self) -> TrajectoryWriter:
+        if self.tmp is not None:
+            return self
+        if self._resume is not None:
+            tmp = Path(self._resume["tmp"])
+            self.resume_label = self._resume.get("label", "checkpoint")
+            self._check_partial(tmp, self._static, self._attrs)
+            self.tmp = tmp
+            self._open(create=False)
+            return self
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent))
+        try:
+            self._open(create=True, static=self._static, attrs=self._attrs)
+        except BaseException:  # a failure or a signal (warpfly.signals) while it is being laid out
+            self.abort()
+            raise
+        return self
+
+    def _check_partial(self, tmp: Path, static: dict, attrs: dict) -> None:
         """The partial output a checkpoint points to, before anything is written to it: a hidden folder beside the
         output of this writer's name pattern, laid out for these butterflies and frames, holding the frames the
         cursor says were written (never another folder, which a commit would move or zip and remove)."""
-        tmp, out = self.tmp, self.path
+        out = self.path
         where = f"{self.resume_label}: its partial output {str(tmp)!r}"
         pattern = re.compile(re.escape(f".{out.name}.") + r"[A-Za-z0-9_]+\.partial")
         if tmp.parent.resolve() != out.parent.resolve() or not pattern.fullmatch(tmp.name):
@@ -130,16 +139,15 @@ class TrajectoryWriter:
                     if (tmp / f"{k}.npy").stat().st_size < header + self.written * frame_bytes:
                         raise ConfigError(f"{where}: {k} holds fewer than the {self.written} frames its cursor says "
                                           "(cannot resume)")
-            self._check_same_run(static, attrs, where)
+            self._check_same_run(tmp, static, attrs, where)
         except ConfigError:
             raise
         except (OSError, ValueError, TypeError, AttributeError, KeyError) as err:
             raise ConfigError(f"{where}: damaged ({type(err).__name__}: {' '.join(str(err).split())}; cannot resume)") from None
 
-    def _check_same_run(self, static: dict, attrs: dict, where: str) -> None:
+    def _check_same_run(self, tmp: Path, static: dict, attrs: dict, where: str) -> None:
         """The partial output was written by the run being resumed: the same species per butterfly, flowers, scene,
         species names, seed and rates."""
-        tmp = self.tmp
         if self.kind == "zarr":
             import zarr
 
@@ -238,6 +246,7 @@ class TrajectoryWriter:
         """Appends one frame (every per-frame array; ``time_s`` the simulated time [s])."""
         from . import signals
 
+        self.open()
         signals.check()  # a signal whose Terminated a finalizer swallowed (warpfly.signals.check)
         if self.written >= self.frames:
             raise ValueError(f"trajectory {self.path}: all {self.frames} frames were written")
@@ -284,8 +293,12 @@ class TrajectoryWriter:
         if first is not None and raising:
             raise first
 
-    def commit(self) -> Path:
-        """Finishes the output and moves it into place (its ``complete`` attribute says all frames are there)."""
+    def commit(self, sidecar: str | None = None) -> Path:
+        """Finishes the output and moves it into place (its ``complete`` attribute says all frames are there; a
+        trajectory carries its description in its attributes, so ``sidecar`` must be None)."""
+        if sidecar is not None:
+            raise ValueError(f"trajectory {self.path}: a trajectory has no sidecar")
+        self.open()
         if self.written != self.frames:
             raise ValueError(f"trajectory {self.path}: {self.written} of {self.frames} frames written")
         if self.kind == "zarr":
@@ -304,6 +317,8 @@ class TrajectoryWriter:
 
     def keep(self) -> None:
         """Leaves the temporary output for a later resume (after an interruption with a checkpoint)."""
+        if self.tmp is None:
+            return
         if self.kind == "zarr":
             self._flush_buffer()
         self._close_files()
@@ -311,4 +326,5 @@ class TrajectoryWriter:
     def abort(self) -> None:
         """Removes the temporary output (whatever closing its files says: on a full disk their flush fails)."""
         self._close_files(raising=False)
-        shutil.rmtree(self.tmp, ignore_errors=True)
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
