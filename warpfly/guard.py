@@ -45,14 +45,14 @@ RECORD_BYTES = _record_bytes()
 # trajectories are streamed (warpfly.trajectory.TrajectoryWriter): the host holds at most one chunk of frames
 # (CHUNK_BYTES of the largest array, every field) besides the world, whatever the frame count
 HEADROOM = 0.9  # of the free memory / disk a run may use
-# throughputs (BENCHMARKS.md): butterfly-substeps per second, behaviours included (a 2-core CPU runs 1e3-1.3e3
-# butterflies in real time at 12 kHz: ~6e6 per core; one H100 3.1e10), and rendering
+# throughputs for the estimates, from the measured figures (BENCHMARKS.md; how each was measured:
+# benchmarks/ARCHIVE.md): butterfly-substeps per second, behaviours included, and rendering
 CPU_SUBSTEPS_PER_CORE_S = 6.0e6
 CPU_CORES_USED = 8  # warpfly.sim.stepper: at most 8 CPU threads
 CUDA_SUBSTEPS_S = 3.0e10
-CPU_DRAW_S_PER_MPIXEL = 0.15  # llvmpipe: a 1280x720 frame of the meadow without anti-aliasing, ~0.14 s
+CPU_DRAW_S_PER_MPIXEL = 0.15  # llvmpipe: the meadow without anti-aliasing
 MSAA_FACTOR = 1.7  # ... with multisampling
-CUDA_FRAME_S = 0.012  # an H100 at 1080p, 1e5 butterflies: 86-89 frames/s end to end
+CUDA_FRAME_S = 0.012  # one frame at 1080p on a GPU, 1e5 butterflies, end to end
 PNG_BYTES_PER_PIXEL = 0.5  # a PNG frame at compress_level 1 (rendered frames: 0.25-0.5 of the raw RGB)
 NPZ_RATIO = 0.9  # compressed trajectories: float32 state compresses little
 
@@ -137,7 +137,7 @@ def estimate_render(n: int, frames: int, substeps_per_frame: int, *, flowers: in
                     "fewer butterflies, fewer frames (--seconds, --fps, --frames) or a smaller frame (--width, --height)")
 
 
-# `warpfly export`, from exports measured on the CI kind of machine (BENCHMARKS.md, thirteenth pass)
+# `warpfly export`, from exports measured on the CI kind of machine (benchmarks/ARCHIVE.md, thirteenth pass)
 GLB_HOST_BYTES = 16 << 10  # per butterfly: trimesh's scene graph of its three parts
 GLB_FILE_BYTES = 1700  # per butterfly in the .glb, at most (its matrices are JSON text of varying length)
 GLB_S_PER_BUTTERFLY = 4.0e-4  # building and writing that graph

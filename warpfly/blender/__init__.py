@@ -54,7 +54,7 @@ def quiet_fds(log: list[str] | None = None):
 
 
 def import_bpy():
-    """bpy, imported once (about 1 s) with its start-up noise kept off the terminal and Python's signal handlers
+    """bpy, imported once, with its start-up noise kept off the terminal and Python's signal handlers
     (SIGINT, SIGTERM, SIGHUP: warpfly.signals) as they were; a clear error naming the install if it is missing."""
     import sys
 
