@@ -1,10 +1,11 @@
 """Where a CUDA kernel's instructions go, by Python source line: SASS with line info, static or as executed.
 
-    python benchmarks/sass_lines.py [CUBIN] [--ncu SOURCE.csv] [--loop] [--top N]
+    python benchmarks/sass_lines.py [CUBIN] [--ncu SOURCE.csv] [--loop] [--top N] [--control K] [--pitch P]
 
 CUBIN: a cubin compiled with line info (``WARPFLY_LINEINFO=1``; benchmarks/gpu.sh ncu-src copies the one it
 profiled into $OUT). Without it, the flight kernel's bench variant (fast math, the default lift/drag model,
-control points, either pitch) is compiled here for sm_90 with line info. nvdisasm (CUDA toolkit, or
+``--control`` points (default) or manual, ``--pitch`` either (default), prescribed or dynamic) is compiled
+here for sm_90 with line info. nvdisasm (CUDA toolkit, or
 ``pip install nvidia-cuda-nvdisasm``) gives each instruction's source line; an instruction inlined from Warp's
 headers counts for the Python line that called it. ``--ncu``: Nsight Compute's source page of the same cubin
 (``ncu -i REPORT --page source --csv --print-source sass``) weighs each instruction by how often warps executed
@@ -25,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from sass_sm90 import cuda_tool  # noqa: E402
 
 
-def bench_variant_cubin(out: Path) -> Path:
+def bench_variant_cubin(out: Path, control: str = "points", pitch: str = "either") -> Path:
     import warp as wp
 
     wp.config.quiet = True
@@ -33,9 +34,10 @@ def bench_variant_cubin(out: Path) -> Path:
     wp.init()
     from warpfly.coefficients import get_coefficients
     from warpfly.kernels import flight
-    from warpfly.kernels.types import ControlKind
+    from warpfly.kernels.types import ControlKind, PitchModel
 
-    k = flight.specialised(True, int(get_coefficients(None).kind), int(ControlKind.POINTS), None)
+    p = None if pitch == "either" else int(PitchModel[pitch.upper()])
+    k = flight.specialised(True, int(get_coefficients(None).kind), int(ControlKind[control.upper()]), p)
     return Path(wp.compile_aot_module(k.module, arch=90, module_dir=str(out), use_ptx=False)[0])
 
 
@@ -85,9 +87,12 @@ def main() -> None:
     ap.add_argument("--ncu", help="Nsight Compute's source page as CSV (executed counts)")
     ap.add_argument("--loop", action="store_true", help="only the substep loop")
     ap.add_argument("--top", type=int, default=30)
+    ap.add_argument("--control", choices=("points", "manual"), default="points", help="the compiled variant's control")
+    ap.add_argument("--pitch", choices=("either", "prescribed", "dynamic"), default="either",
+                    help="the compiled variant's pitch model (prescribed: the presets', the pipeline's)")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        cubin = Path(a.cubin) if a.cubin else bench_variant_cubin(Path(tmp))
+        cubin = Path(a.cubin) if a.cubin else bench_variant_cubin(Path(tmp), a.control, a.pitch)
         text = subprocess.run([cuda_tool("nvdisasm"), "-gi", "-c", str(cubin)], capture_output=True, text=True, check=True).stdout
     rows, spans = parse(text)
     lo, hi = spans[1] if a.loop and len(spans) > 1 else (0, 1 << 40)
