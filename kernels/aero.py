@@ -181,4 +181,69 @@ def force_functions(polynomials: bool = True, model: int | None = None):
     return coefficients, lift_over_cos, wing_gains, wing_force
 
 
+@functools.cache
+def wings_functions(polynomials: bool = True, model: int | None = None):
+    """The force on both wings of a butterfly (the :func:`force_functions` of ``polynomials`` and ``model`` on each):
+    ``wings_force`` (from the body axes) and ``wings_force_turned`` (fast math: from the pitch and heading)."""
+    wing_gains = force_functions(polynomials, model)[2]
+
+    @wp.func
+    def wing_pair(v_fwd: float, v_left: float, v_up: float, phi: float, beta: float, lp: float, omega: float, q: float,
+                  arm: float, area: float, ld: LiftDrag):
+        """Eq. (1)-(5) on both wings in the body frame, v = (v_fwd, v_left, v_up) given in it. The representative
+        point p lies lp = l k_p [cm] out along the span from a root ``arm`` [cm] ahead of the centre of mass; it moves
+        at lp dphi/dt (flapping, eq. 5) and, while the body pitches at ``q`` [rad/s] (dynamic pitch; 0 when
+        prescribed), at q x (its position). The two wings' airflows differ only in the sign of their flapping
+        velocity's lateral part, so |v_r|^2 and v_r . n are a shared part plus or minus a wing's part (computed once
+        each). Returns F_r + F_l in the body frame [dyn] and their head-up moment about the centre of mass [dyn cm]."""
+        cphi = wp.cos(phi)
+        sphi = wp.sin(phi)
+        cb = wp.cos(beta)
+        sb = wp.sin(beta)
+        z_p = lp * sphi  # height of p above the root (the same for both wings)
+        v_tip = lp * omega
+        # v_r = -(v_b + v_w) (4, 5) of the wing on side s (+1 left, -1 right), body frame: (ex, ey + s a, ez)
+        ex = q * z_p - v_fwd
+        ey = -v_left
+        ez = -(v_up + q * arm) - cphi * v_tip
+        a = sphi * v_tip
+        # its upper-surface normal after feathering: (-sin beta, -s ny, nz)
+        ny = sphi * cb
+        nz = cphi * cb
+        speed2 = ex * ex + ey * ey + ez * ez + a * a
+        cross = 2.0 * ey * a
+        dn = ez * nz - ex * sb - a * ny
+        dn_side = -ey * ny
+        gr_l, gn_l = wing_gains(speed2 + cross, dn + dn_side, area, ld)  # F = g_r v_r + g_n n (1)-(3)
+        gr_r, gn_r = wing_gains(speed2 - cross, dn - dn_side, area, ld)
+        gr = gr_l + gr_r
+        gn = gn_l + gn_r
+        f_b = wp.vec3(ex * gr - sb * gn, ey * gr + a * (gr_l - gr_r) - ny * (gn_l - gn_r), ez * gr + nz * gn)
+        return f_b, arm * f_b[2] - z_p * f_b[0]
+
+    @wp.func
+    def wings_force(v: wp.vec3, fwd: wp.vec3, left: wp.vec3, upv: wp.vec3, phi: float, beta: float, lp: float,
+                    omega: float, q: float, arm: float, area: float, ld: LiftDrag):
+        """:func:`wing_pair` with v turned into the body frame (axes fwd, left, upv) once and the sum of the two
+        wings' forces back once (the equations hold in any frame). Returns the force in the world frame [dyn] and
+        the head-up moment [dyn cm]."""
+        f_b, moment = wing_pair(wp.dot(v, fwd), wp.dot(v, left), wp.dot(v, upv), phi, beta, lp, omega, q, arm, area, ld)
+        return fwd * f_b[0] + left * f_b[1] + upv * f_b[2], moment
+
+    @wp.func
+    def wings_force_turned(v: wp.vec3, theta: float, cy: float, sy: float, phi: float, beta: float, lp: float,
+                           omega: float, q: float, arm: float, area: float, ld: LiftDrag):
+        """The same (fast math: another rounding), v turned into the body frame by the heading and then the pitch
+        ``theta`` and the force back in the reverse order (no axes formed: fewer operations)."""
+        ct = wp.cos(theta)
+        st = wp.sin(theta)
+        v_h = v[0] * cy + v[1] * sy  # along the heading, horizontally
+        f_b, moment = wing_pair(ct * v_h + st * v[2], v[1] * cy - v[0] * sy, ct * v[2] - st * v_h, phi, beta, lp,
+                                omega, q, arm, area, ld)
+        f_h = ct * f_b[0] - st * f_b[2]
+        return wp.vec3(cy * f_h - sy * f_b[1], sy * f_h + cy * f_b[1], st * f_b[0] + ct * f_b[2]), moment
+
+    return wings_force, wings_force_turned
+
+
 coefficients, lift_over_cos, wing_gains, wing_force = force_functions(True)

@@ -25,10 +25,10 @@ import functools
 
 import warp as wp
 
-from .aero import force_functions
+from .aero import wings_functions
 from .contacts import push_out
 from .control import altitude_mode, mode_command, target_angles, wrap_angle
-from .kinematics import half_stroke_phase, phase_functions
+from .kinematics import BeatShape, beat_shape, half_stroke_phase, shaped_phase_functions
 from .types import (BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, MODULE_OPTIONS, ControlKind, LiftDrag, Mode,
                     SpeciesParams, SwarmControl, SwarmState, WorldBounds)
 
@@ -184,12 +184,14 @@ def next_phase(tau: float, a0: float, a1: float, f_cur: float, held: int, sharp:
 @functools.cache
 def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = True, coefficients: int | None = None):
     """The stages that differ between the kernel's variants (see :func:`advance_function`):
-    ``wing_angles`` and ``wings_force``."""
-    flapping, feathering, pitching = phase_functions(phase_polynomials)
-    wing_gains = force_functions(force_polynomials, coefficients)[2]
+    ``wing_angles`` and ``wings_force`` (kernels/aero.py; fast math: ``wings_force_turned``, which takes the pitch
+    and heading instead of the body axes)."""
+    flapping, feathering, pitching = shaped_phase_functions(phase_polynomials)
+    exact = phase_polynomials or force_polynomials  # fast math (neither) may reorder the arithmetic
+    wings_force = wings_functions(force_polynomials, coefficients)[0 if exact else 1]
 
     @wp.func
-    def wing_angles(sp: SpeciesParams, tau: float, a0: float, a1: float, f_cur: float, held: int, offset: float,
+    def wing_angles(sh: BeatShape, tau: float, a0: float, a1: float, f_cur: float, held: int, offset: float,
                     d: float, inv_d: float, inv_up: float, moving: int):
         """Section 3.2.1: the flapping angle and its rate (0 unless ``moving``: the end-of-launch output), the
         feathering angle and the prescribed body pitch (offset + pitching; the dynamic pitch's drive) at beat
@@ -198,46 +200,10 @@ def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = Tr
         omega = float(0.0)
         phi = a1
         if held == 0:
-            phi, omega = flapping(a0, a1, u, f_cur * inv_half * float(moving), sp.flap_cycloid)
-        beta = feathering(tau, d, inv_d, inv_up, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down)
-        theta = offset + pitching(tau, sp.pitch_lag, sp.pitch_up, sp.pitch_down)
+            phi, omega = flapping(a0, a1, u, f_cur * inv_half * float(moving), sh)
+        beta = feathering(tau, d, inv_d, inv_up, sh)
+        theta = offset + pitching(tau, sh)
         return phi, omega, beta, theta
-
-    @wp.func
-    def wings_force(v: wp.vec3, fwd: wp.vec3, left: wp.vec3, upv: wp.vec3, phi: float, beta: float, lp: float,
-                    omega: float, q: float, arm: float, area: float, ld: LiftDrag):
-        """Eq. (1)-(5) on both wings, in the body frame: v is turned into it once and the sum of the two wings'
-        forces back once (the equations hold in any frame). The representative point p lies lp = l k_p [cm] out
-        along the span from a root ``arm`` [cm] ahead of the centre of mass; it moves at lp dphi/dt (flapping,
-        eq. 5) and, while the body pitches at ``q`` [rad/s] (dynamic pitch; 0 when prescribed), at q x (its
-        position). The two wings' airflows differ only in the sign of their flapping velocity's lateral part, so
-        |v_r|^2 and v_r . n are a shared part plus or minus a wing's part (computed once each). Returns F_r + F_l in
-        the world frame [dyn] and their head-up moment about the centre of mass [dyn cm]."""
-        cphi = wp.cos(phi)
-        sphi = wp.sin(phi)
-        cb = wp.cos(beta)
-        sb = wp.sin(beta)
-        z_p = lp * sphi  # height of p above the root (the same for both wings)
-        v_tip = lp * omega
-        # v_r = -(v_b + v_w) (4, 5) of the wing on side s (+1 left, -1 right), body frame: (ex, ey + s a, ez)
-        ex = q * z_p - wp.dot(v, fwd)
-        ey = -wp.dot(v, left)
-        ez = -(wp.dot(v, upv) + q * arm) - cphi * v_tip
-        a = sphi * v_tip
-        # its upper-surface normal after feathering: (-sin beta, -s ny, nz)
-        ny = sphi * cb
-        nz = cphi * cb
-        speed2 = ex * ex + ey * ey + ez * ez + a * a
-        cross = 2.0 * ey * a
-        dn = ez * nz - ex * sb - a * ny
-        dn_side = -ey * ny
-        gr_l, gn_l = wing_gains(speed2 + cross, dn + dn_side, area, ld)  # F = g_r v_r + g_n n (1)-(3)
-        gr_r, gn_r = wing_gains(speed2 - cross, dn - dn_side, area, ld)
-        gr = gr_l + gr_r
-        gn = gn_l + gn_r
-        f_b = wp.vec3(ex * gr - sb * gn, ey * gr + a * (gr_l - gr_r) - ny * (gn_l - gn_r), ez * gr + nz * gn)
-        moment = arm * f_b[2] - z_p * f_b[0]
-        return fwd * f_b[0] + left * f_b[1] + upv * f_b[2], moment
 
     return wing_angles, wings_force
 
@@ -254,6 +220,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
     ignored), ``control`` one :class:`ControlKind` (POINTS or MANUAL) for every butterfly, ``pitch`` one :class:`PitchModel` for every
     species. None: chosen per launch, per butterfly and per species at run time (the generic kernel)."""
     wing_angles, wings_force = stage_functions(phase_polynomials, force_polynomials, coefficients)
+    exact = phase_polynomials or force_polynomials  # fast math (neither) may reorder the arithmetic
     points_only = control == int(ControlKind.POINTS)
     manual_only = control == int(ControlKind.MANUAL)
     pitch_fixed = -1 if pitch is None else int(pitch)
@@ -290,6 +257,8 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         weight = -sp.mass * GRAVITY
         max_offset_step = sp.offset_rate * dt
         lp = sp.wing_length * sp.k_p  # distance of the representative point p from the root [cm]
+        sh = beat_shape(sp.flap_cycloid, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down,
+                        sp.pitch_lag, sp.pitch_up, sp.pitch_down)
 
         p = state.pos[i]
         v = state.vel[i]
@@ -354,14 +323,20 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
             offset += wp.clamp(goal[3] - offset, -max_offset_step, max_offset_step)
 
             # ---- 2. wing and body kinematics (section 3.2.1)
-            phi, omega, beta, theta_drive = wing_angles(sp, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 1)
+            phi, omega, beta, theta_drive = wing_angles(sh, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 1)
             if dynamic == 0:
                 theta = theta_drive
-            fwd, left, upv = body_axes(theta, cy, sy)
 
             # ---- 3. forces on both wings (section 3.2.2), (7): F_r + F_l + M g
-            f, moment = wings_force(v, fwd, left, upv, phi, beta, lp, omega, q, sp.pitch_arm, sp.wing_area, lift_drag)
-            f = f + wp.vec3(0.0, 0.0, weight)
+            if wp.static(exact):
+                fwd, left, upv = body_axes(theta, cy, sy)
+                f, moment = wings_force(v, fwd, left, upv, phi, beta, lp, omega, q, sp.pitch_arm, sp.wing_area,
+                                        lift_drag)
+                f = f + wp.vec3(0.0, 0.0, weight)
+            else:
+                f, moment = wings_force(v, theta, cy, sy, phi, beta, lp, omega, q, sp.pitch_arm, sp.wing_area,
+                                        lift_drag)
+                f = wp.vec3(f[0], f[1], f[2] + weight)
 
             # ---- 4. explicit Euler (8)(9) and the contacts; the dynamic pitch
             p, v = explicit_euler(p, v, f, dt, dt_over_m)
@@ -397,7 +372,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         state.cmd_hold_angle[i] = c_hold_angle
         state.bearing[i] = phi_h
         # the angles of the state as it now is (also for n_substeps = 0, which initialises them)
-        phi_end, omega_end, beta_end, theta_end = wing_angles(sp, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 0)
+        phi_end, omega_end, beta_end, theta_end = wing_angles(sh, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 0)
         state.flap[i] = phi_end
         state.feather[i] = beta_end
         if dynamic == 0:

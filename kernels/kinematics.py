@@ -107,41 +107,94 @@ def half_versine_libm(y: float):
     return 0.5 * (1.0 - wp.cos(2.0 * PI * y))
 
 
+@wp.struct
+class BeatShape:
+    """A species' shape parameters in the form the phase functions use them, derived once (:func:`beat_shape`),
+    not per substep."""
+
+    cycloid: float  # flap_cycloid w
+    ease_cos: float  # (1 - w) / 2: the cosine easing's weight
+    ease_cos_rate: float  # (1 - w) / 2 pi: its rate's
+    feather_lead: float  # [periods]
+    feather_sharpness: float
+    feather_mid: float  # (up + down) / 2 [rad]
+    feather_half: float  # (up - down) / 2 [rad]
+    pitch_lag: float  # [periods]
+    pitch_lo: float  # [rad]
+    pitch_range: float  # hi - lo [rad]
+
+
+@wp.func
+def beat_shape(cycloid: float, lead: float, sharpness: float, feather_up: float, feather_down: float, lag: float,
+               pitch_hi: float, pitch_lo: float):
+    sh = BeatShape()
+    sh.cycloid = cycloid
+    sh.ease_cos = (1.0 - cycloid) * 0.5
+    sh.ease_cos_rate = sh.ease_cos * PI
+    sh.feather_lead = lead
+    sh.feather_sharpness = sharpness
+    sh.feather_mid = 0.5 * (feather_up + feather_down)
+    sh.feather_half = 0.5 * (feather_up - feather_down)
+    sh.pitch_lag = lag
+    sh.pitch_lo = pitch_lo
+    sh.pitch_range = pitch_hi - pitch_lo
+    return sh
+
+
 @functools.cache
-def phase_functions(polynomials: bool = True):
-    """The flapping, feathering and pitching functions (see module doc), with the sines and cosines of the phase
-    from the polynomials of kernels/special.py (``polynomials=True``: the CPU and the precise CUDA kernel) or from
-    wp.sin / wp.cos (the fast-math CUDA kernel, where they are single hardware instructions)."""
+def shaped_phase_functions(polynomials: bool = True):
+    """The flapping, feathering and pitching functions (see module doc) of a :class:`BeatShape`, with the sines and
+    cosines of the phase from the polynomials of kernels/special.py (``polynomials=True``: the CPU and the precise
+    CUDA kernel) or from wp.sin / wp.cos (the fast-math CUDA kernel, where they are single hardware instructions)."""
     cos_sin_pi = cos_sin_pi_poly if polynomials else cos_sin_pi_libm
     sin_pi_unit = sin_pi_unit_poly if polynomials else sin_pi_unit_libm
     half_versine = half_versine_poly if polynomials else half_versine_libm
 
     @wp.func
-    def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
+    def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, sh: BeatShape):
         """Flapping angle and angular velocity [rad, rad/s] within a half stroke from a0 to a1 (see module doc);
         w = flap_cycloid blends the cosine easing (w = 0) with the cycloid (w = 1)."""
         c, s = cos_sin_pi(u)
         s2 = 2.0 * s * c  # sin(2 pi u)
-        ease = (1.0 - w) * 0.5 * (1.0 - c) + w * (u - s2 / (2.0 * PI))
-        rate = (1.0 - w) * 0.5 * PI * s + w * (2.0 * s * s)  # d ease / du; 1 - cos(2 pi u) = 2 sin^2(pi u)
+        w = sh.cycloid
+        ease = sh.ease_cos * (1.0 - c) + w * (u - s2 / (2.0 * PI))
+        rate = sh.ease_cos_rate * s + w * (2.0 * s * s)  # d ease / du; 1 - cos(2 pi u) = 2 sin^2(pi u)
         return a0 + (a1 - a0) * ease, (a1 - a0) * rate * f_over_dhalf
+
+    @wp.func
+    def feathering(tau: float, d: float, inv_d: float, inv_up: float, sh: BeatShape):
+        """Feathering angle [rad], + = leading edge up (see module doc); inv_d = 1 / d, inv_up = 1 / (1 - d)."""
+        t = wrap_phase(tau + sh.feather_lead)
+        first_half = t < d  # one sine and one power for both half strokes (no divergent branches on the GPU)
+        x = wp.where(first_half, t * inv_d, (t - d) * inv_up)
+        half = wp.where(first_half, -sh.feather_half, sh.feather_half)
+        return sh.feather_mid + half * wp.pow(wp.max(sin_pi_unit(x), 0.0), sh.feather_sharpness)
+
+    @wp.func
+    def pitching(tau: float, sh: BeatShape):
+        """Body pitching about the offset angle [rad], + = head up (see module doc)."""
+        return sh.pitch_lo + sh.pitch_range * half_versine(tau - sh.pitch_lag)
+
+    return flapping, feathering, pitching
+
+
+@functools.cache
+def phase_functions(polynomials: bool = True):
+    """The phase functions of :func:`shaped_phase_functions` taking the species' shape parameters themselves."""
+    flapping_sh, feathering_sh, pitching_sh = shaped_phase_functions(polynomials)
+
+    @wp.func
+    def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
+        return flapping_sh(a0, a1, u, f_over_dhalf, beat_shape(w, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
 
     @wp.func
     def feathering(tau: float, d: float, inv_d: float, inv_up: float, lead: float, sharpness: float, up: float,
                    down: float):
-        """Feathering angle [rad], + = leading edge up (see module doc); inv_d = 1 / d, inv_up = 1 / (1 - d)."""
-        t = wrap_phase(tau + lead)
-        mid = 0.5 * (up + down)
-        half = 0.5 * (up - down)
-        first_half = t < d  # one sine and one power for both half strokes (no divergent branches on the GPU)
-        x = wp.where(first_half, t * inv_d, (t - d) * inv_up)
-        sgn = wp.where(first_half, -1.0, 1.0)
-        return mid + sgn * half * wp.pow(wp.max(sin_pi_unit(x), 0.0), sharpness)
+        return feathering_sh(tau, d, inv_d, inv_up, beat_shape(0.0, lead, sharpness, up, down, 0.0, 0.0, 0.0))
 
     @wp.func
     def pitching(tau: float, lag: float, hi: float, lo: float):
-        """Body pitching about the offset angle [rad], + = head up (see module doc)."""
-        return lo + (hi - lo) * half_versine(tau - lag)
+        return pitching_sh(tau, beat_shape(0.0, 0.0, 1.0, 0.0, 0.0, lag, hi, lo))
 
     return flapping, feathering, pitching
 
