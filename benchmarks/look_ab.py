@@ -4,6 +4,8 @@ encoder, then the timed ones), with shadows and motion blur on and off, in one p
 
     python benchmarks/look_ab.py [--device cuda] [--n 100000] [--size 1920x1080] [--frames 60] [--json A.json]
     python benchmarks/look_ab.py --table A.json [OLD.json] [--sidecars clip.json ...]   (the Markdown table)
+    python benchmarks/look_ab.py --scene meadow --size 320x180 --frames 24 --variant 'shadows + blur (default)'
+        (one variant of the default clip, e.g. under this checkout and an older one in turn: a change's cost)
 
 Run under an older checkout's package (PYTHONPATH=.device/old) it times that code's default frame only (the
 "before": no shadows, no blur). One line per variant: frames/s end to end and the per-stage split [ms].
@@ -101,6 +103,8 @@ def main() -> None:
     ap.add_argument("--scene", default=None, help="instead of the bench scene: this scene (e.g. meadow, the default "
                     "clip: its camera and fps), a fresh world per variant and round (the same frames for each)")
     ap.add_argument("--rounds", type=int, default=1, help="the variants this many times, interleaved (median)")
+    ap.add_argument("--variant", action="append", default=None, help="only these variants (repeatable; e.g. "
+                    "'shadows + blur (default)')")
     a = ap.parse_args()
     if a.table:
         print(table(a.table, a.sidecars))
@@ -118,6 +122,8 @@ def main() -> None:
     world = World(loaded, device=a.device, fps=fps)
     fields = {f.name for f in dataclasses.fields(RenderSettings)}
     variants = VARIANTS if "shutter_s" in fields else {"before (this checkout's default)": {}}
+    if a.variant:
+        variants = {k: v for k, v in variants.items() if k in a.variant}
     runs = {name: [] for name in variants}
     for _ in range(a.rounds):
         for name, over in variants.items():

@@ -2,12 +2,14 @@
 17: its default, the orbit camera; after: the default flyby, and the orbit camera too), 480x270, quantised to a
 96-colour palette (a few tens of KB each); (with --species) the close-up of the four species, one pose and
 blurred; (with --flight) issue 30's: the default clip's frame at 0.2 s, 720p, its 480x270 around the butterflies
-flying nearest (flight-TAG.png), and (after) a Monshiro's beat blurred as before (4 poses) and now (blur.png).
+flying nearest (flight-TAG.png), and (after) a Monshiro's beat blurred as before (4 poses) and now (blur.png);
+(with --perch-only) a butterfly of each species perched on a flower of each kind (perch-TAG.png).
 
     PYTHONPATH=<an older checkout's package> python benchmarks/look_frames.py --tag before   (before.png)
     python benchmarks/look_frames.py --tag after --species                 (after.png, after-orbit.png, species.png)
     PYTHONPATH=<main before issue 30> python benchmarks/look_frames.py --tag before --flight-only  (flight-before.png)
     python benchmarks/look_frames.py --tag after --flight-only             (flight-after.png, blur.png)
+    PYTHONPATH=<main before the perches> python benchmarks/look_frames.py --tag before --perch-only (perch-before.png)
 """
 
 from __future__ import annotations
@@ -108,6 +110,46 @@ def blur_pair() -> np.ndarray:
     return np.hstack(out).repeat(2, axis=0).repeat(2, axis=1)
 
 
+PERCHED = (("daisy", "monshiro"), ("tulip", "ruri_tateha"), ("cosmos", "ageha"), ("sunflower", "ichimonji_seseri"))
+
+
+def perch_frame() -> np.ndarray:
+    """Issue 30, a butterfly of each species perched on a flower of each kind (a Ruri-tateha on the red tulip),
+    its wings folded as it lands, close up from a little above: 480x270."""
+    from warpfly.kernels.types import Mode
+
+    explicit = [{"kind": k, "position_cm": [-27.0 + 18.0 * j, 0.0], "height_cm": 32.0} for j, (k, _) in enumerate(PERCHED)]
+    over = {"population": {"mix": {name: 1 for _, name in PERCHED}}, "flowers": {"count": 0, "explicit": explicit},
+            "behaviour": {"mode": "wander", "obstacles": []}, "world": {"grass_tufts_per_m2": 0.0},
+            "camera": {"mode": "fixed", "position_cm": [0.0, -46.0, 46.0], "look_at_cm": [0.0, 0.0, 34.0],
+                       "fov_deg": 44.0},
+            "render": {"width": W, "height": H, "shutter_deg": 0.0}}
+    loaded = load_scene("meadow", over)
+    world = World(loaded)
+    names = world.species_names
+    sid = world.swarm.species_id_np
+    s = world.swarm.state
+    pos = np.zeros((world.n, 3), np.float32)
+    flap = np.zeros(world.n, np.float32)
+    for j, (_, name) in enumerate(PERCHED):  # standing where the simulation stands it: 0.5 cm over the stem's top
+        i = int(np.flatnonzero(sid == names.index(name))[0])
+        pos[i] = (-27.0 + 18.0 * j, 0.0, 32.5)
+        flap[i] = math.radians(world.swarm.species[sid[i]].flap_max_up_deg)
+    s.pos.assign(pos)
+    s.vel.zero_()
+    s.yaw.assign(np.radians([20.0, 160.0, 35.0, 140.0]).astype(np.float32)[:world.n])
+    for name, v in (("flap", flap), ("stroke_from", flap), ("stroke_to", flap)):
+        getattr(s, name).assign(v)
+    for name in ("pitch", "feather", "stroke_freq", "phase"):
+        getattr(s, name).zero_()
+    s.held.fill_(1)
+    s.mode.fill_(int(Mode.PERCHED))
+    r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene))
+    image = r.draw(color_only=True)[0]
+    r.close()
+    return image
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tag", required=True)
@@ -116,10 +158,14 @@ def main() -> None:
     ap.add_argument("--species-only", action="store_true", help="only species.png")
     ap.add_argument("--flight", action="store_true")
     ap.add_argument("--flight-only", action="store_true", help="only flight-TAG.png (and after: blur.png)")
+    ap.add_argument("--perch-only", action="store_true", help="only perch-TAG.png")
     a = ap.parse_args()
     quiet_warp()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.perch_only:
+        save(perch_frame(), out / f"perch-{a.tag}.png")
+        return
     if a.flight or a.flight_only:
         save(flight_frame(), out / f"flight-{a.tag}.png")
         if a.tag != "before":

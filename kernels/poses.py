@@ -23,48 +23,18 @@ earlier beat phase, the offset held; a dynamic pitch, issue 14: back along its r
 feathering angles where the beat phase was then (:func:`wing_angles_before`: the half
 strokes before the current one taken as its mirror image, as they are in steady flapping). The shaders give
 each pose its share of a pixel's samples. The far levels take the state's pose, one row.
+
+Perched butterflies (where ``Butterflies.perch`` is set) stand on their flower's head (kernels/perch.py).
 """
 
 import warp as wp
 
 from .kinematics import feathering, flapping, pitching
+from .perch import Perches, perch_flower, perched_matrices
+from .transforms import rot_x, rot_y, rot_z, translate, write_cm
 from .types import MODULE_OPTIONS, Mode
 
 wp.set_module_options(MODULE_OPTIONS)
-
-
-@wp.func
-def write_cm(out: wp.array2d(dtype=float), r: int, m: wp.mat44):
-    """Writes m column-major into row r."""
-    for c in range(4):
-        for k in range(4):
-            out[r, c * 4 + k] = m[k, c]
-
-
-@wp.func
-def rot_x(a: float):
-    c = wp.cos(a)
-    s = wp.sin(a)
-    return wp.mat44(1.0, 0.0, 0.0, 0.0, 0.0, c, -s, 0.0, 0.0, s, c, 0.0, 0.0, 0.0, 0.0, 1.0)
-
-
-@wp.func
-def rot_y(a: float):
-    c = wp.cos(a)
-    s = wp.sin(a)
-    return wp.mat44(c, 0.0, s, 0.0, 0.0, 1.0, 0.0, 0.0, -s, 0.0, c, 0.0, 0.0, 0.0, 0.0, 1.0)
-
-
-@wp.func
-def rot_z(a: float):
-    c = wp.cos(a)
-    s = wp.sin(a)
-    return wp.mat44(c, -s, 0.0, 0.0, s, c, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-
-
-@wp.func
-def translate(t: wp.vec3):
-    return wp.mat44(1.0, 0.0, 0.0, t[0], 0.0, 1.0, 0.0, t[1], 0.0, 0.0, 1.0, t[2], 0.0, 0.0, 0.0, 1.0)
 
 
 # ---------------------------------------------------------------------- what the kernels read and write
@@ -111,6 +81,7 @@ class Butterflies:
     held: wp.array(dtype=int)  # 1: wings held still
     mode: wp.array(dtype=int)  # flight mode (kernels/types.Mode)
     pitch_rate: wp.array(dtype=float)  # d pitch / dt [rad/s] (a dynamic pitch's state; 0 when prescribed)
+    perch: Perches  # where perched butterflies stand (kernels/perch.py; unset: where the state has them)
 
 
 @wp.struct
@@ -143,6 +114,8 @@ class Family:
     cap_high: int  # butterflies: instances the high level holds (beyond: drawn at the low level) ...
     cap_low: int  # ... and the low level (beyond: the far level)
     beat: Beat  # butterflies: the species' wing beat
+    perch_lift: float  # butterflies: the body's centre above what it stands on when perched [cm] ...
+    perch_closed: float  # ... and the wings' folded angle the simulation holds them at [rad]
 
 
 @wp.struct
@@ -302,6 +275,14 @@ def pose_before(b: Butterflies, i: int, beat: Beat, dt: float):
 
 
 @wp.func
+def pose_of(b: Butterflies, i: int, fam: Family, dt: float, f: int):
+    """Butterfly i's matrices ``dt`` [s] before its state; perched on flower ``f`` >= 0: standing on its head."""
+    if f >= 0:
+        return perched_matrices(b.perch, f, b.yaw[i], b.flap[i], fam.perch_closed, fam.perch_lift, b.root[i])
+    return pose_before(b, i, fam.beat, dt)
+
+
+@wp.func
 def wing_copies(b: Butterflies, i: int, beat: Beat, view: View, n: int, span: float):
     """How many of its ``n`` wing copies butterfly i takes: ``n`` without ``view.gap_px``, else the fewest of
     copies, 2 copies, 4 copies ... n that keep the steps of its left wing's tip (``span`` [cm] out along the wing)
@@ -333,14 +314,15 @@ def write_used(out: wp.array2d(dtype=float), r: int, m: wp.mat44, used: int):
 
 
 @wp.func
-def write_copies(out: Parts, slot: int, b: Butterflies, i: int, beat: Beat, view: View, n: int, span: float):
+def write_copies(out: Parts, slot: int, b: Butterflies, i: int, fam: Family, view: View, n: int, span: float, f: int):
     """Butterfly i's wings at ``n`` poses over the shutter ``view.shutter`` into rows slot * n ... (with
     ``view.gap_px``: at as few as :func:`wing_copies` says, the rows after them marked unused) and its body at
-    ``view.copies_body`` poses into rows slot * copies_body ... (earliest first)."""
-    used = wing_copies(b, i, beat, view, n, span)
+    ``view.copies_body`` poses into rows slot * copies_body ... (earliest first); perched on flower ``f``: all
+    of them standing on it."""
+    used = wing_copies(b, i, fam.beat, view, n, span)
     for k in range(n):
         if k < used:
-            body, left, right = pose_before(b, i, beat, sub_frame_dt(view.shutter, k, used))
+            body, left, right = pose_of(b, i, fam, sub_frame_dt(view.shutter, k, used), f)
             if n > 1:
                 write_used(out.left, slot * n + k, left, used)
                 write_used(out.right, slot * n + k, right, used)
@@ -355,7 +337,7 @@ def write_copies(out: Parts, slot: int, b: Butterflies, i: int, beat: Beat, view
             out.right[slot * n + k, 3] = float(used)
     nb = or_copies(view.copies_body, view.copies)
     for k in range(nb):
-        body, left, right = pose_before(b, i, beat, sub_frame_dt(view.shutter, k, nb))
+        body, left, right = pose_of(b, i, fam, sub_frame_dt(view.shutter, k, nb), f)
         write_cm(out.body, slot * nb + k, body)
 
 
@@ -369,7 +351,13 @@ def butterfly_instances(b: Butterflies, fam: Family, view: View, high: Parts, lo
     ``view.counts`` says how many instances each level has; with ``count_only`` != 0 nothing else is written
     (to map just the buffers that will be written)."""
     i = fam.members[wp.tid()]
-    level = view_level(b.pos[i], fam.radius, view, fam.size, fam.px_high, fam.px_low)
+    f = int(-1)  # the flower it stands on (perched), its body drawn on the head's top
+    c = b.pos[i]
+    if b.perch.count > 0:
+        f = perch_flower(b.perch, c, b.mode[i])
+        if f >= 0:
+            c = wp.transform_point(b.perch.frame[f], wp.vec3(0.0, 0.0, fam.perch_lift))
+    level = view_level(c, fam.radius, view, fam.size, fam.px_high, fam.px_low)
     if level < 0 or (level == 2 and far.mode == FAR_NONE):
         return
     slot = wp.atomic_add(view.counts, fam.count_at + level, 1)
@@ -388,12 +376,12 @@ def butterfly_instances(b: Butterflies, fam: Family, view: View, high: Parts, lo
         far.ids[slot] = i
         return
     if level == 0:
-        write_copies(high, slot, b, i, fam.beat, view, or_copies(view.copies_high, view.copies), fam.size)
+        write_copies(high, slot, b, i, fam, view, or_copies(view.copies_high, view.copies), fam.size, f)
         return
     if level == 1:
-        write_copies(low, slot, b, i, fam.beat, view, or_copies(view.copies_low, view.copies), fam.size)
+        write_copies(low, slot, b, i, fam, view, or_copies(view.copies_low, view.copies), fam.size, f)
         return
-    body, left, right = butterfly_pose(b, i)
+    body, left, right = pose_of(b, i, fam, 0.0, f)
     if far.mode == FAR_INSTANCED:
         write_parts(far.parts, slot, body, left, right)
     else:

@@ -3,6 +3,7 @@ geometry (the scene's flowers take them)."""
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -42,6 +43,13 @@ def flower_mesh(kind: str, color) -> trimesh.Trimesh:
             p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
             parts.append(colored(p, color, PLANT))
     return trimesh.util.concatenate(parts)
+
+
+@functools.cache
+def head_top(kind: str) -> float:
+    """The height of a head's highest point above its origin [cm] (a tulip's petal tips, a daisy's centre): where
+    a perched butterfly stands."""
+    return float(flower_mesh(kind, DEFAULT_COLORS[kind]).vertices[:, 2].max())
 
 
 def flower_far_mesh(kind: str, color) -> trimesh.Trimesh:

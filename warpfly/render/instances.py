@@ -22,6 +22,7 @@ from ..assets import butterflies, flowers, scenery
 from ..kernels import poses as kp
 from . import gl
 from .look import KIND_LIT, KIND_WING, material
+from .plants import flower_parts, perch_lift, perches, rot_z  # noqa: F401 (flower_parts: warpfly.export's)
 
 # Level of detail: projected size [px] at which a butterfly's wing length moves to the high / low mesh (below
 # px_low: the far mesh, one quad per wing), and at which a flower's head diameter keeps its full mesh.
@@ -107,54 +108,10 @@ def linear_texture(image: np.ndarray) -> np.ndarray:
     return out
 
 
-def rot_z(angles: np.ndarray) -> np.ndarray:
-    """(n, 4, 4) rotations about z by ``angles`` [rad]."""
-    c, s = np.cos(angles), np.sin(angles)
-    m = np.tile(np.eye(4), (len(angles), 1, 1))
-    m[:, 0, 0], m[:, 0, 1], m[:, 1, 0], m[:, 1, 1] = c, -s, s, c
-    return m
-
-
 def wing_roots(swarm) -> np.ndarray:
     """Each butterfly's left wing root in its body frame [cm], (N, 3) float32 (the right one: y mirrored)."""
     length = np.array([sp.wing_length_cm for sp in swarm.species], dtype=np.float64)[swarm.species_id_np]
     return (length[:, None] * np.array([0.05, 0.06, 0.05])).astype(np.float32)
-
-
-def flower_parts(fl: dict, seed: int) -> list[tuple[np.ndarray, trimesh.Trimesh, trimesh.Trimesh | None, float]]:
-    """The flowers (:func:`warpfly.scene.layout_flowers`) as static meshes and their placements: per part (stems,
-    leaves, one head mesh per kind and colour) the (n, 4, 4) instance transforms, the near mesh, the far mesh (or
-    None: near level only) and the size whose projection picks the level [cm]; ``seed`` spins them about their
-    stems."""
-    n = len(fl["height"])
-    if n == 0:
-        return []
-    out = []
-    rng = np.random.default_rng(seed + 1)  # each flower's spin about its stem
-    spin = rng.uniform(0, 2 * math.pi, n)
-    stems = np.tile(np.eye(4), (n, 1, 1))
-    stems[:, 0, 3], stems[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
-    stems[:, 2, 2] = fl["height"]
-    out.append((stems, flowers.stem_mesh(), flowers.stem_mesh(3), 8.0))
-    leaves = []
-    for k, a in enumerate((spin, spin + math.pi)):
-        rot = rot_z(a)
-        rot[:, 0, 3], rot[:, 1, 3] = fl["xy"][:, 0], fl["xy"][:, 1]
-        rot[:, 2, 3] = fl["height"] * (0.25 + 0.2 * k)
-        leaves.append(rot)
-    out.append((np.concatenate(leaves), flowers.leaf_mesh(), None, 8.0))  # leaves: near level only
-    # heads: one instanced mesh per (kind, colour) and level
-    keys = np.column_stack([fl["kind"], np.round(fl["color"], 3)])
-    uniq, inverse = np.unique(keys, axis=0, return_inverse=True)
-    for u, key in enumerate(uniq):
-        sel = np.flatnonzero(inverse.ravel() == u)
-        kind = flowers.FLOWER_KINDS[int(key[0])]
-        poses = rot_z(spin[sel])
-        poses[:, 0, 3], poses[:, 1, 3], poses[:, 2, 3] = fl["xy"][sel, 0], fl["xy"][sel, 1], fl["height"][sel]
-        color = tuple(key[1:4])
-        out.append((poses, flowers.flower_mesh(kind, color), flowers.flower_far_mesh(kind, color),
-                    2.0 * flowers.FLOWER_GEOMETRY[kind].head_radius))
-    return out
 
 
 @dataclass
@@ -269,6 +226,7 @@ class Instances:
         self.tuft_batches: list[Batch] = []
         self.n_counts = 0  # instance counters of all families together
         self._build_flowers(world.flowers, flower_seed)
+        self.perches = perches(world.flowers, flower_seed, self.device)  # where perched butterflies stand
         self._build_tufts(*tufts, seed=flower_seed)
         self._build_butterflies(world.swarm)
         # the families whose far level kernels/splat.py draws (none with detail high / low)
@@ -404,6 +362,8 @@ class Instances:
             fam = self._family(levels, len(members), True, members=members, radius=1.6 * sp.wing_length_cm,
                                size=sp.wing_length_cm, px=BUTTERFLY_PX[self.detail], caps=caps)
             fam.args.beat = beat_shape(sp)
+            fam.args.perch_lift = perch_lift(sp, names[k])
+            fam.args.perch_closed = math.radians(sp.flap_max_up_deg)  # (warpfly.behaviour: the folded wings)
 
     # ------------------------------------------------------------------ what was drawn
     def drawn(self, n_butterflies: int) -> dict:

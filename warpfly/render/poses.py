@@ -142,6 +142,7 @@ class PoseUpload:
             for f in todo:
                 self.counts[f.count_at:f.count_at + len(f.levels)].zero_()
         swarm = swarm_arrays(self.world, self.instances.root)
+        swarm.perch = self.instances.perches
         for f in todo:
             far = far_level(f.levels[-1], outs)
             if f.butterflies:
