@@ -71,6 +71,9 @@ class _Clock:
         return self.now
 
 
+T0 = 1000.0  # the fake clock's start (perf_counter's zero is arbitrary: never 0 here, so a sum shows)
+
+
 def _progress_run(monkeypatch, total, startup_s, frame_s, every="5"):
     """A Progress fed ``total`` updates, the first after ``startup_s``, then one per ``frame_s``; what it said."""
     import io
@@ -78,11 +81,12 @@ def _progress_run(monkeypatch, total, startup_s, frame_s, every="5"):
     from warpfly import progress
 
     clock = _Clock()
+    clock.now = T0
     monkeypatch.setattr(progress.time, "perf_counter", clock)
     monkeypatch.setenv("WARPFLY_PROGRESS_S", every)
     out = io.StringIO()  # not a terminal, as a log
     with progress.Progress(total, desc="warpfly render", stream=out) as bar:
-        clock.now = startup_s
+        clock.now = T0 + startup_s
         bar.update(1)
         for _ in range(total - 1):
             clock.now += frame_s
