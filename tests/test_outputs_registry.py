@@ -141,3 +141,149 @@ def test_the_one_joiner_joins_mp4_segments_with_every_frame(tmp_path):
     join_segments(segs, tmp_path / "clip.mp4", "mp4")
     assert mp4_frames(tmp_path / "clip.mp4") == 5 and probe(tmp_path / "clip.mp4")["frames"] == 5
     assert hidden(tmp_path) == []
+
+
+# ---------------------------------------------------------------------- every registered sink, through the protocol
+def _frames(path, _world):
+    import numpy as np
+
+    sink = outputs.sink(path, "render", width=64, height=48, fps=30.0)
+    return sink, [(np.full((48, 64, 3), 60 * k, np.uint8),) for k in range(3)]
+
+
+def _trajectory(path, _world):
+    import numpy as np
+
+    fields = {"x_cm": ("f4", (3,), "cm", "a position")}
+    sink = outputs.sink(path, "simulate", n=4, frames=3, fields=fields)
+    return sink, [({"x_cm": np.full((4, 3), k, np.float32)}, 0.1 * k) for k in range(3)]
+
+
+def _usd(path, world):
+    sink = outputs.sink(path, "export", loaded=world.loaded, world=world, frames=2)
+    return sink, [(0,), (1,)]
+
+
+def _glb(path, _world):
+    return outputs.sink(path, "export"), [(b"glTF",), (b"-rest",)]
+
+
+MAKERS = {"mp4": _frames, "png": _frames, "zarr": _trajectory, "npz": _trajectory, "usd": _usd, "glb": _glb}
+KIND_NAMES = [k.name for k in outputs.KINDS]
+
+
+@pytest.fixture(scope="module")
+def world(tmp_path_factory):
+    """The small scene's world (the USD sink authors its stage from one)."""
+    from safety_cli import load_scene_text
+    from warpfly.world import World
+
+    return World(load_scene_text(tmp_path_factory.mktemp("scene")))
+
+
+def made(kind_name, tmp_path, world):
+    """A sink of the kind (its first suffix, or a folder name), the items it is written, and its output path."""
+    kind = next(k for k in outputs.KINDS if k.name == kind_name)
+    path = tmp_path / name_of(kind)
+    sink, items = MAKERS[kind_name](path, world)
+    return sink, items, path
+
+
+def old_output(kind_name, path):
+    """What the user had under the name before: a file of theirs, or for a folder kind the one kind of folder
+    warpfly replaces (an earlier PNG sequence; an earlier trajectory); its bytes, to compare after."""
+    if kind_name == "png":
+        path.mkdir()
+        (path / "frame_000000.png").write_bytes(b"old")
+    elif kind_name == "zarr":
+        path.mkdir()
+        (path / "zarr.json").write_text('{"attributes": {"format": "warpfly-trajectory"}, "old": 1}')
+    else:
+        path.write_bytes(b"old")
+    return snapshot(path)
+
+
+def snapshot(path):
+    if path.is_dir():
+        return {p.relative_to(path).as_posix(): p.read_bytes() for p in sorted(path.rglob("*")) if p.is_file()}
+    return path.read_bytes() if path.exists() else None
+
+
+def test_every_registered_kind_has_a_sink_following_the_protocol(tmp_path, world):
+    """Each kind of the registry makes a warpfly.sinks.Sink of its own name, without writing anything."""
+    from warpfly.sinks import Sink
+
+    assert set(MAKERS) == set(KIND_NAMES)
+    for name in KIND_NAMES:
+        sink, _, path = made(name, tmp_path, world)
+        assert isinstance(sink, Sink) and sink.kind == name and sink.path == path
+        assert list(tmp_path.iterdir()) == [], name
+
+
+@pytest.mark.parametrize("kind_name", KIND_NAMES)
+def test_an_aborted_sink_leaves_nothing_and_the_old_output_untouched(tmp_path, world, kind_name):
+    sink, items, path = made(kind_name, tmp_path, world)
+    before = old_output(kind_name, path)
+    sink.open()
+    for item in items:
+        sink.write(*item)
+    assert hidden(tmp_path) != [], "the sink writes beside its output, under a hidden name"
+    sink.abort()
+    sink.abort()  # (again: a no-op)
+    assert hidden(tmp_path) == [] and snapshot(path) == before and sorted(os.listdir(tmp_path)) == [path.name]
+
+
+@pytest.mark.parametrize("kind_name", KIND_NAMES)
+def test_a_commit_replaces_the_old_output_in_one_move(tmp_path, world, monkeypatch, kind_name):
+    """Until the commit the old output is whole under its name; the new one arrives by one move onto the name
+    (before which the old one was still whole), and nothing hidden stays."""
+    sink, items, path = made(kind_name, tmp_path, world)
+    before = old_output(kind_name, path)
+    moves = []
+    real = {"replace": os.replace, "rename": os.rename}
+
+    def watched(op):
+        def move(src, dst, *a, **k):
+            if Path(dst).absolute() == path.absolute():
+                moves.append(snapshot(path) if path.exists() else "moved aside")
+            return real[op](src, dst, *a, **k)
+        return move
+
+    for op in real:
+        monkeypatch.setattr(os, op, watched(op))
+    with sink:
+        for item in items:
+            sink.write(*item)
+            assert snapshot(path) == before
+        sink.commit()
+    assert len(moves) == 1 and moves[0] in (before, "moved aside"), moves
+    assert snapshot(path) != before and hidden(tmp_path) == []
+
+
+@pytest.mark.parametrize("kind_name", KIND_NAMES)
+def test_a_failed_commit_keeps_the_old_output_and_leaves_nothing(tmp_path, world, monkeypatch, kind_name):
+    """The move into place fails (a full disk, a signal): inside ``with sink`` the error goes on, the old output
+    is whole under its name and nothing hidden stays. (Only the first move onto the name fails: putting an old
+    folder back is a move onto it too.)"""
+    sink, items, path = made(kind_name, tmp_path, world)
+    before = old_output(kind_name, path)
+    real = {"replace": os.replace, "rename": os.rename}
+    failed = []
+
+    def failing(op):
+        def move(src, dst, *a, **k):
+            if Path(dst).absolute() == path.absolute() and not failed:
+                failed.append(src)
+                raise KeyboardInterrupt
+            return real[op](src, dst, *a, **k)
+        return move
+
+    for op in real:
+        monkeypatch.setattr(os, op, failing(op))
+    with pytest.raises(KeyboardInterrupt):
+        with sink:
+            for item in items:
+                sink.write(*item)
+            sink.commit()
+    monkeypatch.undo()
+    assert failed and snapshot(path) == before and hidden(tmp_path) == [], hidden(tmp_path)

@@ -6,7 +6,10 @@ import math
 
 import numpy as np
 
-from ..io import GLB_SUFFIXES, atomic_output, check_output_path
+from pathlib import Path
+
+from ..io import GLB_SUFFIXES, check_output_path, publish, remove, temp_file, write_error
+from ..sinks import Sink
 from .look import WING_OPACITY_THRESHOLD, wing_textures
 from .parts import InstancePoses, butterfly_meshes, static_parts
 
@@ -60,7 +63,43 @@ def export_glb(loaded, out, *, device: str = "cpu", frame: int = 0, world=None) 
             for i in range(n):
                 sc.graph.update(frame_from=root, frame_to=f"{name}_{i}_{part}",
                                 matrix=np.asarray(mats[row + p * n + i], np.float64), geometry=geom)
-    data = sc.export(file_type="glb")
-    with atomic_output(out) as tmp:
-        tmp.write_bytes(data)
+    with GlbSink(out) as sink:
+        sink.write(sc.export(file_type="glb"))
+        sink.commit()
     return {"output": str(out), "frames": 1, "start_frame": frame, "butterflies": world.n}
+
+
+class GlbSink(Sink):
+    """A glTF binary written through the sink protocol (warpfly.sinks): ``write`` appends bytes to a hidden file
+    beside the output, ``commit`` moves it into place, ``abort`` removes it."""
+
+    kind = "glb"
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.tmp: Path | None = None
+
+    def open(self) -> GlbSink:
+        if self.tmp is None:
+            self.tmp = temp_file(self.path, self.path.suffix)
+        return self
+
+    def write(self, data: bytes) -> None:
+        self.open()
+        try:
+            with open(self.tmp, "ab") as fh:
+                fh.write(data)
+        except OSError as err:
+            raise write_error(self.path, err) from None
+
+    def commit(self, sidecar: str | None = None) -> Path:
+        if sidecar is not None:
+            raise ValueError(f"{self.path}: a glTF binary has no sidecar")
+        try:
+            publish(self.open().tmp, self.path)
+        finally:
+            self.abort()
+        return self.path
+
+    def abort(self) -> None:
+        remove(self.tmp)

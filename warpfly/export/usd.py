@@ -17,6 +17,7 @@ from .. import signals
 from ..errors import ConfigError
 from .. import outputs
 from ..io import check_output_path, publish
+from ..sinks import Sink
 from . import look as xl
 from ..render import look as lk
 from ..render.look import Look
@@ -331,38 +332,88 @@ def export_usd(loaded, out, *, device: str = "cpu", frames: int | None = None, s
     n_frames = window_length(loaded.scene, frames, start_frame)
     if world is None:
         world = World(loaded, device=device, fps=loaded.scene.render.fps)
-    per_clip = clip_frames or max(1, CLIP_BYTES // frame_bytes(world.n))
-    single = per_clip >= n_frames
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
-    rel = f"{out.name}.frames.{secrets.token_hex(4)}"  # the textures, and the clip layers if more than one
-    try:
-        (tmp / rel).mkdir()
-        (tmp / rel / FRAMES_MARKER).write_text(f"textures and clip layers of {out.name}, written by warpfly export\n")
-        w = _UsdWriter(tmp / out.name, tmp / rel, rel, loaded, world, start_frame, n_frames, per_clip, single, f_stop)
-        bring_to(world, w.camera, start_frame, camera_state)  # a follow camera sees the frames on the way
+    with UsdSink(out, loaded=loaded, world=world, start_frame=start_frame, frames=n_frames, clip_frames=clip_frames,
+                 f_stop=f_stop) as sink:
+        bring_to(world, sink.camera, start_frame, camera_state)  # a follow camera sees the frames on the way
         for j in range(n_frames):
             if j:
                 world.step_frame()
-            signals.check()  # a signal whose Terminated a finalizer swallowed (warpfly.signals.check)
-            w.frame(start_frame + j)
+            sink.write(start_frame + j)
             if progress is not None:
                 progress(1)
-        w.finish()
-        clips, cam_state = len(w.clips), camera_state_json(w.camera)
-        del w
-        os.replace(tmp / rel, out.parent / rel)
-        try:
-            publish(tmp / out.name, out)
-        except BaseException:  # the new frames folder goes too: the older export keeps its own
-            shutil.rmtree(out.parent / rel, ignore_errors=True)
-            raise
-        for old in out.parent.glob(f"{glob.escape(out.name)}.frames.*"):  # an older export's frames, now unreferenced
-            if old.name != rel and is_frames_folder(old, out):
-                shutil.rmtree(old, ignore_errors=True)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return {"output": str(out), "frames": n_frames, "start_frame": start_frame, "clips": clips,
-            "frames_folder": rel, "butterflies": world.n, "fps": world.fps, "simulated_seconds": world.time,
+        cam_state = camera_state_json(sink.camera)
+        sink.commit()
+    return {"output": str(out), "frames": n_frames, "start_frame": start_frame, "clips": sink.clips,
+            "frames_folder": sink.rel, "butterflies": world.n, "fps": world.fps, "simulated_seconds": world.time,
             "camera_state": cam_state}
 
 
+class UsdSink(Sink):
+    """A stage written through the sink protocol (warpfly.sinks): ``open`` makes the hidden folder beside the
+    output holding the root layer and the frames folder (textures, clip layers) and authors what does not move;
+    ``write(k)`` adds frame ``k``'s time samples (the world's current state); ``commit`` saves the layers, moves
+    the frames folder and then the root layer into place and removes an older export's frames folder; ``abort``
+    removes everything temporary. Made by warpfly.outputs.sink (the path checked there)."""
+
+    kind = "usd"
+
+    def __init__(self, path, *, loaded, world, frames: int, start_frame: int = 0, clip_frames: int | None = None,
+                 f_stop: float = 0.0):
+        self.path, self.loaded, self.world, self.f_stop = Path(path), loaded, world, f_stop
+        self.k0, self.n_frames = start_frame, frames
+        self.per_clip = clip_frames or max(1, CLIP_BYTES // frame_bytes(world.n))
+        self.tmp: Path | None = None
+        self.rel = f"{self.path.name}.frames.{secrets.token_hex(4)}"  # the textures, and the clip layers if more
+        self._w: _UsdWriter | None = None
+        self.clips = 0
+
+    def open(self) -> UsdSink:
+        if self.tmp is not None:
+            return self
+        out, rel = self.path, self.rel
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent))
+        try:
+            (self.tmp / rel).mkdir()
+            (self.tmp / rel / FRAMES_MARKER).write_text(f"textures and clip layers of {out.name}, written by warpfly "
+                                                        "export\n")
+            self._w = _UsdWriter(self.tmp / out.name, self.tmp / rel, rel, self.loaded, self.world, self.k0,
+                                 self.n_frames, self.per_clip, self.per_clip >= self.n_frames, self.f_stop)
+        except BaseException:  # (a signal too)
+            self.abort()
+            raise
+        return self
+
+    @property
+    def camera(self):
+        """The renderer's camera the stage's camera follows (a follow camera's springs)."""
+        return self.open()._w.camera
+
+    def write(self, k: int) -> None:
+        signals.check()  # a signal whose Terminated a finalizer swallowed (warpfly.signals.check)
+        self.open()._w.frame(k)
+
+    def commit(self, sidecar: str | None = None) -> Path:
+        if sidecar is not None:
+            raise ValueError(f"{self.path}: a stage has no sidecar")
+        out, rel = self.path, self.rel
+        try:
+            self.open()._w.finish()
+            self.clips = len(self._w.clips)
+            self._w = None  # (the stage released before its files move)
+            os.replace(self.tmp / rel, out.parent / rel)
+            try:
+                publish(self.tmp / out.name, out)
+            except BaseException:  # the new frames folder goes too: the older export keeps its own
+                shutil.rmtree(out.parent / rel, ignore_errors=True)
+                raise
+            for old in out.parent.glob(f"{glob.escape(out.name)}.frames.*"):  # an older export's, now unreferenced
+                if old.name != rel and is_frames_folder(old, out):
+                    shutil.rmtree(old, ignore_errors=True)
+        finally:
+            self.abort()
+        return out
+
+    def abort(self) -> None:
+        self._w = None
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
