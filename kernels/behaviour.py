@@ -285,7 +285,7 @@ def keep_in_bounds(prm: BehaviourParams, st: int, target: wp.vec3):
                    wp.clamp(t[2], MIN_TARGET_HEIGHT, he[2]))
 
 
-@wp.kernel(cuda_max_registers=64)  # capped: more warps per SM (BENCHMARKS.md, "Fourth pass")
+@wp.kernel(cuda_max_registers=64)  # capped: more warps per SM (benchmarks/ARCHIVE.md, "Fourth pass")
 def behave(
     # Model:
     prm: BehaviourParams,
