@@ -96,7 +96,8 @@ def turn(yaw: float, phi_h: float, rate: float, sharp: int, held: int, tau: floa
     if sharp != 0 and held == 0 and tau < d and f_cur > 0.0:
         remaining = wp.max((d - tau) / f_cur, dt)
         r = wp.max(r, wp.abs(phi_h) / remaining)
-    step = wp.clamp(phi_h, -r * dt, r * dt)
+    r_dt = r * dt
+    step = wp.clamp(phi_h, -r_dt, r_dt)
     return wrap_angle(yaw + step), phi_h - step
 
 
@@ -149,11 +150,14 @@ def next_phase(tau: float, a0: float, a1: float, f_cur: float, held: int, sharp:
             return tau, a1, a_next, goal[2], 0, sharp
         return tau, a0, a1, f_cur, held, sharp
     tau_new = tau + f_cur * dt
+    bottom = tau < d and tau_new >= d
+    if not bottom and tau_new < 1.0:  # within a half stroke (most substeps)
+        return tau_new, a0, a1, f_cur, held, sharp
     boundary = int(0)
     b0 = a0
     b1 = a1
     s = sharp
-    if tau < d and tau_new >= d:  # bottom: the upstroke begins
+    if bottom:  # bottom: the upstroke begins
         boundary = 1
         tau_new = wp.max(tau_new, d)
         b0 = a1
