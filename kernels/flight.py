@@ -54,31 +54,52 @@ def perch(state: SwarmState, ctl: SwarmControl, i: int):
 
 
 @wp.func
+def inside(c: wp.vec4, p: wp.vec3):
+    """Whether p is inside the control point's sphere (centre, radius ``c``)."""
+    to_c = p - wp.vec3(c[0], c[1], c[2])
+    return wp.dot(to_c, to_c) < c[3] * c[3]
+
+
+@wp.func
+def next_point(cp_i: int, passed: int, n_cp: int, loop: int, cp0: int, ctl: SwarmControl):
+    """The next point of the sequence after point ``cp_i`` (after the last: the first again if it loops). Returns
+    (point, index, passed + 1)."""
+    i_next = cp_i
+    if cp_i + 1 < n_cp:
+        i_next = cp_i + 1
+    elif loop != 0:
+        i_next = 0
+    return ctl.cp_points[cp0 + i_next], i_next, passed + 1
+
+
+@wp.func
 def reach_next(c: wp.vec4, p: wp.vec3, cp_i: int, passed: int, n_cp: int, loop: int, cp0: int, ctl: SwarmControl):
     """Section 4.1: inside the current control point's sphere (centre, radius ``c``) the target moves to the next
-    point of the sequence (after the last: the first again if it loops). Returns (point, index, passed, reached)."""
-    to_c = p - wp.vec3(c[0], c[1], c[2])
-    if wp.dot(to_c, to_c) < c[3] * c[3]:
-        i_next = cp_i
-        if cp_i + 1 < n_cp:
-            i_next = cp_i + 1
-        elif loop != 0:
-            i_next = 0
-        return ctl.cp_points[cp0 + i_next], i_next, passed + 1, True
+    point of the sequence (:func:`next_point`). Returns (point, index, passed, reached)."""
+    if inside(c, p):
+        c_next, i_next, passed_next = next_point(cp_i, passed, n_cp, loop, cp0, ctl)
+        return c_next, i_next, passed_next, True
     return c, cp_i, passed, False
 
 
 @wp.func
+def in_loop_zero(k: int):
+    """0 for substep k < 2^30, which the compiler cannot prove: an index offset that keeps a load at its place in
+    the substep loop (else it is hoisted out of the loop, and its values occupy registers through every substep)."""
+    return k >> 30
+
+
+@wp.func
 def decide(species: wp.array(dtype=SpeciesParams), sid: int, p: wp.vec3, v: wp.vec3, cy: float, sy: float, c: wp.vec4,
-           mode: int, speed_limit: float):
-    """The controller's decision towards control point ``c`` (section 4.1): the target's bearing phi_h, the
-    altitude mode and its flapping command, eq. (10)-(14), with the head raised to brake above ``speed_limit``
-    (speed control near targets, the paper's future work). Returns (phi_h, mode, (up, down, freq, offset),
-    hold, hold_angle)."""
+           mode: int, speed_limit: float, k: int):
+    """The controller's decision at substep ``k`` towards control point ``c`` (section 4.1): the target's bearing
+    phi_h, the altitude mode and its flapping command, eq. (10)-(14), with the head raised to brake above
+    ``speed_limit`` (speed control near targets, the paper's future work). Returns (phi_h, mode,
+    (up, down, freq, offset), hold, hold_angle)."""
     speed = wp.length(v)
     psi_v = float(0.0)
     phi_h, psi_v = target_angles(p, cy, sy, wp.vec3(c[0], c[1], c[2]))
-    spr = species[sid]  # loaded here, not kept in registers through the substeps
+    spr = species[sid + in_loop_zero(k)]  # read at each decision, not held in registers through the substeps
     mode_new = altitude_mode(spr, psi_v, speed, mode)
     up, down, freq, offset, hold, hold_angle = mode_command(spr, mode_new, psi_v)
     if speed_limit > 0.0:
@@ -307,9 +328,15 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
             if wp.static(points_only) or (not wp.static(manual_only) and n_cp > 0):
                 refresh = (step0 + k) % CONTROL_INTERVAL == 0 or c_hold < 0
                 reached = False
-                c, cp_i, passed, reached = reach_next(c, p, cp_i, passed, n_cp, loop, cp0, ctl)
+                if wp.static(exact):
+                    c, cp_i, passed, reached = reach_next(c, p, cp_i, passed, n_cp, loop, cp0, ctl)
+                else:  # the next point found in the decision's branch: most substeps take neither
+                    reached = inside(c, p)
                 if reached or refresh:
-                    phi_h, mode, cmd, c_hold, c_hold_angle = decide(species, sid, p, v, cy, sy, c, mode, speed_limit)
+                    if wp.static(not exact):
+                        if reached:
+                            c, cp_i, passed = next_point(cp_i, passed, n_cp, loop, cp0, ctl)
+                    phi_h, mode, cmd, c_hold, c_hold_angle = decide(species, sid, p, v, cy, sy, c, mode, speed_limit, k)
                 goal = cmd
                 hold = c_hold
                 hold_angle = c_hold_angle

@@ -287,3 +287,21 @@ def test_specialised_kernels_compute_what_the_generic_kernel_computes(device, ca
         np.testing.assert_allclose(special, generic, rtol=1e-4, atol=1e-2)
     assert np.abs(runs[True][1]).max() > 10.0  # they flew
 
+
+
+@pytest.mark.parametrize("specialise", [False, True], ids=["generic", "points"])
+def test_fast_math_controller_matches_the_oracle_step_by_step(device, specialise):
+    """The fast-math kernel's controller (its own code shape: the next control point found inside the decision's
+    branch, the species read at each decision) against the oracle, substep by substep, as the precise kernel is in
+    tests/test_oracle.py: every mode, points reached, sharp turns. ``points``: the variant a CUDA run of control
+    points launches (flight.specialised). Planted: the fast path's next point not loaded (the reached point kept
+    as the target): fails."""
+    from test_oracle import controlled_swarm, step_by_step
+
+    sw = controlled_swarm(device)
+    sw.stepper.fast_math = True
+    sw.stepper.specialise = specialise
+    seen = step_by_step(sw, 400)
+    assert sw.kernel.key.startswith("advance_fast_math")
+    assert {int(m) for s in seen for m in s.mode} >= {Mode.CLIMB, Mode.CRUISE, Mode.DESCEND, Mode.DIVE, Mode.GLIDE}
+    assert seen[-1].cp_passed.sum() >= 3 and max(s.sharp.sum() for s in seen) >= 2

@@ -23,6 +23,7 @@ from .model import Model
 
 CPU_SLICE_MIN = 256  # below 2x this many butterflies one CPU launch is cheaper than several threads
 BLOCK_DIM = 128  # CUDA threads per block of the flight launch (BENCHMARKS.md, "Third pass": occupancy)
+MAX_SUBSTEPS_PER_LAUNCH = 1 << 30  # the flight kernel's in_loop_zero(k) is 0 only below it
 
 
 class Stepper:
@@ -95,6 +96,8 @@ class Stepper:
 
         On the CPU, large swarms are split into ``cpu_threads`` slices launched at once (Warp's CPU launch releases
         the GIL); each butterfly is computed exactly as in a single launch, so results are identical."""
+        if not 0 <= n_substeps < MAX_SUBSTEPS_PER_LAUNCH:
+            raise ValueError(f"n_substeps: {n_substeps} is not in [0, {MAX_SUBSTEPS_PER_LAUNCH}) (one launch)")
         n = self.model.n
         kernel = self.kernel_for(control_kind)
         self.launches.append((int(step0), int(n_substeps)))
