@@ -92,7 +92,8 @@ def in_loop_zero(k: int):
 @wp.func
 def decide(species: wp.array(dtype=SpeciesParams), sid: int, p: wp.vec3, v: wp.vec3, cy: float, sy: float, c: wp.vec4,
            mode: int, speed_limit: float, k: int):
-    """The controller's decision at substep ``k`` towards control point ``c`` (section 4.1): the target's bearing
+    """The controller's decision at substep ``k`` (0: the species row may stay in registers: the precise kernels,
+    whose code keeps the CPU's shape) towards control point ``c`` (section 4.1): the target's bearing
     phi_h, the altitude mode and its flapping command, eq. (10)-(14), with the head raised to brake above
     ``speed_limit`` (speed control near targets, the paper's future work). Returns (phi_h, mode,
     (up, down, freq, offset), hold, hold_angle)."""
@@ -336,7 +337,8 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
                     if wp.static(not exact):
                         if reached:
                             c, cp_i, passed = next_point(cp_i, passed, n_cp, loop, cp0, ctl)
-                    phi_h, mode, cmd, c_hold, c_hold_angle = decide(species, sid, p, v, cy, sy, c, mode, speed_limit, k)
+                    phi_h, mode, cmd, c_hold, c_hold_angle = decide(species, sid, p, v, cy, sy, c, mode, speed_limit,
+                                                                    wp.static(0 if exact else 1) * k)
                 goal = cmd
                 hold = c_hold
                 hold_angle = c_hold_angle
