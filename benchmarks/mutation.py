@@ -119,7 +119,7 @@ TESTS = {
                                "test_experiments.py::test_experiment_command_options"],
     "warpfly/peer.py": ["test_peer_meaning.py", "test_peer.py"],
     "warpfly/flower_layout.py": ["test_flower_layout_meaning.py", "test_flower_layout.py", "test_scene.py"],
-    "warpfly/bench.py": ["test_bench.py"],
+    "warpfly/bench.py": ["test_bench_meaning.py", "test_bench.py"],
     "warpfly/cluster.py": ["test_cluster.py"],
     "warpfly/scenedoc.py": ["test_scenedoc.py", "test_scene_bounds.py"],
     "warpfly/errors.py": ["test_safety_messages.py", "test_safety_signals.py", "test_cli.py", "test_safety.py"],

@@ -118,13 +118,24 @@ class _Server:
 
 @pytest.mark.parametrize("address, message", [
     ("localhost", "not a Ray address"), ("http://10.0.0.1:6379", "not a Ray address"),
-    ("10.0.0.1:99999", "not a Ray address"), ("ray://host:port", "not a Ray address")])
+    ("10.0.0.1:99999", "not a Ray address"), ("ray://host:port", "not a Ray address"),
+    ("10.0.0.1:65536", "not a Ray address"), ("10.0.0.1:0", "not a Ray address")])
 def test_a_malformed_ray_address_is_refused(address, message):
     from warpfly.cluster import check_address
     from warpfly.errors import ConfigError
 
     with pytest.raises(ConfigError, match=f"--ray = '{address}': {message}"):
         check_address(address)
+
+
+def test_the_largest_port_is_an_address():
+    """Port 65535, just inside the bound, is a well-formed address: what refuses it is that nothing answers there."""
+    from warpfly.cluster import check_address
+    from warpfly.errors import ConfigError
+
+    with pytest.raises(ConfigError) as e:
+        check_address("127.0.0.1:65535", timeout=1.0)
+    assert "not a Ray address" not in str(e.value) and "127.0.0.1:65535" in str(e.value)
 
 
 def test_a_ray_address_that_is_not_a_ray_cluster_is_refused_at_once():
