@@ -240,6 +240,7 @@ def test_butterflies_fewer_than_species(here):
 def test_chunk_join_replaces_only_an_earlier_sequence(tmp_path):
     """render --chunks into a folder of an earlier warpfly sequence replaces it (it failed: the folder was
     rmdir'ed, which a non-empty one refuses); a folder that holds other files is left alone."""
+    from warpfly import outputs
     from warpfly.chunked import _join
 
     seq = tmp_path / "seq"
@@ -247,13 +248,14 @@ def test_chunk_join_replaces_only_an_earlier_sequence(tmp_path):
     for k in range(3):
         (seq / f"frame_{k:06d}.png").write_bytes(b"old")
     (seq / "render.json").write_text("{}")
-    pieces = [{"pngs": [b"a", b"b"]}, {"pngs": [b"c"]}]
-    _join(pieces, seq, "png")
+    pieces = [{"files": {"frame_000000.png": b"a", "frame_000001.png": b"b"}}, {"files": {"frame_000000.png": b"c"}}]
+    _join(pieces, outputs.sink(seq, "render"))
     assert sorted(p.name for p in seq.iterdir()) == [f"frame_{k:06d}.png" for k in range(3)]
     assert (seq / "frame_000002.png").read_bytes() == b"c" and hidden(tmp_path) == []
+    sink = outputs.sink(seq, "render")  # (checked when the render starts; the folder changes during it)
     (seq / "holiday.jpg").write_text("x")
     with pytest.raises(errors.OutputError, match="other files"):
-        _join(pieces, seq, "png")
+        _join(pieces, sink)
     assert (seq / "holiday.jpg").read_text() == "x" and hidden(tmp_path) == []
 
 

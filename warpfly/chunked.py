@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 from .errors import ConfigError
-from .io import atomic_output, strict_json
+from .io import strict_json
 
 MIN_CHUNK_FRAMES = 8  # H.264 pieces shorter than this join with a stall (warpfly.render.resumable)
 
@@ -35,11 +35,12 @@ def windows(start: int, frames: int, chunks: int, min_frames: int = MIN_CHUNK_FR
     return [(a, b - a) for a, b in zip(cuts[:-1], cuts[1:])]
 
 
-def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start: int, count: int, kind: str,
+def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start: int, count: int, suffix: str,
                    device: str, fps: float, camera_state: dict | None = None, tmp_root: str | None = None,
                    blender: dict | None = None) -> dict:
     """One window (a Ray task): the world from the checkpoint (or the scene at frame 0), ``count`` frames from
-    ``start`` rendered into a temporary piece; returns its bytes (MP4) or its PNG frames, and the sidecar. The
+    ``start`` rendered into a temporary piece named with the output's ``suffix``; returns its files (a file's
+    bytes, or a folder's frames by name: :func:`piece_files`), its poster's bytes if it has one, and the sidecar. The
     piece's folder is made in the driver's ``tmp_root`` where this machine has it (a local Ray), so the driver
     removes it even when the worker is killed. ``blender``: render with warpfly.blender (its engine, samples,
     f-stop) instead of pyrender."""
@@ -65,7 +66,7 @@ def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start:
         else:
             loaded = parse_scene(scene_toml, where)
             world = World(loaded, device=resolve_device(device), fps=fps)
-        out = tmp / ("piece.mp4" if kind == "mp4" else "piece")
+        out = tmp / f"piece{suffix}"
         if blender is not None:
             from .blender.job import render_blender
 
@@ -74,11 +75,15 @@ def _render_window(scene_toml: str, where: str, checkpoint: bytes | None, start:
         else:
             meta = render_job(loaded, out, device=world.device, frames=count, quiet=True, start_frame=start,
                               world=world, camera_state=camera_state)
-        if kind == "mp4":
-            poster = Path(meta["poster"]).read_bytes()
-            return {"start": start, "count": count, "mp4": out.read_bytes(), "poster": poster, "meta": dict(meta)}
-        pngs = sorted(out.glob("*.png"))
-        return {"start": start, "count": count, "pngs": [p.read_bytes() for p in pngs], "meta": dict(meta)}
+        poster = Path(meta["poster"]).read_bytes() if meta.get("poster") else None
+        return {"start": start, "count": count, "files": piece_files(out), "poster": poster, "meta": dict(meta)}
+
+
+def piece_files(out: Path) -> dict[str, bytes]:
+    """A finished piece as bytes: {"": the file} for a file output, {name: bytes} of a folder's frames."""
+    if not out.is_dir():
+        return {"": out.read_bytes()}
+    return {p.name: p.read_bytes() for p in sorted(out.glob("*.png"))}
 
 
 def _stateful_camera(loaded, world):
@@ -96,24 +101,22 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
                    max_retries: int = 2, quiet: bool = False, blender: dict | None = None) -> dict:
     """Renders ``loaded`` to ``out`` (.mp4 or PNG folder) in ``chunks`` windows on Ray; returns the sidecar.
     ``blender``: each window rendered by warpfly.blender.job.render_blender with these options."""
+    from . import outputs
     from .cluster import check_address, import_ray, ray_session
 
     ray = import_ray("warpfly render --chunks")
     check_address(ray_address)
     from tqdm import tqdm
 
-    from .render.job import bring_to, camera_state_json, poster_path
+    from .render.job import bring_to, camera_state_json, frame_sink
     from .scenedoc import to_toml
-    from .video import check_encoder, check_output
     from .world import World, window_length
 
     out = Path(out)
-    kind = check_output(out)
+    sc = loaded.scene
+    sink = frame_sink(out, sc.render)  # (the output and the encoder checked before any work)
     if chunks < 1:
         raise ConfigError(f"--chunks = {chunks}: must be at least 1")
-    sc = loaded.scene
-    if kind == "mp4":
-        check_encoder(sc.render.encoder)
     n_frames = window_length(sc, frames, start_frame)
     wins = windows(start_frame, n_frames, chunks)
     t0 = time.perf_counter()
@@ -145,8 +148,8 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
             task = ray.remote(num_cpus=1, num_gpus=gpus_per_chunk, max_retries=max_retries,
                               retry_exceptions=False)(_render_window)
             text = to_toml(sc)
-            refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count, kind,
-                                device, sc.render.fps, cs, tmp, blender)
+            refs = [task.remote(text, loaded.where, ray.put(ck) if ck is not None else None, first, count,
+                                outputs.segment_suffix(sink.kind), device, sc.render.fps, cs, tmp, blender)
                     for (first, count), ck, cs in zip(wins, starts, cams)]
             bar = tqdm(total=len(refs), unit="chunk", desc="warpfly render", disable=quiet or not sys.stderr.isatty())
             pieces = {}
@@ -159,12 +162,10 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
     t_render = time.perf_counter() - t0 - t_sim
     ordered = [pieces[first] for first, _ in wins]
     meta = dict(ordered[0]["meta"])
-    _join(ordered, out, kind)
-    if kind == "mp4":  # the poster: the best of the pieces' (the first of equals, as in one render)
+    best = None
+    if sink.poster is not None:  # the poster: the best of the pieces' (the first of equals, as in one render)
         best = max(ordered, key=lambda p: (p["meta"]["poster_score"], -p["start"]))
-        with atomic_output(poster_path(out)) as tmp:
-            tmp.write_bytes(best["poster"])
-        meta |= {"poster": str(poster_path(out)), "poster_frame": best["meta"]["poster_frame"],
+        meta |= {"poster": str(sink.poster), "poster_frame": best["meta"]["poster_frame"],
                  "poster_score": best["meta"]["poster_score"]}
     # where one render ends: the last window's camera and what its last frame drew (not the first window's)
     meta["camera_state"] = ordered[-1]["meta"].get("camera_state")
@@ -174,29 +175,27 @@ def render_chunked(loaded, out, *, chunks: int, device: str = "cpu", frames: int
         "chunked": {"windows": len(wins), "workers": workers, "ray_address": ray_address,
                     "checkpoint_pass_s": t_sim, "render_s": t_render},
         "simulated_seconds": ordered[-1]["meta"]["simulated_seconds"]})
-    meta["wall_seconds"] = time.perf_counter() - t0  # this call's (the first window's was there)
-    side = out.with_suffix(".json") if kind == "mp4" else out / "render.json"
-    with atomic_output(side) as tmp:
-        tmp.write_text(strict_json(meta))
+    meta["wall_seconds"] = time.perf_counter() - t0  # this call's up to the join (the first window's was there)
+    _join(ordered, sink, strict_json(meta), best["poster"] if best is not None else None)
     from .render.job import Clip
 
     return Clip(meta)  # (a notebook shows the video)
 
 
-def _join(pieces: list[dict], out: Path, kind: str) -> None:
-    """The pieces, in order, into ``out`` through warpfly.video.join_segments: MP4s joined by stream copy, PNG
-    frames renumbered into a new folder."""
-    from .video import join_segments
+def _join(pieces: list[dict], sink, sidecar: str | None = None, poster: bytes | None = None) -> None:
+    """The pieces, in order, into the output by its ``sink``'s join (warpfly.video.join_segments: MP4s joined by
+    stream copy, PNG frames renumbered into a new folder), with the ``sidecar`` text and the ``poster``."""
+    from . import outputs
 
+    out = sink.path
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
-        tmp = Path(tmp)
         paths = []
         for i, p in enumerate(pieces):
-            paths.append(tmp / (f"piece{i:04d}.mp4" if kind == "mp4" else f"piece{i:04d}"))
-            if kind == "mp4":
-                paths[-1].write_bytes(p["mp4"])
+            paths.append(Path(tmp) / f"piece{i:04d}{outputs.segment_suffix(sink.kind)}")
+            if "" in p["files"]:
+                paths[-1].write_bytes(p["files"][""])
                 continue
             paths[-1].mkdir()
-            for k, png in enumerate(p["pngs"]):
-                (paths[-1] / f"frame_{k:06d}.png").write_bytes(png)
-        join_segments(paths, out, kind)
+            for name, data in p["files"].items():
+                (paths[-1] / name).write_bytes(data)
+        sink.join(paths, sidecar, poster)

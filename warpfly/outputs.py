@@ -12,7 +12,7 @@ from typing import Callable
 
 from .errors import ConfigError
 
-__all__ = ["KINDS", "Kind", "check", "kind_of", "sink", "suffixes"]
+__all__ = ["KINDS", "Kind", "check", "is_kind", "kind_of", "segment_suffix", "sink", "suffixes"]
 
 
 @dataclass(frozen=True)
@@ -108,3 +108,16 @@ def sink(path, command: str | None, what: str = "--out", **options):
     writer's ``options`` (frame size, fields, the stage's world, ...): its path checked, nothing written yet."""
     k = kind_of(path, command, what)
     return k.sink(k.check(Path(path), what), **options)
+
+
+def is_kind(path, name: str) -> bool:
+    """``path`` names an output of the kind ``name`` (by its suffix, as :func:`kind_of` chooses)."""
+    try:
+        return kind_of(path, None).name == name
+    except ConfigError:
+        return False
+
+
+def segment_suffix(name: str) -> str:
+    """How a segment of an output of the kind ``name`` is named: its first suffix (none for a folder kind)."""
+    return "".join(suffixes(name)[:1])

@@ -22,11 +22,10 @@ from pathlib import Path
 
 from .. import outputs
 from ..errors import ConfigError
-from ..io import atomic_output, check_distinct, strict_json
+from ..io import check_distinct, strict_json
 from ..scene import LoadedScene
-from ..video import check_output, join_segments, mp4_frames
 from ..world import World, window_length
-from .job import Clip, poster_path, render_job
+from .job import Clip, render_job
 
 FIRST_SEGMENT = 10  # frames of the first segment, before the time per frame is known
 # Segments are at least this long (the last takes what remains): H.264 segments of one or two frames have no
@@ -67,7 +66,7 @@ def render_resumable(loaded: LoadedScene, out, *, checkpoint_path, every_s: floa
     """Renders frames ``start_frame`` .. ``start_frame + frames - 1`` of ``loaded`` to ``out`` in segments with a
     checkpoint after each (see the module's docstring); returns the output's sidecar."""
     out = Path(out)
-    check_output(out)
+    sink = outputs.sink(out, "render")  # (the output checked before any work)
     r = loaded.scene.render
     total = window_length(loaded.scene, frames, start_frame)
     world = World(loaded, device=device, fps=r.fps)
@@ -75,7 +74,7 @@ def render_resumable(loaded: LoadedScene, out, *, checkpoint_path, every_s: floa
     job = {"out": str(out.resolve()), "parts": str(parts.resolve()), "start_frame": start_frame, "frames": total,
            "segments": [], "every_s": every_s, "ms_per_frame": None}
     try:
-        return _segments(world, loaded, job, Path(checkpoint_path), quiet)
+        return _segments(world, loaded, job, sink, Path(checkpoint_path), quiet)
     except BaseException:
         if not job["segments"]:  # no checkpoint points to it: nothing to resume
             shutil.rmtree(parts, ignore_errors=True)
@@ -92,23 +91,22 @@ def resume(checkpoint_path, *, device: str | None = None, quiet: bool = False) -
     if job.get("complete"):
         raise ConfigError(f"--resume = {str(checkpoint_path)!r}: that render is complete (its output {str(out)!r} "
                           "was written)")
-    check_output(out)
+    sink = outputs.sink(out, "render")
     check_distinct({"the checkpoint's output": out}, {"--resume": checkpoint_path})
     parts = parts_folder(job, checkpoint_path)
-    mp4 = out.suffix.lower() == ".mp4"
     for seg in job["segments"]:
         where = f"--resume = {str(checkpoint_path)!r}: its finished segment {str(parts / seg['name'])!r}"
-        if mp4 != seg["name"].endswith(".mp4"):
+        if not outputs.is_kind(seg["name"], sink.kind):
             raise ConfigError(f"{where}: not a segment of {str(out)!r}")
         if not (parts / seg["name"]).exists():
             raise ConfigError(f"{where}: is gone (cannot resume)")
         try:
-            got = mp4_frames(parts / seg["name"]) if mp4 else len(list((parts / seg["name"]).glob("frame_*.png")))
+            got = sink.frames_in(parts / seg["name"])
         except (ValueError, OSError) as err:
             raise ConfigError(f"{where}: damaged ({err}; cannot resume)") from None
         if got != seg["frames"]:
             raise ConfigError(f"{where}: holds {got} frames, the checkpoint says {seg['frames']} (cannot resume)")
-        if mp4:
+        if sink.poster is not None:
             poster = seg["sidecar"].get("poster")
             score = seg["sidecar"].get("poster_score")
             if not isinstance(poster, str) or Path(poster).resolve().parent != parts.resolve() or not Path(poster).is_file():
@@ -118,13 +116,12 @@ def resume(checkpoint_path, *, device: str | None = None, quiet: bool = False) -
         ms = seg["sidecar"].get("ms_per_frame")
         if not isinstance(ms, dict) or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in ms.values()):
             raise ConfigError(f"{where}: its ms_per_frame {ms!r} is not a table of times (cannot resume)")
-    return _segments(world, world.loaded, job, Path(checkpoint_path), quiet)
+    return _segments(world, world.loaded, job, sink, Path(checkpoint_path), quiet)
 
 
-def _segments(world: World, loaded: LoadedScene, job: dict, checkpoint_path: Path, quiet: bool) -> dict:
-    out = Path(job["out"])
+def _segments(world: World, loaded: LoadedScene, job: dict, sink, checkpoint_path: Path, quiet: bool) -> dict:
     parts = Path(job["parts"])
-    suffix = out.suffix if outputs.kind_of(out, "render").name == "mp4" else ""
+    suffix = outputs.segment_suffix(sink.kind)
     done = sum(s["frames"] for s in job["segments"])
     while done < job["frames"]:
         k0 = job["start_frame"] + done
@@ -145,38 +142,29 @@ def _segments(world: World, loaded: LoadedScene, job: dict, checkpoint_path: Pat
         job["segments"].append({"name": name, "frames": m, "sidecar": meta})
         done += m
         world.save_checkpoint(checkpoint_path, {"render": job})
-    meta = _join(out, parts, job)
+    meta = _join(sink, parts, job)
     world.save_checkpoint(checkpoint_path, {"render": job | {"complete": True}})
     return Clip(meta)
 
 
-def _join(out: Path, parts: Path, job: dict) -> dict:
-    """The segments joined into ``out`` and the output's sidecar (the last segment's, with the whole clip's frames
-    and the per-stage times averaged over the segments)."""
-    names = [s["name"] for s in job["segments"]]
+def _join(sink, parts: Path, job: dict) -> dict:
+    """The segments joined into the output by its ``sink``, and the output's sidecar (the last segment's, with the
+    whole clip's frames and the per-stage times averaged over the segments)."""
     segs = [s["sidecar"] for s in job["segments"]]
-    poster = {}
-    kind = outputs.kind_of(out, "render").name
-    join_segments([parts / n for n in names], out, kind)
-    if kind == "mp4":
-        side = out.with_suffix(".json")
-        # the poster: the best of the segments' (the first of equals, as in one render)
+    poster, best = {}, None
+    if sink.poster is not None:  # the poster: the best of the segments' (the first of equals, as in one render)
         best = max(range(len(segs)), key=lambda i: (segs[i]["poster_score"], -i))
-        with atomic_output(poster_path(out)) as tmp:
-            tmp.write_bytes(Path(segs[best]["poster"]).read_bytes())
-        poster = {"poster": str(poster_path(out)), "poster_frame": segs[best]["poster_frame"],
+        poster = {"poster": str(sink.poster), "poster_frame": segs[best]["poster_frame"],
                   "poster_score": segs[best]["poster_score"]}
-    else:
-        side = out / "render.json"
     meta = dict(segs[-1]) | poster
-    meta |= {"output": str(out), "frames": job["frames"], "start_frame": job["start_frame"],
+    meta |= {"output": str(Path(job["out"])), "frames": job["frames"], "start_frame": job["start_frame"],
              "segments": len(segs),
              # the segments' render time (this run's and those before a resume), the first one's start-up
              "wall_seconds": sum(s.get("wall_seconds", 0.0) for s in segs),
              "startup_seconds": segs[0].get("startup_seconds"),
              "ms_per_frame": {k: sum(s["ms_per_frame"][k] * s["frames"] for s in segs) / job["frames"]
                               for k in segs[-1]["ms_per_frame"]}}
-    with atomic_output(side) as tmp:
-        tmp.write_text(strict_json(meta))
+    sink.join([parts / s["name"] for s in job["segments"]], strict_json(meta),
+              Path(segs[best]["poster"]).read_bytes() if best is not None else None)
     shutil.rmtree(parts, ignore_errors=True)
     return meta
