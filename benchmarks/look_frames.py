@@ -3,7 +3,8 @@
 96-colour palette (a few tens of KB each); (with --species) the close-up of the four species, one pose and
 blurred; (with --flight) issue 30's: the default clip's frame at 0.2 s, 720p, its 480x270 around the butterflies
 flying nearest (flight-TAG.png), and (after) a Monshiro's beat blurred as before (4 poses) and now (blur.png);
-(with --perch-only) a butterfly of each species perched on a flower of each kind (perch-TAG.png).
+(with --perch-only) a butterfly of each species perched on a flower of each kind (perch-TAG.png); (with
+--plants-only) a 480x270 of the default clip's frame 96 at 720p, the flower field (plants-TAG.png).
 
     PYTHONPATH=<an older checkout's package> python benchmarks/look_frames.py --tag before   (before.png)
     python benchmarks/look_frames.py --tag after --species                 (after.png, after-orbit.png, species.png)
@@ -74,16 +75,20 @@ FLIGHT_FRAME = 5  # 0.21 s at 24 fps: butterflies flying against the sky, one ov
 FLIGHT_CROP = (300, 40)  # the 480x270 of the 1280x720 frame around them and the tree (x, y of its top left)
 
 
-def flight_frame() -> np.ndarray:
+def clip_crop(frame: int, x: int, y: int) -> np.ndarray:
+    """The default clip's ``frame`` (720p), its 480x270 from (x, y)."""
     loaded = load_scene("meadow", {})
     world = World(loaded)
     r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene))
-    for _ in range(FLIGHT_FRAME):
+    for _ in range(frame):
         world.step_frame()
     image, _ = r.draw(color_only=True)
     r.close()
-    x, y = FLIGHT_CROP
     return image[y:y + H, x:x + W]
+
+
+def flight_frame() -> np.ndarray:
+    return clip_crop(FLIGHT_FRAME, *FLIGHT_CROP)
 
 
 def blur_pair() -> np.ndarray:
@@ -150,6 +155,14 @@ def perch_frame() -> np.ndarray:
     return image
 
 
+PLANTS_FRAME = 96  # 4 s into the default clip: the flower field ahead, the tree and the boulder
+
+
+def plants_frame() -> np.ndarray:
+    """The default clip's frame PLANTS_FRAME at 720p, its 480x270 below the horizon (the stems and leaves)."""
+    return clip_crop(PLANTS_FRAME, 400, 300)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tag", required=True)
@@ -159,10 +172,14 @@ def main() -> None:
     ap.add_argument("--flight", action="store_true")
     ap.add_argument("--flight-only", action="store_true", help="only flight-TAG.png (and after: blur.png)")
     ap.add_argument("--perch-only", action="store_true", help="only perch-TAG.png")
+    ap.add_argument("--plants-only", action="store_true", help="only plants-TAG.png")
     a = ap.parse_args()
     quiet_warp()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.plants_only:
+        save(plants_frame(), out / f"plants-{a.tag}.png")
+        return
     if a.perch_only:
         save(perch_frame(), out / f"perch-{a.tag}.png")
         return

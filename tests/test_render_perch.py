@@ -1,5 +1,5 @@
 """Perched butterflies stand on their flower (issue 30): for every flower kind and species, the wings and the body
-the pose kernel draws lie outside the head as its mesh is drawn, and the body rests on it."""
+the pose kernel draws lie outside the head as its mesh is drawn (on its leaning stem), and the body rests on it."""
 
 import math
 
@@ -29,9 +29,12 @@ def field(tmp_path) -> tuple[dict, int]:
 
 
 def head_hulls(fl: dict, seed: int) -> list[ConvexHull]:
-    """Per flower, the convex hull of its head mesh placed as the renderer draws it (its instance transform)."""
+    """Per flower, the convex hull of its head mesh placed as the renderer draws it (its instance transform, on its
+    leaning, bowed stem)."""
     hulls = [None] * len(fl["height"])
-    for poses, near, _far, _size in plants.flower_parts(fl, seed)[2:]:  # (stems and leaves first)
+    parts = plants.flower_parts(fl, seed, vary=True)
+    leaves = next(k for k, (_p, _n, far, _s) in enumerate(parts) if far is None)  # (stems, leaves, then heads)
+    for poses, near, _far, _size in parts[leaves + 1:]:
         for m in poses:
             j = int(np.argmin(np.linalg.norm(fl["xy"] - m[:2, 3], axis=1)))
             hulls[j] = ConvexHull((m[:3, :3] @ near.vertices.T).T + m[:3, 3])

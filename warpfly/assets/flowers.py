@@ -65,11 +65,28 @@ def flower_far_mesh(kind: str, color) -> trimesh.Trimesh:
     return double_sided(v, f, c)
 
 
-def stem_mesh(sections: int = 6) -> trimesh.Trimesh:
-    """A stem of unit height (scaled along z per instance)."""
-    stem = trimesh.creation.cylinder(radius=0.35, height=1.0, sections=sections)
-    stem.apply_translation([0, 0, 0.5])
-    return colored(stem, STEM, PLANT if sections > 3 else TAG_RIGID)
+def stem_mesh(sections: int = 6, bow_cm: float = 0.0, rings: int = 1) -> trimesh.Trimesh:
+    """A stem of unit height (scaled along z per instance), bowed ``bow_cm`` [cm] along +x at its middle
+    (4 t (1 - t) of it at height t; the instance's scale leaves it in cm), in ``rings`` segments."""
+    if bow_cm == 0.0 and rings == 1:
+        stem = trimesh.creation.cylinder(radius=0.35, height=1.0, sections=sections)
+        stem.apply_translation([0, 0, 0.5])
+        return colored(stem, STEM, PLANT if sections > 3 else TAG_RIGID)
+    t = np.linspace(0.0, 1.0, rings + 1)
+    a = 2 * np.pi * np.arange(sections) / sections
+    r = 0.35 * (1.0 - 0.2 * t)  # a little thinner towards the head
+    x = bow_cm * 4.0 * t * (1.0 - t)
+    v = np.vstack([np.column_stack([x[k] + r[k] * np.cos(a), r[k] * np.sin(a), np.full(sections, t[k])])
+                   for k in range(rings + 1)] + [[[x[0], 0.0, 0.0], [x[-1], 0.0, 1.0]]])
+    f = []
+    for k in range(rings):
+        for j in range(sections):
+            a0, a1 = k * sections + j, k * sections + (j + 1) % sections
+            f += [[a0, a1, a1 + sections], [a0, a1 + sections, a0 + sections]]
+    foot, tip = len(v) - 2, len(v) - 1
+    f += [[foot, (j + 1) % sections, j] for j in range(sections)]
+    f += [[tip, rings * sections + j, rings * sections + (j + 1) % sections] for j in range(sections)]
+    return colored(trimesh.Trimesh(v, np.array(f), process=False), STEM, PLANT if sections > 3 else TAG_RIGID)
 
 
 def leaf_mesh() -> trimesh.Trimesh:

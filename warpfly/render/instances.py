@@ -208,12 +208,14 @@ class Instances:
         copies: sub-frame poses per butterfly's body at the near levels (motion blur; 1: none) ...
         wing_copies: ... and of its wings at the low and the high level (0: ``copies``).
         tufts: (count, area x, area y [cm]) of the grass tufts, spread uniformly over that area around the origin.
+        plants_vary: the stems lean and bow, each its own way, with 2-3 leaves (warpfly.render.plants.stems).
     """
 
     near_capacity = NEAR_CAPACITY  # (high, low): see NEAR_CAPACITY
 
     def __init__(self, scene: pyrender.Scene, world, far: str, detail: str, flower_seed: int, copies: int = 1,
-                 tufts: tuple[int, float, float] = (0, 0.0, 0.0), wing_copies: tuple[int, int] = (0, 0)):
+                 tufts: tuple[int, float, float] = (0, 0.0, 0.0), wing_copies: tuple[int, int] = (0, 0),
+                 plants_vary: bool = True):
         self.scene, self.world, self.far, self.detail = scene, world, far, detail
         self.copies = copies
         self.wing_copies = tuple(n or copies for n in wing_copies)  # (low, high)
@@ -225,8 +227,8 @@ class Instances:
         self.flower_nodes: list[pyrender.Node] = []
         self.tuft_batches: list[Batch] = []
         self.n_counts = 0  # instance counters of all families together
-        self._build_flowers(world.flowers, flower_seed)
-        self.perches = perches(world.flowers, flower_seed, self.device)  # where perched butterflies stand
+        self._build_flowers(world.flowers, flower_seed, plants_vary)
+        self.perches = perches(world.flowers, flower_seed, self.device, plants_vary)  # where perched butterflies stand
         self._build_tufts(*tufts, seed=flower_seed)
         self._build_butterflies(world.swarm)
         # the families whose far level kernels/splat.py draws (none with detail high / low)
@@ -325,8 +327,8 @@ class Instances:
         poses[:, 0, 3], poses[:, 1, 3] = rng.uniform(-ax / 2, ax / 2, count), rng.uniform(-ay / 2, ay / 2, count)
         self.tuft_batches.append(self._static(poses, scenery.tuft_mesh(seed), None, size=TUFT_HEIGHT_CM, px=TUFT_PX))
 
-    def _build_flowers(self, fl: dict, seed: int) -> None:
-        for poses, near, far, size in flower_parts(fl, seed):
+    def _build_flowers(self, fl: dict, seed: int, vary: bool) -> None:
+        for poses, near, far, size in flower_parts(fl, seed, vary):
             self.flower_nodes.append(self._static(poses, near, far, size=size).node)
         self.flower_nodes += [b.node for b in self.far_batches]
 
