@@ -6,6 +6,8 @@ import click
 
 from ..io import check_distinct
 from ..options import SEED_MAX, FiniteFloat
+from ..plan import existing as _file
+from ..plan import scene_options
 from . import main
 
 SPECIES_COUNT_MAX = 100_000_000  # as a scene's population.mix
@@ -70,8 +72,8 @@ def simulate(scene, mix, seconds, fps, seed, coefficients, device, out, checkpoi
         if scene is not None:
             from ..options import load_with_options, option_overrides
 
-            # option -> (the scene field it sets, its value): checked as options, blamed as options
-            opts, over = option_overrides({"--seed": ("population.seed", seed), "--fps": ("render.fps", fps)})
+            # through the one option -> scene field table (warpfly.plan): checked as options, blamed as options
+            opts, over = option_overrides(scene_options({"seed": seed, "fps": fps}))
             loaded = load_with_options(scene, over, opts)
             fps = fps or loaded.scene.render.fps
             seconds = seconds or loaded.scene.render.seconds
@@ -159,23 +161,21 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     from pathlib import Path
 
     from ..errors import ConfigError
-    from ..options import check_option, load_with_options, option_overrides
-    from ..scene import scale_population
-    from ..video import check_output
+    from ..plan import RenderPlan, render_plan
 
     # (Warp, pyrender and the GL stack are imported once the options and the scene are known good: an error in
     # either comes before any of that work)
     ctx = click.get_current_context()
     given = [k for k, v in ctx.params.items() if ctx.get_parameter_source(k) == click.core.ParameterSource.COMMANDLINE]
     if resume_path is not None:
-        from ..render.resumable import resume
         from ..runtime import resolve_device
 
         extra = [k for k in given if k not in ("resume_path", "device", "quiet")]
         if extra:
             raise ConfigError(f"--resume: continues the checkpointed render as it was; not with {_option(extra[0])}")
-        meta = resume(resume_path, device=resolve_device(device) if "device" in given else None, quiet=quiet)
-        _render_summary(meta, quiet)
+        plan = RenderPlan(None, None, source="checkpoint", checkpoint=resume_path, quiet=quiet,
+                          device=resolve_device(device) if "device" in given else None)
+        _render_summary(plan.execute(), quiet)
         return
     if checkpoint_every is not None and checkpoint_path is None:
         raise ConfigError("--checkpoint-every: needs --checkpoint PATH")
@@ -185,7 +185,7 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
 
         blender = cli_options(engine, samples, f_stop, [_option(k) for k in ("checkpoint_path", "preview", "far_level")
                                                         if k in given])
-        samples = None  # (the scene's render.samples is pyrender's anti-aliasing)
+        ctx.params["samples"] = None  # (the scene's render.samples is pyrender's anti-aliasing)
     elif f_stop is not None:
         raise ConfigError("--f-stop: needs --engine cycles or eevee")
     for name in ("ray_address", "workers", "gpus_per_chunk"):
@@ -203,60 +203,15 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
         extra = [k for k in given if k in ("scene", "fps", "seconds", "seed", "butterflies", "keep_world", "checkpoint_path")]
         if extra:
             raise ConfigError(f"--from: the trajectory's scene and frames are replayed; not with {_option(extra[0])}")
-    kind = check_output(Path(out))  # mp4 or png (warpfly.outputs)
-    if checkpoint_path is not None:
-        from ..checkpoint import check_path
-
-        check_path(checkpoint_path)
-    sidecars = {} if kind != "mp4" else {"--out's sidecar": Path(out).with_suffix(".json"),
-                                         "--out's poster": Path(out).with_suffix(".png")}
-    check_distinct({"--out": out, **sidecars, "--checkpoint": checkpoint_path},
-                   {"SCENE": _file(scene), "--from": from_path})
-    # option -> (the scene field it sets, its value): checked as options, blamed as options
-    given = {"--encoder": ("render.encoder", encoder), "--width": ("render.width", width), "--height": ("render.height", height), "--fps": ("render.fps", fps),
-             "--seconds": ("render.seconds", seconds), "--samples": ("render.samples", samples),
-             "--far": ("render.far", far_level), "--seed": ("population.seed", seed),
-             "--follow": ("camera.follow_index", follow_index), "--camera": ("camera.mode", camera_mode),
-             "--camera-position": ("camera.position_cm", list(camera_position) if camera_position else None),
-             "--look-at": ("camera.look_at_cm", list(look_at) if look_at else None)}
-    given, over = option_overrides(given)
-    if follow_index is not None:
-        over["camera"].setdefault("mode", "follow")
-    if from_path is not None:
-        from ..replay import ReplayWorld
-        from ..runtime import resolve_device
-        from ..trajectory import open_trajectory
-
-        device = resolve_device(device)
-        traj = open_trajectory(from_path)
-        traj.verify()
-        for option, (path, value) in given.items():  # checked alone, blamed as options
-            check_option(option, path, value)
-        loaded = traj.load_scene(over or None)
-        if frames is None:
-            frames = traj.frames - start_frame
-        if start_frame + frames > traj.frames or frames < 1:
-            raise ConfigError(f"--start-frame {start_frame} --frames {frames}: the trajectory {from_path} has "
-                              f"{traj.frames} frames")
-        world = ReplayWorld(traj, loaded, device)
-        meta = _render(blender, loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame,
-                       world=world)
-        _render_summary(meta | {"replayed_from": str(from_path)}, quiet)
+    plan = render_plan(scene, out, ctx.params, blender=blender, every_s=CHECKPOINT_EVERY_S)
+    if plan.source == "replay":
+        _render_summary(plan.execute(), quiet)
         return
-    loaded = load_with_options(scene, {}, given)
-    derived = {}
-    if butterflies is not None:
-        derived["--butterflies"] = butterflies
-        for key, value in scale_population(loaded.scene, butterflies, keep_density=not keep_world).items():
-            over[key] = over.get(key, {}) | value
-    if over:
-        loaded = load_with_options(scene, over, given, derived)
+    loaded, device = plan.loaded, plan.device
     from .. import guard
     from ..kernels.types import SUBSTEPS_PER_SECOND
-    from ..runtime import resolve_device
     from ..world import window_length
 
-    device = resolve_device(device)
     if preview:
         from ..render.job import preview_path, render_preview
 
@@ -272,33 +227,10 @@ def render(scene, out, encoder, width, height, fps, seconds, frames, seed, butte
     guard.check(guard.estimate_render(sum(loaded.scene.population.mix.values()), start_frame + n_frames,
                                       max(1, round(SUBSTEPS_PER_SECOND / r.fps)), flowers=len(loaded.flowers["height"]),
                                       width=r.width, height=r.height, samples=r.samples,  # (pyrender's estimate)
-                                      png=check_output(Path(out)) == "png", on_cuda=device.startswith("cuda")),
+                                      png=plan.sink.kind == "png", on_cuda=device.startswith("cuda")),
                 device=device, out=Path(out), quiet=quiet or chunks is not None or blender is not None)
     # (quiet with chunks: the time is split; with Blender: the estimate is pyrender's, its own bar times the frames)
-    if chunks is not None:
-        from ..chunked import render_chunked
-
-        meta = render_chunked(loaded, out, chunks=chunks, device=device, frames=frames, start_frame=start_frame,
-                              ray_address=ray_address, workers=workers, gpus_per_chunk=gpus_per_chunk, quiet=quiet,
-                              blender=blender)
-    elif checkpoint_path is not None:
-        from ..render.resumable import render_resumable
-
-        meta = render_resumable(loaded, out, checkpoint_path=checkpoint_path, every_s=checkpoint_every or CHECKPOINT_EVERY_S,
-                                device=device, frames=frames, start_frame=start_frame, quiet=quiet)
-    else:
-        meta = _render(blender, loaded, out, device=device, frames=frames, quiet=quiet, start_frame=start_frame)
-    _render_summary(meta, quiet)
-
-def _render(blender: dict | None, loaded, out, **kw):
-    """render_job (pyrender), or with ``blender`` (its engine, samples, f-stop) warpfly.blender's render job."""
-    if blender is None:
-        from ..render import render_job
-
-        return render_job(loaded, out, **kw)
-    from ..blender.job import render_blender
-
-    return render_blender(loaded, out, **kw, **blender)
+    _render_summary(plan.execute(), quiet)
 
 def _render_summary(meta: dict, quiet: bool) -> None:
     if not quiet:
@@ -323,7 +255,7 @@ def _render_summary(meta: dict, quiet: bool) -> None:
 @click.option("--frames", type=click.IntRange(min=1), help="number of frames (instead of --seconds)")
 @click.option("--start-frame", "start_frame", type=click.IntRange(min=0), default=0, show_default=True,
               help="first frame exported (0 = the initial state; glb: the frame exported)")
-@click.option("--seed", type=int, help="population seed (scene's population.seed)")
+@click.option("--seed", type=click.IntRange(0, SEED_MAX), help="population seed (scene's population.seed)")
 @click.option("--butterflies", type=click.IntRange(min=1), help="scale the scene's species mix to this many butterflies")
 @click.option("--from", "from_path", default=None, help="export a trajectory (simulate --scene ... --out run.zarr) "
               "instead of simulating")
@@ -357,8 +289,8 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
     else:
         from ..options import load_with_options, option_overrides
 
-        # option -> (the scene field it sets, its value): checked as options, blamed as options
-        opts, over = option_overrides({"--seconds": ("render.seconds", seconds), "--seed": ("population.seed", seed)})
+        # through the one option -> scene field table (warpfly.plan): checked as options, blamed as options
+        opts, over = option_overrides(scene_options({"seconds": seconds, "seed": seed}))
         loaded = load_with_options(scene, over, opts)
         if butterflies is not None:
             for key, value in scale_population(loaded.scene, butterflies).items():
@@ -410,13 +342,6 @@ def export(scene, out, fmt, seconds, frames, start_frame, seed, butterflies, fro
         extra = f", {meta['clips']} clip layers in {meta['frames_folder']}" if meta.get("clips") else ""
         click.echo(f"wrote {meta['output']}: {meta['butterflies']} butterflies, {meta['frames']} frame(s) from frame "
                    f"{meta['start_frame']}{extra}")
-
-
-def _file(path):
-    """An argument that names an existing file or folder (a scene may be a shipped scene's name instead)."""
-    from pathlib import Path
-
-    return path if path is not None and Path(path).exists() else None
 
 
 def _option(param: str) -> str:
