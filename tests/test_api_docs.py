@@ -134,3 +134,16 @@ def test_what_the_package_imports_from_a_fenced_module_is_in_its_all():
                         if not n.startswith("_") and n not in declared]
     assert checked > 20
     assert not missing, f"not in the module's __all__: {missing}"
+
+
+def test_the_render_and_export_fences_hold_nothing_beyond_what_is_used():
+    """warpfly.render's and warpfly.export's ``__all__`` are exactly what docs/api.md and the package's own
+    modules take from them (a name nobody uses, left in the fence, fails here)."""
+    for module in ("warpfly.render", "warpfly.export"):
+        used = set(doc_names().get(module, set()))
+        for path in sorted((ROOT / "warpfly").rglob("*.py")):
+            if module_file(module).parent in path.parents or path == module_file(module):
+                continue  # (the package itself)
+            here = module_name(path) + (".__init__" if path.name == "__init__.py" else "")
+            used |= {n for n in names_used(path.read_text(), here).get(module, set()) if not n.startswith("_")}
+        assert sorted(declared_all(module_file(module))) == sorted(used), module

@@ -23,9 +23,9 @@ appears under its name only when everything is written (its frames folder is mov
 an older export's folder is removed after).
 """
 from .glb import export_glb
-from .parts import InstancePoses, butterfly_meshes, decompose, static_parts
-from .usd import (APERTURE_MM, CLIP_BYTES, FRAMES_MARKER, check_usd_path, export_usd, frame_bytes, is_frames_folder,
+from .parts import InstancePoses, butterfly_meshes, decompose, static_parts  # noqa: F401 (outside the fence)
+from .usd import (APERTURE_MM, CLIP_BYTES, FRAMES_MARKER, export_usd, frame_bytes, is_frames_folder,  # noqa: F401
                   require_usd)
 
-__all__ = ["APERTURE_MM", "CLIP_BYTES", "FRAMES_MARKER", "InstancePoses", "butterfly_meshes", "check_usd_path",
-           "decompose", "export_glb", "export_usd", "frame_bytes", "is_frames_folder", "require_usd", "static_parts"]
+# the public API: what docs/api.md and the package's own modules take from here
+__all__ = ["APERTURE_MM", "CLIP_BYTES", "export_glb", "export_usd", "frame_bytes", "is_frames_folder", "require_usd"]

@@ -291,11 +291,6 @@ def require_usd() -> None:
         raise ConfigError("USD export needs usd-core: pip install \"warpfly[export]\"") from None
 
 
-def check_usd_path(path, what: str = "--out") -> Path:
-    """An export's output (.usd, .usda, .usdc or .glb: warpfly.outputs) checked before any work."""
-    return outputs.check(path, "export", what)
-
-
 FRAMES_MARKER = ".warpfly-frames"  # in every clip-layer folder an export makes: only those are ever removed
 
 

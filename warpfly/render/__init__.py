@@ -24,10 +24,11 @@ The modules, one idea each:
 
 from .gl import ensure_headless_gl  # first: it selects the headless GL platform before pyrender loads
 
-from .camera import camera_pose, linear_depth, look_at
-from .job import RenderTimes, render_job, render_preview
+from .camera import camera_pose, linear_depth, look_at  # noqa: F401 (outside the fence)
+from .job import RenderTimes, render_job, render_preview  # noqa: F401 (render_preview: outside the fence)
 from .renderer import SceneRenderer
 from .settings import RenderSettings
 
-__all__ = ["RenderSettings", "RenderTimes", "SceneRenderer", "camera_pose", "ensure_headless_gl", "linear_depth",
-           "look_at", "render_job", "render_preview"]
+# the public API: what docs/api.md and the package's own modules take from here (the other names imported above
+# stay reachable for the tests, outside the fence)
+__all__ = ["RenderSettings", "RenderTimes", "SceneRenderer", "render_job"]

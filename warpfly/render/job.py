@@ -178,11 +178,6 @@ class Clip(dict):
         return f'<img src="data:image/png;base64,{data}" title="{html.escape(out.name)}">'
 
 
-def poster_path(out: Path) -> Path:
-    """The poster frame of an MP4: beside it and its sidecar, ``clip.mp4`` -> ``clip.png``."""
-    return Path(out).with_suffix(".png")
-
-
 def preview_path(out: Path) -> Path:
     """The contact sheet of ``render --preview``: ``clip.mp4`` -> ``clip-preview.png``, a folder -> in it."""
     out = Path(out)
