@@ -4,7 +4,8 @@
 blurred; (with --flight) issue 30's: the default clip's frame at 0.2 s, 720p, its 480x270 around the butterflies
 flying nearest (flight-TAG.png), and (after) a Monshiro's beat blurred as before (4 poses) and now (blur.png);
 (with --perch-only) a butterfly of each species perched on a flower of each kind (perch-TAG.png); (with
---plants-only) a 480x270 of the default clip's frame 96 at 720p, the flower field (plants-TAG.png).
+--plants-only) a 480x270 of the default clip's frame 96 at 720p, the flower field (plants-TAG.png); (with --ao-only)
+another, the ground around the boulder and the stems (ao-TAG.png).
 
     PYTHONPATH=<an older checkout's package> python benchmarks/look_frames.py --tag before   (before.png)
     python benchmarks/look_frames.py --tag after --species                 (after.png, after-orbit.png, species.png)
@@ -158,6 +159,9 @@ def perch_frame() -> np.ndarray:
 PLANTS_FRAME = 96  # 4 s into the default clip: the flower field ahead, the tree and the boulder
 
 
+AO_CROP = (300, 300)  # the 480x270 of that frame with the boulder's foot and the stems' feet nearest
+
+
 def plants_frame() -> np.ndarray:
     """The default clip's frame PLANTS_FRAME at 720p, its 480x270 below the horizon (the stems and leaves)."""
     return clip_crop(PLANTS_FRAME, 400, 300)
@@ -173,10 +177,14 @@ def main() -> None:
     ap.add_argument("--flight-only", action="store_true", help="only flight-TAG.png (and after: blur.png)")
     ap.add_argument("--perch-only", action="store_true", help="only perch-TAG.png")
     ap.add_argument("--plants-only", action="store_true", help="only plants-TAG.png")
+    ap.add_argument("--ao-only", action="store_true", help="only ao-TAG.png")
     a = ap.parse_args()
     quiet_warp()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.ao_only:
+        save(clip_crop(PLANTS_FRAME, *AO_CROP), out / f"ao-{a.tag}.png")
+        return
     if a.plants_only:
         save(plants_frame(), out / f"plants-{a.tag}.png")
         return

@@ -22,7 +22,7 @@ from ..assets import butterflies, flowers, scenery
 from ..kernels import poses as kp
 from . import gl
 from .look import KIND_LIT, KIND_WING, material
-from .plants import flower_parts, perch_lift, perches, rot_z  # noqa: F401 (flower_parts: warpfly.export's)
+from .plants import flower_parts, perch_lift, perches, rot_z, stems  # noqa: F401 (flower_parts: warpfly.export's)
 
 # Level of detail: projected size [px] at which a butterfly's wing length moves to the high / low mesh (below
 # px_low: the far mesh, one quad per wing), and at which a flower's head diameter keeps its full mesh.
@@ -227,6 +227,8 @@ class Instances:
         self.flower_nodes: list[pyrender.Node] = []
         self.tuft_batches: list[Batch] = []
         self.n_counts = 0  # instance counters of all families together
+        self.stem_feet = stems(world.flowers, flower_seed, plants_vary).foot  # (n, 2) [cm]
+        self.tufts = np.zeros((0, 3))  # (x, y, scale) of each grass tuft [cm, 1]
         self._build_flowers(world.flowers, flower_seed, plants_vary)
         self.perches = perches(world.flowers, flower_seed, self.device, plants_vary)  # where perched butterflies stand
         self._build_tufts(*tufts, seed=flower_seed)
@@ -325,6 +327,7 @@ class Instances:
         scale = rng.uniform(0.7, 1.3, count)
         poses[:, :3, :3] *= scale[:, None, None]
         poses[:, 0, 3], poses[:, 1, 3] = rng.uniform(-ax / 2, ax / 2, count), rng.uniform(-ay / 2, ay / 2, count)
+        self.tufts = np.column_stack([poses[:, 0, 3], poses[:, 1, 3], scale])
         self.tuft_batches.append(self._static(poses, scenery.tuft_mesh(seed), None, size=TUFT_HEIGHT_CM, px=TUFT_PX))
 
     def _build_flowers(self, fl: dict, seed: int, vary: bool) -> None:

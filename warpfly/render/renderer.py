@@ -9,7 +9,7 @@ import pyrender
 import warp as wp
 
 from ..kernels import poses as kp
-from . import camera
+from . import camera, occlusion
 from .gl import PyrenderGL, deterministic_draw_order
 from .instances import Instances, resolve_far
 from .poses import PoseUpload
@@ -59,7 +59,12 @@ class SceneRenderer:
         self.haze_end_cm = 0.98 * self.scenery.sky_radius  # the haze is complete before the sky dome
         self.gl.shaders.set_uniforms(**s.look.uniforms(self.haze_end_cm), u_copies=self.copies,
                                      u_samples=s.samples, u_time=0.0, u_frame=0,
-                                     u_shadow=(0.001, 0.0, 0.0, 1.0))
+                                     u_shadow=(0.001, 0.0, 0.0, 1.0), u_ao=(0.0, 0.0, 0.0, 0.0))
+        if s.ambient_occlusion:
+            prints = occlusion.footprints(self.instances.stem_feet, self.instances.tufts, s.obstacles)
+            if len(prints):
+                image, where = occlusion.bake(prints)
+                self.gl.shaders.set_uniforms(**self.scenery.occlude(occlusion.ground_texture(image), where))
         self.poses = PoseUpload(self.instances, world, camera.focal_px(s.camera, s.height), s.use_interop,
                                 shutter_s=s.shutter_s if self.copies > 1 else 0.0, gap_px=s.blur_gap_px)
         self.splat = SplatLevel(self.instances.splat_families, self.gl, world, self.instances.root, s.width,

@@ -59,6 +59,12 @@ class Scenery:
         self.top_cm = max([ob.center_cm[2] + (ob.radius_cm if ob.shape == "sphere" else 1.6 * ob.height_cm)
                            for ob in obstacles] + [0.0])  # the highest that casts a shadow
 
+    def occlude(self, texture, where) -> dict:
+        """Gives the ground its ambient occlusion (:mod:`.occlusion`: the texture and its placement (x0, y0, 1 /
+        width, 1 / height)); returns the shaders' uniform. Before the first draw (textures are uploaded then)."""
+        self.ground.mesh.primitives[0].material.occlusionTexture = texture
+        return {"u_ao": tuple(float(v) for v in where)}
+
     @property
     def no_cast(self) -> list:
         """Meshes that cast no shadow."""

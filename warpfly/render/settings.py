@@ -37,6 +37,8 @@ class RenderSettings:
             keep their tips' steps between poses under this on screen [px] (0: all of them).
         clip_seconds: the clip's length [s] (a flyby's default path time).
         tuft_area_cm: the area the grass tufts cover (the flower field's) [cm].
+        ambient_occlusion: the ground darker around what stands on it (stems, tufts, rocks, trunks; baked once:
+            :mod:`warpfly.render.occlusion`).
         plant_variation: each flower's stem leans and bows its own way, with 2-3 leaves (False: straight stems,
             two leaves each; :func:`warpfly.render.plants.stems`).
     """
@@ -64,6 +66,7 @@ class RenderSettings:
     clip_seconds: float = 10.0
     tuft_area_cm: tuple[float, float] = (0.0, 0.0)
     plant_variation: bool = True
+    ambient_occlusion: bool = True
 
     @classmethod
     def from_scene(cls, scene: Scene, **overrides) -> RenderSettings:

@@ -1,7 +1,7 @@
 #version 410 core
 // warpfly's surfaces, in place of pyrender's mesh.frag: Lambert sun light with soft shadows (four taps of the
 // shadow map in a cross turned per pixel, each a hardware-filtered 2x2 compare), sky and ground light, distance haze towards the sky's colour, the
-// sky dome's gradient and sun glow, the ground's procedural grass, alpha-tested wing textures, and the motion
+// sky dome's gradient and sun glow, the ground's procedural grass and ambient occlusion, alpha-tested wing textures, and the motion
 // blur of butterflies: each of its sub-frame poses writes its own share of the pixel's samples.
 // kernels/splat.py lights the splatted far level the same way (warpfly/render/look.py holds the constants).
 
@@ -22,6 +22,9 @@ struct Material {
     float roughness_factor;
 #ifdef HAS_BASE_COLOR_TEX
     sampler2D base_color_texture;
+#endif
+#ifdef HAS_OCCLUSION_TEX
+    sampler2D occlusion_texture;  // warpfly: the ground's ambient occlusion (warpfly/render/occlusion.py)
 #endif
 };
 
@@ -46,6 +49,7 @@ uniform int u_frame;         // frame counter (the blur's per-pixel choice of po
 uniform float u_exposure;
 uniform float u_translucency;  // the share of the light on a wing's other side that comes through it
 uniform vec4 u_clouds;        // the share of the sky clouds cover, their layer's scale, drift [tiles/s]
+uniform vec4 u_ao;            // the ground's occlusion texture: its corner (x, y) [cm], 1 / its size [1/cm]
 uniform float u_time;
 uniform vec4 u_wind;
 
@@ -193,6 +197,7 @@ void main()
     }
     vec3 albedo = vec3(0.8);
     float alpha = 1.0;
+    float open_sky = 1.0;  // the light around that reaches the surface (ambient occlusion)
 #ifdef COLOR_0_LOC
     albedo = to_linear(color_multiplier.rgb);
 #endif
@@ -204,6 +209,9 @@ void main()
         float patches = smoothstep(0.25, 0.75, coarse.b * 0.7 + fine.b * 0.3);
         albedo = mix(u_ground_lush, u_ground_dry, patches * 0.8);
         albedo *= 1.0 + u_ground.w * (fine.r - 0.5) + 0.35 * (coarse.g - 0.5);
+#ifdef HAS_OCCLUSION_TEX
+        open_sky = texture(material.occlusion_texture, (xy - u_ao.xy) * u_ao.zw).r;
+#endif
     } else {
         vec4 t = texture(material.base_color_texture, uv_0);
         if (t.a < 0.08) {
@@ -220,13 +228,13 @@ void main()
     vec3 l = -normalize(directional_lights[0].direction);
     vec3 sun = directional_lights[0].color * directional_lights[0].intensity;
     float nl = dot(n, l);
-    vec3 light = mix(u_ground_light, u_sky_light, 0.5 + 0.5 * n.z);
+    vec3 light = mix(u_ground_light, u_sky_light, 0.5 + 0.5 * n.z) * open_sky;
     float facing = max(nl, 0.0);
     if (kind == KIND_WING) {  // thin wings let some of the light on their other side through
         light += u_translucency * mix(u_ground_light, u_sky_light, 0.5 - 0.5 * n.z);
         facing += u_translucency * max(-nl, 0.0);
     }
-    light += sun * (facing * sun_visible(nl > 0.0 ? n : -n));
+    light += sun * (facing * sun_visible(nl > 0.0 ? n : -n) * (0.5 + 0.5 * open_sky));  // (contact shadows)
     vec3 c = hazed(albedo * light, dist, d);
     frag_color = vec4(encode(c), alpha);
 }
