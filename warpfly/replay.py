@@ -22,7 +22,7 @@ __all__ = ["ReplayWorld"]
 
 class ReplaySwarm:
     """The part of a :class:`~warpfly.swarm.Swarm` the renderer reads: ``state`` (pos, vel, yaw, pitch, flap,
-    feather), species, ids, size, device and time. A trajectory has no half strokes (stroke_from, stroke_to, ...):
+    feather, mode), species, ids, size, device and time. A trajectory has no half strokes (stroke_from, stroke_to, ...):
     a replay draws one pose per frame (no motion blur: :attr:`ReplayWorld.sub_frame_poses`)."""
 
     def __init__(self, traj: Trajectory, species, device: str):
@@ -79,6 +79,7 @@ class ReplayWorld(WorldView):
         s.vel.assign(np.asarray(t["vel_cm_s"][k], dtype=np.float32))
         for a in ANGLES:
             getattr(s, a).assign(np.radians(np.asarray(t[f"{a}_deg"][k], dtype=np.float64)).astype(np.float32))
+        s.mode.assign(np.asarray(t["mode"][k], dtype=np.int32))  # (a perched butterfly is drawn on its flower)
         self.swarm.time = float(t["time_s"][k])
         self.frame = k
 
