@@ -14,6 +14,7 @@ from warpfly.kernels.types import Mode
 from warpfly.render import plants
 from warpfly.render.instances import UNBOUNDED
 from warpfly.species import get_species
+from warpfly.world import World
 
 SPECIES = ("ageha", "monshiro", "ruri_tateha", "ichimonji_seseri")
 OPENINGS = (0.0, 0.45, 0.9)  # the wings' opening from folded while feeding [rad] (kernels/behaviour.py: up to 0.9)
@@ -136,3 +137,31 @@ def test_flying_butterflies_are_drawn_where_they_are(tmp_path):
     np.testing.assert_array_equal(with_perches, without)
     heads = np.column_stack([fl["xy"], fl["height"] + SIM_HEAD_LIFT])
     np.testing.assert_allclose(with_perches[0, ::len(OPENINGS), :3, 3], heads, atol=1e-5)
+
+
+def test_the_renderer_stands_a_perched_butterfly_on_its_flower(tmp_path):
+    """Through SceneRenderer's pose upload: an Ageha perched where the simulation stands it on the tulip is drawn
+    with its body on the tulip's perch (the head's top, its lift above), not 0.5 cm over the stem's top. Planted:
+    the pose upload not handing the kernels the perches -> drawn at the simulation's point, fails."""
+    from warpfly import render
+
+    loaded = small_scene(tmp_path, flowers={"explicit": [{"kind": "tulip", "position_cm": [0.0, 40.0],
+                                                          "height_cm": 30.0}]})
+    world = World(loaded)
+    fl, seed = loaded.flowers, loaded.scene.flowers.seed
+    s = world.swarm.state
+    pos = np.tile([0.0, -300.0, 40.0], (world.n, 1)).astype(np.float32)  # the others behind the camera
+    pos[0] = (0.0, 40.0, 30.0 + SIM_HEAD_LIFT)
+    s.pos.assign(pos)
+    mode = s.mode.numpy()
+    mode[0] = int(Mode.PERCHED)
+    s.mode.assign(mode)
+    r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene))
+    r.upload_poses()
+    body = [b for b in r.instances.butterfly_batches if b.count and b.copies >= 1][0]
+    m = body.host.numpy()[0].reshape(4, 4).T  # (column-major rows)
+    r.close()
+    sp = world.swarm.species[0]
+    want = plants.perch_frames(fl, seed)[0] @ np.array([0.0, 0.0, plants.perch_lift(sp, "ageha"), 1.0])
+    np.testing.assert_allclose(m[:3, 3], want[:3], atol=1e-4)
+    assert m[2, 3] > 30.0 + flowers.head_top("tulip")

@@ -112,3 +112,24 @@ def test_no_stem_passes_through_another_flower_s_head(meadow):
         d = np.linalg.norm(pts[:, None, :] - centre[None, :, :], axis=2).min(axis=0)
         d[k] = np.inf
         assert (d > radius + 0.35).all(), (k, d.min())
+
+
+def test_the_renderer_draws_the_stems_it_is_told(tmp_path):
+    """SceneRenderer's flower families: with the default settings the stems' instance transforms lean (a shear)
+    and the heads tilt with them; with plant_variation off neither. Planted: Instances not passing the switch on
+    (always straight) -> fails."""
+    from test_render import small_scene
+
+    from warpfly import render
+    from warpfly.world import World
+
+    explicit = [{"kind": "daisy", "position_cm": [-40.0 + 20.0 * k, 40.0], "height_cm": 30.0} for k in range(5)]
+    loaded = small_scene(tmp_path, flowers={"explicit": explicit})
+    leans = {}
+    for vary in (True, False):
+        world = World(loaded)
+        r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene, plant_variation=vary))
+        poses = np.concatenate([f.args.poses.numpy() for f in r.instances.families if not f.butterflies])
+        r.close()
+        leans[vary] = np.abs(poses[:, :2, 2]).max(axis=1) / np.abs(poses[:, 2, 2])
+    assert np.sum(leans[True] > 0.01) >= 5 and (leans[False] == 0).all()
