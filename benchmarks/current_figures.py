@@ -122,8 +122,10 @@ def read_bench(files: list[Path]) -> dict:
 
 
 def read_sass(files: list[Path]) -> dict:
-    """sass_sm90.py's stdout; a file named after an older commit (sass_sm90_<hash>.txt) is its A/B's before."""
-    own = [f for f in files if not re.search(r"_[0-9a-f]{7,40}$", f.stem)] or files
+    """sass_sm90.py's stdout; a file named after an older commit (sass_sm90_<hash>.txt) or ``_before`` is its A/B's
+    before: its substep loops are shown beside the newer file's, not as rows of their own."""
+    before = [f for f in files if re.search(r"_([0-9a-f]{7,40}|before)$", f.stem)]
+    own = [f for f in files if f not in before] or files
     out = {}
     for f in own:
         rows, name = [], None
@@ -137,7 +139,13 @@ def read_sass(files: list[Path]) -> dict:
                 rows.append(name + tuple(int(x) for x in m.groups()))
                 name = None
         out.setdefault("sass", []).append((f, rows))  # none parsed: the table says so, not an older file's rows
+    if before and own != files:
+        out["sass_before"] = [(f, _sass_rows(f)) for f in before]
     return out
+
+
+def _sass_rows(f: Path) -> list[tuple]:
+    return read_sass([f])["sass"][0][1]
 
 
 READERS = ((read_pipeline, "pipeline.txt"), (read_scale, "scale.json"), (read_look, "look_ab.json"),
@@ -151,7 +159,7 @@ def collect() -> dict[tuple[str, str], dict]:
         gpu = card(s)
         for reader, pattern in READERS:
             for fig, items in reader(sorted(s.rglob(pattern))).items():
-                if fig == "sass":
+                if fig in ("sass", "sass_before"):
                     machine = SASS
                 elif fig == "cpu":
                     machine = cpu_machine(s)
@@ -268,7 +276,7 @@ def order(key: tuple[str, str]) -> tuple:
 
 def figures_table(found: dict) -> list[str]:
     rows = ["| figure | value | machine | date | result files |", "|---|---|---|---|---|"]
-    for key in sorted((k for k in found if k[0] != "sass"), key=order):
+    for key in sorted((k for k in found if not k[0].startswith("sass")), key=order):
         e = found[key]
         what, text, _ = measured(key[0], e)
         files = ", ".join(f"`{rel(f)}`" for f in dict.fromkeys(f for f, _ in e["files"]))
@@ -329,12 +337,18 @@ def sass_table(found: dict) -> list[str]:
     e = found.get(("sass", SASS))
     if not e:
         return ["(no sass_sm90 result file)"]
+    b = found.get(("sass_before", SASS))
+    b = b if b and b["session"] == e["session"] else None  # the A/B's before, from the same session only
+    was = {k[0]: k for _, ks in (b["files"] if b else []) for k in ks}
     rows = [f"The newest `benchmarks/sass_sm90.py` output ({e['date']}: "
-            + ", ".join(f"`{rel(f)}`" for f, _ in e["files"]) + "); the substep loop is the largest inner loop:", "",
-            "| kernel | registers | spills/stack (B) | SASS instructions | substep loop | LDL / STL |",
-            "|---|---|---|---|---|---|"]
+            + ", ".join(f"`{rel(f)}`" for f, _ in e["files"])
+            + (" against " + ", ".join(f"`{rel(f)}`" for f, _ in b["files"]) if b else "")
+            + "); the substep loop is the largest inner loop:", "",
+            "| kernel | registers | spills/stack (B) | SASS instructions | substep loop | LDL / STL |"
+            + (" substep loop before |" if b else ""), "|---|---|---|---|---|---|" + ("---|" if b else "")]
     for f, kernels in e["files"]:
-        rows += [f"| {k} | {r} | {st} | {n} | {loop} | {ldl} / {stl} |" for k, r, st, n, loop, ldl, stl in kernels]
+        rows += [f"| {k} | {r} | {st} | {n} | {loop} | {ldl} / {stl} |"
+                 + (f" {was[k][4] if k in was else '-'} |" if b else "") for k, r, st, n, loop, ldl, stl in kernels]
         if not kernels:
             rows.append(f"| (no kernel read from `{rel(f)}`: not sass_sm90.py's output?) | | | | | |")
     return rows

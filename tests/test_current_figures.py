@@ -87,3 +87,16 @@ def test_default_render_row_quotes_the_saved_runs(cf):
     what, text, values = cf.measured("default_render", {"files": [(None, doc)]})
     assert values == [r["wall_s"] for r in doc["runs"] if r["variant"] == "default"]
     assert f"{doc['runs'][0]['wall_s']:.0f} s" in text
+
+
+def test_a_sass_before_file_is_the_column_beside_the_newer_one(cf, tmp_path, monkeypatch):
+    """A session's sass_sm90_before.txt (an A/B's before) is not quoted as rows of its own: its substep loops stand
+    in a column beside the newer file's kernels."""
+    session(tmp_path, "2027-01-03-sm90", sass_sm90_after__txt=SASS.format(r=96, s=0, loop=401),
+            sass_sm90_before__txt=SASS.format(r=128, s=88, loop=767))
+    monkeypatch.setattr(cf, "RESULTS", tmp_path)
+    monkeypatch.setattr(cf, "ROOT", tmp_path)
+    rows = cf.sass_table(cf.collect())
+    kernels = [r for r in rows if r.startswith("| advance_")]
+    assert kernels == ["| advance_fast_math_10x_r128 | 96 | 0 | 1440 | 401 | 13 / 12 | 767 |"], rows
+    assert "sass_sm90_after.txt` against `" in rows[0] and rows[0].count("sass_sm90_before.txt") == 1
