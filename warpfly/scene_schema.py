@@ -216,6 +216,10 @@ class Render(_Strict):
     shutter_deg: float = Field(180.0, ge=0, le=360, description="exposure per frame as a shutter angle (360: the whole "
                                "frame interval) [deg]; 0: no motion blur")
     blur_poses: Literal[2, 4, 8, 16, 32] = Field(8, description="sub-frame poses of a butterfly per frame")
+    plant_variation: bool = Field(True, description="each flower's stem leans and bows its own way, with 2-3 leaves "
+                                  "(false: straight stems, two leaves each); the renderer's and the export's")
+    ambient_occlusion: bool = Field(True, description="the ground darker around what stands on it (stems, grass, "
+                                    "rocks, trunks; baked once per render)")
 
 
 class Scene(_Strict):

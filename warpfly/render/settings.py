@@ -79,5 +79,6 @@ class RenderSettings:
                        obstacles=tuple(scene.behaviour.obstacles), flower_seed=scene.flowers.seed,
                        shadow_map_px=r.shadow_map_px, shadow_distance_cm=r.shadow_distance_cm,
                        shadow_softness_cm=r.shadow_softness_cm, shutter_s=r.shutter_deg / 360.0 / r.fps,
-                       blur_poses=r.blur_poses, clip_seconds=r.seconds, tuft_area_cm=(area[0], area[1]))
+                       blur_poses=r.blur_poses, clip_seconds=r.seconds, tuft_area_cm=(area[0], area[1]),
+                       plant_variation=r.plant_variation, ambient_occlusion=r.ambient_occlusion)
         return replace(settings, **{k: v for k, v in overrides.items() if v is not None})

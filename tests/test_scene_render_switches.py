@@ -1,0 +1,64 @@
+"""[render] plant_variation and ambient_occlusion: a scene file's switches reach the renderer as it is built from
+the scene (RenderSettings.from_scene, as warpfly render does), on by default."""
+
+import numpy as np
+import pytest
+
+from warpfly.errors import ConfigError
+from warpfly.scene import load_scene
+
+SCENE = """
+name = "switches"
+[world]
+size_cm = [400.0, 400.0, 200.0]
+[flowers]
+count = 0
+explicit = [{kind = "daisy", position_cm = [-20.0, 40.0], height_cm = 30.0},
+            {kind = "tulip", position_cm = [20.0, 40.0], height_cm = 30.0},
+            {kind = "daisy", position_cm = [0.0, 60.0], height_cm = 30.0}]
+[population]
+mix = { ageha = 2 }
+[camera]
+mode = "fixed"
+position_cm = [0.0, -60.0, 40.0]
+look_at_cm = [0.0, 0.0, 40.0]
+[render]
+width = 64
+height = 48
+"""
+
+
+def drawn(tmp_path, extra: str):
+    """The renderer's stems' largest lean [1] and its ground's occlusion uniform for the scene with ``extra``."""
+    from warpfly import render
+    from warpfly.world import World
+
+    p = tmp_path / "s.toml"
+    p.write_text(SCENE + extra)
+    loaded = load_scene(p)
+    r = render.SceneRenderer(World(loaded), render.RenderSettings.from_scene(loaded.scene))
+    try:
+        poses = np.concatenate([f.args.poses.numpy() for f in r.instances.families if not f.butterflies])
+        lean = float((np.abs(poses[:, :2, 2]).max(axis=1) / np.abs(poses[:, 2, 2])).max())
+        return r.settings, lean, tuple(r.gl.shaders.uniforms["u_ao"])
+    finally:
+        r.close()
+
+
+def test_each_switch_off_reaches_the_renderer_and_both_are_on_by_default(tmp_path):
+    """Default: both on (stems lean, the ground's occlusion texture placed); plant_variation = false: straight
+    stems, occlusion still on; ambient_occlusion = false: no occlusion, stems still lean."""
+    s, lean, ao = drawn(tmp_path, "")
+    assert s.plant_variation and s.ambient_occlusion and lean > 0.01 and ao != (0.0, 0.0, 0.0, 0.0)
+    s, lean, ao = drawn(tmp_path, "plant_variation = false\n")
+    assert not s.plant_variation and s.ambient_occlusion and lean == 0.0 and ao != (0.0, 0.0, 0.0, 0.0)
+    s, lean, ao = drawn(tmp_path, "ambient_occlusion = false\n")
+    assert s.plant_variation and not s.ambient_occlusion and lean > 0.01 and ao == (0.0, 0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("field", ["plant_variation", "ambient_occlusion"])
+def test_a_switch_that_is_not_a_boolean_is_refused_by_name(tmp_path, field):
+    p = tmp_path / "bad.toml"
+    p.write_text(SCENE + f'{field} = "maybe"\n')
+    with pytest.raises(ConfigError, match=f"render.{field}.*maybe"):
+        load_scene(p)
