@@ -113,15 +113,16 @@ def load_with_options(scene, overrides: dict, options: dict[str, tuple[str, obje
     ``options``: option name -> (dotted scene path, value), each checked alone first; then the scene file alone
     (its own errors blame the file); then both, where an error comes from the combination and names the options
     (and those of ``derived``, option name -> value, whose overrides are computed from the scene)."""
-    from .scene import load_scene
+    from .scene import parse_scene, read_scene_text
 
     for option, (path, value) in options.items():
         check_option(option, path, value)
-    loaded = load_scene(scene)
+    text, where = read_scene_text(scene)  # read once: the file alone and with the overrides are the same text
+    loaded = parse_scene(text, where)
     if not overrides:
         return loaded
     try:
-        return load_scene(scene, overrides)
+        return parse_scene(text, where, overrides)
     except ConfigError as err:
         named = {opt: v for opt, (_, v) in options.items()} | (derived or {})
         given = " ".join(f"{opt} {show(v)}" for opt, v in named.items())
