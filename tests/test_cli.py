@@ -111,3 +111,48 @@ def main_group():
     from warpfly.cli import main
 
     return main
+
+
+def _option_help(command: str, flag: str) -> str:
+    """The lines of ``warpfly COMMAND --help`` that describe ``flag`` (up to the next option)."""
+    from click.testing import CliRunner
+
+    out = CliRunner().invoke(main_group(), [command, "--help"], terminal_width=200).output
+    lines = out.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.strip().startswith(flag + " "))
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].strip().startswith("-")), len(lines))
+    return " ".join(lines[start:end])
+
+
+def test_the_help_of_experiment_and_tune_says_the_device_default():
+    """`warpfly experiment --help` and `warpfly tune --help` say --device's default, cpu (planted: experiment's
+    show_default off -> fails)."""
+    for command in ("experiment", "tune"):
+        assert "[default: cpu]" in _option_help(command, "--device"), command
+
+
+def test_tune_seconds_takes_any_positive_time(monkeypatch, tmp_path):
+    """`warpfly tune --seconds` is open at 0: 0.5 and 0.01 s reach the search as given, 0 and below are refused
+    naming the option (planted: the range's minimum 1 -> fails)."""
+    from click.testing import CliRunner
+
+    import warpfly.tune as tn
+
+    class Reached(Exception):
+        pass
+
+    def run(obj, **kw):
+        raise Reached(obj.search.seconds)
+
+    monkeypatch.setattr(tn, "run", run)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "obj.toml").write_text('[search]\nspecies = "ageha"\nseconds = 2.0\n[parameters]\n'
+                                       'pitch_lag = [-0.5, 0.5]\n[[target]]\nflight = "table1.B"\n'
+                                       'measure = "speed"\nat_s = 0.01\nmin = -10.0\nmax = 10.0\n')
+    for seconds in (0.5, 0.01):
+        r = CliRunner().invoke(main_group(), ["tune", "obj.toml", "--seconds", str(seconds), "-q"])
+        assert isinstance(r.exception, Reached) and r.exception.args == (seconds,), r.output
+    for bad in ("0", "-0.5"):
+        r = CliRunner().invoke(main_group(), ["tune", "obj.toml", "--seconds", bad, "-q"])
+        assert r.exit_code == 2 and "'--seconds'" in r.output and "above 0" in r.output, r.output
+    assert [p.name for p in tmp_path.iterdir()] == ["obj.toml"]
