@@ -76,11 +76,11 @@ FLIGHT_FRAME = 5  # 0.21 s at 24 fps: butterflies flying against the sky, one ov
 FLIGHT_CROP = (300, 40)  # the 480x270 of the 1280x720 frame around them and the tree (x, y of its top left)
 
 
-def clip_crop(frame: int, x: int, y: int) -> np.ndarray:
-    """The default clip's ``frame`` (720p), its 480x270 from (x, y)."""
+def clip_crop(frame: int, x: int, y: int, **settings) -> np.ndarray:
+    """The default clip's ``frame`` (720p), its 480x270 from (x, y); ``settings``: RenderSettings fields."""
     loaded = load_scene("meadow", {})
     world = World(loaded)
-    r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene))
+    r = render.SceneRenderer(world, render.RenderSettings.from_scene(loaded.scene, **settings))
     for _ in range(frame):
         world.step_frame()
     image, _ = r.draw(color_only=True)
@@ -159,7 +159,8 @@ def perch_frame() -> np.ndarray:
 PLANTS_FRAME = 96  # 4 s into the default clip: the flower field ahead, the tree and the boulder
 
 
-AO_CROP = (300, 300)  # the 480x270 of that frame with the boulder's foot and the stems' feet nearest
+AO_CROP = (300, 300)
+TERRAIN_CROP = (0, 0)  # the 480x270 of that frame with the horizon behind the tree  # the 480x270 of that frame with the boulder's foot and the stems' feet nearest
 
 
 def plants_frame() -> np.ndarray:
@@ -178,10 +179,16 @@ def main() -> None:
     ap.add_argument("--perch-only", action="store_true", help="only perch-TAG.png")
     ap.add_argument("--plants-only", action="store_true", help="only plants-TAG.png")
     ap.add_argument("--ao-only", action="store_true", help="only ao-TAG.png")
+    ap.add_argument("--terrain-only", action="store_true", help="only terrain-before.png and terrain-after.png "
+                    "(RenderSettings.terrain off and on)")
     a = ap.parse_args()
     quiet_warp()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.terrain_only:  # the switch off (the flat ground to the horizon, as before) and on
+        for tag, on in (("before", False), ("after", True)):
+            save(clip_crop(PLANTS_FRAME, *TERRAIN_CROP, terrain=on), out / f"terrain-{tag}.png")
+        return
     if a.ao_only:
         save(clip_crop(PLANTS_FRAME, *AO_CROP), out / f"ao-{a.tag}.png")
         return

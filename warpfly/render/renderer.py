@@ -45,7 +45,8 @@ class SceneRenderer:
         self.scene = pyrender.Scene(bg_color=[*s.look.sky_horizon, 1.0], ambient_light=[0.0, 0.0, 0.0])
         deterministic_draw_order(self.scene)  # before any node: every node set ordered as added
         self.lens = camera.lens(s.camera, s.width, s.height, s.world_size_cm)
-        self.scenery = Scenery(self.scene, s.look, self.lens.zfar, s.obstacles, s.flower_seed)
+        self.scenery = Scenery(self.scene, s.look, self.lens.zfar, s.obstacles, s.flower_seed,
+                               terrain=s.world_size_cm if s.terrain else None)
         # motion blur: sub-frame poses from the beat's state (a replayed trajectory has none: one pose)
         self.copies = s.blur_poses if s.shutter_s > 0 and getattr(world, "sub_frame_poses", True) else 1
         wings = [max(n, self.copies) if self.copies > 1 else 1 for n in (s.blur_poses_low, s.blur_poses_high)]

@@ -10,6 +10,7 @@ import pyrender
 import trimesh
 
 from ..assets.scenery import cloud_texture, grass_texture, ground_mesh, rock_mesh, tree_mesh
+from ..assets.terrain import terrain_mesh, tree_line_mesh
 from .camera import look_at
 from .gl import Shadow
 from .instances import lit_mesh
@@ -32,9 +33,11 @@ class Scenery:
         zfar: the camera's far plane [cm].
         obstacles: the scene's (:class:`warpfly.scene.Obstacle`).
         seed: the grass texture's and the obstacles' seed.
+        terrain: the world's size [cm] to draw hills and a tree line around (:mod:`warpfly.assets.terrain`: flat
+            over the flown area), or None: a flat ground plane under the camera to the horizon.
     """
 
-    def __init__(self, scene: pyrender.Scene, look: Look, zfar: float, obstacles, seed: int):
+    def __init__(self, scene: pyrender.Scene, look: Look, zfar: float, obstacles, seed: int, terrain=None):
         self.look, self.zfar = look, zfar
         self.sky_radius = radius = SKY_RADIUS * zfar
         dome = trimesh.creation.icosphere(subdivisions=3, radius=radius)
@@ -45,13 +48,27 @@ class Scenery:
         sky = pyrender.Primitive(positions=positions, texcoord_0=np.zeros((len(positions), 2), np.float32),
                                  material=material(KIND_SKY, cloud_texture(seed) if look.clouds > 0 else None))
         self.sky = scene.add(pyrender.Mesh([sky]))
-        half = zfar  # beyond the dome in every direction
-        quad = np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, -half, 0], [half, half, 0],
-                         [-half, half, 0]], np.float32)
-        ground = pyrender.Primitive(positions=quad, normals=np.tile([0.0, 0.0, 1.0], (6, 1)).astype(np.float32),
-                                    texcoord_0=np.zeros((6, 2), np.float32),
-                                    color_0=np.ones((6, 4), np.float32),
-                                    material=material(KIND_GROUND, grass_texture(seed)))
+        texture = grass_texture(seed)
+        self.terrain = terrain is not None
+        extra = []
+        if self.terrain:  # static, in world coordinates (its heights belong to places, not to the view)
+            land = terrain_mesh(terrain, 2.0 * zfar, seed)
+            n = len(land.vertices)
+            ground = pyrender.Primitive(positions=land.vertices.astype(np.float32),
+                                        normals=np.asarray(land.vertex_normals, np.float32),
+                                        indices=land.faces.astype(np.uint32),
+                                        texcoord_0=np.zeros((n, 2), np.float32), color_0=np.ones((n, 4), np.float32),
+                                        material=material(KIND_GROUND, texture))
+            extra = [scene.add(lit_mesh(tree_line_mesh(terrain, seed)))]
+        else:
+            half = zfar  # beyond the dome in every direction
+            quad = np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, -half, 0], [half, half, 0],
+                             [-half, half, 0]], np.float32)
+            ground = pyrender.Primitive(positions=quad, normals=np.tile([0.0, 0.0, 1.0], (6, 1)).astype(np.float32),
+                                        texcoord_0=np.zeros((6, 2), np.float32),
+                                        color_0=np.ones((6, 4), np.float32),
+                                        material=material(KIND_GROUND, texture))
+        self.far_land = extra  # the tree line (casts no shadow: beyond the shadow's reach)
         self.ground = scene.add(pyrender.Mesh([ground]))
         self.sun = scene.add(pyrender.DirectionalLight(color=list(look.sun_color), intensity=look.sun_intensity),
                              pose=look_at(1000.0 * np.asarray(look.sun_dir), [0.0, 0.0, 0.0]))
@@ -68,12 +85,13 @@ class Scenery:
     @property
     def no_cast(self) -> list:
         """Meshes that cast no shadow."""
-        return [self.sky.mesh, self.ground.mesh]
+        return [self.sky.mesh, self.ground.mesh, *(node.mesh for node in self.far_land)]
 
     def follow(self, scene: pyrender.Scene, eye) -> None:
         """The sky dome around the camera at ``eye`` [cm], the ground under it."""
         scene.set_pose(self.sky, _translation(eye))
-        scene.set_pose(self.ground, _translation([eye[0], eye[1], 0.0]))
+        if not self.terrain:
+            scene.set_pose(self.ground, _translation([eye[0], eye[1], 0.0]))
 
     def shadow(self, view_pose: np.ndarray, yfov: float, aspect: float, znear: float, distance_cm: float,
                size: int, top_cm: float, softness_cm: float) -> tuple[Shadow, dict]:

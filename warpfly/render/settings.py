@@ -41,6 +41,8 @@ class RenderSettings:
             :mod:`warpfly.render.occlusion`).
         plant_variation: each flower's stem leans and bows its own way, with 2-3 leaves (False: straight stems,
             two leaves each; :func:`warpfly.render.plants.stems`).
+        terrain: hills rising beyond the flown area (flat over it) with a tree line on them
+            (:mod:`warpfly.assets.terrain`; False: a flat ground plane to the horizon).
     """
 
     width: int
@@ -67,6 +69,7 @@ class RenderSettings:
     tuft_area_cm: tuple[float, float] = (0.0, 0.0)
     plant_variation: bool = True
     ambient_occlusion: bool = True
+    terrain: bool = True
 
     @classmethod
     def from_scene(cls, scene: Scene, **overrides) -> RenderSettings:

@@ -1,0 +1,102 @@
+"""The land around the meadow: flat where butterflies fly, gentle hills rising beyond, and a tree line on them.
+
+The height profile (polar about the world's centre, r [cm] and angle a):
+
+    h(r, a) = 0                                                       for r <= R0
+    h(r, a) = H (1 - exp(-(r - R0) / L))^2 (1 + 0.35 sin(3a + p1) + 0.2 sin(5a + p2) + 0.1 sin(11a + p3))   beyond
+
+with R0 = FLAT_MARGIN x half the world box's diagonal (the whole flown area and its corners are flat), L = the
+world's larger side, H = HILL_HEIGHT x L, and the phases p1..p3 drawn from the seed. The modulation lies in
+[0.35, 1.65], so along every direction the land only rises.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import trimesh
+
+from .common import TAG_RIGID
+
+FLAT_MARGIN = 1.1  # the flat disc's radius in half-diagonals of the world box
+HILL_HEIGHT = 0.3  # the hills' height scale in units of the world's larger side
+RAMP = 1.0  # the hills' rise length in units of the world's larger side
+SECTORS = 192  # the mesh's angular resolution
+RINGS = 56  # rings between the flat disc's edge and the mesh's outer edge (denser near the edge)
+TREE_BAND = (2.4, 3.3)  # the tree line's distance beyond the flat disc [ramp lengths]
+TREES = 700  # trees tried along the band (a share stays: woods and gaps)
+
+
+def profile(world_size_cm, seed: int):
+    """(R0, L, H, phases) of the land around a world of that size [cm]."""
+    sx, sy = float(world_size_cm[0]), float(world_size_cm[1])
+    side = max(sx, sy)
+    phases = np.random.default_rng(seed + 41).uniform(0.0, 2.0 * math.pi, 3)
+    return FLAT_MARGIN * 0.5 * math.hypot(sx, sy), RAMP * side, HILL_HEIGHT * side, phases
+
+
+def height(x, y, world_size_cm, seed: int) -> np.ndarray:
+    """The land's height [cm] at world points (x, y) [cm] (the module's profile)."""
+    r0, ramp, top, p = profile(world_size_cm, seed)
+    r, a = np.hypot(x, y), np.arctan2(y, x)
+    mod = 1.0 + 0.35 * np.sin(3 * a + p[0]) + 0.2 * np.sin(5 * a + p[1]) + 0.1 * np.sin(11 * a + p[2])
+    rise = 1.0 - np.exp(-np.maximum(r - r0, 0.0) / ramp)
+    return np.where(r <= r0, 0.0, top * rise * rise * mod)
+
+
+def terrain_mesh(world_size_cm, radius_cm: float, seed: int) -> trimesh.Trimesh:
+    """The ground out to ``radius_cm`` around the world's centre: a flat disc of radius R0 (a fan and three rings),
+    then RINGS rings out to the edge with the heights of :func:`height`; normals up (exactly) on the flat disc."""
+    r0 = profile(world_size_cm, seed)[0]
+    t = np.arange(1, RINGS + 1) / RINGS
+    radii = np.concatenate([[0.25 * r0, 0.5 * r0, 0.75 * r0, r0], r0 + (radius_cm - r0) * t * t])
+    a = np.arange(SECTORS) * (2 * math.pi / SECTORS)
+    X = radii[:, None] * np.cos(a)[None, :]
+    Y = radii[:, None] * np.sin(a)[None, :]
+    Z = height(X, Y, world_size_cm, seed)
+    Z[:4] = 0.0  # the flat disc's rings (its edge by construction, not by a rounded radius)
+    verts = np.vstack([[0.0, 0.0, 0.0], np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])])
+    ring = lambda i, j: 1 + i * SECTORS + j % SECTORS  # noqa: E731
+    faces = [[0, ring(0, j), ring(0, j + 1)] for j in range(SECTORS)]
+    for i in range(len(radii) - 1):
+        for j in range(SECTORS):
+            faces += [[ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)], [ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]]
+    m = trimesh.Trimesh(verts, np.array(faces), process=False)
+    normals = np.array(m.vertex_normals)
+    flat = np.hypot(verts[:, 0], verts[:, 1]) <= r0 + 1e-6
+    normals[flat] = (0.0, 0.0, 1.0)
+    m.vertex_normals = normals
+    return m
+
+
+def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
+    """Low-poly trees on the hills in a band TREE_BAND beyond the flat disc (woods and gaps along it), standing on
+    :func:`height`: round crowns and conifers in dark greens, one rigid vertex-coloured mesh (world coordinates)."""
+    r0, ramp, _, _ = profile(world_size_cm, seed)
+    rng = np.random.default_rng(seed + 43)
+    a = rng.uniform(0.0, 2 * math.pi, TREES)
+    r = r0 + ramp * rng.uniform(*TREE_BAND, TREES)
+    woods = 0.5 + 0.5 * np.sin(4 * a + rng.uniform(0, 2 * math.pi)) * np.sin(7 * a + rng.uniform(0, 2 * math.pi))
+    keep = rng.uniform(0, 1, TREES) < 0.25 + 0.75 * woods
+    parts = []
+    for ai, ri in zip(a[keep], r[keep]):
+        x, y = ri * math.cos(ai), ri * math.sin(ai)
+        z = float(height(np.array([x]), np.array([y]), world_size_cm, seed)[0]) - 15.0
+        size = rng.uniform(0.6, 1.3) * 0.2 * ramp
+        if rng.uniform() < 0.4:  # a conifer
+            crown = trimesh.creation.cone(radius=0.22 * size, height=size, sections=7)
+            crown.apply_translation([0, 0, 0.12 * size])
+        else:
+            crown = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
+            crown.vertices *= np.array([0.3, 0.3, 0.42]) * size
+            crown.apply_translation([0, 0, 0.55 * size])
+        crown.apply_translation([x, y, z])
+        g = rng.uniform(0.7, 1.15)
+        shade = np.clip(0.75 + 0.35 * (crown.vertices[:, 2] - z) / size, 0.6, 1.1)[:, None]
+        rgb = np.array([0.16, 0.30, 0.11]) * g * shade
+        crown = trimesh.Trimesh(crown.vertices, crown.faces, process=False)
+        crown.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255,
+                                                      np.full(len(rgb), TAG_RIGID)]).round().astype(np.uint8)
+        parts.append(crown)
+    return trimesh.util.concatenate(parts)
