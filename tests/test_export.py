@@ -17,6 +17,7 @@ from small_world import small_scene, small_scene_file  # noqa: E402
 from warpfly import export as ex  # noqa: E402
 from warpfly.errors import ConfigError  # noqa: E402
 from warpfly.kernels import poses as kp  # noqa: E402
+from warpfly.render import plants  # noqa: E402
 from warpfly.render.instances import UNBOUNDED, wing_roots  # noqa: E402
 from warpfly.render.poses import swarm_arrays  # noqa: E402
 from warpfly.world import World  # noqa: E402
@@ -24,8 +25,11 @@ from warpfly.world import World  # noqa: E402
 
 def render_kernel_poses(world) -> dict[str, np.ndarray]:
     """The render pose kernel's (kernels/poses.py butterfly_instances) matrices, per species (3 n, 4, 4): bodies,
-    left wings, right wings, members in order (a view that culls nothing and draws everything at high detail)."""
+    left wings, right wings, members in order (a view that culls nothing and draws everything at high detail),
+    perched butterflies on the perches the renderer hands it (warpfly.render.instances)."""
     root = wp.array(wing_roots(world.swarm), dtype=wp.vec3)
+    swarm = swarm_arrays(world, root)
+    swarm.perch = plants.perches(world.flowers, world.scene.flowers.seed, "cpu", world.scene.render.plant_variation)
     view = kp.View()
     view.planes = wp.array(np.tile([0.0, 0.0, 0.0, 1.0], (6, 1)).astype(np.float32), dtype=wp.vec4)
     view.eye, view.focal_px = wp.vec3(0.0, 0.0, 1.0e4), 1.0e9
@@ -43,8 +47,9 @@ def render_kernel_poses(world) -> dict[str, np.ndarray]:
         high.body, high.left, high.right = (wp.zeros((len(members), 16), dtype=float) for _ in range(3))
         far = kp.Far()
         far.mode = kp.FAR_NONE
-        wp.launch(kp.butterfly_instances, len(members), inputs=[swarm_arrays(world, root), fam, view, high, kp.Parts(),
-                                                                  far, 0])
+        sp = world.swarm.species[k]
+        fam.perch_lift, fam.perch_closed = plants.perch_lift(sp, name), math.radians(sp.flap_max_up_deg)
+        wp.launch(kp.butterfly_instances, len(members), inputs=[swarm, fam, view, high, kp.Parts(), far, 0])
         assert list(view.counts.numpy()) == [len(members), 0, 0]  # all at high detail, none passed on
         rows = np.concatenate([p.numpy() for p in (high.body, high.left, high.right)])
         out[name] = rows.reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major rows -> matrices
@@ -77,7 +82,8 @@ def test_usd_export_reads_back_with_the_renderer_s_poses(tmp_path, clip_frames):
             np.testing.assert_array_equal(np.asarray(pi.GetPositionsAttr().Get(k)), expected[name][:, :3, 3])
             np.testing.assert_allclose(got[:, :3, :3], expected[name][:, :3, :3], atol=2e-3)
     flowers = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Flowers"))
-    assert len(flowers.GetProtoIndicesAttr().Get()) >= 6 * 4  # stems, two leaves and a head per flower
+    assert len(flowers.GetProtoIndicesAttr().Get()) >= 6 * 3  # two or three leaves and a head per flower
+    assert stage.GetPrimAtPath("/World/Stems").IsA(UsdGeom.Mesh)  # (leaning: placed, tests/test_export_perch.py)
     assert stage.GetPrimAtPath("/World/Ground").IsA(UsdGeom.Mesh)
     assert stage.GetPrimAtPath("/World/Obstacles/obstacle_0").IsA(UsdGeom.Mesh)
     cam = UsdGeom.Camera(stage.GetPrimAtPath("/World/Camera")).GetCamera(0)

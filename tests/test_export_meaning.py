@@ -16,7 +16,8 @@ from pxr import Usd, UsdGeom  # noqa: E402
 from small_world import small_scene  # noqa: E402
 
 from warpfly import export as ex  # noqa: E402
-from warpfly.render import RenderSettings, SceneRenderer  # noqa: E402
+from warpfly.kernels.types import Mode  # noqa: E402
+from warpfly.render import RenderSettings, SceneRenderer, plants  # noqa: E402
 from warpfly.render.job import bring_to  # noqa: E402
 from warpfly.world import World  # noqa: E402
 
@@ -47,17 +48,32 @@ def translate(t):
 def expected_parts(world) -> dict[str, np.ndarray]:
     """Per species (3 n, 4, 4): bodies, left wings, right wings of its members in index order, from the state:
     body T(p) R_z(yaw) R_y(-pitch); wing of side s at its root (y mirrored for the right): R_x(s phi) R_y(-beta).
-    The root is 0.05, 0.06, 0.05 wing lengths in the body frame (the meshes are built about it)."""
+    The root is 0.05, 0.06, 0.05 wing lengths in the body frame (the meshes are built about it). A perched
+    butterfly (its flower's head point within 0.5 cm): body P T(0, 0, lift) R_z(yaw) on its flower's perch P
+    (render/plants.py), wings upright at a quarter of the roots' spread, R_x(s (pi/2 - max(folded - phi, 0)))."""
     s = world.swarm.state
     pos, yaw, pitch = s.pos.numpy().astype(float), s.yaw.numpy().astype(float), s.pitch.numpy().astype(float)
     flap, feather = s.flap.numpy().astype(float), s.feather.numpy().astype(float)
+    mode = s.mode.numpy()
     sid = world.swarm.species_id_np
+    fl, sc = world.flowers, world.scene
+    perch = plants.perch_frames(fl, sc.flowers.seed, sc.render.plant_variation)
+    heads = np.column_stack([fl["xy"], fl["height"]])
     out = {}
     for k, name in enumerate(world.species_names):
-        length = world.swarm.species[k].wing_length_cm
-        root = length * np.array([0.05, 0.06, 0.05])
+        sp = world.swarm.species[k]
+        root = sp.wing_length_cm * np.array([0.05, 0.06, 0.05])
         bodies, lefts, rights = [], [], []
         for i in np.flatnonzero(sid == k):
+            d = np.linalg.norm(heads[:, :2] - pos[i, :2], axis=1)
+            f = int(np.argmin(d))
+            if mode[i] == int(Mode.PERCHED) and d[f] < 0.5 and abs(heads[f, 2] - pos[i, 2]) < 3.0:
+                body = perch[f] @ translate([0, 0, plants.perch_lift(sp, name)]) @ rot_z(yaw[i])
+                phi = math.pi / 2 - max(math.radians(sp.flap_max_up_deg) - flap[i], 0.0)
+                bodies.append(body)
+                lefts.append(body @ translate(root * [1, 0.25, 1]) @ rot_x(phi))
+                rights.append(body @ translate(root * [1, -0.25, 1]) @ rot_x(-phi))
+                continue
             body = translate(pos[i]) @ rot_z(yaw[i]) @ rot_y(-pitch[i])
             bodies.append(body)
             lefts.append(body @ translate(root) @ rot_x(flap[i]) @ rot_y(-feather[i]))
@@ -149,20 +165,14 @@ def test_usd_window_is_the_renderer_s_frames(tmp_path, mode):
 
     flowers = UsdGeom.PointInstancer(stage.GetPrimAtPath("/World/Flowers"))
     m = np.array(flowers.ComputeInstanceTransformsAtTime(START, START)).transpose(0, 2, 1)
-    names = [str(p).rsplit("/", 1)[1] for p in flowers.GetPrototypesRel().GetTargets()]
-    idx = np.asarray(flowers.GetProtoIndicesAttr().Get())
     fl = world.flowers
     n_fl = len(fl["height"])
-    stems = m[idx == names.index("part_0")]  # a unit stem scaled to the flower's height
-    assert len(stems) == n_fl
-    np.testing.assert_allclose(sorted(stems[:, 2, 2]), sorted(fl["height"]), rtol=1e-5)
-    feet = np.column_stack([fl["xy"], np.zeros(n_fl)])
-    np.testing.assert_allclose(sorted(stems[:, :3, 3].round(3).tolist()), sorted(feet.round(3).tolist()), atol=2e-3)
-    heads = m[idx >= names.index("part_2")]
-    assert len(heads) == n_fl
+    st = plants.stems(fl, sc.flowers.seed, vary=True)  # (the stems: tests/test_export_perch.py)
+    heads = m[-n_fl:]  # leaves, then the heads
     np.testing.assert_allclose(np.array(sorted(heads[:, :3, 3].round(3).tolist())), flower_heads(world), atol=2e-3)
     np.testing.assert_allclose(np.linalg.norm(heads[:, :3, :3], axis=1), 1.0, atol=2e-3)
-    np.testing.assert_allclose(heads[:, 2, :3], [[0, 0, 1]] * n_fl, atol=2e-3)  # spun about their stems only
+    order = [int(np.argmin(np.linalg.norm(fl["xy"] - h[:2, 3], axis=1))) for h in heads]
+    np.testing.assert_allclose(heads[:, :3, 2], st.tip_axis()[order], atol=2e-3)  # along their stems' tips
 
 
 def test_glb_frame_is_the_state_s_pose(tmp_path):
@@ -185,7 +195,7 @@ def test_glb_frame_is_the_state_s_pose(tmp_path):
     heads = []
     for node in sc.graph.nodes_geometry:
         m, geom = sc.graph[node]
-        if geom.startswith("flower_part_") and int(geom.rsplit("_", 1)[1]) >= 2:
+        if geom.startswith("flower_part_") and int(geom.rsplit("_", 1)[1]) >= 1:  # (leaves, then heads)
             heads.append(np.linalg.inv(to_gltf) @ m)
     got = np.array(sorted(np.array([h[:3, 3] for h in heads]).round(3).tolist()))
     np.testing.assert_allclose(got, flower_heads(world), atol=2e-3)

@@ -3,14 +3,16 @@ as glTF binary (trimesh) for tools without USD.
 
 USD layout: ``/World`` (the default prim; ``upAxis = Z``, ``metersPerUnit = 0.01``: warpfly's centimetres, time
 codes = frame numbers at the scene's fps) holds the ground and obstacles (meshes), the flowers (a static
-``PointInstancer``), one ``PointInstancer`` per species under ``/World/Swarm`` whose prototypes are the body and
+``PointInstancer`` of heads, leaves and straight stems; stems that lean, ``[render] plant_variation``, as one mesh
+``/World/Stems``: an instancer holds no shear), one ``PointInstancer`` per species under ``/World/Swarm`` whose prototypes are the body and
 the two wings the renderer draws (high detail; per-vertex colours as ``displayColor``; the wings also with
 texture coordinates ``st`` into the species' wing texture), the materials (``/World/Looks``: ``UsdPreviewSurface``
 reading ``displayColor``, or for wings the texture's colour and its alpha as a cut-out opacity), the sky
 (``/World/Sky``, a dome light over a lat-long image of pyrender's sky) and the sun (``/World/Sun``, a distant
 light), and the scene's camera (``UsdGeomCamera``: focal length, apertures, f-stop, focus distance). Each frame's
 instance positions and orientations come from the renderer's pose function (kernels/poses.py
-``butterfly_matrices``, through kernels/export.py), so wings flap as rendered; orientations are ``quath`` (half
+``butterfly_matrices``, through kernels/export.py; a perched butterfly on its flower's head, kernels/perch.py),
+so wings flap and butterflies perch as rendered; orientations are ``quath`` (half
 floats: every USD reader takes them), positions exact. warpfly.export.look holds the look's parts.
 
 Files: the root layer ``NAME`` and a folder ``NAME.frames.ID`` beside it (8 hex digits, with warpfly's marker

@@ -2,17 +2,21 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import trimesh
 import warp as wp
 
 from ..kernels import export as kx
-from ..kernels import poses as kp
 
 
 # ---------------------------------------------------------------------- every instance's pose, per frame
 class InstancePoses:
     """Positions, quaternions (x, y, z, w) and optionally 4x4 matrices of every butterfly part, computed on the
-    world's device by kernels/export.py; per species a block of 3 n_k rows (bodies, left wings, right wings).
+    world's device by kernels/export.py; per species a block of 3 n_k rows (bodies, left wings, right wings). A
+    perched butterfly stands on its flower's head as the renderer draws it (the perches of the world's scene:
+    its flower seed and [render] plant_variation, warpfly.render.plants.perches).
 
     Attributes:
         blocks: per species (name, species index, first row, butterflies).
@@ -20,6 +24,7 @@ class InstancePoses:
 
     def __init__(self, world, matrices: bool = False):
         from ..render.instances import wing_roots
+        from ..render.plants import perch_lift, perches
 
         self.world = world
         sw = world.swarm
@@ -27,6 +32,7 @@ class InstancePoses:
         sid = sw.species_id_np
         n = len(sid)
         self.blocks, first, count = [], np.zeros(n, np.int32), np.zeros(n, np.int32)
+        lift, closed = np.zeros(n, np.float32), np.zeros(n, np.float32)
         row = 0
         for k, name in enumerate(world.species_names):
             members = np.flatnonzero(sid == k)
@@ -34,22 +40,30 @@ class InstancePoses:
             count[members] = len(members)
             if len(members):
                 self.blocks.append((name, k, row, len(members)))
+                lift[members] = perch_lift(sw.species[k], name)
+                closed[members] = math.radians(sw.species[k].flap_max_up_deg)  # (the folded wings, as the renderer's)
             row += 3 * len(members)
         self.rows = row
         self.first = wp.array(first, dtype=int, device=dev)
         self.count = wp.array(count, dtype=int, device=dev)
+        self.lift = wp.array(lift, dtype=float, device=dev)
+        self.closed = wp.array(closed, dtype=float, device=dev)
         self.root = wp.array(wing_roots(sw), dtype=wp.vec3, device=dev)
+        sc = world.scene
+        self.perches = perches(world.flowers, sc.flowers.seed, dev, sc.render.plant_variation)
         self.pos = wp.zeros(row, dtype=wp.vec3, device=dev)
         self.rot = wp.zeros(row, dtype=wp.quat, device=dev)
         self.matrices = wp.zeros(row, dtype=wp.mat44, device=dev) if matrices else None
 
     def compute(self):
         """This frame's (positions (rows, 3) float32 [cm], quaternions (rows, 4) float32, matrices or None)."""
-        s = self.world.swarm.state
-        b = kp.Butterflies()
-        b.pos, b.yaw, b.pitch, b.flap, b.feather, b.root = s.pos, s.yaw, s.pitch, s.flap, s.feather, self.root
+        from ..render.poses import swarm_arrays
+
+        b = swarm_arrays(self.world, self.root)
+        b.perch = self.perches
         wp.launch(kx.instance_transforms, len(self.world.swarm.species_id_np),
-                  inputs=[b, self.first, self.count, self.pos, self.rot, self.matrices], device=self.world.device)
+                  inputs=[b, self.first, self.count, self.lift, self.closed, self.pos, self.rot, self.matrices],
+                  device=self.world.device)
         m = self.matrices.numpy() if self.matrices is not None else None
         return self.pos.numpy(), self.rot.numpy(), m
 
@@ -68,14 +82,41 @@ def butterfly_meshes(world) -> dict[str, list]:
 
 
 def static_parts(loaded, world):
-    """Ground and obstacle meshes, and the flowers' parts (warpfly.render.instances.flower_parts), as drawn."""
-    from ..render.instances import flower_parts
+    """Ground and obstacle meshes, and the flowers as drawn (warpfly.render.plants.flower_parts with the scene's
+    [render] plant_variation): the instanced parts, per part (its (n, 4, 4) transforms, its near mesh), and the
+    parts whose transforms shear (leaning stems: neither a USD PointInstancer nor a glTF node holds a shear) merged
+    into one mesh, placed (None where there are none)."""
+    from ..render.plants import flower_parts
     from ..render.scenery import static_meshes
 
     sc = loaded.scene
     ground, solids = static_meshes(sc.world.ground_color, sc.world.size_cm, sc.behaviour.obstacles, sc.flowers.seed,
                                    canopies=sc.world.tree_canopies)
-    return ground, solids, flower_parts(world.flowers, sc.flowers.seed)
+    instanced, baked = [], []
+    for poses, near, _far, _size in flower_parts(world.flowers, sc.flowers.seed, vary=sc.render.plant_variation):
+        if sheared(poses):
+            baked.append(placed(near, poses))
+        else:
+            instanced.append((poses, near))
+    return ground, solids, instanced, (trimesh.util.concatenate(baked) if baked else None)
+
+
+def sheared(m: np.ndarray, tol: float = 1e-6) -> bool:
+    """Whether any of the (n, 4, 4) transforms ``m`` is not a rotation and a scale per axis (its columns not
+    orthogonal)."""
+    a = m[:, :3, :3]
+    g = np.einsum("nij,nik->njk", a, a)  # columns' dot products
+    off = g - np.einsum("njj->nj", g)[:, :, None] * np.eye(3)
+    return bool(np.any(np.abs(off) > tol * np.einsum("njj->n", g)[:, None, None]))
+
+
+def placed(tm: trimesh.Trimesh, poses: np.ndarray) -> trimesh.Trimesh:
+    """Copies of ``tm`` (its vertex colours kept) moved by each of the (n, 4, 4) ``poses``, as one mesh."""
+    v = np.asarray(tm.vertices, float)
+    moved = np.einsum("nij,vj->nvi", poses[:, :3, :3], v) + poses[:, None, :3, 3]
+    faces = np.asarray(tm.faces)[None] + (len(v) * np.arange(len(poses)))[:, None, None]
+    colors = np.tile(np.asarray(tm.visual.vertex_colors), (len(poses), 1))
+    return trimesh.Trimesh(moved.reshape(-1, 3), faces.reshape(-1, 3), vertex_colors=colors, process=False)
 
 
 def decompose(m: np.ndarray):

@@ -104,17 +104,19 @@ class _UsdWriter:
     def _static(self) -> None:
         from pxr import UsdGeom, Vt
 
-        ground, solids, flowers = static_parts(self.loaded, self.world)
+        ground, solids, flowers, stems = static_parts(self.loaded, self.world)
         self._mesh("/World/Ground", ground)
         if solids:
             UsdGeom.Scope.Define(self.stage, "/World/Obstacles")  # (typed: importers keep its children under /World)
         for k, m in enumerate(solids):
             self._mesh(f"/World/Obstacles/obstacle_{k}", m)
+        if stems is not None:  # leaning stems, placed
+            self._mesh("/World/Stems", stems, material=self.materials["plant"])
         if not flowers:
             return
         inst = UsdGeom.PointInstancer.Define(self.stage, "/World/Flowers")
         protos, index, placements = [], [], []
-        for j, (poses, near, _far, _size) in enumerate(flowers):
+        for j, (poses, near) in enumerate(flowers):
             protos.append(self._mesh(f"/World/Flowers/Prototypes/part_{j}", near, material=self.materials["plant"])
                           .GetPath())
             index.append(np.full(len(poses), j, np.int32))
