@@ -112,7 +112,7 @@ TESTS = {
     "warpfly/limits.py": ["test_limits_meaning.py", "test_scene.py", "test_fuzz.py", "test_untrusted.py", "test_cli.py", "test_safety_messages.py"],
     "warpfly/progress.py": ["test_progress_runtime_meaning.py", "test_first_minutes.py", "test_safety.py"],
     "warpfly/runtime.py": ["test_progress_runtime_meaning.py", "test_first_minutes.py", "test_api_docs.py", "test_safety_messages.py"],
-    "warpfly/signals.py": ["test_safety_signals.py", "test_sweep_state.py", "test_signals_deferred.py"],
+    "warpfly/signals.py": ["test_signals_meaning.py", "test_safety_signals.py", "test_sweep_state.py", "test_signals_deferred.py"],
     "warpfly/swarm.py": ["test_sim_meaning.py", "test_flight.py", "test_control.py", "test_guard.py", "test_strength.py", "test_peer.py"],
     "warpfly/experiments.py": ["test_experiments_meaning.py", "test_strength.py", "test_tune_meaning.py", "test_calibration_docs.py",
                                "test_experiments.py::test_fixed_protocol_row_a_stays_exactly_still_with_the_paper_body",
