@@ -56,3 +56,18 @@ def test_of_two_signals_the_first_is_raised_by_its_own_handler(handlers):
             sum(range(10000))
             os.kill(os.getpid(), signal.SIGHUP)
             sum(range(10000))
+
+
+@pytest.mark.xfail(strict=True, reason="warpfly/signals.py:75: only the first signal's handler is looked at; when it "
+                   "ignored its signal, a later SIGTERM that would have raised is dropped")
+def test_a_signal_after_an_ignored_one_is_still_raised(handlers):
+    """SIGHUP ignored before the block, then SIGHUP and SIGTERM during it: without the deferral SIGTERM would have
+    raised, so it must raise after the block."""
+    signal.signal(signal.SIGHUP, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, raising)
+    with pytest.raises(Came, match="^SIGTERM$"):
+        with signals.deferred():
+            os.kill(os.getpid(), signal.SIGHUP)
+            sum(range(10000))
+            os.kill(os.getpid(), signal.SIGTERM)
+            sum(range(10000))
