@@ -23,3 +23,14 @@ DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
 def pytest_generate_tests(metafunc):
     if "device" in metafunc.fixturenames:
         metafunc.parametrize("device", DEVICES)
+
+
+def pytest_report_header(config):
+    """Says when this process ignores SIGINT: a shell without job control starts its background commands so
+    (POSIX), and children inherit it; the tests that send SIGINT start theirs as a terminal would
+    (tests/safety_cli.py as_a_terminal_gives_it), so they do not depend on how the suite was started."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+        return "SIGINT is ignored in this process (started in the background by a shell without job control)"
+    return None
