@@ -34,6 +34,7 @@ VARIANTS = {  # RenderSettings fields
     "shadows, no blur": {"shutter_s": 0.0},
     "blur, no shadows": {"shadows": False},
     "neither": {"shadows": False, "shutter_s": 0.0},
+    "grass as before (one tier, one colour)": {"grass_variation": False},
 }
 
 

@@ -160,7 +160,8 @@ PLANTS_FRAME = 96  # 4 s into the default clip: the flower field ahead, the tree
 
 
 AO_CROP = (300, 300)
-TERRAIN_CROP = (0, 0)  # the 480x270 of that frame with the horizon behind the tree  # the 480x270 of that frame with the boulder's foot and the stems' feet nearest
+TERRAIN_CROP = (0, 0)  # the 480x270 of that frame with the horizon behind the tree
+GRASS_CROP = (400, 450)  # ... and with the grass nearest the camera  # the 480x270 of that frame with the boulder's foot and the stems' feet nearest
 
 
 def plants_frame() -> np.ndarray:
@@ -179,6 +180,8 @@ def main() -> None:
     ap.add_argument("--perch-only", action="store_true", help="only perch-TAG.png")
     ap.add_argument("--plants-only", action="store_true", help="only plants-TAG.png")
     ap.add_argument("--ao-only", action="store_true", help="only ao-TAG.png")
+    ap.add_argument("--grass-only", action="store_true", help="only grass-before.png and grass-after.png "
+                    "(RenderSettings.grass_variation off and on)")
     ap.add_argument("--terrain-only", action="store_true", help="only terrain-before.png and terrain-after.png "
                     "(RenderSettings.terrain off and on)")
     a = ap.parse_args()
@@ -188,6 +191,10 @@ def main() -> None:
     if a.terrain_only:  # the switch off (the flat ground to the horizon, as before) and on
         for tag, on in (("before", False), ("after", True)):
             save(clip_crop(PLANTS_FRAME, *TERRAIN_CROP, terrain=on), out / f"terrain-{tag}.png")
+        return
+    if a.grass_only:  # the switch off (the scene's tufts per m2, one colour, as before) and on
+        for tag, on in (("before", False), ("after", True)):
+            save(clip_crop(PLANTS_FRAME, *GRASS_CROP, grass_variation=on), out / f"grass-{tag}.png")
         return
     if a.ao_only:
         save(clip_crop(PLANTS_FRAME, *AO_CROP), out / f"ao-{a.tag}.png")

@@ -22,7 +22,7 @@ from ..assets import butterflies, flowers, scenery
 from ..kernels import poses as kp
 from . import gl
 from .look import KIND_LIT, KIND_WING, material
-from .plants import flower_parts, perch_lift, perches, rot_z, stems  # noqa: F401 (flower_parts: warpfly.export's)
+from .plants import flower_parts, perch_lift, perches, rot_z, stems, tuft_tiers  # noqa: F401 (flower_parts: warpfly.export's)
 
 # Level of detail: projected size [px] at which a butterfly's wing length moves to the high / low mesh (below
 # px_low: the far mesh, one quad per wing), and at which a flower's head diameter keeps its full mesh.
@@ -209,13 +209,14 @@ class Instances:
         wing_copies: ... and of its wings at the low and the high level (0: ``copies``).
         tufts: (count, area x, area y [cm]) of the grass tufts, spread uniformly over that area around the origin.
         plants_vary: the stems lean and bow, each its own way, with 2-3 leaves (warpfly.render.plants.stems).
+        grass_vary: denser grass near the camera, thinning with distance, each tuft's colour its own.
     """
 
     near_capacity = NEAR_CAPACITY  # (high, low): see NEAR_CAPACITY
 
     def __init__(self, scene: pyrender.Scene, world, far: str, detail: str, flower_seed: int, copies: int = 1,
                  tufts: tuple[int, float, float] = (0, 0.0, 0.0), wing_copies: tuple[int, int] = (0, 0),
-                 plants_vary: bool = True):
+                 plants_vary: bool = True, grass_vary: bool = False):
         self.scene, self.world, self.far, self.detail = scene, world, far, detail
         self.copies = copies
         self.wing_copies = tuple(n or copies for n in wing_copies)  # (low, high)
@@ -231,7 +232,7 @@ class Instances:
         self.tufts = np.zeros((0, 3))  # (x, y, scale) of each grass tuft [cm, 1]
         self._build_flowers(world.flowers, flower_seed, plants_vary)
         self.perches = perches(world.flowers, flower_seed, self.device, plants_vary)  # where perched butterflies stand
-        self._build_tufts(*tufts, seed=flower_seed)
+        self._build_tufts(*tufts, seed=flower_seed, vary=grass_vary)
         self._build_butterflies(world.swarm)
         # the families whose far level kernels/splat.py draws (none with detail high / low)
         self.splat_families = [(f, f.levels[-1][0]) for f in self.families if f.levels[-1] and f.levels[-1][0].splat]
@@ -317,18 +318,16 @@ class Instances:
                      px=(math.inf, px))
         return nb
 
-    def _build_tufts(self, count: int, ax: float, ay: float, seed: int) -> None:
-        """Grass tufts scattered over the area, turned and scaled at random; drawn near only."""
+    def _build_tufts(self, count: int, ax: float, ay: float, seed: int, vary: bool = False) -> None:
+        """Grass tufts scattered over the area (:func:`warpfly.render.plants.tuft_tiers`); drawn near only."""
         count = min(int(count), MAX_TUFTS)
         if count <= 0:
             return
-        rng = np.random.default_rng(seed + 5)
-        poses = rot_z(rng.uniform(0, 2 * math.pi, count))
-        scale = rng.uniform(0.7, 1.3, count)
-        poses[:, :3, :3] *= scale[:, None, None]
-        poses[:, 0, 3], poses[:, 1, 3] = rng.uniform(-ax / 2, ax / 2, count), rng.uniform(-ay / 2, ay / 2, count)
-        self.tufts = np.column_stack([poses[:, 0, 3], poses[:, 1, 3], scale])
-        self.tuft_batches.append(self._static(poses, scenery.tuft_mesh(seed), None, size=TUFT_HEIGHT_CM, px=TUFT_PX))
+        mesh, feet = scenery.tuft_mesh(seed), []
+        for poses, px in tuft_tiers(count, ax, ay, seed, vary):
+            feet.append(np.column_stack([poses[:, 0, 3], poses[:, 1, 3], np.linalg.norm(poses[:, :3, 0], axis=1)]))
+            self.tuft_batches.append(self._static(poses, mesh, None, size=TUFT_HEIGHT_CM, px=px))
+        self.tufts = np.vstack(feet)
 
     def _build_flowers(self, fl: dict, seed: int, vary: bool) -> None:
         for poses, near, far, size in flower_parts(fl, seed, vary):

@@ -200,3 +200,38 @@ def perch_lift(sp, name: str) -> float:
     of detail, and a gap."""
     low = min(float(butterflies.body_mesh(sp, name, lvl).vertices[:, 2].min()) for lvl in butterflies.LEVELS)
     return -low + PERCH_GAP * sp.wing_length_cm
+
+
+# Grass (issue 30): TUFT_TIERS tiers, each as dense as the scene's tufts; the ones after the first are short grass,
+# SHORT of the scene's tufts' size (their pixels are most of their cost); tier k is drawn from TUFT_PX x TIER_STEP^k
+# on screen (of a tuft of the scene's height): 1 / TIER_STEP^k as far as the scene's, so the grass thins ...
+TUFT_TIERS, TIER_STEP, SHORT = 3, 1.8, 0.5
+# ... each tuft's colour times v (1 + 0.6 q, 1 + 0.15 q, 1 - 0.35 q): value v in VALUE, dryness q in [0, 1]
+VALUE, DRY = (0.8, 1.2), np.array([0.6, 0.15, -0.35])
+
+
+def tuft_tiers(count: int, ax: float, ay: float, seed: int, vary: bool) -> list[tuple[np.ndarray, float]]:
+    """The grass tufts over the area ``ax`` x ``ay`` [cm] around the origin: (poses (n, 4, 4), the screen height
+    [px] from which they are drawn) per tier, turned and scaled at random. Tier 0 holds ``count`` tufts (as
+    without ``vary``); with ``vary`` TUFT_TIERS - 1 more tiers as dense of short grass, each reaching 1 / TIER_STEP
+    as far as the one before, and every tuft's colour factor minus 1 in its matrix's bottom row (shaders/mesh.vert)."""
+    from .instances import TUFT_PX
+
+    out = []
+    for k in range(TUFT_TIERS if vary else 1):
+        rng = np.random.default_rng(seed + 5 + 1000 * k)
+        poses = rot_z(rng.uniform(0, 2 * math.pi, count))
+        scale = rng.uniform(0.7, 1.3, count) * (SHORT if k else 1.0)
+        poses[:, :3, :3] *= scale[:, None, None]
+        poses[:, 0, 3], poses[:, 1, 3] = rng.uniform(-ax / 2, ax / 2, count), rng.uniform(-ay / 2, ay / 2, count)
+        if vary:
+            tint = np.random.default_rng(seed + 7 + 1000 * k)
+            v, q = tint.uniform(*VALUE, count), tint.uniform(0, 1, count) ** 2
+            poses[:, 3, :3] = v[:, None] * (1.0 + q[:, None] * DRY) - 1.0
+        out.append((poses, TUFT_PX * TIER_STEP ** k))
+    return out
+
+
+def tuft_tints(poses: np.ndarray) -> np.ndarray:
+    """Each tuft's colour factor (n, 3) (1: the tuft mesh's own colours)."""
+    return 1.0 + poses[:, 3, :3]

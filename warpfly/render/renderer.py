@@ -53,7 +53,8 @@ class SceneRenderer:
         ax, ay = s.tuft_area_cm
         tufts = (round(s.look.grass_tufts_per_m2 * ax * ay / 1.0e4), ax, ay)
         self.instances = Instances(self.scene, world, self.far, s.detail, s.flower_seed, self.copies, tufts,
-                                   wing_copies=tuple(wings), plants_vary=s.plant_variation)
+                                   wing_copies=tuple(wings), plants_vary=s.plant_variation,
+                                   grass_vary=s.grass_variation)
         self.camera = camera.make_camera(s.camera, world, s.clip_seconds)
         self.cam_node = self.scene.add(self.lens, pose=np.eye(4))
         self.gl = PyrenderGL(s.width, s.height, s.samples, float_depth=self.far == "splat")

@@ -43,6 +43,8 @@ class RenderSettings:
             two leaves each; :func:`warpfly.render.plants.stems`).
         terrain: hills rising beyond the flown area (flat over it) with a tree line on them
             (:mod:`warpfly.assets.terrain`; False: a flat ground plane to the horizon).
+        grass_variation: denser grass near the camera thinning with distance, each tuft's hue and value its own
+            (:func:`warpfly.render.plants.tuft_tiers`; False: the scene's tufts per m2, one colour).
     """
 
     width: int
@@ -70,6 +72,7 @@ class RenderSettings:
     plant_variation: bool = True
     ambient_occlusion: bool = True
     terrain: bool = True
+    grass_variation: bool = True
 
     @classmethod
     def from_scene(cls, scene: Scene, **overrides) -> RenderSettings:

@@ -29,6 +29,9 @@ mat4 instance_pose(mat4 m, float tag, out int copy, out int copies)
     copy = -1;
     copies = 1;
     if (!is_butterfly(tag)) {
+        m[0][3] = 0.0;  // (a grass tuft's colour factor: mesh.vert reads it)
+        m[1][3] = 0.0;
+        m[2][3] = 0.0;
         return m;
     }
     copies = copies_of(tag);

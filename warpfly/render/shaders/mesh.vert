@@ -37,6 +37,9 @@ void main()
 #ifdef COLOR_0_LOC
     tag = color_0.a;
     color_multiplier = color_0;
+    if (!is_butterfly(tag)) {  // an instance's own colour factor minus 1 in its bottom row (grass tufts; else 0)
+        color_multiplier.rgb *= vec3(1.0) + vec3(inst_m[0][3], inst_m[1][3], inst_m[2][3]);
+    }
 #endif
     int copy, copies;
     mat4 model = M * instance_pose(inst_m, tag, copy, copies);
