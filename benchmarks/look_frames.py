@@ -180,6 +180,8 @@ def main() -> None:
     ap.add_argument("--perch-only", action="store_true", help="only perch-TAG.png")
     ap.add_argument("--plants-only", action="store_true", help="only plants-TAG.png")
     ap.add_argument("--ao-only", action="store_true", help="only ao-TAG.png")
+    ap.add_argument("--petals-only", action="store_true", help="only petals-before.png and petals-after.png "
+                    "(assets.flowers.SMOOTH_PETALS off and on)")
     ap.add_argument("--grass-only", action="store_true", help="only grass-before.png and grass-after.png "
                     "(RenderSettings.grass_variation off and on)")
     ap.add_argument("--terrain-only", action="store_true", help="only terrain-before.png and terrain-after.png "
@@ -191,6 +193,13 @@ def main() -> None:
     if a.terrain_only:  # the switch off (the flat ground to the horizon, as before) and on
         for tag, on in (("before", False), ("after", True)):
             save(clip_crop(PLANTS_FRAME, *TERRAIN_CROP, terrain=on), out / f"terrain-{tag}.png")
+        return
+    if a.petals_only:  # the heads faceted (as before) and shaded smooth, the perched close-up
+        from warpfly.assets import flowers
+
+        for tag, smooth in (("before", False), ("after", True)):
+            flowers.SMOOTH_PETALS = smooth
+            save(perch_frame(), out / f"petals-{tag}.png")
         return
     if a.grass_only:  # the switch off (the scene's tufts per m2, one colour, as before) and on
         for tag, on in (("before", False), ("after", True)):

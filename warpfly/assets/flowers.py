@@ -14,12 +14,16 @@ from .flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS, FlowerG
 
 CENTRE = {"daisy": (1.0, 0.82, 0.1), "tulip": (0.35, 0.25, 0.05), "cosmos": (1.0, 0.85, 0.2), "sunflower": (0.35, 0.2, 0.08)}
 STEM = (0.20, 0.50, 0.15)
+PETAL_SUBDIVISIONS = 0  # icosphere subdivisions of a petal
+SMOOTH_PETALS = True  # heads shaded with their vertex normals (False: faceted, as before issue 30)
 
 
 def flower_mesh(kind: str, color) -> trimesh.Trimesh:
     """A flower head (petals and centre) in cm, centred on the origin; instances place it on the stem's top.
 
     Stems (:func:`stem_mesh`) have unit height and are scaled along z per instance, so heads stay unsquashed.
+    Petals are squashed icospheres, shaded smooth (``metadata["smooth"]``, SMOOTH_PETALS: the renderer takes the
+    vertex normals, the average of the faces' around each vertex, not the faces' own).
     """
     g = FLOWER_GEOMETRY[kind]
     parts = []
@@ -29,7 +33,7 @@ def flower_mesh(kind: str, color) -> trimesh.Trimesh:
     if kind == "tulip":
         for k in range(g.petals):
             a = 2 * math.pi * k / g.petals
-            p = trimesh.creation.icosphere(subdivisions=0, radius=g.head_radius * 0.55)
+            p = trimesh.creation.icosphere(subdivisions=PETAL_SUBDIVISIONS, radius=g.head_radius * 0.55)
             p.apply_scale([0.6, 0.35, 1.3])
             p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
             p.apply_translation([0.45 * g.head_radius * math.cos(a), 0.45 * g.head_radius * math.sin(a), 0.5 * g.head_radius])
@@ -37,12 +41,14 @@ def flower_mesh(kind: str, color) -> trimesh.Trimesh:
     else:
         for k in range(g.petals):
             a = 2 * math.pi * k / g.petals
-            p = trimesh.creation.icosphere(subdivisions=0, radius=1.0)
+            p = trimesh.creation.icosphere(subdivisions=PETAL_SUBDIVISIONS, radius=1.0)
             p.apply_scale([0.5 * g.head_radius, 0.16 * g.head_radius * (14 / g.petals) ** 0.5, 0.05 * g.head_radius])
             p.apply_translation([0.55 * g.head_radius, 0, 0])
             p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
             parts.append(colored(p, color, PLANT))
-    return trimesh.util.concatenate(parts)
+    head = trimesh.util.concatenate(parts)
+    head.metadata["smooth"] = SMOOTH_PETALS
+    return head
 
 
 @functools.cache

@@ -72,10 +72,14 @@ def beat_shape(sp) -> kp.Beat:
 
 
 def soup(tm: trimesh.Trimesh, part=None):
-    """A mesh as triangle soup, as pyrender lays out an unsmoothed mesh: position, face normal, colour (RGBA in
-    [0, 1]) per vertex, and the part (0 body, 1 left wing, 2 right wing; 0 for one-part meshes) per vertex."""
+    """A mesh as triangle soup, as pyrender lays out an unsmoothed mesh: position, face normal (the vertex normal
+    where ``tm.metadata["smooth"]``: petals), colour (RGBA in [0, 1]) per vertex, and the part (0 body, 1 left wing,
+    2 right wing; 0 for one-part meshes) per vertex."""
     t_pos = tm.vertices[tm.faces].reshape(-1, 3).astype(np.float32)
-    t_nrm = np.repeat(tm.face_normals, 3, axis=0).astype(np.float32)
+    if tm.metadata.get("smooth"):
+        t_nrm = np.asarray(tm.vertex_normals)[tm.faces].reshape(-1, 3).astype(np.float32)
+    else:
+        t_nrm = np.repeat(tm.face_normals, 3, axis=0).astype(np.float32)
     t_col = (np.asarray(tm.visual.vertex_colors)[tm.faces].reshape(-1, 4) / 255.0).astype(np.float32)
     t_part = np.repeat(np.zeros(len(tm.faces), np.int32) if part is None else np.asarray(part, np.int32), 3)
     return t_pos, t_nrm, t_col, t_part
