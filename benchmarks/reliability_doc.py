@@ -57,7 +57,7 @@ def rescored_table(doc: dict, name: str) -> str:
 
 # the later random runs (mutation-random-N.json): each run's own table and its rescored one, in sections
 # <!-- mutation-N --> and <!-- mutation-N-now -->
-LATER_RUNS = (2, 3, 4)
+LATER_RUNS = (2, 3, 4, 5)
 
 
 def sections() -> dict[str, str]:
