@@ -19,6 +19,14 @@ def raising(signum, _frame):
     raise Came(signal.Signals(signum).name)
 
 
+def in_a_deferred_block(*sigs):
+    """Each of ``sigs`` sent to this process, in turn, inside one deferred block."""
+    with signals.deferred():
+        for s in sigs:
+            os.kill(os.getpid(), s)
+            sum(range(10000))
+
+
 @pytest.fixture
 def handlers():
     before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
@@ -51,11 +59,7 @@ def test_of_two_signals_the_first_is_raised_by_its_own_handler(handlers):
     signal.signal(signal.SIGTERM, raising)
     signal.signal(signal.SIGHUP, raising)
     with pytest.raises(Came, match="^SIGTERM$"):
-        with signals.deferred():
-            os.kill(os.getpid(), signal.SIGTERM)
-            sum(range(10000))
-            os.kill(os.getpid(), signal.SIGHUP)
-            sum(range(10000))
+        in_a_deferred_block(signal.SIGTERM, signal.SIGHUP)
 
 
 @pytest.mark.xfail(strict=True, reason="warpfly/signals.py:75: only the first signal's handler is looked at; when it "
@@ -66,8 +70,4 @@ def test_a_signal_after_an_ignored_one_is_still_raised(handlers):
     signal.signal(signal.SIGHUP, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, raising)
     with pytest.raises(Came, match="^SIGTERM$"):
-        with signals.deferred():
-            os.kill(os.getpid(), signal.SIGHUP)
-            sum(range(10000))
-            os.kill(os.getpid(), signal.SIGTERM)
-            sum(range(10000))
+        in_a_deferred_block(signal.SIGHUP, signal.SIGTERM)
