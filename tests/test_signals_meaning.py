@@ -62,8 +62,6 @@ def test_of_two_signals_the_first_is_raised_by_its_own_handler(handlers):
         in_a_deferred_block(signal.SIGTERM, signal.SIGHUP)
 
 
-@pytest.mark.xfail(strict=True, reason="warpfly/signals.py:75: only the first signal's handler is looked at; when it "
-                   "ignored its signal, a later SIGTERM that would have raised is dropped")
 def test_a_signal_after_an_ignored_one_is_still_raised(handlers):
     """SIGHUP ignored before the block, then SIGHUP and SIGTERM during it: without the deferral SIGTERM would have
     raised, so it must raise after the block."""

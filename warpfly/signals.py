@@ -72,8 +72,9 @@ def deferred():
     finally:
         for sig, h in before.items():
             signal.signal(sig, h)
-        if came and callable(before[came[0]]):
-            before[came[0]](came[0], None)
+        for sig in came:  # each as it came, by the handler it would have met (an ignored one stays ignored)
+            if callable(before[sig]):
+                before[sig](sig, None)
 
 
 def restore(previous: dict) -> None:
