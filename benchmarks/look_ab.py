@@ -35,6 +35,7 @@ VARIANTS = {  # RenderSettings fields
     "blur, no shadows": {"shadows": False},
     "neither": {"shadows": False, "shutter_s": 0.0},
     "grass as before (one tier, one colour)": {"grass_variation": False},
+    "flat ground to the horizon (no terrain)": {"terrain": False},
 }
 
 

@@ -27,11 +27,12 @@ def test_the_ground_is_flat_where_butterflies_fly_and_rises_beyond():
     want, r0 = documented_height(v[:, 0], v[:, 1], 7)
     np.testing.assert_allclose(v[:, 2], want, atol=1e-6)
     inside = (np.abs(v[:, 0]) <= SIZE[0] / 2) & (np.abs(v[:, 1]) <= SIZE[1] / 2)  # the world's box
-    assert inside.sum() > 100 and np.all(v[inside, 2] == 0.0)
-    assert np.all(mesh.vertex_normals[inside] == (0.0, 0.0, 1.0))
-    # every triangle with a corner in the flown area is flat (no slope leaks into it from the hills)
-    over = inside[mesh.faces].any(axis=1)
-    assert np.all(v[mesh.faces[over]][:, :, 2] == 0.0)
+    assert np.all(v[inside, 2] == 0.0) and np.all(mesh.vertex_normals[inside] == (0.0, 0.0, 1.0))
+    # every triangle reaching over the flown area (points spread over it) is flat: no slope leaks into it
+    w = np.array([(i, j, 8 - i - j) for i in range(9) for j in range(9 - i)]) / 8.0
+    pts = np.einsum("sk,fkd->fsd", w, v[mesh.faces])
+    over = ((np.abs(pts[:, :, 0]) <= SIZE[0] / 2) & (np.abs(pts[:, :, 1]) <= SIZE[1] / 2)).any(axis=1)
+    assert over.sum() >= 32 and np.all(v[mesh.faces[over]][:, :, 2] == 0.0)
     r = np.hypot(v[:, 0], v[:, 1])
     rings = np.unique(np.round(r[r > r0 + 1], 3))
     means = [v[np.abs(r - q) < 1e-3, 2].mean() for q in rings]

@@ -22,10 +22,10 @@ from .common import TAG_RIGID
 FLAT_MARGIN = 1.1  # the flat disc's radius in half-diagonals of the world box
 HILL_HEIGHT = 0.3  # the hills' height scale in units of the world's larger side
 RAMP = 1.0  # the hills' rise length in units of the world's larger side
-SECTORS = 192  # the mesh's angular resolution
-RINGS = 56  # rings between the flat disc's edge and the mesh's outer edge (denser near the edge)
+SECTORS = 64  # the mesh's angular resolution
+RINGS = 16  # rings between the flat disc's edge and the mesh's outer edge (denser near the edge)
 TREE_BAND = (2.4, 3.3)  # the tree line's distance beyond the flat disc [ramp lengths]
-TREES = 700  # trees tried along the band (a share stays: woods and gaps)
+TREES = 400  # trees tried along the band (a share stays: woods and gaps)
 
 
 def profile(world_size_cm, seed: int):
@@ -46,16 +46,16 @@ def height(x, y, world_size_cm, seed: int) -> np.ndarray:
 
 
 def terrain_mesh(world_size_cm, radius_cm: float, seed: int) -> trimesh.Trimesh:
-    """The ground out to ``radius_cm`` around the world's centre: a flat disc of radius R0 (a fan and three rings),
-    then RINGS rings out to the edge with the heights of :func:`height`; normals up (exactly) on the flat disc."""
+    """The ground out to ``radius_cm`` around the world's centre: a flat disc of radius R0 (a fan), then RINGS rings
+    out to the edge with the heights of :func:`height`; normals up (exactly) on the flat disc."""
     r0 = profile(world_size_cm, seed)[0]
     t = np.arange(1, RINGS + 1) / RINGS
-    radii = np.concatenate([[0.25 * r0, 0.5 * r0, 0.75 * r0, r0], r0 + (radius_cm - r0) * t * t])
+    radii = np.concatenate([[r0], r0 + (radius_cm - r0) * t * t])
     a = np.arange(SECTORS) * (2 * math.pi / SECTORS)
     X = radii[:, None] * np.cos(a)[None, :]
     Y = radii[:, None] * np.sin(a)[None, :]
     Z = height(X, Y, world_size_cm, seed)
-    Z[:4] = 0.0  # the flat disc's rings (its edge by construction, not by a rounded radius)
+    Z[:1] = 0.0  # the flat disc's rim (its edge by construction, not by a rounded radius)
     verts = np.vstack([[0.0, 0.0, 0.0], np.column_stack([X.ravel(), Y.ravel(), Z.ravel()])])
     ring = lambda i, j: 1 + i * SECTORS + j % SECTORS  # noqa: E731
     faces = [[0, ring(0, j), ring(0, j + 1)] for j in range(SECTORS)]
@@ -85,10 +85,10 @@ def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
         z = float(height(np.array([x]), np.array([y]), world_size_cm, seed)[0]) - 15.0
         size = rng.uniform(0.6, 1.3) * 0.2 * ramp
         if rng.uniform() < 0.4:  # a conifer
-            crown = trimesh.creation.cone(radius=0.22 * size, height=size, sections=7)
+            crown = trimesh.creation.cone(radius=0.22 * size, height=size, sections=6)
             crown.apply_translation([0, 0, 0.12 * size])
         else:
-            crown = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
+            crown = trimesh.creation.icosphere(subdivisions=0, radius=1.0)
             crown.vertices *= np.array([0.3, 0.3, 0.42]) * size
             crown.apply_translation([0, 0, 0.55 * size])
         crown.apply_translation([x, y, z])

@@ -52,7 +52,7 @@ class Scenery:
         self.terrain = terrain is not None
         extra = []
         if self.terrain:  # static, in world coordinates (its heights belong to places, not to the view)
-            land = terrain_mesh(terrain, 2.0 * zfar, seed)
+            land = terrain_mesh(terrain, 1.2 * zfar, seed)  # past the dome from anywhere in the world
             n = len(land.vertices)
             ground = pyrender.Primitive(positions=land.vertices.astype(np.float32),
                                         normals=np.asarray(land.vertex_normals, np.float32),
