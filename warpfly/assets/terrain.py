@@ -25,7 +25,7 @@ RAMP = 1.0  # the hills' rise length in units of the world's larger side
 SECTORS = 64  # the mesh's angular resolution
 RINGS = 16  # rings between the flat disc's edge and the mesh's outer edge (denser near the edge)
 TREE_BAND = (2.4, 3.3)  # the tree line's distance beyond the flat disc [ramp lengths]
-TREES = 400  # trees tried along the band (a share stays: woods and gaps)
+TREES = 300  # trees tried along the band (a share stays: woods and gaps)
 
 
 def profile(world_size_cm, seed: int):
@@ -72,7 +72,8 @@ def terrain_mesh(world_size_cm, radius_cm: float, seed: int) -> trimesh.Trimesh:
 
 def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
     """Low-poly trees on the hills in a band TREE_BAND beyond the flat disc (woods and gaps along it), standing on
-    :func:`height`: round crowns and conifers in dark greens, one rigid vertex-coloured mesh (world coordinates)."""
+    :func:`height`: round crowns and conifers in dark greens, one rigid vertex-coloured mesh (world coordinates),
+    shaded smooth."""
     r0, ramp, _, _ = profile(world_size_cm, seed)
     rng = np.random.default_rng(seed + 43)
     a = rng.uniform(0.0, 2 * math.pi, TREES)
@@ -88,7 +89,7 @@ def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
             crown = trimesh.creation.cone(radius=0.22 * size, height=size, sections=6)
             crown.apply_translation([0, 0, 0.12 * size])
         else:
-            crown = trimesh.creation.icosphere(subdivisions=0, radius=1.0)
+            crown = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
             crown.vertices *= np.array([0.3, 0.3, 0.42]) * size
             crown.apply_translation([0, 0, 0.55 * size])
         crown.apply_translation([x, y, z])
@@ -99,4 +100,6 @@ def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
         crown.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255,
                                                       np.full(len(rgb), TAG_RIGID)]).round().astype(np.uint8)
         parts.append(crown)
-    return trimesh.util.concatenate(parts)
+    line = trimesh.util.concatenate(parts)
+    line.metadata["smooth"] = True  # (render/instances.py soup: shaded with vertex normals)
+    return line
