@@ -66,3 +66,4 @@ def test_tufts_per_area_fall_with_distance(renderer):
     assert density[0] > 2.5 * BASE, density  # near the camera: more than the scene's tufts
     assert density[1] < 0.9 * density[0] and density[2] < 0.9 * density[1], density
     assert density[2] > 0.8 * BASE, density  # not below the scene's tufts while they are drawn
+
