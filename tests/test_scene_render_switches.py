@@ -62,3 +62,15 @@ def test_a_switch_that_is_not_a_boolean_is_refused_by_name(tmp_path, field):
     p.write_text(SCENE + f'{field} = "maybe"\n')
     with pytest.raises(ConfigError, match=f"render.{field}.*maybe"):
         load_scene(p)
+
+
+@pytest.mark.parametrize("field", ["terrain", "grass_variation"])
+def test_the_terrain_and_grass_switches_reach_the_settings(tmp_path, field):
+    """[render] terrain and grass_variation: true by default, false in the file is false in the settings."""
+    from warpfly import render
+
+    p = tmp_path / "s.toml"
+    p.write_text(SCENE)
+    assert getattr(render.RenderSettings.from_scene(load_scene(p).scene), field) is True
+    p.write_text(SCENE + f"{field} = false\n")
+    assert getattr(render.RenderSettings.from_scene(load_scene(p).scene), field) is False

@@ -220,6 +220,10 @@ class Render(_Strict):
                                   "(false: straight stems, two leaves each); the renderer's and the export's")
     ambient_occlusion: bool = Field(True, description="the ground darker around what stands on it (stems, grass, "
                                     "rocks, trunks; baked once per render)")
+    terrain: bool = Field(True, description="hills rising beyond the flown area (flat over it) with a tree line on "
+                          "them (false: a flat ground plane to the horizon); the renderer's")
+    grass_variation: bool = Field(True, description="denser grass near the camera thinning with distance, each "
+                                  "tuft's hue and value its own (false: one tier of one colour)")
 
 
 class Scene(_Strict):

@@ -86,5 +86,6 @@ class RenderSettings:
                        shadow_map_px=r.shadow_map_px, shadow_distance_cm=r.shadow_distance_cm,
                        shadow_softness_cm=r.shadow_softness_cm, shutter_s=r.shutter_deg / 360.0 / r.fps,
                        blur_poses=r.blur_poses, clip_seconds=r.seconds, tuft_area_cm=(area[0], area[1]),
-                       plant_variation=r.plant_variation, ambient_occlusion=r.ambient_occlusion)
+                       plant_variation=r.plant_variation, ambient_occlusion=r.ambient_occlusion,
+                       terrain=r.terrain, grass_variation=r.grass_variation)
         return replace(settings, **{k: v for k, v in overrides.items() if v is not None})
