@@ -36,6 +36,10 @@ VARIANTS = {  # RenderSettings fields
     "neither": {"shadows": False, "shutter_s": 0.0},
     "grass as before (one tier, one colour)": {"grass_variation": False},
     "flat ground to the horizon (no terrain)": {"terrain": False},
+    "straight stems without leaves' variation (no plant variation)": {"plant_variation": False},
+    "no ambient occlusion": {"ambient_occlusion": False},
+    "the look before issue 30's meadow (none of the four)": {"terrain": False, "grass_variation": False,
+                                                           "plant_variation": False, "ambient_occlusion": False},
 }
 
 
