@@ -268,10 +268,13 @@ def test_scenes_lists_each_scene_with_what_it_is(tmp_path):
 
 def test_export_blames_its_options_not_the_scene_file(tmp_path):
     """export --seed -1 / --seconds 40000: the option is named, not the scene's population.seed (issue 27,
-    item 9), as render names --width -320."""
+    item 9), as render names --width -320 and its own --seed."""
     (tmp_path / "small.toml").write_text("[population]\nmix = { ageha = 2 }\n")
-    for args, want in ((["--seed", "-1"], "warpfly: error: --seed = -1: "),
-                       (["--seconds", "40000"], "warpfly: error: --seconds = 40000: ")):
+    # --seed is one option type in every command (issue 29): export's refusal is render's, word for word
+    seed = "warpfly: error: Invalid value for '--seed': -1 is not in the range 0<=x<=2147483647."
+    render = _cli("render", "small.toml", "--out", "x.mp4", "--seed", "-1", cwd=tmp_path)
+    assert render.returncode == 2 and render.stderr.startswith(seed), render.stderr
+    for args, want in ((["--seed", "-1"], seed), (["--seconds", "40000"], "warpfly: error: --seconds = 40000: ")):
         res = _cli("export", "small.toml", "--out", "x.glb", *args, cwd=tmp_path)
         assert res.returncode == 2 and res.stderr.startswith(want) and "small.toml" not in res.stderr, res.stderr
         assert len(res.stderr.splitlines()) == 1

@@ -5,7 +5,7 @@ import struct
 
 import pytest
 
-from warpfly import video
+from warpfly import mp4, video
 from warpfly.errors import ConfigError
 
 
@@ -15,10 +15,10 @@ def box(kind: bytes, payload: bytes = b"") -> bytes:
 
 def test_boxes_tile_the_file_down_to_an_empty_box_at_its_end():
     data = box(b"ftyp", b"isom\0\0\2\0") + box(b"mdat", b"\1" * 5) + box(b"free")  # the last one header only
-    assert [(k, a, b) for k, a, b in video._boxes(data, 0, len(data))] == [
+    assert [(k, a, b) for k, a, b in mp4._boxes(data, 0, len(data))] == [
         (b"ftyp", 8, 16), (b"mdat", 24, 29), (b"free", 37, 37)]
     with pytest.raises(ValueError, match="a truncated box header at byte 29"):
-        list(video._boxes(data[:-1], 0, len(data) - 1))
+        list(mp4._boxes(data[:-1], 0, len(data) - 1))
 
 
 @pytest.mark.parametrize("status, stderr, refused", [(0, "", None), (1, "Cannot load libcuda.so.1", "libcuda"),

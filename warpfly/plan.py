@@ -86,7 +86,6 @@ def render_plan(scene, out, params: dict, *, blender: dict | None, every_s: floa
     from . import outputs
     from .io import check_distinct
     from .options import check_option, load_with_options, option_overrides
-    from .runtime import resolve_device
 
     p = params
     sink = outputs.sink(out, "render")
@@ -107,7 +106,7 @@ def render_plan(scene, out, params: dict, *, blender: dict | None, every_s: floa
         from .replay import ReplayWorld
         from .trajectory import open_trajectory
 
-        plan.device = resolve_device(p["device"])
+        plan.device = _device(p["device"])
         traj = open_trajectory(p["from_path"])
         traj.verify()
         for option, (path, value) in given.items():  # checked alone, blamed as options
@@ -130,12 +129,19 @@ def render_plan(scene, out, params: dict, *, blender: dict | None, every_s: floa
         for key, value in scale_population(base.scene, p["butterflies"], keep_density=not p["keep_world"]).items():
             over[key] = over.get(key, {}) | value
     plan.loaded = load_with_options(scene, over, given, derived)
-    plan.device = resolve_device(p["device"])
+    plan.device = _device(p["device"])
     if p["chunks"] is not None:
         plan.run_as = "chunks"
     elif p["checkpoint_path"] is not None:
         plan.run_as, plan.checkpoint, plan.every_s = "segments", p["checkpoint_path"], p["checkpoint_every"] or every_s
     return plan
+
+
+def _device(name):
+    """The device resolved (Warp starts here: a refusal before it comes without importing it)."""
+    from .runtime import resolve_device
+
+    return resolve_device(name)
 
 
 def existing(path):
