@@ -40,7 +40,9 @@ def flowers_on_device(flowers: dict, device: str) -> Flowers:
     return f
 
 
-# BehaviourParams field <- the scene's [behaviour] setting (the same units)
+# The kernels' BehaviourParams, each field declared once (tests/test_behaviour_declared.py checks that every field
+# has exactly one source and every [behaviour] setting exactly one way to the kernels):
+# field <- the scene's [behaviour] setting (the same units)
 SETTINGS = {
     "slowdown": "approach_slowdown_cm", "separation": "separation_cm", "neighbour_radius": "neighbour_radius_cm",
     "flower_search": "flower_search_cm", "dance_probability": "dance_probability", "attraction": "attraction",
@@ -48,6 +50,19 @@ SETTINGS = {
     "approach_min_speed": "approach_min_speed_cm_s", "dance_radius": "dance_radius_cm", "dance_height": "dance_height_cm",
     "dance_rate": "dance_turns_per_s", "dance_speed": "dance_speed_cm_s", "search_step": "search_step_cm",
     "obstacle_margin": "obstacle_margin_cm", "stem_clearance": "stem_clearance_cm",
+}
+# (low, high) fields <- a [behaviour] range setting's two ends [s]
+RANGES = {"feed_seconds": ("feed_min", "feed_max"), "dance_seconds": ("dance_min", "dance_max")}
+# fields from the run and the world, not from [behaviour]: behaviour_params' own arguments
+RUN_FIELDS = ("frame_dt", "seed", "half_extent", "fly_low", "fly_high")
+# [behaviour] settings that reach the kernels another way than BehaviourParams (warpfly.world)
+ELSEWHERE = {
+    "mode": "which behaviours run (World: wander control points or Behaviours)",
+    "waypoints": "wander's control points per butterfly (World, Control)",
+    "waypoint_radius_cm": "wander's control-point radius (World, Control)",
+    "obstacles": "the swarm's hard contacts (Swarm.set_bounds)",
+    "cruise_speed_cm_s": "the cruise command far from flowers (Behaviours)",
+    "color_preference": "each species' preferred flower colour (Behaviours' preferences)",
 }
 
 
@@ -63,8 +78,10 @@ def behaviour_params(settings: BehaviourSettings, *, frame_dt: float, seed: int,
     p.fly_low, p.fly_high = float(fly_band_cm[0]), float(fly_band_cm[1])
     for field, name in SETTINGS.items():
         setattr(p, field, getattr(settings, name))
-    p.feed_min, p.feed_max = settings.feed_seconds
-    p.dance_min, p.dance_max = settings.dance_seconds
+    for name, (low, high) in RANGES.items():
+        lo, hi = getattr(settings, name)
+        setattr(p, low, lo)
+        setattr(p, high, hi)
     return p
 
 
