@@ -161,7 +161,7 @@ PLANTS_FRAME = 96  # 4 s into the default clip: the flower field ahead, the tree
 
 AO_CROP = (300, 300)
 TERRAIN_CROP = (0, 0)  # the 480x270 of that frame with the horizon behind the tree
-GRASS_CROP = (400, 450)  # ... and with the grass nearest the camera  # the 480x270 of that frame with the boulder's foot and the stems' feet nearest
+GRASS_CROP = (400, 450)  # ... and with the grass nearest the camera (the boulder's foot, the stems' feet nearest)
 
 
 def plants_frame() -> np.ndarray:

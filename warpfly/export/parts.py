@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import trimesh
 import warp as wp
@@ -24,7 +22,7 @@ class InstancePoses:
 
     def __init__(self, world, matrices: bool = False):
         from ..render.instances import wing_roots
-        from ..render.plants import perch_lift, perches
+        from ..render.plants import perch_closed, perch_lift, perches
 
         self.world = world
         sw = world.swarm
@@ -41,7 +39,7 @@ class InstancePoses:
             if len(members):
                 self.blocks.append((name, k, row, len(members)))
                 lift[members] = perch_lift(sw.species[k], name)
-                closed[members] = math.radians(sw.species[k].flap_max_up_deg)  # (the folded wings, as the renderer's)
+                closed[members] = perch_closed(sw.species[k])
             row += 3 * len(members)
         self.rows = row
         self.first = wp.array(first, dtype=int, device=dev)

@@ -22,7 +22,7 @@ from ..assets import butterflies, flowers, scenery
 from ..kernels import poses as kp
 from . import gl
 from .look import KIND_LIT, KIND_WING, material
-from .plants import flower_parts, perch_lift, perches, rot_z, stems, tuft_tiers  # noqa: F401 (flower_parts: warpfly.export's)
+from .plants import flower_parts, perch_closed, perch_lift, perches, rot_z, stems, tuft_tiers  # noqa: F401 (flower_parts: warpfly.export's)
 
 # Level of detail: projected size [px] at which a butterfly's wing length moves to the high / low mesh (below
 # px_low: the far mesh, one quad per wing), and at which a flower's head diameter keeps its full mesh.
@@ -371,7 +371,7 @@ class Instances:
                                size=sp.wing_length_cm, px=BUTTERFLY_PX[self.detail], caps=caps)
             fam.args.beat = beat_shape(sp)
             fam.args.perch_lift = perch_lift(sp, names[k])
-            fam.args.perch_closed = math.radians(sp.flap_max_up_deg)  # (warpfly.behaviour: the folded wings)
+            fam.args.perch_closed = perch_closed(sp)
 
     # ------------------------------------------------------------------ what was drawn
     def drawn(self, n_butterflies: int) -> dict:

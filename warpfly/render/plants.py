@@ -195,6 +195,12 @@ def perches(fl: dict, seed: int, device, vary: bool = True) -> kperch.Perches:
     return pr
 
 
+def perch_closed(sp) -> float:
+    """A perched butterfly's folded wings' flapping angle [rad]: its species' highest upstroke (warpfly.behaviour's
+    folded wings), from which the drawn wings open as the simulation's do."""
+    return math.radians(sp.flap_max_up_deg)
+
+
 def perch_lift(sp, name: str) -> float:
     """How far above what it stands on a perched butterfly's centre is [cm]: its body's lowest point at any level
     of detail, and a gap."""
