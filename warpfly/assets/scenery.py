@@ -22,20 +22,25 @@ def _periodic_noise(n: int, rng: np.random.Generator, lo: float, hi: float) -> n
 
 
 def ground_mesh(size_x: float, size_y: float, color, seed: int = 0) -> trimesh.Trimesh:
-    """A ground plane z = 0 of ``size_x`` x ``size_y`` [cm] with a little colour variation (for exporters: the
-    renderer draws the ground to the horizon with :func:`grass_texture`)."""
+    """A ground plane z = 0 of ``size_x`` x ``size_y`` [cm] with a little colour variation (for exporters with
+    ``[render] terrain`` off: the renderer draws the ground to the horizon with :func:`grass_texture`)."""
     n = 40
     xs = np.linspace(-size_x / 2, size_x / 2, n)
     ys = np.linspace(-size_y / 2, size_y / 2, n)
     X, Y = np.meshgrid(xs, ys, indexing="ij")
     verts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
-    rng = np.random.default_rng(seed)
-    col = np.clip(np.array(color)[None, :] * rng.uniform(0.85, 1.12, (X.size, 1)), 0, 1)
     i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
     a, b = (i * n + j).ravel(), ((i + 1) * n + j).ravel()
     c, d = b + 1, a + 1
     faces = np.column_stack([a, b, c, a, c, d]).reshape(-1, 3)
-    return trimesh.Trimesh(verts, faces, vertex_colors=(col * 255).astype(np.uint8), process=False)
+    return trimesh.Trimesh(verts, faces, vertex_colors=ground_colors(len(verts), color, seed), process=False)
+
+
+def ground_colors(n: int, color, seed: int) -> np.ndarray:
+    """(n, 4) uint8 vertex colours of an exported ground: ``color`` with a little variation from ``seed``."""
+    rng = np.random.default_rng(seed)
+    col = np.clip(np.array(color)[None, :] * rng.uniform(0.85, 1.12, (n, 1)), 0, 1)
+    return np.column_stack([(col * 255).astype(np.uint8), np.full(n, 255, np.uint8)])
 
 
 def grass_texture(seed: int, n: int = 256) -> np.ndarray:

@@ -26,6 +26,7 @@ SECTORS = 64  # the mesh's angular resolution
 RINGS = 16  # rings between the flat disc's edge and the mesh's outer edge (denser near the edge)
 TREE_BAND = (2.4, 3.3)  # the tree line's distance beyond the flat disc [ramp lengths]
 TREES = 300  # trees tried along the band (a share stays: woods and gaps)
+REACH = 1.2  # the ground's radius in far planes (past the sky dome from anywhere in the world)
 
 
 def profile(world_size_cm, seed: int):
@@ -43,6 +44,13 @@ def height(x, y, world_size_cm, seed: int) -> np.ndarray:
     mod = 1.0 + 0.35 * np.sin(3 * a + p[0]) + 0.2 * np.sin(5 * a + p[1]) + 0.1 * np.sin(11 * a + p[2])
     rise = 1.0 - np.exp(-np.maximum(r - r0, 0.0) / ramp)
     return np.where(r <= r0, 0.0, top * rise * rise * mod)
+
+
+def land(world_size_cm, zfar_cm: float, seed: int) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
+    """The ground (:func:`terrain_mesh` out to REACH far planes) and the tree line (:func:`tree_line_mesh`) around
+    a world of that size, as the renderer draws them for a camera seeing ``zfar_cm`` far and the exports write
+    them."""
+    return terrain_mesh(world_size_cm, REACH * zfar_cm, seed), tree_line_mesh(world_size_cm, seed)
 
 
 def terrain_mesh(world_size_cm, radius_cm: float, seed: int) -> trimesh.Trimesh:
@@ -67,6 +75,7 @@ def terrain_mesh(world_size_cm, radius_cm: float, seed: int) -> trimesh.Trimesh:
     flat = np.hypot(verts[:, 0], verts[:, 1]) <= r0 + 1e-6
     normals[flat] = (0.0, 0.0, 1.0)
     m.vertex_normals = normals
+    m.metadata["smooth"] = True  # (exports: shaded with these normals)
     return m
 
 

@@ -2,7 +2,8 @@
 as glTF binary (trimesh) for tools without USD.
 
 USD layout: ``/World`` (the default prim; ``upAxis = Z``, ``metersPerUnit = 0.01``: warpfly's centimetres, time
-codes = frame numbers at the scene's fps) holds the ground and obstacles (meshes), the flowers (a static
+codes = frame numbers at the scene's fps) holds the ground (with ``[render] terrain`` the renderer's hills, flat over
+the flown area), the tree line on them (``/World/TreeLine``) and the obstacles (meshes), the flowers (a static
 ``PointInstancer`` of heads, leaves and straight stems; stems that lean, ``[render] plant_variation``, as one mesh
 ``/World/Stems``: an instancer holds no shear), one ``PointInstancer`` per species under ``/World/Swarm`` whose prototypes are the body and
 the two wings the renderer draws (high detail; per-vertex colours as ``displayColor``; the wings also with

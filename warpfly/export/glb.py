@@ -44,8 +44,10 @@ def export_glb(loaded, out, *, device: str = "cpu", frame: int = 0, world=None) 
     root = "warpfly"  # under the base frame ("world"): it turns cm, Z up into m, Y up
     to_gltf = trimesh.transformations.rotation_matrix(-math.pi / 2, [1, 0, 0]) @ np.diag([0.01, 0.01, 0.01, 1.0])
     sc.graph.update(frame_from=sc.graph.base_frame, frame_to=root, matrix=to_gltf)
-    ground, solids, flowers, stems = static_parts(loaded, world)
+    ground, trees, solids, flowers, stems = static_parts(loaded, world)
     sc.add_geometry(ground, geom_name="ground", node_name="ground", parent_node_name=root)
+    if trees is not None:
+        sc.add_geometry(trees, geom_name="tree_line", node_name="tree_line", parent_node_name=root)
     for k, m in enumerate(solids):
         sc.add_geometry(m, geom_name=f"obstacle_{k}", node_name=f"obstacle_{k}", parent_node_name=root)
     if stems is not None:  # leaning stems, placed

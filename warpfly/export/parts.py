@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import trimesh
 import warp as wp
@@ -79,24 +81,37 @@ def butterfly_meshes(world) -> dict[str, list]:
     return out
 
 
-def static_parts(loaded, world):
-    """Ground and obstacle meshes, and the flowers as drawn (warpfly.render.plants.flower_parts with the scene's
-    [render] plant_variation): the instanced parts, per part (its (n, 4, 4) transforms, its near mesh), and the
-    parts whose transforms shear (leaning stems: neither a USD PointInstancer nor a glTF node holds a shear) merged
-    into one mesh, placed (None where there are none)."""
+class Static(NamedTuple):
+    """What does not move in an export, as the renderer draws it (:func:`static_parts`)."""
+
+    ground: trimesh.Trimesh
+    tree_line: trimesh.Trimesh | None  # (None with [render] terrain off)
+    solids: list  # the obstacles' meshes
+    flowers: list  # the instanced parts: (their (n, 4, 4) transforms, the near mesh)
+    stems: trimesh.Trimesh | None  # leaning stems, placed (None where there are none)
+
+
+def static_parts(loaded, world) -> Static:
+    """The ground, the tree line and the obstacles (warpfly.render.scenery.static_meshes: with [render] terrain
+    the hills out past the camera's far plane), and the flowers as drawn (warpfly.render.plants.flower_parts with
+    the scene's [render] plant_variation): the instanced parts, per part (its (n, 4, 4) transforms, its near mesh),
+    and the parts whose transforms shear (leaning stems: neither a USD PointInstancer nor a glTF node holds a
+    shear) merged into one mesh, placed."""
+    from ..render.camera import lens
     from ..render.plants import flower_parts
     from ..render.scenery import static_meshes
 
     sc = loaded.scene
-    ground, solids = static_meshes(sc.world.ground_color, sc.world.size_cm, sc.behaviour.obstacles, sc.flowers.seed,
-                                   canopies=sc.world.tree_canopies)
+    zfar = lens(sc.camera, sc.render.width, sc.render.height, sc.world.size_cm).zfar if sc.render.terrain else None
+    ground, trees, solids = static_meshes(sc.world.ground_color, sc.world.size_cm, sc.behaviour.obstacles,
+                                          sc.flowers.seed, canopies=sc.world.tree_canopies, zfar_cm=zfar)
     instanced, baked = [], []
     for poses, near, _far, _size in flower_parts(world.flowers, sc.flowers.seed, vary=sc.render.plant_variation):
         if sheared(poses):
             baked.append(placed(near, poses))
         else:
             instanced.append((poses, near))
-    return ground, solids, instanced, (trimesh.util.concatenate(baked) if baked else None)
+    return Static(ground, trees, solids, instanced, trimesh.util.concatenate(baked) if baked else None)
 
 
 def sheared(m: np.ndarray, tol: float = 1e-6) -> bool:

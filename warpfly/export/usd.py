@@ -85,9 +85,13 @@ class _UsdWriter:
         m.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(faces), 3, np.int32)))
         m.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.ravel()))
         m.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-        normals = np.asarray(tm.face_normals, np.float32)[:len(faces)]
-        m.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.repeat(normals, 3, axis=0)))
-        m.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)  # flat shading, as pyrender draws them
+        if tm.metadata.get("smooth"):  # shaded with its vertex normals, as the renderer draws it (instances.soup)
+            m.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(tm.vertex_normals, np.float32)[:len(v)]))
+            m.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+        else:
+            normals = np.asarray(tm.face_normals, np.float32)[:len(faces)]
+            m.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(np.repeat(normals, 3, axis=0)))
+            m.SetNormalsInterpolation(UsdGeom.Tokens.faceVarying)  # flat shading, as pyrender draws them
         m.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([v.min(0), v.max(0)])))
         rgb = lk.linear(np.asarray(tm.visual.vertex_colors, np.float32)[:len(v), :3] / 255.0)  # USD colours are linear
         pv = UsdGeom.PrimvarsAPI(m).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray,
@@ -104,8 +108,10 @@ class _UsdWriter:
     def _static(self) -> None:
         from pxr import UsdGeom, Vt
 
-        ground, solids, flowers, stems = static_parts(self.loaded, self.world)
+        ground, trees, solids, flowers, stems = static_parts(self.loaded, self.world)
         self._mesh("/World/Ground", ground)
+        if trees is not None:
+            self._mesh("/World/TreeLine", trees)
         if solids:
             UsdGeom.Scope.Define(self.stage, "/World/Obstacles")  # (typed: importers keep its children under /World)
         for k, m in enumerate(solids):

@@ -9,8 +9,8 @@ import numpy as np
 import pyrender
 import trimesh
 
-from ..assets.scenery import cloud_texture, grass_texture, ground_mesh, rock_mesh, tree_mesh
-from ..assets.terrain import terrain_mesh, tree_line_mesh
+from ..assets import terrain as land
+from ..assets.scenery import cloud_texture, grass_texture, ground_colors, ground_mesh, rock_mesh, tree_mesh
 from .camera import look_at
 from .gl import Shadow
 from .instances import lit_mesh
@@ -52,14 +52,14 @@ class Scenery:
         self.terrain = terrain is not None
         extra = []
         if self.terrain:  # static, in world coordinates (its heights belong to places, not to the view)
-            land = terrain_mesh(terrain, 1.2 * zfar, seed)  # past the dome from anywhere in the world
-            n = len(land.vertices)
-            ground = pyrender.Primitive(positions=land.vertices.astype(np.float32),
-                                        normals=np.asarray(land.vertex_normals, np.float32),
-                                        indices=land.faces.astype(np.uint32),
+            hills, trees = land.land(terrain, zfar, seed)
+            n = len(hills.vertices)
+            ground = pyrender.Primitive(positions=hills.vertices.astype(np.float32),
+                                        normals=np.asarray(hills.vertex_normals, np.float32),
+                                        indices=hills.faces.astype(np.uint32),
                                         texcoord_0=np.zeros((n, 2), np.float32), color_0=np.ones((n, 4), np.float32),
                                         material=material(KIND_GROUND, texture))
-            extra = [scene.add(lit_mesh(tree_line_mesh(terrain, seed)))]
+            extra = [scene.add(lit_mesh(trees))]
         else:
             half = zfar  # beyond the dome in every direction
             quad = np.array([[-half, -half, 0], [half, -half, 0], [half, half, 0], [-half, -half, 0], [half, half, 0],
@@ -137,13 +137,20 @@ def obstacle_meshes(obstacles, seed: int, canopies: bool = True) -> list[trimesh
     return out
 
 
-def static_meshes(ground_color, world_size_cm, obstacles, ground_seed: int, canopies: bool = True):
-    """For exporters (warpfly.export): the ground (a plane of 2.5 times the world's extent with ``ground_seed``'s
-    colour variation; the renderer draws it to the horizon with a grass texture instead) and the obstacles as the
-    renderer draws them (:func:`obstacle_meshes`), in world coordinates [cm]."""
-    sx, sy, _ = world_size_cm
-    ground = ground_mesh(2.5 * sx, 2.5 * sy, ground_color, seed=ground_seed)
-    return ground, obstacle_meshes(obstacles, ground_seed, canopies)
+def static_meshes(ground_color, world_size_cm, obstacles, ground_seed: int, canopies: bool = True,
+                  zfar_cm: float | None = None):
+    """For exporters (warpfly.export), in world coordinates [cm]: the ground, the tree line and the obstacles as
+    the renderer draws them (:func:`obstacle_meshes`). With ``zfar_cm`` (the camera's far plane: ``[render]
+    terrain`` on) the ground and the tree line are the renderer's (:func:`warpfly.assets.terrain.land`), the
+    ground coloured ``ground_color`` with ``ground_seed``'s variation (the renderer textures it instead); without,
+    the ground is a plane of 2.5 times the world's extent and there is no tree line (None)."""
+    if zfar_cm is None:
+        sx, sy, _ = world_size_cm
+        ground, trees = ground_mesh(2.5 * sx, 2.5 * sy, ground_color, seed=ground_seed), None
+    else:
+        ground, trees = land.land(world_size_cm, zfar_cm, ground_seed)
+        ground.visual.vertex_colors = ground_colors(len(ground.vertices), ground_color, ground_seed)
+    return ground, trees, obstacle_meshes(obstacles, ground_seed, canopies)
 
 
 def _translation(t) -> np.ndarray:
