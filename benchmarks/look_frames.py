@@ -5,7 +5,8 @@ blurred; (with --flight) issue 30's: the default clip's frame at 0.2 s, 720p, it
 flying nearest (flight-TAG.png), and (after) a Monshiro's beat blurred as before (4 poses) and now (blur.png);
 (with --perch-only) a butterfly of each species perched on a flower of each kind (perch-TAG.png); (with
 --plants-only) a 480x270 of the default clip's frame 96 at 720p, the flower field (plants-TAG.png); (with --ao-only)
-another, the ground around the boulder and the stems (ao-TAG.png).
+another, the ground around the boulder and the stems (ao-TAG.png); (with --treeline-only) the tree line close up
+without and with its trunks (treeline-before.png, treeline-after.png).
 
     PYTHONPATH=<an older checkout's package> python benchmarks/look_frames.py --tag before   (before.png)
     python benchmarks/look_frames.py --tag after --species                 (after.png, after-orbit.png, species.png)
@@ -169,6 +170,30 @@ def plants_frame() -> np.ndarray:
     return clip_crop(PLANTS_FRAME, 400, 300)
 
 
+def treeline_frame(trunks: bool) -> np.ndarray:
+    """Issue 30, the tree line from 10 m before one of its round-crowned trees, level with its trunks (with
+    assets.terrain.TRUNKS off: crowns floating over the hills, as before; on: on their trunks), 480x270. The world
+    is made tall only so that a camera may stand that far out (the land takes the meadow's ground plan)."""
+    from warpfly.assets import terrain
+
+    size = (800.0, 800.0, 3000.0)
+    x, y, z, tall, _, _ = next(t for t in terrain.tree_line_trees(size, 7) if not t[4])
+    towards = -np.array([x, y]) / math.hypot(x, y)
+    eye = np.array([x, y]) + 1000.0 * towards
+    ez = float(terrain.height(eye[:1], eye[1:], size, 7)[0]) + 0.3 * tall
+    over = {"camera": {"mode": "fixed", "position_cm": [eye[0], eye[1], ez], "look_at_cm": [x, y, z + 0.3 * tall],
+                       "fov_deg": 50.0}, "render": {"width": W, "height": H},
+            "flowers": {"count": 0}, "population": {"mix": {"monshiro": 1}},
+            "world": {"grass_tufts_per_m2": 0.0, "size_cm": list(size)}}
+    terrain.TRUNKS = trunks
+    loaded = load_scene("meadow", over)
+    r = render.SceneRenderer(World(loaded), render.RenderSettings.from_scene(loaded.scene))
+    image = r.draw(color_only=True)[0]
+    r.close()
+    terrain.TRUNKS = True
+    return image
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tag", required=True)
@@ -186,10 +211,16 @@ def main() -> None:
                     "(RenderSettings.grass_variation off and on)")
     ap.add_argument("--terrain-only", action="store_true", help="only terrain-before.png and terrain-after.png "
                     "(RenderSettings.terrain off and on)")
+    ap.add_argument("--treeline-only", action="store_true", help="only treeline-before.png and treeline-after.png "
+                    "(assets.terrain.TRUNKS off and on)")
     a = ap.parse_args()
     quiet_warp()
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.treeline_only:
+        for tag, on in (("before", False), ("after", True)):
+            save(treeline_frame(on), out / f"treeline-{tag}.png")
+        return
     if a.terrain_only:  # the switch off (the flat ground to the horizon, as before) and on
         for tag, on in (("before", False), ("after", True)):
             save(clip_crop(PLANTS_FRAME, *TERRAIN_CROP, terrain=on), out / f"terrain-{tag}.png")

@@ -26,6 +26,9 @@ SECTORS = 64  # the mesh's angular resolution
 RINGS = 16  # rings between the flat disc's edge and the mesh's outer edge (denser near the edge)
 TREE_BAND = (2.4, 3.3)  # the tree line's distance beyond the flat disc [ramp lengths]
 TREES = 300  # trees tried along the band (a share stays: woods and gaps)
+TRUNKS = True  # the tree line's trees stand on trunks
+BARK = (0.27, 0.20, 0.14)  # their colour
+BURIED = 15.0  # a trunk's foot below the ground at its centre [cm] (on a slope the ground stays over it)
 REACH = 1.2  # the ground's radius in far planes (past the sky dome from anywhere in the world)
 
 
@@ -79,36 +82,54 @@ def terrain_mesh(world_size_cm, radius_cm: float, seed: int) -> trimesh.Trimesh:
     return m
 
 
-def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
-    """Low-poly trees on the hills in a band TREE_BAND beyond the flat disc (woods and gaps along it), standing on
-    :func:`height`: round crowns and conifers in dark greens, one rigid vertex-coloured mesh (world coordinates),
-    shaded smooth."""
+def tree_line_trees(world_size_cm, seed: int) -> list[tuple]:
+    """The tree line's trees in a band TREE_BAND beyond the flat disc (woods and gaps along it): per tree (x, y,
+    the ground's height there [cm], its size [cm], a conifer?, its green's value)."""
     r0, ramp, _, _ = profile(world_size_cm, seed)
     rng = np.random.default_rng(seed + 43)
     a = rng.uniform(0.0, 2 * math.pi, TREES)
     r = r0 + ramp * rng.uniform(*TREE_BAND, TREES)
     woods = 0.5 + 0.5 * np.sin(4 * a + rng.uniform(0, 2 * math.pi)) * np.sin(7 * a + rng.uniform(0, 2 * math.pi))
     keep = rng.uniform(0, 1, TREES) < 0.25 + 0.75 * woods
-    parts = []
+    out = []
     for ai, ri in zip(a[keep], r[keep]):
         x, y = ri * math.cos(ai), ri * math.sin(ai)
-        z = float(height(np.array([x]), np.array([y]), world_size_cm, seed)[0]) - 15.0
+        z = float(height(np.array([x]), np.array([y]), world_size_cm, seed)[0])
         size = rng.uniform(0.6, 1.3) * 0.2 * ramp
-        if rng.uniform() < 0.4:  # a conifer
+        conifer = rng.uniform() < 0.4
+        out.append((x, y, z, size, conifer, rng.uniform(0.7, 1.15)))
+    return out
+
+
+def _part(m: trimesh.Trimesh, rgb) -> trimesh.Trimesh:
+    m = trimesh.Trimesh(m.vertices, m.faces, process=False)
+    m.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255, np.full(len(rgb), TAG_RIGID)]).round().astype(np.uint8)
+    return m
+
+
+def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
+    """The tree line (:func:`tree_line_trees`) standing on :func:`height`: round crowns and conifers in dark greens,
+    each on a trunk (TRUNKS: an open three-sided prism from below the ground into the crown), one rigid
+    vertex-coloured mesh (world coordinates), shaded smooth."""
+    parts = []
+    for x, y, ground, size, conifer, g in tree_line_trees(world_size_cm, seed):
+        if conifer:
             crown = trimesh.creation.cone(radius=0.22 * size, height=size, sections=6)
-            crown.apply_translation([0, 0, 0.12 * size])
+            crown.apply_translation([0, 0, 0.2 * size])
         else:
             crown = trimesh.creation.icosphere(subdivisions=1, radius=1.0)
             crown.vertices *= np.array([0.3, 0.3, 0.42]) * size
-            crown.apply_translation([0, 0, 0.55 * size])
-        crown.apply_translation([x, y, z])
-        g = rng.uniform(0.7, 1.15)
-        shade = np.clip(0.75 + 0.35 * (crown.vertices[:, 2] - z) / size, 0.6, 1.1)[:, None]
-        rgb = np.array([0.16, 0.30, 0.11]) * g * shade
-        crown = trimesh.Trimesh(crown.vertices, crown.faces, process=False)
-        crown.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255,
-                                                      np.full(len(rgb), TAG_RIGID)]).round().astype(np.uint8)
-        parts.append(crown)
+            crown.apply_translation([0, 0, 0.62 * size])
+        crown.apply_translation([x, y, ground])
+        shade = np.clip(0.75 + 0.35 * (crown.vertices[:, 2] - ground) / size, 0.6, 1.1)[:, None]
+        parts.append(_part(crown, np.array([0.16, 0.30, 0.11]) * g * shade))
+        if TRUNKS:
+            top = BURIED + (0.35 if conifer else 0.4) * size  # from below the ground into the crown
+            ring = 0.04 * size * np.column_stack([np.cos(np.arange(3) * 2 * math.pi / 3),
+                                                   np.sin(np.arange(3) * 2 * math.pi / 3), np.zeros(3)])
+            v = np.vstack([ring, ring + [0.0, 0.0, top]]) + [x, y, ground - BURIED]
+            f = np.array([[j, (j + 1) % 3, 3 + (j + 1) % 3] for j in range(3)] + [[j, 3 + (j + 1) % 3, 3 + j] for j in range(3)])
+            parts.append(_part(trimesh.Trimesh(v, f, process=False), np.tile(BARK, (6, 1))))
     line = trimesh.util.concatenate(parts)
     line.metadata["smooth"] = True  # (render/instances.py soup: shaded with vertex normals)
     return line
