@@ -98,3 +98,21 @@ def test_blurred_wings_show_no_discrete_copies(tmp_path):
     assert jumps(smooth, passed).max() < 0.3, np.round(smooth[passed], 2)
     assert (old[passed] == 0).sum() >= 10, np.round(old[passed], 2)
     assert jumps(old, passed).max() > 0.5, np.round(old[passed], 2)
+
+
+def test_the_sidecar_says_how_many_poses_a_wing_takes(tmp_path):
+    """render.json's ``wing_poses``: the most sub-frame poses a wing is drawn at on the low and high levels (the
+    settings' blur_poses_low / blur_poses_high, never fewer than the body's blur_poses) and the tip step they keep
+    under; with the shutter closed one pose and no step."""
+    from warpfly.render.job import render_job
+    from warpfly.scene import load_scene
+
+    facing_scene(tmp_path)
+    cases = [({"shutter_deg": 270.0, "blur_poses": 4}, {"low": 4, "high": 32, "gap_px": 4.0}),
+             ({"shutter_deg": 270.0, "blur_poses": 32}, {"low": 32, "high": 32, "gap_px": 4.0}),
+             ({"shutter_deg": 0.0, "blur_poses": 4}, {"low": 1, "high": 1, "gap_px": None})]
+    for k, (over, want) in enumerate(cases):
+        loaded = load_scene(tmp_path / "small.toml", overrides={"render": {**over, "width": W, "height": H}})
+        meta = render_job(loaded, tmp_path / f"v{k}", frames=1, quiet=True)
+        assert meta["wing_poses"] == want, (over, meta["wing_poses"])
+        assert meta["blur_poses"] == (over["blur_poses"] if over["shutter_deg"] else 1)

@@ -285,6 +285,8 @@ def sidecar(loaded: LoadedScene, out: Path, kind: str, n_frames: int, world: Wor
         "shadows": renderer.settings.shadows,
         "shutter_deg": r.shutter_deg,
         "blur_poses": renderer.copies,
+        "wing_poses": {"low": renderer.wing_copies[0], "high": renderer.wing_copies[1],
+                       "gap_px": renderer.settings.blur_gap_px if renderer.copies > 1 else None},
         "drawn_last_frame": renderer.drawn(),
         "simulated_seconds": world.time,
         "substeps_per_frame": world.substeps_per_frame,

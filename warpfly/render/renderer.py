@@ -50,6 +50,7 @@ class SceneRenderer:
         # motion blur: sub-frame poses from the beat's state (a replayed trajectory has none: one pose)
         self.copies = s.blur_poses if s.shutter_s > 0 and getattr(world, "sub_frame_poses", True) else 1
         wings = [max(n, self.copies) if self.copies > 1 else 1 for n in (s.blur_poses_low, s.blur_poses_high)]
+        self.wing_copies = tuple(wings)  # the most sub-frame poses a wing is drawn at, low and high level
         ax, ay = s.tuft_area_cm
         tufts = (round(s.look.grass_tufts_per_m2 * ax * ay / 1.0e4), ax, ay)
         self.instances = Instances(self.scene, world, self.far, s.detail, s.flower_seed, self.copies, tufts,
