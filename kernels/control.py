@@ -7,7 +7,7 @@ turn are resolved at the model's 12 kHz, not at the video rate.
 import warp as wp
 
 from .special import atan2
-from .types import MODULE_OPTIONS, Mode, SpeciesParams
+from .types import MODULE_OPTIONS, Mode, SpeciesParams, SwarmControl
 
 wp.set_module_options(MODULE_OPTIONS)
 
@@ -78,3 +78,38 @@ def wrap_angle(y: float):
     if y <= -3.14159265358979:
         return y + 6.28318530717959
     return y
+
+
+@wp.struct
+class Decision:
+    """The controller's state the flight kernel carries through a launch's substeps: the target and the last
+    decision, its fields written in place in the decision's branch (locals rebound in a branch are merged with a
+    select after it, on every substep)."""
+
+    c: wp.vec4  # the current control point (centre, radius), reloaded only when it changes
+    cp_i: int
+    passed: int
+    phi_h: float  # the target's bearing at the last decision, minus the turns since [rad]
+    mode: int
+    cmd: wp.vec4  # (up, down, freq, offset)
+    hold: int
+    hold_angle: float
+
+
+@wp.func
+def inside(c: wp.vec4, p: wp.vec3):
+    """Whether p is inside the control point's sphere (centre, radius ``c``)."""
+    to_c = p - wp.vec3(c[0], c[1], c[2])
+    return wp.dot(to_c, to_c) < c[3] * c[3]
+
+
+@wp.func
+def next_point(cp_i: int, passed: int, n_cp: int, loop: int, cp0: int, ctl: SwarmControl):
+    """The next point of the sequence after point ``cp_i`` (after the last: the first again if it loops). Returns
+    (point, index, passed + 1)."""
+    i_next = cp_i
+    if cp_i + 1 < n_cp:
+        i_next = cp_i + 1
+    elif loop != 0:
+        i_next = 0
+    return ctl.cp_points[cp0 + i_next], i_next, passed + 1

@@ -27,7 +27,7 @@ import warp as wp
 
 from .aero import wings_functions
 from .contacts import push_out
-from .control import altitude_mode, mode_command, target_angles, wrap_angle
+from .control import Decision, altitude_mode, inside, mode_command, next_point, target_angles, wrap_angle
 from .kinematics import BeatShape, beat_shape, half_stroke_phase, shaped_phase_functions
 from .types import (BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, MODULE_OPTIONS, ControlKind, LiftDrag, Mode,
                     SpeciesParams, SwarmControl, SwarmState, WorldBounds)
@@ -51,25 +51,6 @@ def perch(state: SwarmState, ctl: SwarmControl, i: int):
     state.pitch_rate[i] = 0.0
     state.offset[i] = 0.0
     state.sharp[i] = 0
-
-
-@wp.func
-def inside(c: wp.vec4, p: wp.vec3):
-    """Whether p is inside the control point's sphere (centre, radius ``c``)."""
-    to_c = p - wp.vec3(c[0], c[1], c[2])
-    return wp.dot(to_c, to_c) < c[3] * c[3]
-
-
-@wp.func
-def next_point(cp_i: int, passed: int, n_cp: int, loop: int, cp0: int, ctl: SwarmControl):
-    """The next point of the sequence after point ``cp_i`` (after the last: the first again if it loops). Returns
-    (point, index, passed + 1)."""
-    i_next = cp_i
-    if cp_i + 1 < n_cp:
-        i_next = cp_i + 1
-    elif loop != 0:
-        i_next = 0
-    return ctl.cp_points[cp0 + i_next], i_next, passed + 1
 
 
 @wp.func
@@ -295,23 +276,23 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         held = state.held[i]
         yaw = state.yaw[i]
         offset = state.offset[i]
-        mode = state.mode[i]
         sharp = state.sharp[i]
-        cp_i = state.cp_index[i]
-        passed = state.cp_passed[i]
         # the controller's last decision (re-evaluated every CONTROL_INTERVAL substeps and whenever a point is reached)
-        cmd = state.cmd[i]
-        c_hold = state.cmd_hold[i]
-        c_hold_angle = state.cmd_hold_angle[i]
-        phi_h = state.bearing[i]
+        dec = Decision()
+        dec.mode = state.mode[i]
+        dec.cp_i = state.cp_index[i]
+        dec.passed = state.cp_passed[i]
+        dec.cmd = state.cmd[i]
+        dec.hold = state.cmd_hold[i]
+        dec.hold_angle = state.cmd_hold_angle[i]
+        dec.phi_h = state.bearing[i]
 
         n_cp = ctl.cp_count[i]
         speed_limit = ctl.speed_limit[i]
         cp0 = ctl.cp_start[i]
         loop = ctl.cp_loop[i]
-        c = wp.vec4(0.0)  # the current control point, reloaded only when it changes
         if n_cp > 0:
-            c = ctl.cp_points[cp0 + cp_i]
+            dec.c = ctl.cp_points[cp0 + dec.cp_i]
         cy = wp.cos(yaw)  # the heading's cosine and sine, recomputed when it turns
         sy = wp.sin(yaw)
         blown = int(0)
@@ -323,32 +304,45 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
 
         for k in range(n_substeps):
             # ---- 1. behaviour control (section 4.1)
-            goal = cmd
-            hold = c_hold
-            hold_angle = c_hold_angle
+            goal = dec.cmd
+            hold = dec.hold
+            hold_angle = dec.hold_angle
             if wp.static(points_only) or (not wp.static(manual_only) and n_cp > 0):
-                refresh = (step0 + k) % CONTROL_INTERVAL == 0 or c_hold < 0
+                refresh = (step0 + k) % CONTROL_INTERVAL == 0 or dec.hold < 0
                 reached = False
                 if wp.static(exact):
-                    c, cp_i, passed, reached = reach_next(c, p, cp_i, passed, n_cp, loop, cp0, ctl)
+                    c_next, i_next, passed_next, reached = reach_next(dec.c, p, dec.cp_i, dec.passed, n_cp, loop, cp0,
+                                                                      ctl)
+                    dec.c = c_next
+                    dec.cp_i = i_next
+                    dec.passed = passed_next
                 else:  # the next point found in the decision's branch: most substeps take neither
-                    reached = inside(c, p)
+                    reached = inside(dec.c, p)
                 if reached or refresh:
                     if wp.static(not exact):
                         if reached:
-                            c, cp_i, passed = next_point(cp_i, passed, n_cp, loop, cp0, ctl)
-                    phi_h, mode, cmd, c_hold, c_hold_angle = decide(species, sid, p, v, cy, sy, c, mode, speed_limit,
-                                                                    wp.static(0 if exact else 1) * k)
-                goal = cmd
-                hold = c_hold
-                hold_angle = c_hold_angle
-                yaw, phi_h = turn(yaw, phi_h, sp.turn_rate, sharp, held, tau, d, f_cur, dt)
+                            c_next, i_next, passed_next = next_point(dec.cp_i, dec.passed, n_cp, loop, cp0, ctl)
+                            dec.c = c_next
+                            dec.cp_i = i_next
+                            dec.passed = passed_next
+                    phi_new, mode_new, cmd_new, hold_new, angle_new = decide(
+                        species, sid, p, v, cy, sy, dec.c, dec.mode, speed_limit, wp.static(0 if exact else 1) * k)
+                    dec.phi_h = phi_new
+                    dec.mode = mode_new
+                    dec.cmd = cmd_new
+                    dec.hold = hold_new
+                    dec.hold_angle = angle_new
+                goal = dec.cmd
+                hold = dec.hold
+                hold_angle = dec.hold_angle
+                yaw, phi_turned = turn(yaw, dec.phi_h, sp.turn_rate, sharp, held, tau, d, f_cur, dt)
+                dec.phi_h = phi_turned
                 cy = wp.cos(yaw)
                 sy = wp.sin(yaw)
             else:
                 yaw_in = float(0.0)
                 goal, hold, hold_angle, yaw_in = manual_command(ctl, i)
-                mode = int(Mode.MANUAL)
+                dec.mode = int(Mode.MANUAL)
                 if yaw_in != yaw:  # a manual heading is set per launch: its cosine and sine are kept while it holds
                     yaw = yaw_in
                     cy = wp.cos(yaw)
@@ -379,7 +373,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
 
             # ---- 5. beat phase and half-stroke latching
             tau, a0, a1, f_cur, held, sharp = next_phase(tau, a0, a1, f_cur, held, sharp, goal, hold, hold_angle, d,
-                                                         dt, phi_h, sp.phi_max, n_cp)
+                                                         dt, dec.phi_h, sp.phi_max, n_cp)
 
             lim = bounds.limit  # a NaN fails every comparison: caught too
             if not (wp.dot(v, v) < MAX_SPEED * MAX_SPEED and wp.abs(p[0]) <= lim and wp.abs(p[1]) <= lim
@@ -396,14 +390,14 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         state.held[i] = held
         state.yaw[i] = yaw
         state.offset[i] = offset
-        state.mode[i] = mode
+        state.mode[i] = dec.mode
         state.sharp[i] = sharp
-        state.cp_index[i] = cp_i
-        state.cp_passed[i] = passed
-        state.cmd[i] = cmd
-        state.cmd_hold[i] = c_hold
-        state.cmd_hold_angle[i] = c_hold_angle
-        state.bearing[i] = phi_h
+        state.cp_index[i] = dec.cp_i
+        state.cp_passed[i] = dec.passed
+        state.cmd[i] = dec.cmd
+        state.cmd_hold[i] = dec.hold
+        state.cmd_hold_angle[i] = dec.hold_angle
+        state.bearing[i] = dec.phi_h
         # the angles of the state as it now is (also for n_substeps = 0, which initialises them)
         phi_end, omega_end, beta_end, theta_end = wing_angles(sh, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 0)
         state.flap[i] = phi_end
