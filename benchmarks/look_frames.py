@@ -206,7 +206,7 @@ def main() -> None:
     ap.add_argument("--plants-only", action="store_true", help="only plants-TAG.png")
     ap.add_argument("--ao-only", action="store_true", help="only ao-TAG.png")
     ap.add_argument("--petals-only", action="store_true", help="only petals-before.png and petals-after.png "
-                    "(assets.flowers.SMOOTH_PETALS off and on)")
+                    "(assets.flowers.SMOOTH_PETALS off with PETAL_RIM 0, and as they are)")
     ap.add_argument("--grass-only", action="store_true", help="only grass-before.png and grass-after.png "
                     "(RenderSettings.grass_variation off and on)")
     ap.add_argument("--terrain-only", action="store_true", help="only terrain-before.png and terrain-after.png "
@@ -225,11 +225,12 @@ def main() -> None:
         for tag, on in (("before", False), ("after", True)):
             save(clip_crop(PLANTS_FRAME, *TERRAIN_CROP, terrain=on), out / f"terrain-{tag}.png")
         return
-    if a.petals_only:  # the heads faceted (as before) and shaded smooth, the perched close-up
+    if a.petals_only:  # the heads of icospheres faceted (as before) and of ellipsoids shaded smooth, perched close-up
         from warpfly.assets import flowers
 
-        for tag, smooth in (("before", False), ("after", True)):
-            flowers.SMOOTH_PETALS = smooth
+        for tag, smooth, rim in (("before", False, 0), ("after", True, flowers.PETAL_RIM)):
+            flowers.SMOOTH_PETALS, flowers.PETAL_RIM = smooth, rim
+            flowers.head_top.cache_clear()
             save(perch_frame(), out / f"petals-{tag}.png")
         return
     if a.grass_only:  # the switch off (the scene's tufts per m2, one colour, as before) and on

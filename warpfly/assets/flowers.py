@@ -14,35 +14,76 @@ from .flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS, FlowerG
 
 CENTRE = {"daisy": (1.0, 0.82, 0.1), "tulip": (0.35, 0.25, 0.05), "cosmos": (1.0, 0.85, 0.2), "sunflower": (0.35, 0.2, 0.08)}
 STEM = (0.20, 0.50, 0.15)
-PETAL_SUBDIVISIONS = 0  # icosphere subdivisions of a petal
+PETAL_RIM = 12  # points on the outline of a petal and of a head's centre (0: 12-point icospheres, as before issue 30)
 SMOOTH_PETALS = True  # heads shaded with their vertex normals (False: faceted, as before issue 30)
+
+
+def ellipsoid(axes, thin: int = 2, rim: int | None = None) -> trimesh.Trimesh:
+    """An ellipsoid of semi-axes ``axes`` (x, y, z) [cm] about the origin, its outline across its ``thin`` axis (2:
+    z, 1: y) of ``rim`` points (default PETAL_RIM, a multiple of 3), with a ring of rim / 3 on either side and a pole
+    (10 rim / 3 triangles), its vertex normals the surface's own (the gradient of |p / axes|^2). ``rim`` = 0: a
+    12-point icosphere scaled to ``axes`` (its vertex normals the mean of its faces')."""
+    axes = np.asarray(axes, float)
+    rim = PETAL_RIM if rim is None else rim
+    if rim == 0:
+        m = trimesh.creation.icosphere(subdivisions=0, radius=1.0)
+        return trimesh.Trimesh(m.vertices * axes, m.faces, process=False)
+    ring = max(rim // 3, 3)
+    lat = math.radians(53.0)  # the rings at 0.6 of the outline's size, where a thin ellipsoid's surface turns
+    t = 2 * np.pi * np.arange(rim) / rim
+    a = 2 * np.pi * np.arange(ring) / ring
+    inner = np.column_stack([math.cos(lat) * np.cos(a), math.cos(lat) * np.sin(a), np.full(ring, math.sin(lat))])
+    u = np.vstack([[0.0, 0.0, 1.0], inner, np.column_stack([np.cos(t), np.sin(t), np.zeros(rim)]),
+                   inner * [1, 1, -1], [0.0, 0.0, -1.0]])
+    rim_at = 1 + ring + np.arange(rim)
+    top = _cap(0, 1 + np.arange(ring), rim_at)
+    bottom = _cap(len(u) - 1, 1 + ring + rim + np.arange(ring), rim_at)[:, ::-1]
+    turn = np.eye(3) if thin == 2 else np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # local z -> +y, y -> -z
+    local = axes @ np.abs(turn.T) if thin != 2 else axes
+    normals = u / local
+    return trimesh.Trimesh((u * local) @ turn, np.vstack([top, bottom]),
+                           vertex_normals=(normals / np.linalg.norm(normals, axis=1, keepdims=True)) @ turn, process=False)
+
+
+def _cap(pole: int, ring: np.ndarray, rim: np.ndarray) -> np.ndarray:
+    """One side's faces (wound for +z): a fan from ``pole`` to ``ring``, and the band from ``ring`` (at every
+    rim / ring-th rim angle) to ``rim``."""
+    n, step = len(ring), len(rim) // len(ring)
+    f = []
+    for k in range(n):
+        r0, r1, at = ring[k], ring[(k + 1) % n], rim[(step * k + np.arange(step + 1)) % len(rim)]
+        f += [[pole, r0, r1]] + [[r0, at[j], at[j + 1]] for j in range(step - 1)]
+        f += [[r0, at[step - 1], r1], [r1, at[step - 1], at[step]]]
+    return np.array(f)
 
 
 def flower_mesh(kind: str, color) -> trimesh.Trimesh:
     """A flower head (petals and centre) in cm, centred on the origin; instances place it on the stem's top.
 
     Stems (:func:`stem_mesh`) have unit height and are scaled along z per instance, so heads stay unsquashed.
-    Petals are squashed icospheres, shaded smooth (``metadata["smooth"]``, SMOOTH_PETALS: the renderer takes the
-    vertex normals, the average of the faces' around each vertex, not the faces' own).
+    Petals and the centre are ellipsoids (:func:`ellipsoid`: outlines of PETAL_RIM points, vertex normals the
+    surface's own), shaded smooth (``metadata["smooth"]``, SMOOTH_PETALS: the renderer takes the vertex normals, not
+    the faces' own).
     """
     g = FLOWER_GEOMETRY[kind]
     parts = []
-    centre = trimesh.creation.icosphere(subdivisions=1, radius=0.35 * g.head_radius)
-    centre.apply_scale([1, 1, 0.6])
+    if PETAL_RIM:
+        centre = ellipsoid(np.array([0.35, 0.35, 0.21]) * g.head_radius)
+    else:
+        centre = trimesh.creation.icosphere(subdivisions=1, radius=0.35 * g.head_radius)
+        centre.apply_scale([1, 1, 0.6])
     parts.append(colored(centre, CENTRE[kind], PLANT))
     if kind == "tulip":
         for k in range(g.petals):
             a = 2 * math.pi * k / g.petals
-            p = trimesh.creation.icosphere(subdivisions=PETAL_SUBDIVISIONS, radius=g.head_radius * 0.55)
-            p.apply_scale([0.6, 0.35, 1.3])
+            p = ellipsoid(np.array([0.6, 0.35, 1.3]) * 0.55 * g.head_radius, thin=1)
             p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
             p.apply_translation([0.45 * g.head_radius * math.cos(a), 0.45 * g.head_radius * math.sin(a), 0.5 * g.head_radius])
             parts.append(colored(p, color, PLANT))
     else:
         for k in range(g.petals):
             a = 2 * math.pi * k / g.petals
-            p = trimesh.creation.icosphere(subdivisions=PETAL_SUBDIVISIONS, radius=1.0)
-            p.apply_scale([0.5 * g.head_radius, 0.16 * g.head_radius * (14 / g.petals) ** 0.5, 0.05 * g.head_radius])
+            p = ellipsoid([0.5 * g.head_radius, 0.16 * g.head_radius * (14 / g.petals) ** 0.5, 0.05 * g.head_radius])
             p.apply_translation([0.55 * g.head_radius, 0, 0])
             p.apply_transform(trimesh.transformations.rotation_matrix(a, [0, 0, 1]))
             parts.append(colored(p, color, PLANT))
