@@ -260,8 +260,13 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
         d = sp.downstroke_fraction
         inv_d = 1.0 / d  # divisions hoisted out of the substep loop
         inv_up = 1.0 / (1.0 - d)
+        if wp.static(not exact):  # one division for both: kept hoisted, where 1 / d alone is redone at each use
+            r = 1.0 / (d * (1.0 - d))
+            inv_d = (1.0 - d) * r
+            inv_up = d * r
         dt_over_m = dt / sp.mass
-        weight = -sp.mass * GRAVITY
+        weight = -sp.mass * GRAVITY  # precise: in f (7)
+        fall = GRAVITY * dt  # fast math: the weight's part of (9) on its own, so that the loop needs no mass
         max_offset_step = sp.offset_rate * dt
         lp = sp.wing_length * sp.k_p  # distance of the representative point p from the root [cm]
         sh = beat_shape(sp.flap_cycloid, sp.feather_lead, sp.feather_sharpness, sp.feather_up, sp.feather_down,
@@ -363,10 +368,11 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
             else:
                 f, moment = wings_force(v, theta, cy, sy, phi, beta, lp, omega, q, sp.pitch_arm, sp.wing_area,
                                         lift_drag)
-                f = wp.vec3(f[0], f[1], f[2] + weight)
 
             # ---- 4. explicit Euler (8)(9) and the contacts; the dynamic pitch
             p, v = explicit_euler(p, v, f, dt, dt_over_m)
+            if wp.static(not exact):
+                v = wp.vec3(v[0], v[1], v[2] - fall)
             p, v = push_out(p, v, bounds)
             if dynamic != 0:
                 theta, q = pitch_dynamics(theta, q, theta_drive, moment, sp, dt)
