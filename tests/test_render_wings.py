@@ -49,7 +49,7 @@ def wings_seen(world, masks_from=None, **settings):
         for fam in (f for f in r.instances.families if f.butterflies):
             body, *wings = next(lv for lv in fam.levels if lv and lv[0].count)
             if not seg:
-                if not body.splat:
+                if not body.splat and not body.merged:  # (a merged far level is body and wings in one mesh)
                     body.mesh.is_visible = False
                 continue
             img, _ = r.draw(flags=pyrender.RenderFlags.SEG, seg_node_map={b.node: (255, 0, 0) for b in wings},
@@ -71,7 +71,8 @@ def test_far_butterflies_keep_their_species_colour(tmp_path, monkeypatch):
     wings show in the same place and pose, channel by channel within 12 %, seen from above and (lit through)
     from below with only the sun lighting them (the near wings' light summed over their pixels, edges and all,
     over their area); the splat draws it as GL does. The texels' mean value (the colour before) is darker:
-    Ageha's yellow and black at a third of the light, Ruri-tateha's blue band lost to grey."""
+    Ageha's yellow and black at a third of the light, Ruri-tateha's blue band lost to grey. The merged far level
+    (one mesh for all) shows what the instanced one does, lit through from below too."""
     for camera_z in (72.0, 10.0):  # above, and below against the sky with the sun behind the wings
         world = World(four_scene(tmp_path, camera_z, dark=True))
         look = render.RenderSettings.from_scene(world.loaded.scene).look
@@ -85,10 +86,12 @@ def test_far_butterflies_keep_their_species_colour(tmp_path, monkeypatch):
             light, wings, _ = wings_seen(world, far="instanced", **clear)
             far = {k: light[erode(m)].mean(axis=0) for k, m in wings.items()}
             splat, _, _ = wings_seen(world, masks_from={"far": "instanced"} | clear, far="splat", **clear)
+            merged, _, _ = wings_seen(world, masks_from={"far": "instanced"} | clear, far="merged", **clear)
         for name in SPECIES:
             np.testing.assert_allclose(far[name], near[name], rtol=0.12, err_msg=f"{name} {camera_z}")
-            np.testing.assert_allclose(splat[erode(wings[name])].mean(axis=0), far[name], rtol=0.05,
-                                       err_msg=f"{name} splat {camera_z}")
+            for how, img in (("splat", splat), ("merged", merged)):
+                np.testing.assert_allclose(img[erode(wings[name])].mean(axis=0), far[name], rtol=0.05,
+                                           err_msg=f"{name} {how} {camera_z}")
         assert near["ruri_tateha"][2] > 1.5 * near["ruri_tateha"][0]  # blue, not grey
 
 

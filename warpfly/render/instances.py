@@ -40,6 +40,7 @@ NEAR_CAPACITY = (16384, 262144)
 UNBOUNDED = 2**31 - 1
 TAG_BUTTERFLY_MAX = 0.25  # vertex tags below this are butterfly parts (shaders/common.glsl) ...
 MAX_COPIES = 63  # ... so a tag holds at most this many sub-frame poses (in 255ths)
+TAG_THIN = 0.375  # tags from 0.25 to 0.5: rigid vertices of a surface lit through (the merged far level's wings)
 
 
 def resolve_far(far: str, on_cuda: bool) -> str:
@@ -264,6 +265,7 @@ class Instances:
         mesh: position, normal, colour per vertex); ``part`` per face picks the matrix (butterflies: 0 body, 1 left
         wing, 2 right wing)."""
         t_pos, t_nrm, t_col, t_part = soup(tm, part)
+        t_col[t_part > 0, 3] = TAG_THIN  # a butterfly's wings: lit through like the instanced wings
         nv = len(t_pos)
         positions = np.zeros((capacity * nv, 3), np.float32)  # nothing drawn until the kernel writes them
         prim = pyrender.Primitive(positions=positions, normals=np.tile(t_nrm, (capacity, 1)),

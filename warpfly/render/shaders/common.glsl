@@ -3,13 +3,15 @@
 // A vertex's tag is its colour's alpha: 1 (255) a rigid vertex; 0.5 <= tag < 1 a plant vertex that sways in the
 // wind with weight 2 (1 - tag); tag < 0.25 a butterfly part, whose instances come in groups of n consecutive
 // sub-frame poses over the shutter (kernels/poses.py writes them; copy n / 2 is the one at the shutter's centre):
-// n is the tag in 255ths (warpfly/render/instances.py sets it per level), u_copies where it is 0.
+// n is the tag in 255ths (warpfly/render/instances.py sets it per level), u_copies where it is 0;
+// 0.25 <= tag < 0.5 a rigid vertex of a thin surface that lets light through (the merged far level's wings).
 
 uniform float u_time;    // simulated time [s]
 uniform vec4 u_wind;     // xy: the wind's direction (unit), z: sway at 1 m height [cm], w: gust frequency [Hz]
 uniform int u_copies;    // sub-frame poses per butterfly where its tag does not say (1: no motion blur)
 
 const float TAG_BUTTERFLY = 0.25;
+const float TAG_PLANT = 0.5;
 
 bool is_butterfly(float tag) { return tag < TAG_BUTTERFLY; }
 
@@ -49,7 +51,7 @@ mat4 instance_pose(mat4 m, float tag, out int copy, out int copies)
 // travel with the wind (a function of the world position, so a flower's stem, leaves and head move together).
 vec3 sway(vec3 p, float tag)
 {
-    if (tag >= 0.999 || is_butterfly(tag)) {
+    if (tag >= 0.999 || tag < TAG_PLANT) {
         return p;
     }
     float weight = 2.0 * (1.0 - tag);

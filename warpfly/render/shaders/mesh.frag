@@ -230,7 +230,11 @@ void main()
     float nl = dot(n, l);
     vec3 light = mix(u_ground_light, u_sky_light, 0.5 + 0.5 * n.z) * open_sky;
     float facing = max(nl, 0.0);
-    if (kind == KIND_WING) {  // thin wings let some of the light on their other side through
+    bool thin = kind == KIND_WING;
+#ifdef COLOR_0_LOC
+    thin = thin || (color_multiplier.a >= 0.25 && color_multiplier.a < 0.5);  // (tags: shaders/common.glsl)
+#endif
+    if (thin) {  // thin wings let some of the light on their other side through
         light += u_translucency * mix(u_ground_light, u_sky_light, 0.5 - 0.5 * n.z);
         facing += u_translucency * max(-nl, 0.0);
     }
