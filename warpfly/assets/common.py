@@ -55,3 +55,13 @@ PLANT = sway_tag(1.0)  # flowers and grass sway fully
 def colored(m: trimesh.Trimesh, rgb, tag: int = TAG_RIGID) -> trimesh.Trimesh:
     m.visual.vertex_colors = np.array([*(np.clip(np.asarray(rgb, float), 0, 1) * 255).round(), tag]).astype(np.uint8)
     return m
+
+
+def shaded(colors: np.ndarray, light) -> np.ndarray:
+    """Vertex colours (n, 4) uint8 (encoded, the shaders take them to the 2.2) that show ``light`` (a share per
+    vertex, (n,)) of the light the colours show; the tags kept."""
+    out = np.array(colors, np.float64)
+    out[:, :3] *= np.asarray(light, float)[:, None] ** (1 / 2.2)
+    out = np.round(out).astype(np.uint8)
+    out[:, 3] = np.asarray(colors)[:, 3]
+    return out

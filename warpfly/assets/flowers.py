@@ -9,13 +9,15 @@ import math
 import numpy as np
 import trimesh
 
-from .common import PLANT, TAG_RIGID, colored, double_sided
+from .common import PLANT, TAG_RIGID, colored, double_sided, shaded
 from .flower_kinds import DEFAULT_COLORS, FLOWER_GEOMETRY, FLOWER_KINDS, FlowerGeometry  # noqa: F401 (re-exported)
 
 CENTRE = {"daisy": (1.0, 0.82, 0.1), "tulip": (0.35, 0.25, 0.05), "cosmos": (1.0, 0.85, 0.2), "sunflower": (0.35, 0.2, 0.08)}
 STEM = (0.20, 0.50, 0.15)
 PETAL_RIM = 12  # points on the outline of a petal and of a head's centre (0: 12-point icospheres, as before issue 30)
 SMOOTH_PETALS = True  # heads shaded with their vertex normals (False: faceted, as before issue 30)
+FOOT_LIGHT = 0.45  # a stem's foot gets this share of the light (contact shading; 1: none, as before issue 30) ...
+FOOT_T = 0.06  # ... rising to all of it at this share of the stem's height
 
 
 def ellipsoid(axes, thin: int = 2, rim: int | None = None) -> trimesh.Trimesh:
@@ -114,12 +116,16 @@ def flower_far_mesh(kind: str, color) -> trimesh.Trimesh:
 
 def stem_mesh(sections: int = 6, bow_cm: float = 0.0, rings: int = 1) -> trimesh.Trimesh:
     """A stem of unit height (scaled along z per instance), bowed ``bow_cm`` [cm] along +x at its middle
-    (4 t (1 - t) of it at height t; the instance's scale leaves it in cm), in ``rings`` segments."""
-    if bow_cm == 0.0 and rings == 1:
+    (4 t (1 - t) of it at height t; the instance's scale leaves it in cm), in ``rings`` segments; with FOOT_LIGHT
+    under 1, a ring more at FOOT_T and its foot's colour darker: FOOT_LIGHT of the light there (contact shading)."""
+    if bow_cm == 0.0 and rings == 1 and FOOT_LIGHT >= 1.0:
         stem = trimesh.creation.cylinder(radius=0.35, height=1.0, sections=sections)
         stem.apply_translation([0, 0, 0.5])
         return colored(stem, STEM, PLANT if sections > 3 else TAG_RIGID)
     t = np.linspace(0.0, 1.0, rings + 1)
+    if FOOT_LIGHT < 1.0:
+        t = np.concatenate([[0.0, FOOT_T], t[1:]])
+    rings = len(t) - 1
     a = 2 * np.pi * np.arange(sections) / sections
     r = 0.35 * (1.0 - 0.2 * t)  # a little thinner towards the head
     x = bow_cm * 4.0 * t * (1.0 - t)
@@ -133,7 +139,9 @@ def stem_mesh(sections: int = 6, bow_cm: float = 0.0, rings: int = 1) -> trimesh
     foot, tip = len(v) - 2, len(v) - 1
     f += [[foot, (j + 1) % sections, j] for j in range(sections)]
     f += [[tip, rings * sections + j, rings * sections + (j + 1) % sections] for j in range(sections)]
-    return colored(trimesh.Trimesh(v, np.array(f), process=False), STEM, PLANT if sections > 3 else TAG_RIGID)
+    m = colored(trimesh.Trimesh(v, np.array(f), process=False), STEM, PLANT if sections > 3 else TAG_RIGID)
+    m.visual.vertex_colors = shaded(np.asarray(m.visual.vertex_colors), np.where(v[:, 2] == 0.0, FOOT_LIGHT, 1.0))
+    return m
 
 
 def leaf_mesh() -> trimesh.Trimesh:

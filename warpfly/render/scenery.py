@@ -10,13 +10,16 @@ import pyrender
 import trimesh
 
 from ..assets import terrain as land
+from ..assets.common import shaded
 from ..assets.scenery import cloud_texture, grass_texture, ground_colors, ground_mesh, rock_mesh, tree_mesh
 from .camera import look_at
 from .gl import Shadow
 from .instances import lit_mesh
 from .look import KIND_GROUND, KIND_SKY, Look, material
+from .occlusion import SOLID
 
 SKY_RADIUS = 0.9  # the sky dome's radius in units of the far plane (the ground reaches it: no edge)
+CONTACT = True  # rocks and trunks darker where they meet the ground (contact shading; False: as before issue 30)
 
 
 class Scenery:
@@ -125,7 +128,9 @@ class Scenery:
 
 def obstacle_meshes(obstacles, seed: int, canopies: bool = True) -> list[trimesh.Trimesh]:
     """The obstacles as drawn, in world coordinates [cm]: rocks (spheres) and trees (cylinders: the trunk is the
-    obstacle, with a canopy above it unless ``canopies`` is off); ``seed`` shapes them."""
+    obstacle, with a canopy above it unless ``canopies`` is off); ``seed`` shapes them. With CONTACT, each vertex
+    shows 1 - s exp(-z / (f r)) of its light, z its height over the ground, s, f = occlusion.SOLID, r the rock's
+    radius or the trunk's foot's (1.45 of its radius)."""
     out = []
     for k, ob in enumerate(obstacles):
         if ob.shape == "sphere":
@@ -133,6 +138,11 @@ def obstacle_meshes(obstacles, seed: int, canopies: bool = True) -> list[trimesh
         else:
             m = tree_mesh(ob.radius_cm, ob.height_cm, seed=seed + k, canopy=canopies)
         m.apply_translation(ob.center_cm)
+        if CONTACT:  # darker where it meets the ground (as the ground is around it: occlusion.SOLID)
+            size = ob.radius_cm * (1.0 if ob.shape == "sphere" else 1.45)
+            z = np.maximum(m.vertices[:, 2], 0.0)
+            m.visual.vertex_colors = shaded(np.asarray(m.visual.vertex_colors),
+                                            1.0 - SOLID[0] * np.exp(-z / (SOLID[1] * size)))
         out.append(m)
     return out
 
