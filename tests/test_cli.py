@@ -156,3 +156,38 @@ def test_tune_seconds_takes_any_positive_time(monkeypatch, tmp_path):
         r = CliRunner().invoke(main_group(), ["tune", "obj.toml", "--seconds", bad, "-q"])
         assert r.exit_code == 2 and "'--seconds'" in r.output and "above 0" in r.output, r.output
     assert [p.name for p in tmp_path.iterdir()] == ["obj.toml"]
+
+
+def test_every_option_with_a_default_says_it_in_its_help():
+    """`-h` tells a user what an option they leave out becomes: every option of every command with a default
+    (not a flag) shows it (click's show_default) or names it in its help text."""
+    import click
+
+    from warpfly.cli import main
+
+    def commands(cmd, path):
+        if isinstance(cmd, click.Group):
+            for name, sub in cmd.commands.items():
+                yield from commands(sub, [*path, name])
+        else:
+            yield " ".join(path), cmd
+
+    silent = []
+    for where, cmd in commands(main, []):
+        for p in cmd.params:
+            default = p.default
+            if (not isinstance(p, click.Option) or p.is_flag or default is None or callable(default)
+                    or type(default).__name__ == "Sentinel"):  # (click's UNSET: no default)
+                continue
+            if not (p.show_default or "default" in (p.help or "")):
+                silent.append(f"{where} {p.opts[0]}")
+    assert not silent, silent
+    assert "ageha:1,monshiro:1" in warpfly_help("simulate")
+
+
+def warpfly_help(command: str) -> str:
+    from click.testing import CliRunner
+
+    from warpfly.cli import main
+
+    return CliRunner().invoke(main, [command, "-h"]).output

@@ -114,3 +114,30 @@ def test_wings_lit_from_behind_let_light_through(tmp_path):
         added = (on[inner] - off[inner]).mean(axis=0) / top[above].mean(axis=0)
         np.testing.assert_allclose(added, expected, rtol=0.12, err_msg=name)
         assert (on[inner].mean(axis=0) > 2.0 * off[inner].mean(axis=0)).all(), name
+
+
+def test_bodies_are_not_lit_through(tmp_path):
+    """Only wings are thin: seen from below with the sun above, a body (its own pixels, away from the wings)
+    shows the same light with the wings' translucency on and off, while the wings beside it change."""
+    world = World(four_scene(tmp_path, camera_z=10.0, sun_elevation=60.0))
+    look = render.RenderSettings.from_scene(world.loaded.scene).look
+    frames, masks = [], None
+    for t in (look.wing_translucency, 0.0):
+        r = render.SceneRenderer(world, render.RenderSettings.from_scene(
+            world.loaded.scene, width=W, height=H, look=dataclasses.replace(look, wing_translucency=t)))
+        flat(world)
+        r.upload_poses()
+        if masks is None:
+            levels = [next(lv for lv in f.levels if lv and lv[0].count) for f in r.instances.families if f.butterflies]
+            seg = {}
+            for body, *wings in levels:
+                seg |= {body.node: (255, 0, 0)} | {b.node: (0, 255, 0) for b in wings}
+            img, _ = r.draw(flags=pyrender.RenderFlags.SEG, seg_node_map=seg, upload=False)
+            masks = erode(erode(img[:, :, 0] > 200)), erode(img[:, :, 1] > 200)
+        frames.append(r.draw(color_only=True, upload=False)[0].astype(int))
+        r.close()
+    body, wing = masks
+    assert body.sum() > 50 and wing.sum() > 500, (body.sum(), wing.sum())
+    on, off = frames
+    assert np.abs(on[body] - off[body]).max() <= 2, np.abs(on[body] - off[body]).max()
+    assert (on[wing] - off[wing]).mean() > 10

@@ -17,6 +17,7 @@ from safety_cli import MINE, SCENE, cli, here, load_scene_text, one_line_error  
 @pytest.mark.parametrize("args, needles", [
     (["simulate", "--seconds", "inf"], ["--seconds", "finite"]),
     (["simulate", "--seconds", "nan"], ["--seconds", "finite"]),
+    (["simulate", "--seconds", "0"], ["--seconds", "above 0"]),
     (["simulate", "--fps", "nan"], ["--fps", "finite"]),
     (["experiment", "table1", "--seconds", "nan"], ["--seconds", "finite"]),
     (["simulate", "--species", "ageha:99999999999999999999"], ["--species", "ageha"]),
