@@ -28,7 +28,7 @@ import warp as wp
 from .aero import wings_functions
 from .contacts import push_out
 from .control import Decision, altitude_mode, inside, mode_command, next_point, target_angles, wrap_angle
-from .kinematics import BeatShape, beat_shape, half_stroke_phase, shaped_phase_functions
+from .kinematics import BeatShape, beat_shape, half_stroke_phase, phase_functions
 from .types import (BRAKE_GAIN, CONTROL_INTERVAL, GRAVITY, MAX_SPEED, MODULE_OPTIONS, ControlKind, LiftDrag, Mode,
                     SpeciesParams, SwarmControl, SwarmState, WorldBounds)
 
@@ -193,7 +193,7 @@ def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = Tr
     """The stages that differ between the kernel's variants (see :func:`advance_function`):
     ``wing_angles`` and ``wings_force`` (kernels/aero.py; fast math: ``wings_force_turned``, which takes the pitch
     and heading instead of the body axes)."""
-    flapping, feathering, pitching = shaped_phase_functions(phase_polynomials)
+    flapping, feathering, pitching = phase_functions(phase_polynomials)
     exact = phase_polynomials or force_polynomials  # fast math (neither) may reorder the arithmetic
     wings_force = wings_functions(force_polynomials, coefficients)[0 if exact else 1]
 

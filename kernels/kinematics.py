@@ -142,7 +142,7 @@ def beat_shape(cycloid: float, lead: float, sharpness: float, feather_up: float,
 
 
 @functools.cache
-def shaped_phase_functions(polynomials: bool = True):
+def phase_functions(polynomials: bool = True):
     """The flapping, feathering and pitching functions (see module doc) of a :class:`BeatShape`, with the sines and
     cosines of the phase from the polynomials of kernels/special.py (``polynomials=True``: the CPU and the precise
     CUDA kernel) or from wp.sin / wp.cos (the fast-math CUDA kernel, where they are single hardware instructions)."""
@@ -174,27 +174,6 @@ def shaped_phase_functions(polynomials: bool = True):
     def pitching(tau: float, sh: BeatShape):
         """Body pitching about the offset angle [rad], + = head up (see module doc)."""
         return sh.pitch_lo + sh.pitch_range * half_versine(tau - sh.pitch_lag)
-
-    return flapping, feathering, pitching
-
-
-@functools.cache
-def phase_functions(polynomials: bool = True):
-    """The phase functions of :func:`shaped_phase_functions` taking the species' shape parameters themselves."""
-    flapping_sh, feathering_sh, pitching_sh = shaped_phase_functions(polynomials)
-
-    @wp.func
-    def flapping(a0: float, a1: float, u: float, f_over_dhalf: float, w: float):
-        return flapping_sh(a0, a1, u, f_over_dhalf, beat_shape(w, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0))
-
-    @wp.func
-    def feathering(tau: float, d: float, inv_d: float, inv_up: float, lead: float, sharpness: float, up: float,
-                   down: float):
-        return feathering_sh(tau, d, inv_d, inv_up, beat_shape(0.0, lead, sharpness, up, down, 0.0, 0.0, 0.0))
-
-    @wp.func
-    def pitching(tau: float, lag: float, hi: float, lo: float):
-        return pitching_sh(tau, beat_shape(0.0, 0.0, 1.0, 0.0, 0.0, lag, hi, lo))
 
     return flapping, feathering, pitching
 

@@ -29,7 +29,7 @@ Perched butterflies (where ``Butterflies.perch`` is set) stand on their flower's
 
 import warp as wp
 
-from .kinematics import feathering, flapping, pitching
+from .kinematics import BeatShape, beat_shape, feathering, flapping, pitching
 from .perch import Perches, perch_flower, perched_matrices
 from .transforms import rot_x, rot_y, rot_z, translate, write_cm
 from .types import MODULE_OPTIONS, Mode
@@ -213,7 +213,14 @@ def butterfly_pose(b: Butterflies, i: int):
 
 
 @wp.func
-def wing_angles_before(b: Butterflies, i: int, beat: Beat, dt: float):
+def shape_of(beat: Beat):
+    """A species' beat shape in the form the phase functions take it (kernels/kinematics.py), once per launch."""
+    return beat_shape(beat.cycloid, beat.feather_lead, beat.feather_sharpness, beat.feather_up, beat.feather_down,
+                      beat.pitch_lag, beat.pitch_up, beat.pitch_down)
+
+
+@wp.func
+def wing_angles_before(b: Butterflies, i: int, beat: Beat, sh: BeatShape, dt: float):
     """The flapping and feathering angles and the body pitch [rad] butterfly i had ``dt`` [s] before its state:
     the beat phase went back by f dt, through the half strokes before the current one as its mirror image
     (a0 <-> a1), and a prescribed pitch with it (eq. of Fig. 9 c: the pitching curve there, the offset held); a
@@ -243,13 +250,11 @@ def wing_angles_before(b: Butterflies, i: int, beat: Beat, dt: float):
         a0 = a1
         a1 = t
     u = wp.clamp(u, 0.0, 1.0)
-    phi, rate = flapping(a0, a1, u, 0.0, beat.cycloid)
+    phi, rate = flapping(a0, a1, u, 0.0, sh)
     tau_then = wp.where(down, u * d, d + u * (1.0 - d))
-    beta = feathering(tau_then, d, 1.0 / d, 1.0 / (1.0 - d), beat.feather_lead, beat.feather_sharpness,
-                      beat.feather_up, beat.feather_down)
+    beta = feathering(tau_then, d, 1.0 / d, 1.0 / (1.0 - d), sh)
     if beat.pitch_dynamic == 0:
-        pitch = b.pitch[i] + (pitching(tau_then, beat.pitch_lag, beat.pitch_up, beat.pitch_down)
-                              - pitching(tau, beat.pitch_lag, beat.pitch_up, beat.pitch_down))
+        pitch = b.pitch[i] + (pitching(tau_then, sh) - pitching(tau, sh))
     return phi, beta, pitch
 
 
@@ -268,22 +273,22 @@ def or_copies(n: int, fallback: int):
 
 
 @wp.func
-def pose_before(b: Butterflies, i: int, beat: Beat, dt: float):
-    """Body, left and right wing matrices of butterfly i ``dt`` [s] before its state."""
-    phi, beta, pitch = wing_angles_before(b, i, beat, dt)
+def pose_before(b: Butterflies, i: int, beat: Beat, sh: BeatShape, dt: float):
+    """Body, left and right wing matrices of butterfly i ``dt`` [s] before its state (``sh``: ``beat``'s shape)."""
+    phi, beta, pitch = wing_angles_before(b, i, beat, sh, dt)
     return butterfly_matrices(b.pos[i] - b.vel[i] * dt, b.yaw[i], pitch, phi, beta, b.root[i])
 
 
 @wp.func
-def pose_of(b: Butterflies, i: int, fam: Family, dt: float, f: int):
+def pose_of(b: Butterflies, i: int, fam: Family, sh: BeatShape, dt: float, f: int):
     """Butterfly i's matrices ``dt`` [s] before its state; perched on flower ``f`` >= 0: standing on its head."""
     if f >= 0:
         return perched_matrices(b.perch, f, b.yaw[i], b.flap[i], fam.perch_closed, fam.perch_lift, b.root[i])
-    return pose_before(b, i, fam.beat, dt)
+    return pose_before(b, i, fam.beat, sh, dt)
 
 
 @wp.func
-def wing_copies(b: Butterflies, i: int, beat: Beat, view: View, n: int, span: float):
+def wing_copies(b: Butterflies, i: int, beat: Beat, sh: BeatShape, view: View, n: int, span: float):
     """How many of its ``n`` wing copies butterfly i takes: ``n`` without ``view.gap_px``, else the fewest of
     copies, 2 copies, 4 copies ... n that keep the steps of its left wing's tip (``span`` [cm] out along the wing)
     between them under gap_px on screen, its path over the shutter measured at n poses."""
@@ -292,7 +297,7 @@ def wing_copies(b: Butterflies, i: int, beat: Beat, view: View, n: int, span: fl
     travel = float(0.0)
     prev = wp.vec3(0.0)
     for k in range(n):
-        body, left, right = pose_before(b, i, beat, sub_frame_dt(view.shutter, k, n))
+        body, left, right = pose_before(b, i, beat, sh, sub_frame_dt(view.shutter, k, n))
         tip = wp.transform_point(left, wp.vec3(0.0, span, 0.0))
         if k > 0:
             travel += wp.length(tip - prev)
@@ -314,15 +319,16 @@ def write_used(out: wp.array2d(dtype=float), r: int, m: wp.mat44, used: int):
 
 
 @wp.func
-def write_copies(out: Parts, slot: int, b: Butterflies, i: int, fam: Family, view: View, n: int, span: float, f: int):
+def write_copies(out: Parts, slot: int, b: Butterflies, i: int, fam: Family, sh: BeatShape, view: View, n: int,
+                 span: float, f: int):
     """Butterfly i's wings at ``n`` poses over the shutter ``view.shutter`` into rows slot * n ... (with
     ``view.gap_px``: at as few as :func:`wing_copies` says, the rows after them marked unused) and its body at
     ``view.copies_body`` poses into rows slot * copies_body ... (earliest first); perched on flower ``f``: all
     of them standing on it."""
-    used = wing_copies(b, i, fam.beat, view, n, span)
+    used = wing_copies(b, i, fam.beat, sh, view, n, span)
     for k in range(n):
         if k < used:
-            body, left, right = pose_of(b, i, fam, sub_frame_dt(view.shutter, k, used), f)
+            body, left, right = pose_of(b, i, fam, sh, sub_frame_dt(view.shutter, k, used), f)
             if n > 1:
                 write_used(out.left, slot * n + k, left, used)
                 write_used(out.right, slot * n + k, right, used)
@@ -337,7 +343,7 @@ def write_copies(out: Parts, slot: int, b: Butterflies, i: int, fam: Family, vie
             out.right[slot * n + k, 3] = float(used)
     nb = or_copies(view.copies_body, view.copies)
     for k in range(nb):
-        body, left, right = pose_of(b, i, fam, sub_frame_dt(view.shutter, k, nb), f)
+        body, left, right = pose_of(b, i, fam, sh, sub_frame_dt(view.shutter, k, nb), f)
         write_cm(out.body, slot * nb + k, body)
 
 
@@ -375,13 +381,14 @@ def butterfly_instances(b: Butterflies, fam: Family, view: View, high: Parts, lo
     if level == 2 and far.mode == FAR_SPLAT:
         far.ids[slot] = i
         return
+    sh = shape_of(fam.beat)
     if level == 0:
-        write_copies(high, slot, b, i, fam, view, or_copies(view.copies_high, view.copies), fam.size, f)
+        write_copies(high, slot, b, i, fam, sh, view, or_copies(view.copies_high, view.copies), fam.size, f)
         return
     if level == 1:
-        write_copies(low, slot, b, i, fam, view, or_copies(view.copies_low, view.copies), fam.size, f)
+        write_copies(low, slot, b, i, fam, sh, view, or_copies(view.copies_low, view.copies), fam.size, f)
         return
-    body, left, right = pose_of(b, i, fam, 0.0, f)
+    body, left, right = pose_of(b, i, fam, sh, 0.0, f)
     if far.mode == FAR_INSTANCED:
         write_parts(far.parts, slot, body, left, right)
     else:
