@@ -176,8 +176,8 @@ def test_every_option_with_a_default_says_it_in_its_help():
     for where, cmd in commands(main, []):
         for p in cmd.params:
             default = p.default
-            if (not isinstance(p, click.Option) or p.is_flag or default is None or callable(default)
-                    or type(default).__name__ == "Sentinel"):  # (click's UNSET: no default)
+            unset = type(default).__name__ == "Sentinel"  # (click's UNSET: no default)
+            if not isinstance(p, click.Option) or p.is_flag or default is None or callable(default) or unset:
                 continue
             if not (p.show_default or "default" in (p.help or "")):
                 silent.append(f"{where} {p.opts[0]}")
