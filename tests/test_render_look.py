@@ -310,6 +310,16 @@ def test_poster_and_preview(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
 
+def test_a_small_frame_s_preview_tiles_are_the_smallest_frame(tmp_path):
+    """A third of a 32 x 24 frame is below the 16 x 16 px a frame may be: the tiles are 16 x 16 (even, as every
+    frame), so 4 tiles make a 2 x 2 sheet of 32 x 32 px."""
+    from PIL import Image
+
+    loaded = small_scene(tmp_path, render={"width": 32, "height": 24})
+    render.render_preview(loaded, tmp_path / "p.png", frames=4, tiles=4)
+    assert Image.open(tmp_path / "p.png").size == (32, 32)
+
+
 def test_render_preview_command(tmp_path):
     """`warpfly render SCENE --preview` writes OUT-preview.png and no video."""
     import subprocess
