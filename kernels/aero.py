@@ -152,9 +152,13 @@ def force_functions(polynomials: bool = True, model: int | None = None):
         q C_l (n - s u) / cos(alpha) (2), s = sin(alpha) = u . n, perpendicular to v_r towards the upper side
         (|n - s u| = cos(alpha), n and u unit vectors). Their sum, written in v_r and n (no unit vectors formed):
         g_r = k (C_d - s C_l / cos), g_n = k |v_r| C_l / cos, k = rho S |v_r| / 2 [dyn s/cm]."""
-        if speed2 < 1.0e-12:
-            return 0.0, 0.0
-        inv_speed = 1.0 / wp.sqrt(speed2)  # one reciprocal square root on CUDA
+        s2 = speed2
+        if wp.static(polynomials):
+            if speed2 < 1.0e-12:
+                return 0.0, 0.0
+        else:  # fast math: no branch; below the floor the gains go to 0 with |v_r| (0 at rest)
+            s2 = wp.max(speed2, 1.0e-12)
+        inv_speed = 1.0 / wp.sqrt(s2)
         speed = speed2 * inv_speed
         s_alpha = wp.clamp(vr_dot_n * inv_speed, -1.0, 1.0)  # sin(alpha) > 0: air hits the lower surface
         cl_cos, cd = lift_over_cos(s_alpha, ld)

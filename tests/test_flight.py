@@ -114,6 +114,16 @@ def test_free_fall_with_wings_held_is_exact_euler(device):
     assert np.all(np.abs(z - z_semi_implicit) > 10 * tol_z)
 
 
+def test_fast_math_wings_in_still_air_feel_no_force(device):
+    """At rest at the top of the stroke (flapping velocity 0) a butterfly meets no airflow, |v_r| = 0: the fast-math
+    kernel's wing gains, which take no branch there (kernels/aero.py), give no force, not 0 * inf: one substep is
+    free fall. Planted: the gains without the floor under |v_r|^2: NaN, fails."""
+    n = 4
+    swarm = Swarm(SPECIES, np.arange(n), np.zeros((n, 3)), phase=0.0, device=device, fast_math=True)
+    swarm.advance(1)
+    np.testing.assert_allclose(swarm.state.vel.numpy(), np.tile([0.0, 0.0, -980.0 * DT], (n, 1)), rtol=1e-6, atol=0)
+
+
 @wp.kernel
 def _force(vb: wp.array(dtype=wp.vec3), vw: wp.array(dtype=wp.vec3), nrm: wp.array(dtype=wp.vec3),
            area: float, ld: LiftDrag, out: wp.array(dtype=wp.vec3)):
