@@ -310,6 +310,24 @@ def test_poster_and_preview(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []
 
 
+def test_a_window_s_poster_is_its_best_frame_by_the_clip_s_number(tmp_path):
+    """A window of the clip (frames 3-8) whose camera flies in on the swarm: the best frame (most butterflies at
+    the near levels) comes late, the sidecar names it by the clip's frame number, and the poster PNG is that
+    frame's pixels as the same window written as a PNG sequence has them."""
+    from PIL import Image
+
+    loaded = small_scene(tmp_path, population={"mix": {"ageha": 4}, "area_cm": [20.0, 20.0],
+                                               "height_cm": [35.0, 45.0]},
+                         camera={"mode": "flyby", "path_cm": [[0.0, -300.0, 40.0], [0.0, -20.0, 40.0]],
+                                 "path_seconds": 0.3, "look_ahead_cm": 100.0})
+    meta = render.render_job(loaded, tmp_path / "clip.mp4", frames=6, start_frame=3, quiet=True)
+    render.render_job(loaded, tmp_path / "seq", frames=6, start_frame=3, quiet=True)
+    k = meta["poster_frame"]
+    assert 3 < k < 9 and meta["poster_score"] > 0, (k, meta["poster_score"])
+    frames = sorted((tmp_path / "seq").glob("frame_*.png"))
+    np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "clip.png")), np.asarray(Image.open(frames[k - 3])))
+
+
 def test_a_small_frame_s_preview_tiles_are_the_smallest_frame(tmp_path):
     """A third of a 32 x 24 frame is below the 16 x 16 px a frame may be: the tiles are 16 x 16 (even, as every
     frame), so 4 tiles make a 2 x 2 sheet of 32 x 32 px."""

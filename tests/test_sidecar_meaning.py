@@ -1,4 +1,5 @@
-"""What a render's sidecar (render.json) says about its own run: the stage times are parts of the wall time."""
+"""What a run says about itself: a render's sidecar (render.json), its stage times parts of the wall time; an
+export's progress, one step a frame."""
 
 from test_render import small_scene
 
@@ -16,3 +17,17 @@ def test_the_stage_times_are_parts_of_the_wall_time(tmp_path):
     wall = meta["wall_seconds"]
     assert 0.0 <= meta["startup_seconds"] <= wall
     assert sum(ms.values()) * meta["frames"] / 1000.0 <= wall, (ms, wall)
+
+
+def test_an_export_s_progress_counts_its_frames(tmp_path):
+    """``export_usd``'s progress callback is told of every frame written, once: its steps add up to the frames."""
+    import pytest
+
+    pytest.importorskip("pxr")
+    from small_world import small_scene as export_scene
+
+    from warpfly import export as ex
+
+    steps = []
+    got = ex.export_usd(export_scene(tmp_path), tmp_path / "s.usdc", frames=4, start_frame=2, progress=steps.append)
+    assert got["frames"] == 4 and sum(steps) == 4 and all(s > 0 for s in steps), steps
