@@ -313,3 +313,30 @@ def test_bpy_is_pinned_at_run_time():
     check_version(bpy.app.version_string)
     with pytest.raises(ConfigError, match=r"bpy 4\.2\.0 is installed.*pip install --no-deps bpy==5\.0\.1"):
         check_version("4.2.0")
+
+
+def test_blender_s_poster_is_the_frame_its_rule_names_and_frame_times_fit_the_run(tiny, tmp_path):
+    """The same 4 frames (from frame 1) as a PNG sequence and as an MP4: the MP4's poster is, by the PNGs'
+    pixels, the frame whose pixels changed most from the frame before (warpfly.blender.job.POSTER_RULE; the first
+    frame has none before it), with that share as its score and the clip's frame number; the poster's pixels
+    are that frame's. Each frame's time is a part of the whole call's."""
+    import time
+
+    from PIL import Image
+
+    from warpfly.blender.job import render_blender
+
+    _, loaded = tiny
+    render_blender(loaded, tmp_path / "seq", samples=1, frames=4, start_frame=1, quiet=True, denoise=False)
+    t0 = time.monotonic()
+    meta = render_blender(loaded, tmp_path / "clip.mp4", samples=1, frames=4, start_frame=1, quiet=True,
+                          denoise=False)
+    wall = time.monotonic() - t0
+    frames = [np.asarray(Image.open(p).convert("RGB")) for p in sorted((tmp_path / "seq").glob("frame_*.png"))]
+    assert len(frames) == 4
+    changed = [0.0] + [float(np.mean(np.any(b != a, axis=2))) for a, b in zip(frames, frames[1:])]
+    best = int(np.argmax(changed))
+    assert changed[best] > 0.0
+    assert meta["poster_frame"] == 1 + best and meta["poster_score"] == pytest.approx(changed[best])
+    np.testing.assert_array_equal(np.asarray(Image.open(tmp_path / "clip.png").convert("RGB")), frames[best])
+    assert len(meta["frame_seconds"]) == 4 and 0.0 < sum(meta["frame_seconds"]) <= wall
