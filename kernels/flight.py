@@ -306,6 +306,8 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
             dynamic = wp.static(pitch_fixed)
         theta = state.pitch[i]  # the body pitch and its rate (a state only when dynamic)
         q = state.pitch_rate[i]
+        if wp.static(pitch_fixed == 0):  # prescribed for every species: no rate (its terms in the forces left out)
+            q = float(0.0)
 
         for k in range(n_substeps):
             # ---- 1. behaviour control (section 4.1)

@@ -299,6 +299,27 @@ def test_specialised_kernels_compute_what_the_generic_kernel_computes(device, ca
 
 
 
+
+def test_specialised_kernels_carry_the_pitch_rate_across_launches(device):
+    """A dynamic pitch's rate is a state carried from launch to launch (a prescribed pitch's kernel has none): the
+    kernel compiled for the dynamic pitch gives the generic kernel's pitch over many short launches. Planted: the
+    rate zeroed at each launch in every kernel compiled for one pitch model, not only the prescribed one's: fails."""
+    n = 8
+    species = [with_shape(s, **DYNAMIC_PITCH) for s in SPECIES]
+    pos = np.random.default_rng(3).uniform(-100, 100, (n, 3))
+    runs = []
+    for specialise in (False, True):
+        sw = Swarm(species, np.arange(n) % 4, pos, yaw_deg=30.0, device=device, fast_math=False)
+        sw.stepper.specialise = specialise
+        sw.set_manual(freq_hz=9.0, offset_deg=5.0)
+        for _ in range(12):
+            sw.advance(100)
+        runs.append((sw.state.pitch_rate.numpy(), sw.state.pitch.numpy()))
+    assert sw.kernel.key.startswith("advance_precise_") and sw.kernel.key.split("_")[2].endswith("1")  # dynamic
+    for generic, special in zip(*runs):
+        np.testing.assert_allclose(special, generic, rtol=1e-4, atol=1e-3)
+    assert np.abs(runs[0][0]).max() > 1.0  # it pitched
+
 @pytest.mark.parametrize("specialise", [False, True], ids=["generic", "points"])
 def test_fast_math_controller_matches_the_oracle_step_by_step(device, specialise):
     """The fast-math kernel's controller (its own code shape: the next control point found inside the decision's
