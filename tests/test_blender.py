@@ -3,8 +3,9 @@ camera) exported, imported and rendered by Cycles at 64 x 36 and 1 sample. Its b
 pyrender rasterises them into for the same camera and frame (the camera's lens, pose and the frame's time
 code carried through USD and Blender's importer), and its wings let light through (lit from behind only, they
 are not dark). The CLI writes a real MP4 with its sidecar and poster; without bpy it says how to install it
-before any work. Skipped only when bpy cannot be imported."""
+before any work. Skipped only when bpy is not installed (installed, warpfly must import it)."""
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -13,12 +14,11 @@ import numpy as np
 import pytest
 
 pytest.importorskip("pxr", reason="the Blender path writes a USD stage: the [export] extra")
-try:
-    from warpfly.blender import import_bpy
+if importlib.util.find_spec("bpy") is None:
+    pytest.skip("bpy (Blender as a Python module) is not installed", allow_module_level=True)
+from warpfly.blender import import_bpy  # noqa: E402
 
-    bpy = import_bpy()
-except Exception as err:  # noqa: BLE001  (ConfigError: bpy missing, with the install line)
-    pytest.skip(f"bpy (Blender as a Python module) is not importable: {err}", allow_module_level=True)
+bpy = import_bpy()  # (installed: warpfly must take it; a failure here is warpfly's, not a reason to skip)
 
 from warpfly.export import InstancePoses, butterfly_meshes, export_usd  # noqa: E402
 from warpfly.scene import load_scene  # noqa: E402
