@@ -1,5 +1,5 @@
-"""A GLB export against the USD export of the same scene (read back with pxr): the same wing materials, and the
-summary of what it holds."""
+"""The exports against each other and the renderer: a GLB's wing materials are the USD stage's (read back with
+pxr), the stage's sun is the disc the renderer's shader draws; a GLB's summary says what it holds."""
 
 import pytest
 
@@ -42,3 +42,21 @@ def test_a_glb_summary_says_the_one_frame_it_holds(tmp_path):
     got = ex.export_glb(loaded, tmp_path / "f.glb", frame=4)
     assert got == {"output": str(tmp_path / "f.glb"), "frames": 1, "start_frame": 4,
                    "butterflies": World(loaded).n}
+
+
+def test_the_stage_s_sun_is_as_wide_as_the_renderer_s(tmp_path):
+    """The stage's distant light spans the angle (a diameter) of the sun disc the renderer's shader draws: twice
+    the angle whose cosine the shader gets as the disc's edge (u_glow.w)."""
+    import math
+
+    from pxr import UsdLux
+
+    from warpfly.render import RenderSettings
+
+    loaded = small_scene(tmp_path)
+    ex.export_usd(loaded, tmp_path / "s.usdc", frames=1)
+    stage = Usd.Stage.Open(str(tmp_path / "s.usdc"))
+    suns = [UsdLux.DistantLight(p) for p in stage.Traverse() if p.IsA(UsdLux.DistantLight)]
+    assert len(suns) == 1
+    edge = RenderSettings.from_scene(loaded.scene).look.uniforms(1.0e5)["u_glow"][3]
+    assert suns[0].GetAngleAttr().Get() == pytest.approx(2.0 * math.degrees(math.acos(edge)), rel=1e-5)
