@@ -186,9 +186,10 @@ def force_functions(polynomials: bool = True, model: int | None = None):
 
 
 @functools.cache
-def wings_functions(polynomials: bool = True, model: int | None = None):
+def wings_functions(polynomials: bool = True, model: int | None = None, pitch_rate: bool = True):
     """The force on both wings of a butterfly (the :func:`force_functions` of ``polynomials`` and ``model`` on each):
-    ``wings_force`` (from the body axes) and ``wings_force_turned`` (fast math: from the pitch and heading)."""
+    ``wings_force`` (from the body axes) and ``wings_force_turned`` (fast math: from the pitch and heading);
+    ``pitch_rate=False`` (a prescribed pitch: no rate) leaves the rate's terms out."""
     wing_gains = force_functions(polynomials, model)[2]
 
     @wp.func
@@ -207,9 +208,12 @@ def wings_functions(polynomials: bool = True, model: int | None = None):
         z_p = lp * sphi  # height of p above the root (the same for both wings)
         v_tip = lp * omega
         # v_r = -(v_b + v_w) (4, 5) of the wing on side s (+1 left, -1 right), body frame: (ex, ey + s a, ez)
-        ex = q * z_p - v_fwd
+        ex = -v_fwd
+        ez = -v_up - cphi * v_tip
+        if wp.static(pitch_rate):
+            ex = q * z_p - v_fwd
+            ez = -(v_up + q * arm) - cphi * v_tip
         ey = -v_left
-        ez = -(v_up + q * arm) - cphi * v_tip
         a = sphi * v_tip
         # its upper-surface normal after feathering: (-sin beta, -s ny, nz)
         ny = sphi * cb

@@ -189,13 +189,14 @@ def next_phase(tau: float, a0: float, a1: float, f_cur: float, held: int, sharp:
 
 
 @functools.cache
-def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = True, coefficients: int | None = None):
+def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = True, coefficients: int | None = None,
+                    pitch_rate: bool = True):
     """The stages that differ between the kernel's variants (see :func:`advance_function`):
     ``wing_angles`` and ``wings_force`` (kernels/aero.py; fast math: ``wings_force_turned``, which takes the pitch
-    and heading instead of the body axes)."""
+    and heading instead of the body axes); ``pitch_rate=False``: a prescribed pitch, the rate's terms left out."""
     flapping, feathering, pitching = phase_functions(phase_polynomials)
     exact = phase_polynomials or force_polynomials  # fast math (neither) may reorder the arithmetic
-    wings_force = wings_functions(force_polynomials, coefficients)[0 if exact else 1]
+    wings_force = wings_functions(force_polynomials, coefficients, pitch_rate)[0 if exact else 1]
 
     @wp.func
     def wing_angles(sh: BeatShape, tau: float, a0: float, a1: float, f_cur: float, held: int, offset: float,
@@ -226,11 +227,11 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
     (:func:`specialised`): ``coefficients`` one :class:`Coefficients` model (the ``lift_drag`` argument's kind is then
     ignored), ``control`` one :class:`ControlKind` (POINTS or MANUAL) for every butterfly, ``pitch`` one :class:`PitchModel` for every
     species. None: chosen per launch, per butterfly and per species at run time (the generic kernel)."""
-    wing_angles, wings_force = stage_functions(phase_polynomials, force_polynomials, coefficients)
+    pitch_fixed = -1 if pitch is None else int(pitch)
+    wing_angles, wings_force = stage_functions(phase_polynomials, force_polynomials, coefficients, pitch_fixed != 0)
     exact = phase_polynomials or force_polynomials  # fast math (neither) may reorder the arithmetic
     points_only = control == int(ControlKind.POINTS)
     manual_only = control == int(ControlKind.MANUAL)
-    pitch_fixed = -1 if pitch is None else int(pitch)
 
     def advance(
         # Model:
