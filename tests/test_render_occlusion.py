@@ -58,3 +58,26 @@ def test_the_ground_around_a_stem_is_occluded(tmp_path):
             np.testing.assert_allclose(ratio, want, atol=0.06, err_msg=f"{d} cm, side {side}")
             if d < 4.0:
                 assert (ratio < 0.97).all(), (d, ratio)
+
+
+def test_the_ground_around_a_rock_and_a_trunk_darkens_as_their_footprint_says(tmp_path):
+    """A half-buried rock (a sphere of radius 25 cm, its centre 15 cm up: a 20 cm rim on the ground) and a trunk
+    (a cylinder of radius 10 cm: its foot flares to 14.5 cm): along the ground away from each, the baked texture is
+    the light 1 - 0.6 exp(-(d - R) / (0.3 R)) lets through (0.4 inside the rim R), written out again here from the
+    model the module's docstring states, texel by texel."""
+    from warpfly.scene_schema import Obstacle
+
+    obstacles = [Obstacle(shape="sphere", center_cm=[0.0, 0.0, 15.0], radius_cm=25.0),
+                 Obstacle(shape="cylinder", center_cm=[200.0, 0.0, 0.0], radius_cm=10.0, height_cm=300.0)]
+    image, (x0, y0, sx, sy) = occlusion.bake(occlusion.footprints(np.zeros((0, 2)), np.zeros((0, 3)), obstacles))
+    h, w = image.shape
+    texel = 1.0 / (sx * w)
+    assert math.isclose(texel, 1.0 / (sy * h))
+    for (cx, cy), rim in (((0.0, 0.0), 20.0), ((200.0, 0.0), 14.5)):
+        row = int((cy - y0) / texel)
+        x = x0 + (np.arange(w) + 0.5) * texel
+        d = np.hypot(x - cx, y0 + (row + 0.5) * texel - cy)
+        near = (d < rim + 3.8 * 0.3 * rim) & (np.abs(x - cx) < 150.0)  # (the footprint ends at 4 falloffs)
+        assert near.sum() > 20
+        light = 1.0 - 0.6 * np.exp(-np.maximum(d - rim, 0.0) / (0.3 * rim))
+        np.testing.assert_allclose(image[row, near] / 255.0, light[near], atol=1.0 / 255.0)

@@ -33,7 +33,7 @@ def drawn(fl: dict, seed: int, vary: bool):
             tops.append(c[-1])
     tops = np.array(tops)
     order = [int(np.argmin(np.linalg.norm(tops - h[:3, 3], axis=1))) for h in heads]
-    return [rings[k] for k in order], heads, parts[leaves_at][0][:, :3, 3]
+    return [rings[k] for k in order], heads, parts[leaves_at][0]
 
 
 def test_stems_lean_and_bow_within_their_bounds_and_carry_their_heads(meadow):
@@ -80,9 +80,10 @@ def test_straight_stems_without_the_variation(meadow):
 
 def test_leaves_grow_on_their_stems(meadow):
     """Each stem has 2 or 3 leaves (both counts occur), each leaf's base on the stem's axis (within 1 mm of its
-    polyline) between LEAF_AT of its height."""
+    polyline) between LEAF_AT of its height, each on the other side of the one below."""
     fl, seed, _ = meadow
-    rings, _, leaves = drawn(fl, seed, vary=True)
+    rings, _, poses = drawn(fl, seed, vary=True)
+    leaves = poses[:, :3, 3]
     owner, share = [], []
     for p in leaves:
         best = (math.inf, -1, 0.0)
@@ -98,6 +99,14 @@ def test_leaves_grow_on_their_stems(meadow):
     counts = np.bincount(owner, minlength=len(rings))
     assert set(counts) == {2, 3}
     assert plants.LEAF_AT[0] - 1e-6 <= min(share) and max(share) <= plants.LEAF_AT[1] + 1e-6
+    # up a stem each leaf points (its mesh's +x, seen from above) to the other side of the one below: turned by
+    # half a turn, give or take the +-0.5 rad each is jittered by
+    owner = np.array(owner)
+    for k in range(len(rings)):
+        mine = np.flatnonzero(owner == k)
+        out = poses[mine[np.argsort(leaves[mine, 2])], :2, 0]
+        out /= np.linalg.norm(out, axis=1, keepdims=True)
+        assert ((out[:-1] * out[1:]).sum(axis=1) < math.cos(math.pi - 1.0) + 1e-6).all(), (k, out)
 
 
 def test_no_stem_passes_through_another_flower_s_head(meadow):
@@ -133,3 +142,35 @@ def test_the_renderer_draws_the_stems_it_is_told(tmp_path):
         r.close()
         leans[vary] = np.abs(poses[:, :2, 2]).max(axis=1) / np.abs(poses[:, 2, 2])
     assert np.sum(leans[True] > 0.01) >= 5 and (leans[False] == 0).all()
+
+
+def test_a_flower_head_is_drawn_near_while_its_diameter_spans_the_near_level_s_pixels(tmp_path):
+    """A sunflower seen level from D away: its head (by the head's own mesh) is drawn at the near level while its
+    diameter (2 head radii) projects to at least FLOWER_PX pixels, 1.5 times that here, and at the far level at
+    two thirds of it."""
+    from test_render import H, W, small_scene
+
+    from warpfly.assets import flowers
+    from warpfly.render import SceneRenderer, camera
+    from warpfly.render.instances import FLOWER_PX
+    from warpfly.world import World
+
+    radius = flowers.FLOWER_GEOMETRY["sunflower"].head_radius
+    for ratio, near in ((1.5, 1), (0.67, 0)):
+        loaded = small_scene(tmp_path, flowers={"explicit": [{"kind": "sunflower", "position_cm": [0.0, 0.0],
+                                                              "height_cm": 35.0}]},
+                             world={"grass_tufts_per_m2": 0.0})
+        d = 2.0 * radius * camera.focal_px(loaded.scene.camera, H) / (ratio * FLOWER_PX)
+        loaded = small_scene(tmp_path, flowers={"explicit": [{"kind": "sunflower", "position_cm": [0.0, 0.0],
+                                                              "height_cm": 35.0}]},
+                             world={"grass_tufts_per_m2": 0.0},
+                             camera={"position_cm": [0.0, -d, 35.0], "look_at_cm": [0.0, 0.0, 35.0]})
+        world = World(loaded)
+        r = SceneRenderer(world, RenderSettings.from_scene(loaded.scene, width=W, height=H, plant_variation=False))
+        r.upload_poses()
+        head = flowers.flower_mesh("sunflower", tuple(loaded.flowers["color"][0]))
+        heads = [f for f in r.instances.families if not f.butterflies
+                 and f.levels[0][0].mesh.primitives[0].positions.shape[0] == 3 * len(head.faces)]
+        assert len(heads) == 1
+        assert heads[0].levels[0][0].count == near, (ratio, d)
+        r.close()
