@@ -207,7 +207,10 @@ def stage_functions(phase_polynomials: bool = True, force_polynomials: bool = Tr
         u, inv_half = half_stroke_phase(tau, d, inv_d, inv_up)
         omega = float(0.0)
         phi = a1
-        if held == 0:
+        if wp.static(exact):
+            if held == 0:
+                phi, omega = flapping(a0, a1, u, f_cur * inv_half * float(moving), sh)
+        else:  # no branch: held wings have a0 = a1 (next_phase and perch freeze them so), hence a1 and no rate
             phi, omega = flapping(a0, a1, u, f_cur * inv_half * float(moving), sh)
         beta = feathering(tau, d, inv_d, inv_up, sh)
         theta = offset + pitching(tau, sh)
