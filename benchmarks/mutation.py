@@ -130,7 +130,7 @@ TESTS = {
     "warpfly/render/__init__.py": ["test_render.py", "test_api_docs.py"],
     "warpfly/render/gl.py": ["test_render_gl.py", "test_render.py", "test_render_wings.py", "test_frames.py"],
     "warpfly/render/look.py": ["test_render_look.py", "test_render_wings.py", "test_render_grass_colour.py", "test_render_occlusion.py", "test_export_meaning.py", "test_docs_constants.py"],
-    "warpfly/render/renderer.py": ["test_render.py", "test_render_gl.py", "test_frames.py", "test_scene_render_switches.py"],
+    "warpfly/render/renderer.py": ["test_render.py", "test_render_gl.py", "test_frames.py", "test_scene_render_switches.py", "test_render_blur.py::test_the_sidecar_says_how_many_poses_a_wing_takes"],
     "warpfly/render/scenery.py": ["test_render_look.py", "test_render.py", "test_render_meadow.py", "test_render_terrain.py", "test_scene_render_switches.py", "test_render_treeline.py", "test_render_contact.py"],
     "warpfly/render/settings.py": ["test_render.py", "test_render_blur.py", "test_scene.py", "test_scene_render_switches.py"],
     "warpfly/render/splat.py": ["test_splat_meaning.py", "test_render.py", "test_render_wings.py"],

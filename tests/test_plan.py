@@ -88,3 +88,17 @@ def test_export_seed_is_checked_as_an_option(here):
         assert code == sim_code == 2, (err, sim_err)
         assert "--seed" in err and "Traceback" not in err
         assert err.splitlines()[-1] == sim_err.splitlines()[-1].replace(" simulate ", " export "), (err, sim_err)
+
+
+def test_a_replay_from_a_start_frame_plans_the_trajectory_s_frames_after_it(here, plans):
+    """`render --from T --start-frame 2` without --frames: the frames from 2 to the trajectory's last (read from
+    the file), replayed."""
+    from warpfly.trajectory import open_trajectory
+
+    code, _, err = cli("simulate", "--scene", "base.toml", "--seconds", "0.2", "--out", "t.zarr", "-q")
+    assert code == 0, err
+    n = open_trajectory("t.zarr").frames
+    assert n > 3
+    render("--from", "t.zarr", "--out", "r.mp4", "--start-frame", "2")
+    (p,) = plans
+    assert (p.source, p.start_frame, p.frames) == ("replay", 2, n - 2)
