@@ -1,5 +1,6 @@
 """Issue 33 item 1 (the heading's sine and cosine only when it turns): how often a substep does not turn, per
-butterfly and per warp of 32 consecutive butterflies (a GPU skips a branch only when its whole warp does).
+butterfly and per warp of 32 consecutive butterflies (a GPU skips a branch only when its whole warp does); and
+the same for held wings (the fast-math kernel's flapping without a branch).
 
     python benchmarks/results/2026-12-25-sm90-pass2/turn_probe.py [N] [SUBSTEPS]
 
@@ -23,7 +24,7 @@ w = World(bench_scene(n), device="cpu", fps=60.0)
 for _ in range(30):
     w.step_frame()
 sw = w.swarm
-still = flying = warps_still = warps = 0
+still = flying = warps_still = warps = held = warps_held = 0
 for _ in range(substeps):
     sw.advance(1)
     if sw.steps % CONTROL_INTERVAL == 0:
@@ -37,5 +38,10 @@ for _ in range(substeps):
     warp_still = (no_turn | ~live)[:m].reshape(-1, 32).all(axis=1)
     warps_still += warp_still.sum()
     warps += len(warp_still)
+    h = (s.held.numpy() != 0) & live
+    held += h.sum()
+    warps_held += ((h | ~live)[:m].reshape(-1, 32).all(axis=1) & live[:m].reshape(-1, 32).any(axis=1)).sum()
 print(f"bench scene N={n}, {substeps} substeps: between decisions {still / flying:.3f} of the flying butterflies' "
       f"substeps do not turn; {warps_still / warps:.3f} of the warps' substeps have no butterfly turning")
+print(f"held wings: {held / flying:.3f} of the flying butterflies' substeps; {warps_held / warps:.3f} of the warps' "
+      f"substeps have every flying butterfly held")
