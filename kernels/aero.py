@@ -208,12 +208,14 @@ def wings_functions(polynomials: bool = True, model: int | None = None, pitch_ra
         z_p = lp * sphi  # height of p above the root (the same for both wings)
         v_tip = lp * omega
         # v_r = -(v_b + v_w) (4, 5) of the wing on side s (+1 left, -1 right), body frame: (ex, ey + s a, ez)
-        ex = -v_fwd
-        ez = -v_up - cphi * v_tip
         if wp.static(pitch_rate):
             ex = q * z_p - v_fwd
+            ey = -v_left
             ez = -(v_up + q * arm) - cphi * v_tip
-        ey = -v_left
+        else:  # x * -1 negates exactly and folds into the next operation (-x is 0 - x, an operation of its own)
+            ex = v_fwd * -1.0
+            ey = v_left * -1.0
+            ez = v_up * -1.0 - cphi * v_tip
         a = sphi * v_tip
         # its upper-surface normal after feathering: (-sin beta, -s ny, nz)
         ny = sphi * cb
