@@ -57,7 +57,60 @@ def rescored_table(doc: dict, name: str) -> str:
 
 # the later random runs (mutation-random-N.json): each run's own table and its rescored one, in sections
 # <!-- mutation-N --> and <!-- mutation-N-now -->
-LATER_RUNS = (2, 3, 4, 5)
+LATER_RUNS = (2, 3, 4, 5, 6, 7)
+CLASSES = RESULTS / "mutation-classes.json"  # the survivors read by hand
+TARGET = 85.0  # issue 28: every module at least this score, timeouts counted as survivors
+
+
+def module_scores() -> list[dict]:
+    """Per module, the mutants of the last run that drew it, each as it stands now (rescored), the survivors
+    classed by hand (mutation-classes.json): killed (by the tests, or by a test planted by hand where a rescore
+    could not draw it again), equivalent, CUDA only, a hang only the timeout caught, real and left, not read yet.
+    The score leaves the equivalent ones out and counts every other survivor against the module."""
+    mut = _load("mutation")
+    classes = {}
+    if CLASSES.exists():
+        for c in json.loads(CLASSES.read_text())["survivors"]:
+            classes.setdefault((c["run"], c["module"], c["line"], c["old"], c["new"]), []).append(c["class"])
+    latest = {}
+    for name in ["random", *(f"random-{n}" for n in LATER_RUNS)]:
+        f = RESULTS / f"mutation-{name}.json"
+        if not f.exists():
+            continue
+        by = {}
+        for r in mut.now_scores(json.loads(f.read_text())):
+            by.setdefault(r["module"], []).append(r)
+        latest |= {m: (name, rs) for m, rs in by.items()}
+    rows = []
+    for module, (name, rs) in sorted(latest.items()):
+        row = {"module": module, "run": name, "mutants": len(rs), "killed": 0, "equivalent": 0, "cuda-only": 0,
+               "hang": 0, "real": 0, "unread": 0}
+        for r in rs:
+            if r["result"] == "killed":
+                row["killed"] += 1
+                continue
+            left = classes.get((name, module, r["line"], r["old"], r["new"]), [])
+            kind = left.pop(0) if left else "unread"
+            row["killed" if kind == "killed-by-hand" else kind] += 1
+        counted = row["mutants"] - row["equivalent"]
+        row["score"] = 100.0 * row["killed"] / counted if counted else None
+        rows.append(row)
+    return rows
+
+
+def module_table() -> str:
+    rows = module_scores()
+    out = ["| module | run | mutants | killed | equivalent | CUDA only | hang | real, left | not read yet | score |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        score = "-" if r["score"] is None else f"{r['score']:.0f} %"
+        out.append(f"| {r['module']} | {r['run']} | {r['mutants']} | {r['killed']} | {r['equivalent']} | "
+                   f"{r['cuda-only']} | {r['hang']} | {r['real']} | {r['unread']} | {score} |")
+    low = [r["module"] for r in rows if r["score"] is not None and r["score"] < TARGET]
+    total = sum(r["mutants"] for r in rows)
+    out.append(f"\n{len(rows)} modules, {total} mutants; below {TARGET:.0f} %: "
+               + (", ".join(low) if low else "none") + ".")
+    return "\n".join(out)
 
 
 def sections() -> dict[str, str]:
@@ -74,6 +127,7 @@ def sections() -> dict[str, str]:
             doc = json.loads(f.read_text())
             out[f"mutation-{n}"] = mutation_section(doc)
             out[f"mutation-{n}-now"] = rescored_table(doc, f"random-{n}")
+    out["mutation-modules"] = module_table()
     return out
 
 

@@ -24,6 +24,32 @@ def count_near(points: wp.array(dtype=wp.vec3), queries: wp.array(dtype=wp.vec3)
                 id_sum[q] += j
 
 
+SEARCH = """
+import numpy as np, warp as wp
+from warpfly.kernels.grid import ColumnGridBuilder
+wp.config.quiet = True
+rng = np.random.default_rng(3)
+pts = np.column_stack([rng.uniform(-200, 200, 700), rng.uniform(-150, 150, 700), np.zeros(700)]).astype(np.float32)
+g = ColumnGridBuilder((400.0, 300.0), 700, 30.0, "cpu")
+g.by_column = True
+g.build(wp.array(pts, dtype=wp.vec3, device="cpu"))
+print(int(g.grid.first.numpy()[-1]))
+"""
+
+
+def test_the_column_search_ends():
+    """The by-column binary search (kernels/grid.py column_starts_by_column) finishes, in a child process watched
+    for 120 s (first here: a search that never ends would otherwise hang the tests below instead of failing)."""
+    import subprocess
+    import sys
+
+    try:
+        r = subprocess.run([sys.executable, "-c", SEARCH], capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        pytest.fail("the column grid's binary search did not end in 120 s")
+    assert r.returncode == 0 and r.stdout.split()[-1] == "700", r.stderr[-500:]
+
+
 @pytest.mark.parametrize("by_column", [False, True])
 @pytest.mark.parametrize("n", [0, 1, 700])
 def test_queries_match_brute_force(device, n, by_column):
