@@ -24,7 +24,8 @@ def test_measured_sections_are_what_the_results_say():
     text = DOC.read_text()
     assert mod.render(text) == text, "run python benchmarks/reliability_doc.py"
     later = {f"mutation-{n}{now}" for n in mod.LATER_RUNS for now in ("", "-now")}
-    assert set(mod.sections()) == {"soak", "mutation", "planted"} | later  # every measurement is in the repository
+    # every measurement is in the repository
+    assert set(mod.sections()) == {"soak", "mutation", "planted", "mutation-modules"} | later
 
 
 def test_the_input_table_names_only_cases_that_exist():
