@@ -100,7 +100,7 @@ def turn(yaw: float, phi_h: float, rate: float, sharp: int, held: int, tau: floa
         remaining = wp.max((d - tau) / f_cur, dt)
         r = wp.max(r, wp.abs(phi_h) / remaining)
     r_dt = r * dt
-    step = wp.clamp(phi_h, -r_dt, r_dt)
+    step = wp.clamp(phi_h, r_dt * -1.0, r_dt)  # x * -1: an exact negation, folded into the clamp (-x is 0 - x)
     return wrap_angle(yaw + step), phi_h - step
 
 
@@ -358,7 +358,7 @@ def advance_function(phase_polynomials: bool = True, force_polynomials: bool = T
                     yaw = yaw_in
                     cy = wp.cos(yaw)
                     sy = wp.sin(yaw)
-            offset += wp.clamp(goal[3] - offset, -max_offset_step, max_offset_step)
+            offset += wp.clamp(goal[3] - offset, max_offset_step * -1.0, max_offset_step)
 
             # ---- 2. wing and body kinematics (section 3.2.1)
             phi, omega, beta, theta_drive = wing_angles(sh, tau, a0, a1, f_cur, held, offset, d, inv_d, inv_up, 1)
