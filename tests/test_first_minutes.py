@@ -317,3 +317,22 @@ def test_the_readme_and_ci_agree():
     copied = (ROOT / "scenes" / "meadow.toml").read_text()
     assert "docs/scene-fields.md" in copied and "warpfly/scene.py" not in copied
     assert (ROOT / "docs" / "scene-fields.md").is_file()
+
+
+def test_the_source_folder_finds_its_kernels_beside_it(tmp_path):
+    """Run from a checkout's root (`python -m warpfly.cli ...` puts the root first on sys.path), Python finds the
+    warpfly/ folder, whose kernels/ lie beside it, not in it: the package's __init__ adds the root to its path, so
+    warpfly.kernels is the root's kernels/ (laid out here as a checkout is, with the package's own __init__)."""
+    import warpfly
+
+    root = tmp_path / "checkout"
+    (root / "warpfly").mkdir(parents=True)
+    (root / "warpfly" / "__init__.py").write_text(Path(warpfly.__file__).read_text())
+    (root / "kernels").mkdir()
+    (root / "kernels" / "__init__.py").write_text("WHERE = 'beside'\n")
+    (root / "pyproject.toml").write_text("[project]\nname = 'warpfly'\n")
+    r = subprocess.run([sys.executable, "-c", "import warpfly.kernels as k; print(k.WHERE, k.__file__)"], cwd=root,
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(root)}, timeout=60)
+    assert r.returncode == 0, r.stderr[-800:]
+    where, path = r.stdout.split()
+    assert where == "beside" and Path(path) == root / "kernels" / "__init__.py"

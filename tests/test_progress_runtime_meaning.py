@@ -45,14 +45,16 @@ def _fresh(code: str) -> subprocess.CompletedProcess:
 
 def test_warp_is_held_at_warnings_from_the_first_import():
     """warpfly's Warp start-up (warpfly.runtime, which every command and the Swarm import) lowers Warp's messages to
-    warnings and errors; verbose(True) gives Warp's own level back, verbose(False) lowers it again."""
+    warnings and errors; verbose(True) gives Warp's own level back, verbose(False) lowers it again, and verbose()
+    with no argument lets the messages through as its docstring says."""
     res = _fresh("import warp as wp, warpfly, warpfly.runtime\n"
                  "print(wp.config.log_level, wp.LOG_WARNING)\n"
                  "warpfly.verbose(True); print(wp.config.log_level, wp.LOG_INFO)\n"
-                 "warpfly.verbose(False); print(wp.config.log_level)\n")
+                 "warpfly.verbose(False); print(wp.config.log_level)\n"
+                 "warpfly.verbose(); print(wp.config.log_level)\n")
     assert res.returncode == 0, res.stderr
-    (quiet, warning), (loud, info), (again,) = (ln.split() for ln in res.stdout.splitlines())
-    assert quiet == warning and loud == info and again == warning
+    (quiet, warning), (loud, info), (again,), (default,) = (ln.split() for ln in res.stdout.splitlines())
+    assert quiet == warning and loud == info and again == warning and default == info
 
 
 def test_the_cuda_drivers_note_is_passed_on_whole():
