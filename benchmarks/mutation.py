@@ -105,7 +105,7 @@ TESTS = {
     # split out or added after the second run's snapshot (not in a run yet)
     "kernels/contacts.py": ["test_oracle.py", "test_flight.py", "test_safety.py::test_a_world_bounds_its_butterflies"],
     "warpfly/outputs.py": ["test_outputs_registry.py", "test_safety.py", "test_untrusted.py"],
-    "warpfly/__init__.py": ["test_first_minutes.py", "test_api_docs.py", "test_flight.py"],
+    "warpfly/__init__.py": ["test_first_minutes.py", "test_api_docs.py", "test_flight.py", "test_progress_runtime_meaning.py"],
     "warpfly/sim/__init__.py": ["test_flight.py", "test_api_docs.py"],
     "warpfly/trajectory.py": ["test_trajectory_meaning.py", "test_trajectory.py", "test_api_docs.py"],
     "warpfly/course.py": ["test_course_meaning.py", "test_tune_meaning.py", "test_tune.py"],
