@@ -287,3 +287,13 @@ def test_a_failed_commit_keeps_the_old_output_and_leaves_nothing(tmp_path, world
             sink.commit()
     monkeypatch.undo()
     assert failed and snapshot(path) == before and hidden(tmp_path) == [], hidden(tmp_path)
+
+
+def test_a_segment_is_named_by_its_kind_and_recognised_by_it():
+    """A segment of an MP4 is a .mp4, of a PNG sequence a folder (no suffix), and a name is of a kind only by its
+    suffix: a .txt or a .zarr is no segment of an MP4 or a PNG sequence (a checkpoint naming one is refused)."""
+    assert outputs.segment_suffix("mp4") == ".mp4" and outputs.segment_suffix("png") == ""
+    assert outputs.is_kind("segment_0000.mp4", "mp4") and outputs.is_kind("segment_0000", "png")
+    for name in ("segment_0000.txt", "segment_0000.zarr", "segment_0000.mp4"):
+        assert not outputs.is_kind(name, "png"), name
+    assert not outputs.is_kind("segment_0000.txt", "mp4") and not outputs.is_kind("segment_0000", "mp4")

@@ -124,7 +124,8 @@ def test_two_checkpointed_renders_to_one_output_never_share_their_parts(tmp_path
     one run's frames the other's, or 51 of 100 frames): each run now has a parts folder of its own, a resume
     finishes its own clip and leaves the other's parts alone, and a folder the user named like the old parts
     folder is never touched. A checkpoint pointing at another folder, or at a segment with fewer frames than it
-    says, is refused before anything is drawn."""
+    says, or at a segment that is not a name of the output's kind in the parts folder (an MP4 segment of a PNG
+    folder, another suffix, a path out of it to a folder of frames), is refused before anything is drawn."""
     from damage import rewrite_checkpoint
 
     mine = tmp_path / ".clip.parts"
@@ -140,7 +141,10 @@ def test_two_checkpointed_renders_to_one_output_never_share_their_parts(tmp_path
     assert parts["a"] != parts["b"]
     for key, value, needle in (("parts", str(tmp_path), "not the hidden parts folder"),
                                ("parts", str(mine), "not the hidden parts folder"),
-                               ("segments.1.frames", 3, "holds 2 frames, the checkpoint says 3")):
+                               ("segments.1.frames", 3, "holds 2 frames, the checkpoint says 3"),
+                               ("segments.0.name", "segment_0000.mp4", "not a segment of"),
+                               ("segments.0.name", "segment_0000.txt", "not a segment"),
+                               ("segments.0.name", "../full_b", "not a segment")):
         def edit(arrays, meta):
             node = meta["render"]
             *path, leaf = key.split(".")

@@ -22,7 +22,6 @@ class Sink(abc.ABC):
 
     kind: str  # the registry's name of the kind (warpfly.outputs.KINDS)
     path: Path  # the output's name: nothing appears there before commit
-    joins = False  # segments of this kind can be joined into one output (:meth:`join`)
 
     @abc.abstractmethod
     def open(self) -> Sink:

@@ -103,8 +103,6 @@ class FrameSink(Sink):
     are checked when the sink is made, before any work.
     """
 
-    joins = True
-
     def __init__(self, path: Path, width: int | None = None, height: int | None = None, fps: float | None = None,
                  depth: int = 3, crf: int = 20, preset: str = "veryfast", encoder: str = "libx264"):
         self.path = Path(path)
