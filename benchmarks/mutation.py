@@ -173,7 +173,7 @@ def staged_path(pkg: Path, module: str) -> Path:
     return pkg / "warpfly" / ("kernels/" + rest if top == "kernels" else rest)
 
 
-def run_tests(pkg: Path, tests: list[str], timeout: float) -> tuple[str, float, str]:
+def run_tests(pkg: Path, tests: list[str], timeout: float, extra: tuple = ()) -> tuple[str, float, str]:
     """('killed' | 'survived' | 'timeout', seconds, the first failure's line), run outside the repository (so
     that the staged copy, not the checkout, is what ``import warpfly`` finds)."""
     env = {**os.environ, "PYTHONPATH": str(pkg), "PYTHONDONTWRITEBYTECODE": "1"}
@@ -181,7 +181,8 @@ def run_tests(pkg: Path, tests: list[str], timeout: float) -> tuple[str, float, 
                            cwd=pkg.parent, env=env, capture_output=True, text=True).stdout.strip()
     if not where.startswith(str(pkg)):
         raise RuntimeError(f"the tests would import {where!r}, not the mutated copy under {pkg}")
-    args = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *[str(ROOT / "tests" / t) for t in tests]]
+    args = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *[str(ROOT / "tests" / t) for t in tests],
+            *extra]  # (extra: pytest's own arguments, e.g. -k cuda)
     t0 = time.monotonic()
     try:
         r = subprocess.run(args, cwd=pkg.parent, env=env, capture_output=True, text=True, timeout=timeout)

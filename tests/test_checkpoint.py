@@ -172,6 +172,30 @@ def test_a_species_run_resumes_too(tmp_path):
     np.testing.assert_array_equal(a.array("flap_deg"), b.array("flap_deg"))
 
 
+def test_a_checkpoint_resumes_on_the_device_asked_for(tmp_path, device):
+    """A species run and a scene run checkpointed on the CPU, resumed with an explicit device, continue on that
+    device (on a machine with CUDA: a CPU checkpoint resumed on the GPU); without one, on the checkpoint's own."""
+    runs = {"species": record.SpeciesRun([("ageha", 2)], seed=1, coefficients="dickinson1999", fps=60.0,
+                                         device="cpu"),
+            "scene": record.SceneRun.from_scene(small_scene(tmp_path), device="cpu")}
+    for name, r in runs.items():
+        step, done = r.step, []
+
+        def interrupted(step=step, done=done):
+            if len(done) == 2:
+                raise KeyboardInterrupt
+            done.append(1)
+            return step()
+
+        r.step = interrupted
+        with pytest.raises(KeyboardInterrupt):
+            record.record(r, tmp_path / f"{name}.npz", 6, checkpoint_path=tmp_path / f"{name}-ck.npz", every_s=1e-9)
+        run, _ = record.load_run(tmp_path / f"{name}-ck.npz", device)
+        assert str(wp.get_device(run.swarm.device)) == str(wp.get_device(device)), name
+        run, _ = record.load_run(tmp_path / f"{name}-ck.npz")
+        assert str(wp.get_device(run.swarm.device)) == "cpu", name
+
+
 def test_bad_checkpoints_are_clear_errors(tmp_path):
     """A missing file, a file that is not a checkpoint, a render checkpoint given to simulate."""
     with pytest.raises(ConfigError, match="no such checkpoint"):
