@@ -100,18 +100,19 @@ class Scenery:
                size: int, top_cm: float, softness_cm: float) -> tuple[Shadow, dict]:
         """The sun's shadow map for a camera at ``view_pose`` (camera-to-world) seeing ``distance_cm`` far: an
         orthographic box along the sun around what that camera sees of the ground and the air up to ``top_cm``
-        (everything that can cast a shadow into the view lies inside it, towards the sun), its origin snapped to
-        whole texels so that shadows do not crawl as the camera moves. Returns the :class:`Shadow` (its
-        ``no_cast`` empty) and the shaders' shadow uniforms."""
+        (everything that can cast a shadow into the view lies inside it, towards the sun), in a light frame fixed in
+        the world, its size in steps and its origin snapped to whole texels so that shadows do not crawl as the
+        camera moves. Returns the :class:`Shadow` (its ``no_cast`` empty) and the shaders' shadow uniforms."""
         corners = frustum_corners(view_pose, yfov, aspect, znear, distance_cm)
         pts = np.vstack([np.column_stack([corners[:, :2], np.full(8, z)]) for z in (0.0, top_cm)])
         sun = np.asarray(self.look.sun_dir)
-        centre = pts.mean(axis=0)
-        light_pose = look_at(centre + sun * 1.0e4, centre)
+        # the light's frame is fixed in the world (not centred on the view), and the box's width is rounded up to
+        # a step of 2^(1/4): a camera that moves keeps the texel grid where it was on the ground
+        light_pose = look_at(sun * 1.0e4, np.zeros(3))
         view = np.linalg.inv(light_pose)
         q = (view[:3, :3] @ pts.T).T + view[:3, 3]
         lo, hi = q.min(axis=0), q.max(axis=0)
-        width = float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0)) * 1.02
+        width = 2.0 ** (math.ceil(4.0 * math.log2(float(max(hi[0] - lo[0], hi[1] - lo[1], 1.0)) * 1.02)) / 4.0)
         texel = width / size
         cx = math.floor(0.5 * (lo[0] + hi[0]) / texel) * texel
         cy = math.floor(0.5 * (lo[1] + hi[1]) / texel) * texel
