@@ -67,3 +67,17 @@ def test_tufts_per_area_fall_with_distance(renderer):
     assert density[1] < 0.9 * density[0] and density[2] < 0.9 * density[1], density
     assert density[2] > 0.8 * BASE, density  # not below the scene's tufts while they are drawn
 
+
+
+def test_the_grass_grows_over_the_flower_field(tmp_path):
+    """In a world longer than it is wide, without flowers.area_cm, the tufts' area is the procedural flower
+    field's: every flower inside it, the flowers reaching to within 5 % of its edges along both axes."""
+    p = tmp_path / "long.toml"
+    p.write_text('name = "long"\n[world]\nsize_cm = [600.0, 240.0, 200.0]\n[flowers]\ncount = 400\n'
+                 '[population]\nmix = { ageha = 2 }\n')
+    loaded = load_scene(p)
+    ax, ay = render.RenderSettings.from_scene(loaded.scene).tuft_area_cm
+    xy = np.asarray(loaded.flowers["xy"])
+    half = np.array([ax, ay]) / 2.0
+    assert (np.abs(xy) <= half).all()
+    assert (np.abs(xy).max(axis=0) > 0.95 * half).all(), (np.abs(xy).max(axis=0), half)

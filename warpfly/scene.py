@@ -27,7 +27,7 @@ from .species import PRESETS, Species, did_you_mean, format_validation_error, sh
 
 # the scene's models are re-exported (warpfly.scene.World, ... as the docstrings name them)
 __all__ = ["CAMERA_REACH", "DEFAULT_COEFFICIENTS", "NUMBER_MAX", "WORLD_MAX_CM", "Behaviour", "Camera", "Flower",
-           "FlowerField", "LoadedScene", "Obstacle", "Population", "Render", "Scene", "World", "load_scene",
+           "FlowerField", "LoadedScene", "Obstacle", "Population", "Render", "Scene", "World", "flower_area", "load_scene",
            "parse_scene", "read_scene_text", "scale_mix", "scale_population", "shipped_scenes"]
 
 DEFAULT_SCENE = "meadow"
@@ -50,12 +50,19 @@ class LoadedScene:
         return np.array([s[0] / 2, s[1] / 2, s[2]])
 
 
+def flower_area(scene: Scene) -> tuple[float, float]:
+    """The area the procedural flower field covers (x, y) [cm]: ``flowers.area_cm``, else 0.9 of the world's."""
+    sx, sy, _ = scene.world.size_cm
+    ax, ay = scene.flowers.area_cm or [0.9 * sx, 0.9 * sy]
+    return float(ax), float(ay)
+
+
 def layout_flowers(scene: Scene, where: str) -> dict[str, np.ndarray]:
     """Flower positions (x, y), heights, kinds (index into FLOWER_KINDS), colours, capacities, head radii; the
     procedural field spaced so that no two heads come closer than warpfly.flower_layout.GAP_CM."""
     f = scene.flowers
     sx, sy, _ = scene.world.size_cm
-    ax, ay = f.area_cm or [0.9 * sx, 0.9 * sy]
+    ax, ay = flower_area(scene)
     rng = np.random.default_rng(f.seed)
     n = f.count
     xy = np.column_stack([rng.uniform(-ax / 2, ax / 2, n), rng.uniform(-ay / 2, ay / 2, n)])
@@ -118,7 +125,7 @@ def scale_population(scene: Scene, n: int, keep_density: bool = True) -> dict:
     over["population"]["area_cm"] = [area[0] * k, area[1] * k]
     fl = scene.flowers
     if fl.count:
-        farea = fl.area_cm or [0.9 * sx, 0.9 * sy]
+        farea = flower_area(scene)
         over["flowers"] = {"count": int(min(max(round(fl.count * k * k), 1), 1_000_000)),
                            "area_cm": [farea[0] * k, farea[1] * k]}
     return over

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from ..scene import Camera, Obstacle, Scene
+from ..scene import Camera, Obstacle, Scene, flower_area
 from .look import Look
 
 
@@ -79,7 +79,7 @@ class RenderSettings:
         """The settings of a scene's [render], [camera], [world], obstacles and flower field; ``overrides``
         (field=value; a value None keeps the scene's) replace them."""
         r, w = scene.render, scene.world
-        area = scene.flowers.area_cm or [0.9 * w.size_cm[0], 0.9 * w.size_cm[1]]
+        area = flower_area(scene)
         settings = cls(width=r.width, height=r.height, camera=scene.camera, detail=r.detail, far=r.far,
                        samples=r.samples, shadows=r.shadows, look=Look.from_world(w), world_size_cm=tuple(w.size_cm),
                        obstacles=tuple(scene.behaviour.obstacles), flower_seed=scene.flowers.seed,
