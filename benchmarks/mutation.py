@@ -176,7 +176,8 @@ def staged_path(pkg: Path, module: str) -> Path:
 def run_tests(pkg: Path, tests: list[str], timeout: float, extra: tuple = ()) -> tuple[str, float, str]:
     """('killed' | 'survived' | 'timeout', seconds, the first failure's line), run outside the repository (so
     that the staged copy, not the checkout, is what ``import warpfly`` finds)."""
-    env = {**os.environ, "PYTHONPATH": str(pkg), "PYTHONDONTWRITEBYTECODE": "1"}
+    paths = [str(pkg), *filter(None, [os.environ.get("PYTHONPATH")])]  # (first; a packed machine's site after it)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(paths), "PYTHONDONTWRITEBYTECODE": "1"}
     where = subprocess.run([sys.executable, "-c", "import warpfly.kernels.flight as f; print(f.__file__)"],
                            cwd=pkg.parent, env=env, capture_output=True, text=True).stdout.strip()
     if not where.startswith(str(pkg)):
