@@ -2,7 +2,7 @@
 butterfly and per warp of 32 consecutive butterflies (a GPU skips a branch only when its whole warp does); and
 the same for held wings (the fast-math kernel's flapping without a branch).
 
-    python benchmarks/results/2026-12-25-sm90-pass2/turn_probe.py [N] [SUBSTEPS]
+    python benchmarks/results/2026-12-25-sm90-sass-pass2/turn_probe.py [N] [SUBSTEPS]
 
 The bench scene on the CPU, 30 frames in, then one substep per launch: after substep k the state's bearing
 (phi_h after the turn) is what substep k + 1 turns by unless k + 1 is a decision substep (every
