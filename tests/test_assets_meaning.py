@@ -40,3 +40,19 @@ def test_flat_petals_are_evenly_spaced_about_the_heads_axis_in_its_plane(kind):
     turned = petals @ np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]]).T
     gap = np.linalg.norm(turned[:, None, :] - petals[None, :, :], axis=2).min(axis=1)
     assert gap.max() < 1e-6 * g.head_radius
+
+
+def test_a_double_sided_mesh_keeps_its_colours_on_both_sides():
+    """warpfly.assets.common.double_sided: colours given as RGB in [0, 1] become bytes (255 c, rounded; the rigid
+    vertex tag as alpha), RGBA bytes pass as they are; both windings carry them."""
+    from warpfly.assets.common import TAG_RIGID, double_sided
+
+    v = np.array([[0.0, 0, 0], [1.0, 0, 0], [0.0, 1, 0]])
+    f = np.array([[0, 1, 2]])
+    rgb = np.array([[0.2, 0.5, 1.0], [0.0, 0.25, 0.75], [1.0, 1.0, 0.1]])
+    m = double_sided(v, f, rgb)
+    want = np.column_stack([np.round(255 * rgb), np.full(3, TAG_RIGID)])
+    np.testing.assert_array_equal(np.asarray(m.visual.vertex_colors), np.vstack([want, want]))
+    rgba = np.array([[10, 20, 30, 200], [40, 50, 60, 100], [70, 80, 90, 255]])
+    np.testing.assert_array_equal(np.asarray(double_sided(v, f, rgba).visual.vertex_colors), np.vstack([rgba, rgba]))
+    assert len(m.faces) == 2 and np.allclose(m.face_normals[0], -m.face_normals[1])

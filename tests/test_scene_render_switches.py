@@ -74,3 +74,19 @@ def test_the_terrain_and_grass_switches_reach_the_settings(tmp_path, field):
     assert getattr(render.RenderSettings.from_scene(load_scene(p).scene), field) is True
     p.write_text(SCENE + f"{field} = false\n")
     assert getattr(render.RenderSettings.from_scene(load_scene(p).scene), field) is False
+
+
+def test_render_settings_made_without_a_scene_default_to_a_scene_s_look_switches():
+    """A RenderSettings made field by field (the API, no scene) has each look switch a scene without a [render]
+    table has (terrain, plant and grass variation, ambient occlusion) and draws no motion blur (shutter 0)."""
+    import dataclasses
+
+    from warpfly.render import RenderSettings
+    from warpfly.scene_schema import Render
+
+    required = {f.name: None for f in dataclasses.fields(RenderSettings)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+    made = RenderSettings(**required)
+    for name in ("terrain", "plant_variation", "grass_variation", "ambient_occlusion"):
+        assert getattr(made, name) == Render.model_fields[name].default, name
+    assert made.shutter_s == 0.0
