@@ -98,6 +98,28 @@ def module_scores() -> list[dict]:
     return rows
 
 
+def survivors_left() -> str:
+    """Every mutant still standing in a module's last run (rescored), with its class and why (the classes file)."""
+    mut = _load("mutation")
+    why = {}
+    if CLASSES.exists():
+        for c in json.loads(CLASSES.read_text())["survivors"]:
+            why.setdefault((c["run"], c["module"], c["line"], c["old"], c["new"]), []).append(c)
+    rows = ["| mutant | run | class | why |", "|---|---|---|---|"]
+    for r in module_scores():
+        run = json.loads((RESULTS / f"mutation-{r['run']}.json").read_text())
+        for m in mut.now_scores(run):
+            if m["module"] != r["module"] or m["result"] == "killed":
+                continue
+            c = (why.get((r["run"], m["module"], m["line"], m["old"], m["new"])) or [{"class": "not read yet",
+                                                                                      "why": ""}]).pop(0)
+            if c["class"] == "killed-by-hand":
+                continue
+            tok = f"`{m['old']}` -> `{m['new']}`".replace("|", "/")
+            rows.append(f"| {m['module']}:{m['line']} {tok} | {r['run']} | {c['class']} | {c['why'].replace('|', '/')} |")
+    return "\n".join(rows)
+
+
 def module_table() -> str:
     rows = module_scores()
     out = ["| module | run | mutants | killed | equivalent | CUDA only | hang | real, left | not read yet | score |",
@@ -128,6 +150,7 @@ def sections() -> dict[str, str]:
             out[f"mutation-{n}"] = mutation_section(doc)
             out[f"mutation-{n}-now"] = rescored_table(doc, f"random-{n}")
     out["mutation-modules"] = module_table()
+    out["mutation-left"] = survivors_left()
     return out
 
 

@@ -25,7 +25,7 @@ def test_measured_sections_are_what_the_results_say():
     assert mod.render(text) == text, "run python benchmarks/reliability_doc.py"
     later = {f"mutation-{n}{now}" for n in mod.LATER_RUNS for now in ("", "-now")}
     # every measurement is in the repository
-    assert set(mod.sections()) == {"soak", "mutation", "planted", "mutation-modules"} | later
+    assert set(mod.sections()) == {"soak", "mutation", "planted", "mutation-modules", "mutation-left"} | later
 
 
 def test_the_input_table_names_only_cases_that_exist():
