@@ -183,3 +183,22 @@ def test_ctrl_c_keeps_finished_runs_and_resumes(tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert len(rows(out)) == 6
+
+
+def test_an_interrupt_as_ray_stops_still_keeps_the_finished_runs(tmp_path, local_ray, monkeypatch):
+    """A Ctrl-C that surfaces after the runs' loop (as Ray's session ends; in one CI run the command's Ctrl-C came
+    out there, and said that no output was written): the sweep is interrupted, not failed, and the table holds
+    every run that finished."""
+    import warpfly.sweep as ws
+
+    real = ws._run_todo
+
+    def then_interrupted(*args, **kwargs):
+        real(*args, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ws, "_run_todo", then_interrupted)
+    sw = load_sweep(write(tmp_path, '"population.seed" = [1, 2]', seconds=0.2))
+    res = run_sweep(sw, tmp_path / "out", progress=False)
+    assert res["interrupted"] and res["signal"] == signal.SIGINT and res["ran"] == 2
+    assert len(rows(tmp_path / "out")) == 2

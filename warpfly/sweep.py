@@ -239,8 +239,12 @@ def run_sweep(sweep: Sweep, out: Path, *, ray_address: str | None = None, worker
     summary = {"runs": len(sweep.runs), "skipped": len(sweep.runs) - len(todo), "ran": 0, "failed": 0,
                "interrupted": False, "signal": 0, "out": str(out)}
     if todo:
-        with ray_session("warpfly sweep", ray_address, workers) as session:
-            _run_todo(session, sweep, todo, out, summary, progress)
+        try:
+            with ray_session("warpfly sweep", ray_address, workers) as session:
+                _run_todo(session, sweep, todo, out, summary, progress)
+        except KeyboardInterrupt as err:  # one that came while Ray started or stopped: the finished runs are kept
+            summary["interrupted"] = True
+            summary["signal"] = summary["signal"] or signals.number(err)
     results = [r for r in finished(out, sweep=sweep).values() if r["run"] in {x.id for x in sweep.runs}]
     write_table(results, out, list(sweep.spec.axes))
     summary["table"] = str(out / "results.csv")
