@@ -51,8 +51,8 @@ def rescored_table(doc: dict, name: str) -> str:
     rs = doc.get("rescore")
     if not rs:
         return "(not rescored yet)"
-    return (f"Rescored: `python benchmarks/mutation.py rescore --run {name}`, {rs['date']}, {rs['wall_s'] / 60:.0f} min:"
-            "\n\n" + mut.table(mut.now_scores(doc)))
+    how = rs.get("how") or f"`python benchmarks/mutation.py rescore --run {name}`"
+    return (f"Rescored: {how}, {rs['date']}, {rs['wall_s'] / 60:.0f} min:" "\n\n" + mut.table(mut.now_scores(doc)))
 
 
 # the later random runs (mutation-random-N.json): each run's own table and its rescored one, in sections
