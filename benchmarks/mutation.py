@@ -133,7 +133,7 @@ TESTS = {
     "warpfly/render/renderer.py": ["test_render.py", "test_render_gl.py", "test_frames.py", "test_scene_render_switches.py", "test_render_blur.py::test_the_sidecar_says_how_many_poses_a_wing_takes", "test_shadow_meaning.py"],
     "warpfly/render/scenery.py": ["test_render_look.py", "test_render.py", "test_render_meadow.py", "test_render_terrain.py", "test_scene_render_switches.py", "test_render_treeline.py", "test_render_contact.py", "test_shadow_meaning.py"],
     "warpfly/render/settings.py": ["test_render.py", "test_render_blur.py", "test_scene.py", "test_scene_render_switches.py", "test_render_grass.py::test_the_grass_grows_over_the_flower_field"],
-    "warpfly/render/splat.py": ["test_splat_meaning.py", "test_render.py", "test_render_wings.py"],
+    "warpfly/render/splat.py": ["test_splat_meaning.py", "test_render.py", "test_render_wings.py", "test_sidecar_meaning.py::test_the_stage_times_are_parts_of_the_wall_time"],
     "warpfly/assets/__init__.py": ["test_render.py"],
     "warpfly/assets/butterflies.py": ["test_assets_meaning.py", "test_render_wings.py", "test_render.py", "test_export_meaning.py"],
     "warpfly/assets/common.py": ["test_assets_meaning.py", "test_render.py", "test_export_meaning.py", "test_render_contact.py"],

@@ -6,11 +6,12 @@ from test_render import small_scene
 from warpfly.render.job import render_job
 
 
-def test_the_stage_times_are_parts_of_the_wall_time(tmp_path):
+def test_the_stage_times_are_parts_of_the_wall_time(tmp_path, device):
     """Every stage's time per frame (simulation, poses, draw, splat, read-back, encode) is at least 0, and they add
-    up, over the frames, to no more than the call's wall time; the start-up is a part of it too."""
+    up, over the frames, to no more than the call's wall time; the start-up is a part of it too (on CUDA with the
+    far level splatted, its read-back and splat times included)."""
     loaded = small_scene(tmp_path)
-    meta = render_job(loaded, tmp_path / "v.mp4", frames=3, quiet=True)
+    meta = render_job(loaded, tmp_path / "v.mp4", frames=3, quiet=True, device=device)
     ms = meta["ms_per_frame"]
     assert set(ms) == {"simulation", "poses", "draw", "splat", "readback", "encode"}
     assert all(v >= 0.0 for v in ms.values()), ms
