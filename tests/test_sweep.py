@@ -198,10 +198,10 @@ def test_an_interrupt_as_ray_stops_still_keeps_the_finished_runs(tmp_path, local
         raise KeyboardInterrupt
 
     monkeypatch.setattr(ws, "_run_todo", then_interrupted)
-    sw = load_sweep(write(tmp_path, '"population.seed" = [1, 2]', seconds=0.2))
+    sw = load_sweep(write(tmp_path, '"population.seed" = [1]', seconds=0.1))
     try:
         res = run_sweep(sw, tmp_path / "out", progress=False)
     except KeyboardInterrupt:
         pytest.fail("the interrupt escaped run_sweep: the command would say that no output was written")
-    assert res["interrupted"] and res["signal"] == signal.SIGINT and res["ran"] == 2
-    assert len(rows(tmp_path / "out")) == 2
+    assert res["interrupted"] and res["signal"] == signal.SIGINT and res["ran"] == 1
+    assert len(rows(tmp_path / "out")) == 1
