@@ -89,6 +89,8 @@ def main() -> None:
     if args.what == "rescore":
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True,
                                 text=True).stdout.strip()
+        if not commit:  # (a git archive of a commit, as the runs of 2026-12-25 were made from: its COMMIT file)
+            commit = (ROOT / "COMMIT").read_text().strip() if (ROOT / "COMMIT").exists() else "an unknown commit"
         run["rescore"] = {"date": time.strftime("%Y-%m-%d %H:%M"), "wall_s": round(time.time() - t0),
                           "how": f"replanted in the tree at {commit} (benchmarks/replant.py)", "mutants": out,
                           "not_drawn_again": [f"{r['module']}:{r['line']}" for r in out if r["result"] == "not found"]}
