@@ -162,7 +162,7 @@ def test_a_killed_worker_is_retried(tmp_path, local_ray):
 
 def test_ctrl_c_keeps_finished_runs_and_resumes(tmp_path):
     """SIGINT to `warpfly sweep` after its first run: exit 130, the finished runs and a table are kept, nothing
-    half-written; the same command again runs only what is left."""
+    half-written; the same command again runs only what is left (nothing, if the Ctrl-C came after the last run)."""
     p = write(tmp_path, '"population.seed" = [1, 2, 3, 4, 5, 6]', seconds=3.0)
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "warpfly.cli", "sweep", str(p), "--out", str(out), "--workers", "1", "-q"]
@@ -178,7 +178,9 @@ def test_ctrl_c_keeps_finished_runs_and_resumes(tmp_path):
     assert proc.returncode == 130, err
     assert "resume" in err and "Traceback" not in err
     done = len(finished())
-    assert 1 <= done < 6 and len(rows(out)) == done
+    # (Ray can hand several finished runs back at once: the Ctrl-C may then come after the last one, outside the
+    # runs' loop, where it once made the command say that no output was written)
+    assert 1 <= done <= 6 and len(rows(out)) == done
     assert not [q for q in out.rglob("*") if q.name.startswith(".")]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
