@@ -57,6 +57,13 @@ def colored(m: trimesh.Trimesh, rgb, tag: int = TAG_RIGID) -> trimesh.Trimesh:
     return m
 
 
+def vertex_colored(m: trimesh.Trimesh, rgb: np.ndarray, tag: int = TAG_RIGID) -> trimesh.Trimesh:
+    """A copy of ``m`` (unprocessed) whose vertices carry the colours ``rgb`` (n, 3) in [0, 1] and the tag."""
+    m = trimesh.Trimesh(m.vertices, m.faces, process=False)
+    m.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255, np.full(len(rgb), tag)]).round().astype(np.uint8)
+    return m
+
+
 def shaded(colors: np.ndarray, light) -> np.ndarray:
     """Vertex colours (n, 4) uint8 (encoded, the shaders take them to the 2.2) that show ``light`` (a share per
     vertex, (n,)) of the light the colours show; the tags kept."""

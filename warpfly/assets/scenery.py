@@ -7,7 +7,7 @@ import math
 import numpy as np
 import trimesh
 
-from .common import PLANT, TAG_RIGID, double_sided, lathe, sway_tag
+from .common import PLANT, TAG_RIGID, double_sided, lathe, sway_tag, vertex_colored
 
 
 def _periodic_noise(n: int, rng: np.random.Generator, lo: float, hi: float) -> np.ndarray:
@@ -117,14 +117,12 @@ def rock_mesh(radius: float, seed: int = 0) -> trimesh.Trimesh:
     d = m.vertices
     bump = 0.07 * _noise3(d * 1.6 + 3.1, seed) + 0.035 * _noise3(d * 4.3, seed + 1)
     m.vertices = d * (radius * (0.97 + bump))[:, None]
-    m = trimesh.Trimesh(m.vertices, m.faces, process=False)
-    n = m.vertex_normals
+    n = trimesh.Trimesh(m.vertices, m.faces, process=False).vertex_normals
     speck = 0.5 + 0.5 * _noise3(d * 9.0, seed + 2)
     base = np.array([0.50, 0.47, 0.42]) * (0.75 + 0.4 * speck[:, None])
     moss = np.clip((n[:, 2] - 0.55) * 3.0, 0, 1) * np.clip(0.5 + _noise3(d * 3.0, seed + 3), 0, 1)
     rgb = base * (1 - moss[:, None]) + np.array([0.28, 0.40, 0.15]) * moss[:, None]
-    m.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255, np.full(len(rgb), TAG_RIGID)]).round().astype(np.uint8)
-    return m
+    return vertex_colored(m, rgb)
 
 
 def tree_mesh(radius: float, height: float, seed: int = 0, canopy: bool = True) -> trimesh.Trimesh:
@@ -167,9 +165,4 @@ def tree_mesh(radius: float, height: float, seed: int = 0, canopy: bool = True) 
             under = np.clip(0.75 + 0.3 * d[:, 2], 0.55, 1.0)[:, None]  # darker underneath and inside
             rgb = np.array([0.20, 0.38, 0.12]) * (0.65 + 0.6 * leaf[:, None]) * under
             parts.append((blob, rgb, sway_tag(0.12)))
-    meshes = []
-    for m, rgb, tag in parts:
-        m = trimesh.Trimesh(m.vertices, m.faces, process=False)
-        m.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255, np.full(len(rgb), tag)]).round().astype(np.uint8)
-        meshes.append(m)
-    return trimesh.util.concatenate(meshes)
+    return trimesh.util.concatenate([vertex_colored(m, rgb, tag) for m, rgb, tag in parts])

@@ -17,7 +17,7 @@ import math
 import numpy as np
 import trimesh
 
-from .common import TAG_RIGID
+from .common import vertex_colored
 
 FLAT_MARGIN = 1.1  # the flat disc's radius in half-diagonals of the world box
 HILL_HEIGHT = 0.3  # the hills' height scale in units of the world's larger side
@@ -101,12 +101,6 @@ def tree_line_trees(world_size_cm, seed: int) -> list[tuple]:
     return out
 
 
-def _part(m: trimesh.Trimesh, rgb) -> trimesh.Trimesh:
-    m = trimesh.Trimesh(m.vertices, m.faces, process=False)
-    m.visual.vertex_colors = np.column_stack([np.clip(rgb, 0, 1) * 255, np.full(len(rgb), TAG_RIGID)]).round().astype(np.uint8)
-    return m
-
-
 def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
     """The tree line (:func:`tree_line_trees`) standing on :func:`height`: round crowns and conifers in dark greens,
     each on a trunk (TRUNKS: an open three-sided prism from below the ground into the crown), one rigid
@@ -122,14 +116,14 @@ def tree_line_mesh(world_size_cm, seed: int) -> trimesh.Trimesh:
             crown.apply_translation([0, 0, 0.62 * size])
         crown.apply_translation([x, y, ground])
         shade = np.clip(0.75 + 0.35 * (crown.vertices[:, 2] - ground) / size, 0.6, 1.1)[:, None]
-        parts.append(_part(crown, np.array([0.16, 0.30, 0.11]) * g * shade))
+        parts.append(vertex_colored(crown, np.array([0.16, 0.30, 0.11]) * g * shade))
         if TRUNKS:
             top = BURIED + (0.35 if conifer else 0.4) * size  # from below the ground into the crown
             ring = 0.04 * size * np.column_stack([np.cos(np.arange(3) * 2 * math.pi / 3),
                                                    np.sin(np.arange(3) * 2 * math.pi / 3), np.zeros(3)])
             v = np.vstack([ring, ring + [0.0, 0.0, top]]) + [x, y, ground - BURIED]
             f = np.array([[j, (j + 1) % 3, 3 + (j + 1) % 3] for j in range(3)] + [[j, 3 + (j + 1) % 3, 3 + j] for j in range(3)])
-            parts.append(_part(trimesh.Trimesh(v, f, process=False), np.tile(BARK, (6, 1))))
+            parts.append(vertex_colored(trimesh.Trimesh(v, f, process=False), np.tile(BARK, (6, 1))))
     line = trimesh.util.concatenate(parts)
     line.metadata["smooth"] = True  # (render/instances.py soup: shaded with vertex normals)
     return line
