@@ -242,9 +242,9 @@ def run_sweep(sweep: Sweep, out: Path, *, ray_address: str | None = None, worker
         try:
             with ray_session("warpfly sweep", ray_address, workers) as session:
                 _run_todo(session, sweep, todo, out, summary, progress)
-        except KeyboardInterrupt as err:  # one that came while Ray started or stopped: the finished runs are kept
+        except KeyboardInterrupt as err:  # during the runs, or while Ray started or stopped: the finished runs are kept
             summary["interrupted"] = True
-            summary["signal"] = summary["signal"] or signals.number(err)
+            summary["signal"] = signals.number(err)
     results = [r for r in finished(out, sweep=sweep).values() if r["run"] in {x.id for x in sweep.runs}]
     write_table(results, out, list(sweep.spec.axes))
     summary["table"] = str(out / "results.csv")
@@ -278,9 +278,8 @@ def _run_todo(session, sweep: Sweep, todo: list, out: Path, summary: dict, progr
                 summary["ran"] += 1
                 summary["failed"] += result["status"] != "ok"
                 bar.update(1)
-    except KeyboardInterrupt as err:  # Ctrl-C, or SIGTERM / SIGHUP (warpfly.signals)
-        summary["interrupted"] = True
-        summary["signal"] = signals.number(err)
+    except KeyboardInterrupt:  # Ctrl-C, or SIGTERM / SIGHUP (warpfly.signals): recorded by run_sweep
         session.cancel(list(pending))
+        raise
     finally:
         bar.close()
