@@ -66,12 +66,13 @@ def module_scores() -> list[dict]:
     """Per module, the mutants of the last run that drew it, each as it stands now (rescored), the survivors
     classed by hand (mutation-classes.json): killed (by the tests, or by a test planted by hand where a rescore
     could not draw it again), equivalent, CUDA only, a hang only the timeout caught, real and left, not read yet.
-    The score leaves the equivalent ones out and counts every other survivor against the module."""
+    The score leaves the equivalent ones out and counts every other survivor against the module; ``left`` holds
+    the survivors still standing, each with its class entry."""
     mut = _load("mutation")
     classes = {}
     if CLASSES.exists():
         for c in json.loads(CLASSES.read_text())["survivors"]:
-            classes.setdefault((c["run"], c["module"], c["line"], c["old"], c["new"]), []).append(c["class"])
+            classes.setdefault((c["run"], c["module"], c["line"], c["old"], c["new"]), []).append(c)
     latest = {}
     for name in ["random", *(f"random-{n}" for n in LATER_RUNS)]:
         f = RESULTS / f"mutation-{name}.json"
@@ -84,14 +85,17 @@ def module_scores() -> list[dict]:
     rows = []
     for module, (name, rs) in sorted(latest.items()):
         row = {"module": module, "run": name, "mutants": len(rs), "killed": 0, "equivalent": 0, "cuda-only": 0,
-               "hang": 0, "real": 0, "unread": 0}
+               "hang": 0, "real": 0, "unread": 0, "left": []}
         for r in rs:
             if r["result"] == "killed":
                 row["killed"] += 1
                 continue
-            left = classes.get((name, module, r["line"], r["old"], r["new"]), [])
-            kind = left.pop(0) if left else "unread"
-            row["killed" if kind == "killed-by-hand" else kind] += 1
+            entries = classes.get((name, module, r["line"], r["old"], r["new"]), [])
+            c = entries.pop(0) if entries else {"class": "not read yet", "why": ""}
+            kind = {"killed-by-hand": "killed", "not read yet": "unread"}.get(c["class"], c["class"])
+            row[kind] += 1
+            if kind != "killed":
+                row["left"].append((r, c))
         counted = row["mutants"] - row["equivalent"]
         row["score"] = 100.0 * row["killed"] / counted if counted else None
         rows.append(row)
@@ -100,21 +104,9 @@ def module_scores() -> list[dict]:
 
 def survivors_left() -> str:
     """Every mutant still standing in a module's last run (rescored), with its class and why (the classes file)."""
-    mut = _load("mutation")
-    why = {}
-    if CLASSES.exists():
-        for c in json.loads(CLASSES.read_text())["survivors"]:
-            why.setdefault((c["run"], c["module"], c["line"], c["old"], c["new"]), []).append(c)
     rows = ["| mutant | run | class | why |", "|---|---|---|---|"]
     for r in module_scores():
-        run = json.loads((RESULTS / f"mutation-{r['run']}.json").read_text())
-        for m in mut.now_scores(run):
-            if m["module"] != r["module"] or m["result"] == "killed":
-                continue
-            c = (why.get((r["run"], m["module"], m["line"], m["old"], m["new"])) or [{"class": "not read yet",
-                                                                                      "why": ""}]).pop(0)
-            if c["class"] == "killed-by-hand":
-                continue
+        for m, c in r["left"]:
             tok = f"`{m['old']}` -> `{m['new']}`".replace("|", "/")
             rows.append(f"| {m['module']}:{m['line']} {tok} | {r['run']} | {c['class']} | {c['why'].replace('|', '/')} |")
     return "\n".join(rows)
